@@ -1,0 +1,1 @@
+"""The engine: diagram model, loader, validation, compiler, simulator, results, analysis."""

@@ -1,0 +1,300 @@
+"""The block contract: what a block declares and how the engine calls it.
+
+A block is *constant*: it holds its validated parameters and answers questions about its
+ports and equations. All state (continuous ``x``, discrete ``z``) lives in the simulation,
+which hands it to the block through a :class:`Context`.
+
+Two kinds of blocks share this contract:
+
+* symbolic blocks (the default, ``SYMBOLIC = True``) write their equations with CasADi
+  operations on the ``SX`` values in the context; the engine fuses them into one compiled
+  step function per base tick;
+* plain-Python blocks (``SYMBOLIC = False``) receive ``numpy`` arrays and return arrays;
+  a diagram that contains one runs on the slower interpreted path.
+
+Equations of a block (all vectors are column vectors, ``u[name]`` has the port's size):
+
+* ``outputs(ctx) -> {port: y}``           y = g(t, x, z, u, w)
+* ``derivatives(ctx) -> xdot``             continuous state, size ``n_cstate``
+* ``update(ctx) -> z_next``                discrete state at the block's sample hits, size ``n_dstate``
+
+Timing: a block with ``sample_time = Ts`` is *discrete*: at t = k*Ts (k = 0, 1, ...) the engine
+evaluates ``outputs`` with the inputs at that instant, holds them until the next hit (exact
+zero-order hold), then applies ``update``. A block without a sample time is *continuous*: its
+outputs are evaluated whenever needed (at every tick and inside every integration stage).
+``TIME_DOMAIN`` says which a block type accepts: ``"continuous"``, ``"discrete"`` or ``"any"``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from .errors import ParameterError
+
+REQUIRED = object()  # sentinel: the parameter has no default
+
+
+@dataclass(frozen=True)
+class Port:
+    """A block port: name, size (a column vector of ``size`` elements) and unit."""
+
+    name: str
+    size: int = 1
+    unit: str = ""
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A block parameter declaration.
+
+    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``vector`` (1-D float array),
+    ``matrix`` (2-D float array), ``any`` (a YAML value passed through), ``expr`` (a string
+    or list of strings holding arithmetic expressions). ``shape`` optionally fixes the
+    shape of vectors/matrices (``None`` entries are free). ``choices`` restricts ``str``.
+    """
+
+    name: str
+    kind: str = "float"
+    default: Any = REQUIRED
+    doc: str = ""
+    unit: str = ""
+    shape: tuple | None = None
+    choices: tuple | None = None
+    minimum: float | None = None
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    def coerce(self, value: Any) -> Any:
+        """Return ``value`` converted to this parameter's kind, or raise :class:`ParameterError`."""
+        kind = self.kind
+        try:
+            if kind == "float":
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise TypeError
+                out = float(value)
+            elif kind == "int":
+                if isinstance(value, bool) or not isinstance(value, int):
+                    if isinstance(value, float) and value.is_integer():
+                        value = int(value)
+                    else:
+                        raise TypeError
+                out = int(value)
+            elif kind == "bool":
+                if not isinstance(value, bool):
+                    raise TypeError
+                out = value
+            elif kind == "str":
+                if not isinstance(value, str):
+                    raise TypeError
+                out = value
+            elif kind == "vector":
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    value = [value]
+                out = _float_array(value, ndim=1)
+            elif kind == "matrix":
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    value = [[value]]
+                elif isinstance(value, list) and value and not isinstance(value[0], list):
+                    value = [value]
+                out = _float_array(value, ndim=2)
+            elif kind == "expr":
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    value = str(value)
+                if isinstance(value, str):
+                    out = value
+                elif isinstance(value, list) and all(isinstance(v, (str, int, float)) for v in value):
+                    out = tuple(str(v) for v in value)
+                else:
+                    raise TypeError
+            elif kind == "any":
+                out = value
+            else:  # pragma: no cover - a programming error in a block declaration
+                raise AssertionError(f"unknown parameter kind {kind!r}")
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"parameter '{self.name}' expects {self.describe()}, got {_show(value)}", self.name
+            ) from None
+        if self.shape is not None and isinstance(out, np.ndarray):
+            if len(self.shape) != out.ndim or any(
+                s is not None and s != n for s, n in zip(self.shape, out.shape)
+            ):
+                want = "x".join("n" if s is None else str(s) for s in self.shape)
+                got = "x".join(str(n) for n in out.shape)
+                raise ParameterError(
+                    f"parameter '{self.name}' expects shape {want}, got {got}", self.name
+                )
+        if self.choices is not None and out not in self.choices:
+            raise ParameterError(
+                f"parameter '{self.name}' expects one of {', '.join(map(str, self.choices))}; got {out!r}",
+                self.name,
+            )
+        if self.minimum is not None and kind in ("float", "int") and out < self.minimum:
+            raise ParameterError(
+                f"parameter '{self.name}' must be >= {self.minimum}, got {out}", self.name
+            )
+        return out
+
+    def describe(self) -> str:
+        return {
+            "float": "a number",
+            "int": "an integer",
+            "bool": "true or false",
+            "str": "a string",
+            "vector": "a list of numbers",
+            "matrix": "a list of rows of numbers",
+            "expr": "an expression string or a list of them",
+            "any": "a value",
+        }[self.kind]
+
+
+def _float_array(value: Any, ndim: int) -> np.ndarray:
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        raise TypeError
+    arr = np.array(value, dtype=float)
+    if arr.ndim != ndim or arr.dtype == object:
+        raise TypeError
+    return arr
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) < 60 else text[:57] + "..."
+
+
+@dataclass
+class Context:
+    """What a block sees when the engine evaluates it.
+
+    ``t``: time in s (scalar); ``k``: index of the base tick (scalar, float-valued);
+    ``x``: continuous state (``n_cstate`` column); ``z``: discrete state (``n_dstate`` column);
+    ``u``: input port name -> column of the port's size; ``w``: standard-normal draws for
+    this tick (``n_noise`` column); ``dt``: the block's sample time (None if continuous).
+    Symbolic blocks receive CasADi ``SX``; Python blocks receive numpy arrays.
+    """
+
+    t: Any
+    k: Any
+    x: Any
+    z: Any
+    u: Mapping[str, Any]
+    w: Any
+    dt: float | None
+
+
+class Block:
+    """Base class of every block type. Subclasses declare, the engine computes.
+
+    Subclass contract: set ``TYPE`` (the YAML name), ``PARAMS``, ``TIME_DOMAIN`` and a
+    docstring stating ports, equations (with the seed's equation numbers), units and sample
+    time; override :meth:`setup` to derive sizes from parameters (raise
+    :class:`ParameterError` for bad values), and the equation methods that apply.
+    """
+
+    TYPE: ClassVar[str] = ""
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+    TIME_DOMAIN: ClassVar[str] = "any"  # "continuous" | "discrete" | "any"
+    SYMBOLIC: ClassVar[bool] = True
+
+    def __init__(self, name: str, params: Mapping[str, Any], sample_time: float | None = None):
+        self.name = name
+        self.sample_time = sample_time
+        self.p = dict(params)
+        # Sizes a subclass sets in setup(); instance attributes, never class-level mutables.
+        self.n_cstate = 0
+        self.n_dstate = 0
+        self.n_noise = 0
+        self.setup()
+
+    # -- declaration -------------------------------------------------------------
+    @classmethod
+    def from_params(cls, name: str, raw: Mapping[str, Any], sample_time: float | None = None) -> "Block":
+        """Validate ``raw`` against ``PARAMS`` (defaults filled) and build the block."""
+        params = {}
+        for spec in cls.PARAMS:
+            if spec.name in raw:
+                params[spec.name] = spec.coerce(raw[spec.name])
+            elif spec.required:
+                raise ParameterError(f"missing required parameter '{spec.name}'", spec.name)
+            else:
+                params[spec.name] = spec.default
+        unknown = set(raw) - {s.name for s in cls.PARAMS}
+        if unknown:
+            raise ParameterError(f"unknown parameter '{sorted(unknown)[0]}'", sorted(unknown)[0])
+        return cls(name, params, sample_time)
+
+    def setup(self) -> None:
+        """Derive port sizes and state sizes from ``self.p``."""
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return ()
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return ()
+
+    def feedthrough(self) -> set[tuple[str, str]] | None:
+        """Pairs (input, output) where the output depends on the input at the same instant.
+
+        ``None`` (the default for symbolic blocks) lets the engine derive the pairs exactly
+        from the symbolic output expressions. Python blocks must declare them (default: all).
+        """
+        if self.SYMBOLIC:
+            return None
+        return {(i.name, o.name) for i in self.input_ports() for o in self.output_ports()}
+
+    def initial_cstate(self) -> np.ndarray:
+        return np.zeros(self.n_cstate)
+
+    def initial_dstate(self) -> np.ndarray:
+        return np.zeros(self.n_dstate)
+
+    def state_names(self) -> list[str]:
+        """Names of the continuous then discrete state elements (for messages and logs)."""
+        return [f"x[{i}]" for i in range(self.n_cstate)] + [f"z[{i}]" for i in range(self.n_dstate)]
+
+    # -- equations ---------------------------------------------------------------
+    def outputs(self, ctx: Context) -> dict[str, Any]:
+        return {}
+
+    def derivatives(self, ctx: Context) -> Any:
+        raise NotImplementedError(f"{type(self).__name__} declares continuous state but no derivatives")
+
+    def update(self, ctx: Context) -> Any:
+        raise NotImplementedError(f"{type(self).__name__} declares discrete state but no update")
+
+    # -- helpers -----------------------------------------------------------------
+    def port(self, name: str, inputs: bool = True) -> Port | None:
+        for p in self.input_ports() if inputs else self.output_ports():
+            if p.name == name:
+                return p
+        return None
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.name!r}>"
+
+
+REGISTRY: dict[str, type[Block]] = {}
+
+
+def register(cls: type[Block]) -> type[Block]:
+    """Class decorator: make a block type available to diagrams under ``cls.TYPE``."""
+    if not cls.TYPE:
+        raise TypeError(f"{cls.__name__} has no TYPE")
+    if cls.TYPE in REGISTRY and REGISTRY[cls.TYPE] is not cls:
+        raise TypeError(f"block type {cls.TYPE!r} registered twice")
+    REGISTRY[cls.TYPE] = cls
+    return cls
+
+
+@dataclass(frozen=True)
+class BlockInfo:
+    """A block type's documentation, for schemas and ``coordsim blocks``."""
+
+    type: str
+    doc: str
+    params: tuple[Param, ...] = field(default_factory=tuple)
+    time_domain: str = "any"

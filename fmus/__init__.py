@@ -1,0 +1,1 @@
+"""FMU exchange: export blocks as FMI co-simulation FMUs, import FMUs as blocks."""
