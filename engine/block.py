@@ -174,7 +174,9 @@ class Context:
     ``x``: continuous state (``n_cstate`` column); ``z``: discrete state (``n_dstate`` column);
     ``u``: input port name -> column of the port's size; ``w``: standard-normal draws for
     this tick (``n_noise`` column); ``dt``: the block's sample time (None if continuous).
-    Symbolic blocks receive CasADi ``SX``; Python blocks receive numpy arrays.
+    Symbolic blocks receive CasADi ``SX``; Python blocks receive 1-D numpy float arrays
+    (and return 1-D arrays). The engine calls a Python block's ``outputs`` then ``update``
+    exactly once per sample hit, in that order.
     """
 
     t: Any
@@ -265,6 +267,13 @@ class Block:
 
     def update(self, ctx: Context) -> Any:
         raise NotImplementedError(f"{type(self).__name__} declares discrete state but no update")
+
+    # -- Python blocks only: run lifecycle ----------------------------------------
+    def start(self, t0: float) -> None:
+        """Python blocks: called once before an interpreted run starts (e.g. instantiate an FMU)."""
+
+    def stop(self) -> None:
+        """Python blocks: called once after an interpreted run, also when it failed."""
 
     # -- helpers -----------------------------------------------------------------
     def port(self, name: str, inputs: bool = True) -> Port | None:
