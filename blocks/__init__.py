@@ -3,7 +3,7 @@ from importlib import import_module
 
 _MODULES = (
     "math", "sources", "nonlinear", "linear", "controllers", "robots", "ode", "pyblock",
-    "predictors", "kbc", "nncontrol",
+    "predictors", "kbc", "nncontrol", "closed_chain", "cylindrical", "fmu",
 )
 
 for _name in _MODULES:

@@ -1,0 +1,196 @@
+"""The ``coordsim`` command line. Each subcommand calls one library function.
+
+Exit codes: 0 success, 1 invalid diagram or arguments, 2 runtime failure (divergence,
+compilation or numerical failure).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+if __package__ in (None, ""):  # `python cli.py ...` from a checkout: make the package importable
+    _root = Path(__file__).resolve().parent
+    try:
+        import coordsim  # noqa: F401
+    except ImportError:
+        import importlib.util
+
+        _spec = importlib.util.spec_from_file_location("coordsim", _root / "__init__.py",
+                                                       submodule_search_locations=[str(_root)])
+        _mod = importlib.util.module_from_spec(_spec)
+        sys.modules["coordsim"] = _mod
+        _spec.loader.exec_module(_mod)
+
+EXIT_OK, EXIT_INVALID, EXIT_RUNTIME = 0, 1, 2
+
+
+def _print_metrics(metrics: dict, out) -> None:
+    if not metrics:
+        return
+    width = max(len(k) for k in metrics)
+    print("metrics:", file=out)
+    for name, value in metrics.items():
+        print(f"  {name:<{width}}  {_fmt(value)}", file=out)
+
+
+def _fmt(value) -> str:
+    if isinstance(value, list):
+        return "  ".join(_fmt(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def cmd_run(args) -> int:
+    from coordsim.engine.diagram import load_diagram, parse_overrides
+    from coordsim.engine.errors import DivergenceError
+    from coordsim.engine.simulate import simulate
+
+    overrides = parse_overrides(args.set or [])
+    diagram = load_diagram(args.diagram, overrides)
+    out_dir = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem
+    try:
+        res = simulate(diagram, seed=args.seed, progress=True if args.progress else None,
+                       jit=args.jit)
+    except DivergenceError as err:
+        if err.results is not None:
+            err.results.write(out_dir, plot=not args.no_plot)
+            print(f"partial results up to t = {err.time:.6g} s written to {out_dir}", file=sys.stderr)
+        raise
+    res.write(out_dir, plot=not args.no_plot)
+    info = res.info
+    print(f"{diagram.name}: {info['ticks']} samples every {info['base_tick_s']:g} s, "
+          f"t = 0 to {(info['ticks'] - 1) * info['base_tick_s']:g} s")
+    print(f"  path: {info['path']}, compile {info['compile_time_s']:.3f} s, run {info['run_time_s']:.3f} s")
+    for note in info.get("notes", []):
+        print(f"  note: {note}")
+    _print_metrics(res.metrics, sys.stdout)
+    print(f"results: {out_dir}/")
+    if args.json:
+        print(json.dumps(res.metrics))
+    return EXIT_OK
+
+
+def cmd_validate(args) -> int:
+    from coordsim.engine.build import build_system
+    from coordsim.engine.diagram import load_diagram, parse_overrides
+
+    ok = True
+    for path in args.diagrams:
+        try:
+            system = build_system(load_diagram(path, parse_overrides(args.set or [])))
+        except Exception as exc:  # report every file, then fail
+            from coordsim.engine.errors import DiagramError
+            if not isinstance(exc, DiagramError):
+                raise
+            print(str(exc), file=sys.stderr)
+            ok = False
+            continue
+        kind = "compiled" if system.symbolic else "interpreted"
+        print(f"{path}: ok ({len(system.blocks)} blocks, {len(system.source)} connections, {kind} path)")
+    return EXIT_OK if ok else EXIT_INVALID
+
+
+def cmd_graph(args) -> int:
+    from coordsim.engine.build import build_system
+    from coordsim.engine.diagram import load_diagram
+    from coordsim.engine.graph import draw_system
+
+    system = build_system(load_diagram(args.diagram))
+    out = Path(args.output or Path(args.diagram).with_suffix(".svg").name)
+    draw_system(system, out)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def cmd_schema(args) -> int:
+    from coordsim.engine.schema import diagram_schema
+
+    text = json.dumps(diagram_schema(), indent=2)
+    if args.output:
+        Path(args.output).write_text(text + "\n")
+        print(f"wrote {args.output}")
+    else:
+        print(text)
+    return EXIT_OK
+
+
+def cmd_blocks(args) -> int:
+    from coordsim.engine.build import REGISTRY
+
+    for name in sorted(REGISTRY):
+        cls = REGISTRY[name]
+        if args.type and name != args.type:
+            continue
+        doc = (cls.__doc__ or "").strip()
+        first = doc.splitlines()[0] if doc else ""
+        print(f"{name:<24} [{cls.TIME_DOMAIN}] {first}")
+        if args.type:
+            print()
+            print(doc)
+            print("\nparameters:")
+            for p in cls.PARAMS:
+                default = "required" if p.required else f"default {p.default!r}"
+                print(f"  {p.name:<18} {p.kind:<7} {default}  {p.doc}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="coordsim", description="Block-diagram co-simulation for coordinated systems.")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="simulate a diagram, print its metrics and write a results folder")
+    p.add_argument("diagram")
+    p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help="override a parameter (repeatable)")
+    p.add_argument("-o", "--output", help="results folder (default results/<diagram>)")
+    p.add_argument("--seed", type=int, help="noise seed (default simulation.seed)")
+    p.add_argument("--jit", choices=("auto", "on", "off"), help="compile the step function to C")
+    p.add_argument("--progress", action="store_true", help="always show a progress bar")
+    p.add_argument("--no-plot", action="store_true", help="do not write signals.png")
+    p.add_argument("--json", action="store_true", help="also print the metrics as one JSON line")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="check diagrams; report every problem; run nothing")
+    p.add_argument("diagrams", nargs="+")
+    p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("graph", help="draw a diagram (blocks, ports, connections, sample times) as SVG/PNG")
+    p.add_argument("diagram")
+    p.add_argument("-o", "--output", help="output file (.svg or .png)")
+    p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser("schema", help="print the JSON Schema of the diagram format")
+    p.add_argument("-o", "--output")
+    p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("blocks", help="list block types, or document one")
+    p.add_argument("type", nargs="?")
+    p.set_defaults(func=cmd_blocks)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from coordsim.engine.errors import CoordsimError, DiagramError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except DiagramError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except CoordsimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_RUNTIME
+    except BrokenPipeError:  # e.g. `coordsim schema | head`
+        sys.stderr.close()
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,300 @@
+"""Validation and assembly: from a :class:`Diagram` to a checked :class:`System`.
+
+Everything is checked before anything runs, and every problem is reported at once: unknown
+block types (with a close match), parameters (unknown, missing, wrong type or shape), sample
+times against the block's time domain, ports (unknown, unconnected, wired twice, size
+mismatch), logged and metric signals, and algebraic loops, found on a port-level networkx graph
+whose edges are the connections and each block's direct-feedthrough pairs.
+"""
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+
+import casadi as ca
+import networkx as nx
+import numpy as np
+
+from .. import blocks as _blocks  # noqa: F401  (registers the built-in block types)
+from .block import REGISTRY, Block, Context
+from .diagram import Diagram, SignalRef
+from .errors import DiagramError, ParameterError, Problem, SourceLocation
+
+
+@dataclass
+class System:
+    """A validated diagram: block instances, wiring and evaluation order.
+
+    ``source[(block, input)] = (block, output)``; ``order`` lists every output port
+    ``(block, port)`` so that each comes after the outputs it depends on at the same instant;
+    ``feedthrough[block]`` holds the (input, output) pairs with direct feedthrough.
+    """
+
+    diagram: Diagram
+    blocks: dict[str, Block]
+    source: dict[tuple[str, str], tuple[str, str]]
+    order: list[tuple[str, str]]
+    feedthrough: dict[str, set[tuple[str, str]]]
+    graph: nx.DiGraph
+    log: list[SignalRef] = field(default_factory=list)
+
+    @property
+    def symbolic(self) -> bool:
+        return all(b.SYMBOLIC for b in self.blocks.values())
+
+    def out_size(self, block: str, port: str) -> int:
+        return self.blocks[block].port(port, inputs=False).size
+
+    def is_discrete(self, name: str) -> bool:
+        return self.blocks[name].sample_time is not None
+
+
+def _derive_feedthrough(block: Block) -> set[tuple[str, str]]:
+    """Exact feedthrough of a symbolic block from its output expressions."""
+    ins = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
+    ctx = Context(t=ca.SX.sym("t"), k=ca.SX.sym("k"), x=ca.SX.sym("x", block.n_cstate),
+                  z=ca.SX.sym("z", block.n_dstate), u=ins, w=ca.SX.sym("w", block.n_noise),
+                  dt=block.sample_time)
+    outs = block.outputs(ctx)
+    pairs = set()
+    for o in block.output_ports():
+        expr = ca.SX(outs[o.name])
+        for name, sym in ins.items():
+            if sym.numel() and ca.depends_on(expr, sym):
+                pairs.add((name, o.name))
+    return pairs
+
+
+def _check_block_outputs(block: Block) -> str | None:
+    """Check that a symbolic block returns every declared output with the declared size."""
+    ins = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
+    ctx = Context(ca.SX.sym("t"), ca.SX.sym("k"), ca.SX.sym("x", block.n_cstate),
+                  ca.SX.sym("z", block.n_dstate), ins, ca.SX.sym("w", block.n_noise), block.sample_time)
+    outs = block.outputs(ctx)
+    for o in block.output_ports():
+        if o.name not in outs:
+            return f"block implementation returns no value for output '{o.name}'"
+        shape = ca.SX(outs[o.name]).shape
+        if shape != (o.size, 1):
+            return f"block implementation returns shape {shape} for output '{o.name}', declared size {o.size}"
+    return None
+
+
+def instantiate(spec, problems: list) -> Block | None:
+    """Build one block from its spec, appending located problems instead of raising."""
+    cls = REGISTRY.get(spec.type)
+    if cls is None:
+        hint = difflib.get_close_matches(spec.type, list(REGISTRY) + ["diagram"], n=1)
+        tip = f" (did you mean '{hint[0]}'?)" if hint else ""
+        problems.append(Problem(spec.type_loc or spec.loc, f"unknown block type '{spec.type}'{tip}", spec.name))
+        return None
+    ok = True
+    params = {}
+    declared = {p.name: p for p in cls.PARAMS}
+    for key in spec.params:
+        if key not in declared:
+            hint = difflib.get_close_matches(key, list(declared) + ["sample_time"], n=1)
+            tip = f" (did you mean '{hint[0]}'?)" if hint else (
+                f"; '{spec.type}' takes: {', '.join(declared) or 'no parameters'}")
+            problems.append(Problem(spec.param_locs.get(key, spec.loc), f"unknown parameter '{key}'{tip}", spec.name))
+            ok = False
+    for p in cls.PARAMS:
+        if p.name in spec.params:
+            try:
+                params[p.name] = p.coerce(spec.params[p.name])
+            except ParameterError as exc:
+                problems.append(Problem(spec.param_locs.get(p.name, spec.loc), str(exc), spec.name))
+                ok = False
+        elif p.required:
+            problems.append(Problem(spec.loc, f"missing required parameter '{p.name}' ({p.describe()}"
+                                              f"{', ' + p.doc if p.doc else ''})", spec.name))
+            ok = False
+        else:
+            params[p.name] = p.default
+    if cls.TIME_DOMAIN == "discrete" and spec.sample_time is None:
+        problems.append(Problem(spec.loc, f"block type '{spec.type}' is discrete: give it a 'sample_time' (s)", spec.name))
+        ok = False
+    if cls.TIME_DOMAIN == "continuous" and spec.sample_time is not None:
+        problems.append(Problem(spec.loc, f"block type '{spec.type}' is continuous: remove 'sample_time'", spec.name))
+        ok = False
+    if not ok:
+        return None
+    try:
+        block = cls(spec.name, params, spec.sample_time)
+    except ParameterError as exc:
+        loc = spec.param_locs.get(exc.param, spec.loc) if exc.param else spec.loc
+        problems.append(Problem(loc, str(exc), spec.name))
+        return None
+    if block.SYMBOLIC:
+        try:
+            msg = _check_block_outputs(block)
+        except ParameterError as exc:
+            loc = spec.param_locs.get(exc.param, spec.loc) if exc.param else spec.loc
+            problems.append(Problem(loc, str(exc), spec.name))
+            return None
+        if msg:
+            problems.append(Problem(spec.loc, msg, spec.name))
+            return None
+    if not block.SYMBOLIC and block.n_cstate:
+        problems.append(Problem(spec.loc, "plain-Python blocks cannot have continuous state", spec.name))
+        return None
+    return block
+
+
+def build_system(diagram: Diagram) -> System:
+    """Validate ``diagram`` completely and return the assembled :class:`System`.
+
+    Raises :class:`DiagramError` with every problem found.
+    """
+    problems: list[Problem] = []
+    if diagram.sim is None:
+        problems.append(Problem(SourceLocation(diagram.path, 1, 1),
+                                "missing 'simulation' section with at least 'duration' (s)"))
+    blocks: dict[str, Block] = {}
+    specs = {s.name: s for s in diagram.blocks}
+    for spec in diagram.blocks:
+        b = instantiate(spec, problems)
+        if b is not None:
+            blocks[spec.name] = b
+
+    def port_problem(ref: SignalRef, want_input: bool, what: str) -> str | None:
+        if ref.block not in specs:
+            hint = difflib.get_close_matches(ref.block, list(specs), n=1)
+            return f"{what} '{ref}': no block '{ref.block}'" + (f" (did you mean '{hint[0]}'?)" if hint else "")
+        if ref.block not in blocks:
+            return "skip"  # the block itself is invalid and already reported
+        b = blocks[ref.block]
+        ports = b.input_ports() if want_input else b.output_ports()
+        names = [p.name for p in ports]
+        if ref.port not in names:
+            kind = "input" if want_input else "output"
+            hint = difflib.get_close_matches(ref.port, names, n=1)
+            tip = f" (did you mean '{hint[0]}'?)" if hint else f"; its {kind}s: {', '.join(names) or 'none'}"
+            return f"{what} '{ref}': block '{ref.block}' has no {kind} port '{ref.port}'{tip}"
+        if ref.index is not None:
+            size = b.port(ref.port, inputs=want_input).size
+            if ref.index >= size:
+                return f"{what} '{ref}': index {ref.index} out of range for port of size {size}"
+        return None
+
+    source: dict[tuple[str, str], tuple[str, str]] = {}
+    source_loc: dict[tuple[str, str], SourceLocation] = {}
+    for c in diagram.connections:
+        bad = False
+        for ref, is_in in ((c.src, False), (c.dst, True)):
+            msg = port_problem(ref, is_in, "connection")
+            if msg == "skip":
+                bad = True
+            elif msg:
+                problems.append(Problem(c.loc, msg, ref.block if ref.block in specs else None))
+                bad = True
+        if bad:
+            continue
+        key = (c.dst.block, c.dst.port)
+        if key in source:
+            first = source_loc[key]
+            problems.append(Problem(c.loc, f"input '{c.dst}' is wired twice (already driven by "
+                                           f"'{source[key][0]}.{source[key][1]}' at {first})", c.dst.block))
+            continue
+        s_size = blocks[c.src.block].port(c.src.port, inputs=False).size
+        d_size = blocks[c.dst.block].port(c.dst.port, inputs=True).size
+        if s_size != d_size:
+            problems.append(Problem(c.loc, f"size mismatch in '{c}': output has size {s_size}, input expects {d_size}",
+                                    c.dst.block))
+            continue
+        su = blocks[c.src.block].port(c.src.port, inputs=False).unit
+        du = blocks[c.dst.block].port(c.dst.port, inputs=True).unit
+        if su and du and su != du:
+            problems.append(Problem(c.loc, f"unit mismatch in '{c}': output is in {su}, input expects {du}", c.dst.block))
+            continue
+        source[key] = (c.src.block, c.src.port)
+        source_loc[key] = c.loc
+
+    for name, b in blocks.items():
+        for p in b.input_ports():
+            if (name, p.name) not in source:
+                problems.append(Problem(specs[name].loc, f"input '{name}.{p.name}' is not connected", name))
+
+    log: list[SignalRef] = []
+    if diagram.log is not None:
+        for ref in diagram.log:
+            msg = port_problem(ref, False, "log entry")
+            if msg and msg != "skip":
+                problems.append(Problem(ref.loc, msg))
+            elif not msg:
+                log.append(ref)
+    for m in diagram.metrics:
+        for ref in (m.signal, m.reference):
+            if ref is None:
+                continue
+            msg = port_problem(ref, False, f"metric '{m.name}'")
+            if msg and msg != "skip":
+                problems.append(Problem(ref.loc or m.loc, msg))
+
+    feedthrough: dict[str, set[tuple[str, str]]] = {}
+    for name, b in blocks.items():
+        declared = b.feedthrough()
+        feedthrough[name] = _derive_feedthrough(b) if declared is None else set(declared)
+
+    graph = nx.DiGraph()
+    for name, b in blocks.items():
+        for p in b.output_ports():
+            graph.add_node((name, "out", p.name))
+        for p in b.input_ports():
+            graph.add_node((name, "in", p.name))
+        for i, o in feedthrough[name]:
+            graph.add_edge((name, "in", i), (name, "out", o))
+    for (db, dp), (sb, sp) in source.items():
+        graph.add_edge((sb, "out", sp), (db, "in", dp))
+
+    order: list[tuple[str, str]] = []
+    try:
+        for node in nx.topological_sort(graph):
+            if node[1] == "out":
+                order.append((node[0], node[2]))
+    except nx.NetworkXUnfeasible:
+        for cycle in _some_cycles(graph):
+            text = " -> ".join(f"{n[0]}.{n[2]}" for n in cycle + [cycle[0]])
+            first = cycle[0][0]
+            problems.append(Problem(specs[first].loc,
+                                    f"algebraic loop: {text}. Every block on it passes its input straight "
+                                    f"to its output; break the loop with a block that has state "
+                                    f"(e.g. a 'unit_delay', a discrete controller without feedthrough, or a plant).",
+                                    first))
+    if problems:
+        raise DiagramError(problems)
+    if diagram.log is None:
+        log = [SignalRef(n, p.name) for n, b in blocks.items() for p in b.output_ports()]
+    else:  # metrics need their signals logged
+        have = {(r.block, r.port, r.index) for r in log}
+        for m in diagram.metrics:
+            for ref in (m.signal, m.reference):
+                if ref is not None and (ref.block, ref.port, None) not in have:
+                    log.append(SignalRef(ref.block, ref.port, None, ref.loc))
+                    have.add((ref.block, ref.port, None))
+    return System(diagram, blocks, source, order, feedthrough, graph, log)
+
+
+def _some_cycles(graph: nx.DiGraph) -> list[list]:
+    """One cycle per strongly connected component that contains a loop, simplest first."""
+    cycles = []
+    for comp in nx.strongly_connected_components(graph):
+        if len(comp) < 2:
+            continue
+        sub = graph.subgraph(comp)
+        cyc = nx.find_cycle(sub)
+        nodes = [e[0] for e in cyc]
+        start = min(range(len(nodes)), key=lambda i: (nodes[i][1] != "out", nodes[i]))
+        nodes = nodes[start:] + nodes[:start]
+        cycles.append([n for n in nodes if n[1] == "out"] or nodes)
+    return cycles
+
+
+def check_initial_state(block: Block) -> None:
+    """Raise ParameterError if the block's initial states do not have the declared sizes."""
+    x0 = np.asarray(block.initial_cstate(), dtype=float).ravel()
+    z0 = np.asarray(block.initial_dstate(), dtype=float).ravel()
+    if x0.size != block.n_cstate:
+        raise ParameterError(f"initial continuous state has {x0.size} elements, expected {block.n_cstate}")
+    if z0.size != block.n_dstate:
+        raise ParameterError(f"initial discrete state has {z0.size} elements, expected {block.n_dstate}")

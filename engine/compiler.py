@@ -1,0 +1,444 @@
+"""From a validated :class:`System` to one step function per base tick.
+
+Time is an integer tick count ``k``; the base tick ``h`` is the greatest common divisor of all
+sample times (and ``simulation.dt`` if given), so t_k = k h exactly in integers. A discrete block
+with sample time Ts = N h has its hits at k = 0, N, 2N, ...
+
+One tick, from t_k to t_{k+1} (the order the engine guarantees)::
+
+    1. outputs at t_k, in the topological order of output ports:
+         continuous block: y = g(t_k, x(t_k), u)
+         discrete block:   at a hit  y = g(z, u(t_k)), held;  otherwise the held value
+       (so a discrete block sees its inputs at that instant, after their producers ran)
+    2. log the outputs at t_k
+    3. discrete updates at hits:  z <- F(z, u(t_k))
+    4. continuous states integrated over [t_k, t_{k+1}] (RK4 with fixed substeps, or CVODES/IDAS)
+       with every discrete output held (exact zero-order hold)
+
+The state vector S = [x (continuous) ; z (discrete) ; held discrete outputs]. Noise is an
+input: ``W[:, k]`` holds the standard-normal draws for tick k, drawn up front from a seeded
+generator (one stream per block, keyed by the block name).
+"""
+from __future__ import annotations
+
+import atexit
+import math
+import os
+import shutil
+import tempfile
+import zlib
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import casadi as ca
+import numpy as np
+
+from .block import Block, Context
+from .build import System, check_initial_state
+from .errors import DiagramError, ParameterError, Problem, SimulationError
+
+
+def _fraction(x: float) -> Fraction:
+    return Fraction(x).limit_denominator(10**9)
+
+
+def base_tick(system: System) -> float:
+    """Greatest common divisor of the sample times (and ``simulation.dt``), in seconds."""
+    sim = system.diagram.sim
+    times = [b.sample_time for b in system.blocks.values() if b.sample_time is not None]
+    if sim.dt is not None:
+        times.append(sim.dt)
+    if not times:
+        raise DiagramError(Problem(sim.loc, "the diagram has no discrete block: give 'simulation.dt' (s), "
+                                            "the interval at which outputs are logged"))
+    fr = [_fraction(t) for t in times]
+    g = fr[0]
+    for f in fr[1:]:
+        g = Fraction(math.gcd(g.numerator * f.denominator, f.numerator * g.denominator),
+                     g.denominator * f.denominator)
+    return float(g)
+
+
+@dataclass
+class Layout:
+    """Where each block's pieces live in the state vector ``S`` and the noise vector ``W``."""
+
+    h: float
+    ticks: dict[str, int]  # discrete block -> ticks per sample
+    x: dict[str, slice] = field(default_factory=dict)
+    z: dict[str, slice] = field(default_factory=dict)
+    held: dict[tuple[str, str], slice] = field(default_factory=dict)
+    w: dict[str, slice] = field(default_factory=dict)
+    n_x: int = 0
+    n_z: int = 0
+    n_held: int = 0
+    n_w: int = 0
+    log: list = field(default_factory=list)  # [(SignalRef, slice in log vector)]
+    n_log: int = 0
+    names: list = field(default_factory=list)  # S element -> (block, description)
+
+    @property
+    def n_state(self) -> int:
+        return self.n_x + self.n_z + self.n_held
+
+
+def make_layout(system: System) -> Layout:
+    h = base_tick(system)
+    ticks = {}
+    problems = []
+    for name, b in system.blocks.items():
+        if b.sample_time is not None:
+            n = b.sample_time / h
+            if abs(n - round(n)) > 1e-6 * max(1.0, n):
+                problems.append(Problem(system.diagram.block(name).loc,
+                                        f"sample time {b.sample_time} is not a multiple of the base tick {h}", name))
+            ticks[name] = max(1, int(round(n)))
+        elif b.n_noise:
+            problems.append(Problem(system.diagram.block(name).loc,
+                                    "a block that draws noise must have a sample_time", name))
+    if problems:
+        raise DiagramError(problems)
+    lay = Layout(h, ticks)
+    names_x, names_z, names_h = [], [], []
+    for name, b in system.blocks.items():
+        try:
+            check_initial_state(b)
+        except ParameterError as exc:
+            raise DiagramError(Problem(system.diagram.block(name).loc, str(exc), name)) from None
+        sn = b.state_names()
+        if b.n_cstate:
+            lay.x[name] = slice(lay.n_x, lay.n_x + b.n_cstate)
+            lay.n_x += b.n_cstate
+            names_x += [(name, sn[i] if i < len(sn) else f"x[{i}]") for i in range(b.n_cstate)]
+        if b.n_dstate:
+            lay.z[name] = slice(lay.n_z, lay.n_z + b.n_dstate)
+            lay.n_z += b.n_dstate
+            names_z += [(name, sn[b.n_cstate + i] if b.n_cstate + i < len(sn) else f"z[{i}]")
+                        for i in range(b.n_dstate)]
+        if b.n_noise:
+            lay.w[name] = slice(lay.n_w, lay.n_w + b.n_noise)
+            lay.n_w += b.n_noise
+        if b.sample_time is not None:
+            for p in b.output_ports():
+                lay.held[(name, p.name)] = slice(lay.n_held, lay.n_held + p.size)
+                lay.n_held += p.size
+                names_h += [(name, f"{p.name}[{i}] (held output)") for i in range(p.size)]
+    # Absolute offsets in S.
+    lay.z = {k: slice(s.start + lay.n_x, s.stop + lay.n_x) for k, s in lay.z.items()}
+    off = lay.n_x + lay.n_z
+    lay.held = {k: slice(s.start + off, s.stop + off) for k, s in lay.held.items()}
+    lay.names = names_x + names_z + names_h
+    n = 0
+    for ref in system.log:
+        size = 1 if ref.index is not None else system.out_size(ref.block, ref.port)
+        lay.log.append((ref, slice(n, n + size)))
+        n += size
+    lay.n_log = n
+    return lay
+
+
+def initial_state(system: System, lay: Layout) -> np.ndarray:
+    s = np.zeros(lay.n_state)
+    for name, b in system.blocks.items():
+        if name in lay.x:
+            s[lay.x[name]] = np.asarray(b.initial_cstate(), dtype=float).ravel()
+        if name in lay.z:
+            s[lay.z[name]] = np.asarray(b.initial_dstate(), dtype=float).ravel()
+    return s
+
+
+def draw_noise(system: System, lay: Layout, n_ticks: int, seed: int) -> np.ndarray:
+    """Standard-normal draws, shape (n_w, n_ticks): one reproducible stream per block."""
+    w = np.zeros((lay.n_w, n_ticks))
+    for name, sl in lay.w.items():
+        rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(name.encode())]))
+        w[sl, :] = rng.standard_normal((sl.stop - sl.start, n_ticks))
+    return w
+
+
+class _Algebra:
+    """How one tick is evaluated: symbolically (CasADi SX) or numerically (interpreted path)."""
+
+    symbolic = True
+
+    def hit(self, k, n):
+        return True if n == 1 else (ca.fmod(k, n) == 0)
+
+    def where(self, cond, a, b):
+        if cond is True:
+            return a
+        if cond is False:
+            return b
+        return ca.if_else(cond, a, b)
+
+    def zeros(self, n):
+        return ca.DM.zeros(n, 1)
+
+    def concat(self, parts):
+        return ca.vertcat(*parts) if parts else ca.DM.zeros(0, 1)
+
+    def outputs(self, block: Block, ctx: Context) -> dict:
+        return block.outputs(ctx)
+
+    def update(self, block: Block, ctx: Context):
+        return block.update(ctx)
+
+    def derivatives(self, block: Block, ctx: Context):
+        return block.derivatives(ctx)
+
+
+class _NumericAlgebra(_Algebra):
+    """Numeric evaluation with per-block compiled CasADi functions; Python blocks called directly."""
+
+    symbolic = False
+
+    def __init__(self, system: System):
+        self.fns = {}
+        for name, b in system.blocks.items():
+            if b.SYMBOLIC:
+                self.fns[name] = _block_functions(b)
+
+    def hit(self, k, n):
+        return int(round(float(k))) % n == 0
+
+    def where(self, cond, a, b):
+        return a if cond else b
+
+    def zeros(self, n):
+        return np.zeros(n)
+
+    def concat(self, parts):
+        return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts]) if parts else np.zeros(0)
+
+    def _args(self, block, ctx):
+        u = [np.asarray(ctx.u.get(p.name, np.zeros(p.size)), dtype=float).ravel() for p in block.input_ports()]
+        return [float(ctx.t), float(ctx.k), ctx.x, ctx.z, ctx.w, *u]
+
+    def outputs(self, block, ctx):
+        if not block.SYMBOLIC:
+            out = block.outputs(ctx)
+            return {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
+        fn_out, _, _ = self.fns[block.name]
+        res = fn_out(*self._args(block, ctx))
+        res = res if isinstance(res, (list, tuple)) else [res]
+        return {p.name: np.asarray(r, dtype=float).ravel() for p, r in zip(block.output_ports(), res)}
+
+    def update(self, block, ctx):
+        if not block.SYMBOLIC:
+            return np.asarray(block.update(ctx), dtype=float).ravel()
+        return np.asarray(self.fns[block.name][1](*self._args(block, ctx)), dtype=float).ravel()
+
+
+def _block_functions(block: Block):
+    t, k = ca.SX.sym("t"), ca.SX.sym("k")
+    x, z, w = ca.SX.sym("x", block.n_cstate), ca.SX.sym("z", block.n_dstate), ca.SX.sym("w", block.n_noise)
+    u = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
+    ctx = Context(t, k, x, z, u, w, block.sample_time)
+    args = [t, k, x, z, w, *u.values()]
+    outs = block.outputs(ctx)
+    fo = ca.Function(f"{block.name}_out", args, [ca.SX(outs[p.name]) for p in block.output_ports()])
+    fu = ca.Function(f"{block.name}_upd", args, [ca.SX(block.update(ctx))]) if block.n_dstate else None
+    return fo, fu, None
+
+
+class TickBuilder:
+    """Evaluates one tick of a system with a given algebra (see the module docstring)."""
+
+    def __init__(self, system: System, lay: Layout, alg: _Algebra, solver: str, max_step: float | None):
+        self.sys, self.lay, self.alg = system, lay, alg
+        self.solver = solver
+        self.substeps = max(1, int(math.ceil(lay.h / max_step - 1e-9))) if max_step else 1
+        self.continuous = [n for n, b in system.blocks.items() if b.sample_time is None]
+        self.flow = self._flow_function() if lay.n_x else None
+
+    # -- helpers shared by the tick and the continuous right-hand side ------------
+    def _inputs(self, name: str, vals: dict) -> dict:
+        out = {}
+        for p in self.sys.blocks[name].input_ports():
+            src = self.sys.source[(name, p.name)]
+            if src in vals:
+                out[p.name] = vals[src]
+        return out
+
+    def _ctx(self, name, t, k, S, W, u):
+        b = self.sys.blocks[name]
+        lay = self.lay
+        x = S[lay.x[name]] if name in lay.x else self.alg.zeros(0)
+        z = S[lay.z[name]] if name in lay.z else self.alg.zeros(0)
+        w = W[lay.w[name]] if (name in lay.w and W is not None) else self.alg.zeros(b.n_noise)
+        return Context(t, k, x, z, u, w, b.sample_time)
+
+    def _port(self, name, port, t, k, S, W, vals, cache):
+        """Value of one output port; evaluates the block once when all its inputs are known."""
+        if name in cache:
+            return cache[name][port]
+        b = self.sys.blocks[name]
+        u = self._inputs(name, vals)
+        complete = len(u) == len(b.input_ports())
+        if not complete and b.SYMBOLIC:
+            u = {p.name: u.get(p.name, self.alg.zeros(p.size)) for p in b.input_ports()}
+        outs = self.alg.outputs(b, self._ctx(name, t, k, S, W, u))
+        if complete or not b.SYMBOLIC:
+            cache[name] = outs
+        return outs[port]
+
+    def _continuous_rhs(self, t, x, S_held):
+        """xdot of all continuous states at time t, discrete outputs held (symbolic)."""
+        vals = {key: S_held[sl] for key, sl in self.lay.held.items()}
+        S = S_held
+        S = ca.vertcat(x, S[self.lay.n_x:])
+        cache = {}
+        for name, port in self.sys.order:
+            if self.sys.blocks[name].sample_time is None:
+                vals[(name, port)] = self._port(name, port, t, t / self.lay.h, S, None, vals, cache)
+        parts = []
+        for name in self.continuous:
+            b = self.sys.blocks[name]
+            if b.n_cstate:
+                u = self._inputs(name, vals)
+                u = {p.name: u.get(p.name, ca.DM.zeros(p.size)) for p in b.input_ports()}
+                xd = ca.SX(b.derivatives(self._ctx(name, t, t / self.lay.h, S, None, u)))
+                if xd.shape != (b.n_cstate, 1):
+                    raise SimulationError(f"block '{name}': derivatives have shape {xd.shape}, "
+                                          f"expected ({b.n_cstate}, 1)")
+                parts.append(xd)
+        return ca.vertcat(*parts)
+
+    def _flow_function(self) -> ca.Function:
+        """flow(t_k, S_after_update) -> x(t_{k+1}): integrate continuous states over one tick."""
+        lay = self.lay
+        S = ca.SX.sym("S", lay.n_state)
+        tk = ca.SX.sym("tk")
+        x0 = S[:lay.n_x]
+        rest = S[lay.n_x:]
+        if self.solver == "rk4":
+            dt = lay.h / self.substeps
+            xs = ca.SX.sym("xs", lay.n_x)
+            ts = ca.SX.sym("ts")
+            f = ca.Function("rhs", [ts, xs, S], [self._continuous_rhs(ts, xs, ca.vertcat(xs, rest))])
+            x = x0
+            for i in range(self.substeps):
+                t = tk + i * dt
+                k1 = f(t, x, S)
+                k2 = f(t + dt / 2, x + dt / 2 * k1, S)
+                k3 = f(t + dt / 2, x + dt / 2 * k2, S)
+                k4 = f(t + dt, x + dt * k3, S)
+                x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return ca.Function("flow", [tk, S], [x], {"cse": True})
+        tau = ca.SX.sym("tau")
+        xs = ca.SX.sym("xs", lay.n_x)
+        p = ca.vertcat(tk, rest)
+        ode = self._continuous_rhs(tk + tau, xs, ca.vertcat(xs, rest))
+        integ = ca.integrator("flow_int", self.solver if self.solver == "cvodes" else "idas",
+                              {"x": xs, "p": p, "t": tau, "ode": ode}, 0.0, lay.h,
+                              {"abstol": 1e-10, "reltol": 1e-10})
+        Sm = ca.MX.sym("S", lay.n_state)
+        tkm = ca.MX.sym("tk")
+        xf = integ(x0=Sm[:lay.n_x], p=ca.vertcat(tkm, Sm[lay.n_x:]))["xf"]
+        return ca.Function("flow", [tkm, Sm], [xf])
+
+    # -- one tick ------------------------------------------------------------------
+    def outputs_at(self, S, k, W):
+        """Step 1: every output port's value at t_k, and each discrete block's hit flag."""
+        t = k * self.lay.h
+        vals, cache, hits = {}, {}, {}
+        for name, n in self.lay.ticks.items():
+            hits[name] = self.alg.hit(k, n)
+        for name, port in self.sys.order:
+            b = self.sys.blocks[name]
+            if b.sample_time is None:
+                vals[(name, port)] = self._port(name, port, t, k, S, W, vals, cache)
+            else:
+                held = S[self.lay.held[(name, port)]]
+                hit = hits[name]
+                if hit is False:
+                    vals[(name, port)] = held
+                else:
+                    vals[(name, port)] = self.alg.where(hit, self._port(name, port, t, k, S, W, vals, cache), held)
+        return vals, hits
+
+    def log_vector(self, vals):
+        parts = []
+        for ref, _ in self.lay.log:
+            v = vals[(ref.block, ref.port)]
+            parts.append(v[ref.index] if ref.index is not None else v)
+        return self.alg.concat(parts)
+
+    def updates(self, S, k, W, vals, hits):
+        """Step 3: the discrete part of the next state: [z_next ; held_next]."""
+        t = k * self.lay.h
+        z_parts = []
+        for name in self.lay.z:
+            b = self.sys.blocks[name]
+            z = S[self.lay.z[name]]
+            if hits[name] is False:
+                z_parts.append(z)
+                continue
+            u = self._inputs(name, vals)
+            znew = self.alg.update(b, self._ctx(name, t, k, S, W, u))
+            if self.alg.symbolic:
+                znew = ca.SX(znew)
+                if znew.shape != (b.n_dstate, 1):
+                    raise SimulationError(f"block '{name}': update returns shape {znew.shape}, "
+                                          f"expected ({b.n_dstate}, 1)")
+            z_parts.append(self.alg.where(hits[name], znew, z))
+        held = [vals[key] for key in self.lay.held]
+        return z_parts, held
+
+    def symbolic_tick(self) -> ca.Function:
+        """tick(S, k, W) -> (S_next, log(t_k)) as one CasADi function."""
+        lay = self.lay
+        S = ca.SX.sym("S", lay.n_state)
+        k = ca.SX.sym("k")
+        W = ca.SX.sym("W", lay.n_w)
+        vals, hits = self.outputs_at(S, k, W)
+        log = self.log_vector(vals)
+        z_parts, held = self.updates(S, k, W, vals, hits)
+        disc = ca.vertcat(*z_parts, *held) if (z_parts or held) else ca.SX.zeros(0, 1)
+        if not lay.n_x:
+            return ca.Function("tick", [S, k, W], [disc, log], {"cse": True})
+        if self.solver == "rk4":
+            x_next = self.flow(k * lay.h, ca.vertcat(S[:lay.n_x], disc))
+            return ca.Function("tick", [S, k, W], [ca.vertcat(x_next, disc), log], {"cse": True})
+        pre = ca.Function("pre", [S, k, W], [disc, log], {"cse": True})
+        Sm, km, Wm = ca.MX.sym("S", lay.n_state), ca.MX.sym("k"), ca.MX.sym("W", lay.n_w)
+        d, lg = pre(Sm, km, Wm)
+        x_next = self.flow(km * lay.h, ca.vertcat(Sm[:lay.n_x], d))
+        return ca.Function("tick", [Sm, km, Wm], [ca.vertcat(x_next, d), lg])
+
+    def numeric_tick(self, S: np.ndarray, k: int, W: np.ndarray):
+        """The same tick evaluated numerically (interpreted path); returns (S_next, log)."""
+        vals, hits = self.outputs_at(S, k, W)
+        log = self.log_vector(vals)
+        z_parts, held = self.updates(S, k, W, vals, hits)
+        disc = self.alg.concat(z_parts + held)
+        if self.lay.n_x:
+            x_next = np.asarray(self.flow(k * self.lay.h, np.concatenate([S[:self.lay.n_x], disc])),
+                                dtype=float).ravel()
+            return np.concatenate([x_next, disc]), log
+        return disc, log
+
+
+def have_c_compiler() -> bool:
+    return shutil.which(os.environ.get("CC", "gcc")) is not None or shutil.which("cc") is not None
+
+
+def jit_function(fn: ca.Function, name: str) -> ca.Function:
+    """JIT-compile an SX function to C with the system compiler (raises on failure)."""
+    tmp = _jit_dir()
+    sx_in = fn.sx_in()
+    return ca.Function(name, sx_in, fn.call(sx_in), {
+        "jit": True, "compiler": "shell", "jit_temp_suffix": True,
+        "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep, "verbose": False},
+    })
+
+
+_JIT_DIR: list[str] = []
+
+
+def _jit_dir() -> str:
+    """One private folder per process for JIT objects; CasADi removes its files, we remove the folder."""
+    if not _JIT_DIR:
+        _JIT_DIR.append(tempfile.mkdtemp(prefix="coordsim-jit-"))
+        atexit.register(shutil.rmtree, _JIT_DIR[0], True)
+    return _JIT_DIR[0]

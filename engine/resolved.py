@@ -1,0 +1,55 @@
+"""The diagram as it was run (flattened, overrides applied), as YAML, with the versions used."""
+from __future__ import annotations
+
+import numpy as np
+import yaml
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    return v
+
+
+def diagram_dict(d) -> dict:
+    out = {"name": d.name}
+    if d.description:
+        out["description"] = d.description
+    if d.sim is not None:
+        s = d.sim
+        out["simulation"] = {k: getattr(s, k) for k in ("duration", "dt", "solver", "max_step", "seed",
+                                                        "divergence_bound", "jit", "chunk")
+                             if getattr(s, k) is not None}
+    blocks = {}
+    for b in d.blocks:
+        body = {"type": b.type}
+        if b.sample_time is not None:
+            body["sample_time"] = b.sample_time
+        body.update(_plain(b.params))
+        blocks[b.name] = body
+    out["blocks"] = blocks
+    out["connections"] = [str(c) for c in d.connections]
+    if d.log is not None:
+        out["log"] = [str(r) for r in d.log]
+    if d.metrics:
+        out["metrics"] = [{"name": m.name, "kind": m.kind, "signal": str(m.signal),
+                           **({"reference": str(m.reference)} if m.reference else {}),
+                           "windows": [list(w) for w in m.windows if w != (None, None)] or None,
+                           "unit": m.unit} for m in d.metrics]
+        for m in out["metrics"]:
+            if m["windows"] is None:
+                del m["windows"]
+    return out
+
+
+def resolved_yaml(d, versions: dict | None = None) -> str:
+    head = f"# resolved from {d.path}\n"
+    if versions:
+        head += "# versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + "\n"
+    return head + yaml.safe_dump(diagram_dict(d), sort_keys=False, default_flow_style=None, width=100)

@@ -1,0 +1,127 @@
+"""Run results: logged signals on the tick grid, metrics, run information, and how they are written.
+
+A results folder holds ``signals.csv`` and ``signals.npz`` (time ``t`` in s and one column per
+logged signal element), ``metrics.json``, ``run.json`` (paths, timings, status, versions),
+``diagram.resolved.yaml`` (the diagram as run, overrides applied) and ``signals.png``.
+"""
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+def versions() -> dict:
+    import casadi
+    import control
+    import networkx
+    import scipy
+    import yaml
+    from .. import __version__
+    return {"coordsim": __version__, "python": platform.python_version(), "casadi": casadi.__version__,
+            "numpy": np.__version__, "scipy": scipy.__version__, "networkx": networkx.__version__,
+            "control": control.__version__, "pyyaml": yaml.__version__}
+
+
+@dataclass
+class Results:
+    """Signals sampled at every base tick t_k = k h (outputs at t_k, before the updates of t_k).
+
+    ``signals[name]`` has shape (n_ticks, size); names are ``block.port`` or ``block.port[i]``.
+    """
+
+    t: np.ndarray
+    signals: dict
+    info: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+    diagram: object = None
+    final_state: np.ndarray | None = None
+
+    @classmethod
+    def from_logs(cls, system, lay, logs, info, final_state=None) -> "Results":
+        n = logs.shape[1]
+        t = np.arange(n) * lay.h
+        signals = {}
+        for ref, sl in lay.log:
+            signals[str(ref)] = logs[sl, :].T.copy()
+        return cls(t, signals, dict(info), {}, system.diagram, final_state)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """A signal by name; ``block.port[i]`` selects one element of a logged vector port."""
+        if name in self.signals:
+            return self.signals[name]
+        if name.endswith("]") and "[" in name:
+            base, idx = name[:-1].split("[", 1)
+            if base in self.signals:
+                return self.signals[base][:, int(idx)][:, None]
+        raise KeyError(f"signal '{name}' was not logged; logged: {', '.join(self.signals)}")
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        names, cols = ["t"], [self.t[:, None]]
+        for name, arr in self.signals.items():
+            if arr.shape[1] == 1:
+                names.append(name)
+            else:
+                names += [f"{name}[{i}]" for i in range(arr.shape[1])]
+            cols.append(arr)
+        return names, np.hstack(cols) if cols else np.zeros((0, 0))
+
+    def write(self, folder: str | Path, plot: bool = True) -> Path:
+        """Write the results folder (see the module docstring) and return its path."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        names, data = self.columns()
+        np.savetxt(folder / "signals.csv", data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+        np.savez_compressed(folder / "signals.npz", t=self.t, **self.signals)
+        (folder / "metrics.json").write_text(json.dumps(_jsonable(self.metrics), indent=2) + "\n")
+        run = {**_jsonable(self.info), "versions": versions()}
+        if self.diagram is not None:
+            run["diagram"] = self.diagram.path
+        (folder / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+        if self.diagram is not None:
+            from .resolved import resolved_yaml
+            (folder / "diagram.resolved.yaml").write_text(resolved_yaml(self.diagram, run["versions"]))
+        if plot and self.signals:
+            self.plot(folder / "signals.png")
+        return folder
+
+    def plot(self, path: str | Path, max_panels: int = 8) -> None:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        names = list(self.signals)[:max_panels]
+        fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.9 * len(names) + 0.6), sharex=True, squeeze=False)
+        for ax, name in zip(axes[:, 0], names):
+            arr = self.signals[name]
+            step = arr.shape[0] > 1 and arr.shape[0] < 2000
+            for i in range(arr.shape[1]):
+                label = name if arr.shape[1] == 1 else f"{name}[{i}]"
+                if step:
+                    ax.step(self.t, arr[:, i], where="post", label=label, lw=1)
+                else:
+                    ax.plot(self.t, arr[:, i], label=label, lw=1)
+            ax.legend(loc="upper right", fontsize=7)
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("t [s]")
+        title = getattr(self.diagram, "name", "")
+        fig.suptitle(title + ("" if len(self.signals) <= max_panels else f" (first {max_panels} signals)"), fontsize=9)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return str(obj)
+    return obj

@@ -1,0 +1,218 @@
+"""Running a system: the compiled path (one CasADi tick function advanced by ``mapaccum``, JIT
+to C when a compiler is present) and the interpreted path (for plain-Python blocks).
+
+The horizon is advanced in chunks of ticks; after each chunk the engine checks every logged
+signal and state for NaN/Inf or a value beyond ``simulation.divergence_bound`` and stops at the
+first bad tick with a :class:`DivergenceError` naming the time, block and signal. The results
+up to that tick travel with the error.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .build import System, build_system
+from .compiler import (Layout, TickBuilder, _Algebra, _NumericAlgebra, draw_noise, have_c_compiler,
+                       initial_state, jit_function, make_layout)
+from .diagram import Diagram, load_diagram
+from .errors import DivergenceError, SimulationError
+from .results import Results
+
+
+@dataclass
+class CompiledSystem:
+    """A system compiled once; :meth:`run` may be called many times (e.g. with other seeds)."""
+
+    system: System
+    layout: Layout
+    tick: ca.Function | None  # symbolic tick (compiled path) or None (interpreted)
+    builder: TickBuilder
+    path: str  # "jit", "vm" or "interpreted"
+    compile_time: float
+    notes: list = field(default_factory=list)
+    _chunks: dict = field(default_factory=dict)
+
+    @property
+    def n_ticks(self) -> int:
+        sim = self.system.diagram.sim
+        return int(math.floor(sim.duration / self.layout.h + 1e-9)) + 1
+
+    def chunk_size(self) -> int:
+        sim = self.system.diagram.sim
+        if sim.chunk:
+            return min(sim.chunk, self.n_ticks)
+        per = max(100, min(20000, int(2e6 / max(1, self.layout.n_state + self.layout.n_log))))
+        return min(per, self.n_ticks)
+
+    def _chunk_fn(self, m: int) -> ca.Function:
+        if m not in self._chunks:
+            self._chunks[m] = self.tick.mapaccum("chunk", m, [0], [0])
+        return self._chunks[m]
+
+    def run(self, seed: int | None = None, progress: bool | None = None,
+            initial: np.ndarray | None = None) -> Results:
+        """Simulate the whole horizon; raise :class:`DivergenceError` (with partial results) on divergence."""
+        sys_, lay = self.system, self.layout
+        sim = sys_.diagram.sim
+        seed = sim.seed if seed is None else seed
+        n = self.n_ticks
+        S = initial_state(sys_, lay) if initial is None else np.asarray(initial, dtype=float)
+        W = draw_noise(sys_, lay, n, seed)
+        logs = np.empty((lay.n_log, n))
+        bar = _progress(n, progress, sys_.diagram.name)
+        t0 = time.perf_counter()
+        done = 0
+        failure = None
+        if self.path == "interpreted":
+            for b in sys_.blocks.values():
+                b.start(0.0)
+        try:
+            m = self.chunk_size()
+            while done < n:
+                if self.path == "interpreted":
+                    states = np.empty((lay.n_state, min(m, n - done)))
+                    for j in range(states.shape[1]):
+                        k = done + j
+                        S_next, lg = self.builder.numeric_tick(S, k, W[:, k])
+                        logs[:, k] = lg
+                        states[:, j] = S_next
+                        S = S_next
+                        if not (np.all(np.isfinite(lg)) and np.all(np.isfinite(S_next))):
+                            states = states[:, :j + 1]
+                            break
+                    count = states.shape[1]
+                    chunk_logs = logs[:, done:done + count]
+                else:
+                    count = min(m, n - done)
+                    ks = np.arange(done, done + m, dtype=float)
+                    w = np.zeros((lay.n_w, m))
+                    w[:, :count] = W[:, done:done + count]
+                    out_S, out_log = self._chunk_fn(m)(S, ks.reshape(1, -1), w)
+                    states = np.asarray(out_S, dtype=float).reshape(lay.n_state, m)[:, :count]
+                    chunk_logs = np.asarray(out_log, dtype=float).reshape(lay.n_log, m)[:, :count]
+                    logs[:, done:done + count] = chunk_logs
+                    S = states[:, -1].copy()
+                failure = self._check(chunk_logs, states, done, sim.divergence_bound)
+                if failure is not None:
+                    break
+                done += count
+                if bar is not None:
+                    bar.update(count)
+        finally:
+            if bar is not None:
+                bar.close()
+            if self.path == "interpreted":
+                for b in sys_.blocks.values():
+                    b.stop()
+        wall = time.perf_counter() - t0
+        info = {"path": self.path, "compile_time_s": self.compile_time, "run_time_s": wall,
+                "base_tick_s": lay.h, "ticks": n, "seed": seed, "notes": list(self.notes),
+                "substeps": self.builder.substeps, "solver": sim.solver}
+        if failure is not None:
+            k_bad, block, signal, value = failure
+            res = Results.from_logs(sys_, lay, logs[:, :k_bad], info, final_state=None)
+            res.info["status"] = "diverged"
+            err = DivergenceError(k_bad * lay.h, block, signal, value, results=res)
+            res.info["error"] = str(err)
+            raise err
+        info["status"] = "ok"
+        return Results.from_logs(sys_, lay, logs, info, final_state=S)
+
+    def _check(self, logs, states, k0, bound):
+        """First bad (tick, block, signal, value) in this chunk, or None."""
+        lay = self.layout
+        best = None
+        bad_log = ~np.isfinite(logs) | (np.abs(logs) > bound)
+        if bad_log.any():
+            rows, cols = np.nonzero(bad_log)
+            j = int(cols.min())
+            row = int(rows[cols == j].min())
+            for ref, sl in lay.log:
+                if sl.start <= row < sl.stop:
+                    elem = "" if (sl.stop - sl.start == 1 and ref.index is None) else f"[{row - sl.start}]"
+                    best = (k0 + j, ref.block, f"{ref.port}{elem}" if ref.index is None else f"{ref.port}[{ref.index}]",
+                            float(logs[row, j]))
+                    break
+        bad_state = ~np.isfinite(states) | (np.abs(states) > bound)
+        if bad_state.any():
+            rows, cols = np.nonzero(bad_state)
+            j = int(cols.min())
+            # state after tick j belongs to time t_{j+1}
+            if best is None or k0 + j + 1 < best[0]:
+                row = int(rows[cols == j].min())
+                block, what = lay.names[row]
+                best = (k0 + j + 1, block, f"state {what}", float(states[row, j]))
+        return best
+
+
+def _progress(n: int, progress: bool | None, name: str):
+    if progress is None:
+        progress = n >= 200_000 and sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=n, unit="tick", desc=name, file=sys.stderr, leave=False, smoothing=0.1)
+
+
+def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
+    """Compile ``system``: symbolic tick, JIT-compiled to C when possible (``jit``: auto/on/off)."""
+    sim = system.diagram.sim
+    jit = jit or sim.jit
+    t0 = time.perf_counter()
+    lay = make_layout(system)
+    notes = []
+    if not system.symbolic:
+        py = [n for n, b in system.blocks.items() if not b.SYMBOLIC]
+        builder = TickBuilder(system, lay, _NumericAlgebra(system), sim.solver, sim.max_step)
+        notes.append(f"interpreted path (slower): plain-Python block(s) {', '.join(py)}")
+        return CompiledSystem(system, lay, None, builder, "interpreted", time.perf_counter() - t0, notes)
+    builder = TickBuilder(system, lay, _Algebra(), sim.solver, sim.max_step)
+    try:
+        tick = builder.symbolic_tick()
+    except SimulationError:
+        raise
+    except Exception as exc:  # a block's equations failed to build symbolically
+        raise SimulationError(f"could not build the step function: {exc}") from exc
+    path = "vm"
+    if jit != "off" and sim.solver == "rk4":
+        if have_c_compiler():
+            try:
+                tick = jit_function(tick, "tick")
+                path = "jit"
+            except Exception as exc:  # compiler present but failed: fall back, and say so
+                if jit == "on":
+                    raise SimulationError(f"JIT compilation failed: {exc}") from exc
+                warnings.warn(f"JIT compilation failed, using the CasADi VM: {exc}", RuntimeWarning)
+                notes.append("JIT compilation failed; CasADi VM used")
+        elif jit == "on":
+            raise SimulationError("simulation.jit is 'on' but no C compiler (gcc/cc) was found")
+        else:
+            notes.append("no C compiler found; CasADi VM used")
+    return CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes)
+
+
+def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, seed: int | None = None,
+             progress: bool | None = None, jit: str | None = None) -> Results:
+    """Load (if a path), validate, compile and run a diagram; return its :class:`Results`.
+
+    Metrics declared in the diagram are computed and stored in ``results.metrics``.
+    """
+    d = diagram if isinstance(diagram, Diagram) else load_diagram(diagram, overrides)
+    system = build_system(d)
+    compiled = compile_system(system, jit)
+    from .metrics import compute_metrics
+    try:
+        res = compiled.run(seed=seed, progress=progress)
+    except DivergenceError as err:
+        if err.results is not None:
+            err.results.metrics = compute_metrics(d, err.results)
+        raise
+    res.metrics = compute_metrics(d, res)
+    return res

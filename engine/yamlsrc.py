@@ -1,0 +1,94 @@
+"""Safe YAML loading that remembers where every value came from.
+
+:func:`load_marked` parses with a ``yaml.SafeLoader`` subclass (no arbitrary objects) and returns
+plain dicts/lists/scalars; mappings are :class:`MarkedDict` and sequences :class:`MarkedList`,
+which carry the :class:`~coordsim.engine.errors.SourceLocation` of themselves and of each key/item.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from .errors import DiagramError, Problem, SourceLocation
+
+
+class MarkedDict(dict):
+    """A dict with ``loc`` (where the mapping starts) and ``key_locs`` / ``value_locs``."""
+
+    loc: SourceLocation
+    key_locs: dict
+    value_locs: dict
+
+    def loc_of(self, key) -> SourceLocation:
+        return self.key_locs.get(key, self.loc)
+
+    def value_loc(self, key) -> SourceLocation:
+        return self.value_locs.get(key, self.loc_of(key))
+
+
+class MarkedList(list):
+    """A list with ``loc`` and ``item_locs``."""
+
+    loc: SourceLocation
+    item_locs: list
+
+
+def _location(file: str, node: yaml.Node) -> SourceLocation:
+    return SourceLocation(file, node.start_mark.line + 1, node.start_mark.column + 1)
+
+
+def _make_loader(file: str):
+    class _Loader(yaml.SafeLoader):
+        pass
+
+    def construct_mapping(loader, node, deep=False):
+        loader.flatten_mapping(node)
+        out = MarkedDict()
+        out.loc = _location(file, node)
+        out.key_locs, out.value_locs = {}, {}
+        for key_node, value_node in node.value:
+            key = loader.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                raise DiagramError(Problem(_location(file, key_node), "mapping keys must be scalars")) from None
+            if key in out:
+                raise DiagramError(Problem(_location(file, key_node), f"duplicate key '{key}'"))
+            out[key] = loader.construct_object(value_node, deep=True)
+            out.key_locs[key] = _location(file, key_node)
+            out.value_locs[key] = _location(file, value_node)
+        return out
+
+    def construct_sequence(loader, node, deep=False):
+        out = MarkedList(loader.construct_object(child, deep=True) for child in node.value)
+        out.loc = _location(file, node)
+        out.item_locs = [_location(file, child) for child in node.value]
+        return out
+
+    _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+    _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, construct_sequence)
+    return _Loader
+
+
+def load_marked(path: str | Path, text: str | None = None):
+    """Parse the YAML file at ``path`` (or ``text``, reported as ``path``) keeping locations.
+
+    Raises :class:`DiagramError` with the line and column of a syntax error or a missing file.
+    """
+    name = str(path)
+    if text is None:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise DiagramError(Problem(SourceLocation(name), "file not found")) from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise DiagramError(Problem(SourceLocation(name), f"cannot read file: {exc}")) from None
+    try:
+        return yaml.load(text, Loader=_make_loader(name))  # noqa: S506 - SafeLoader subclass
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        loc = SourceLocation(name, mark.line + 1, mark.column + 1) if mark else SourceLocation(name)
+        raise DiagramError(Problem(loc, f"YAML syntax error: {exc.problem or exc}")) from None
+    except yaml.YAMLError as exc:
+        raise DiagramError(Problem(SourceLocation(name), f"YAML error: {exc}")) from None
