@@ -21,11 +21,7 @@ generator (one stream per block, keyed by the block name).
 """
 from __future__ import annotations
 
-import atexit
 import math
-import os
-import shutil
-import tempfile
 import zlib
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -417,28 +413,3 @@ class TickBuilder:
                                 dtype=float).ravel()
             return np.concatenate([x_next, disc]), log
         return disc, log
-
-
-def have_c_compiler() -> bool:
-    return shutil.which(os.environ.get("CC", "gcc")) is not None or shutil.which("cc") is not None
-
-
-def jit_function(fn: ca.Function, name: str) -> ca.Function:
-    """JIT-compile an SX function to C with the system compiler (raises on failure)."""
-    tmp = _jit_dir()
-    sx_in = fn.sx_in()
-    return ca.Function(name, sx_in, fn.call(sx_in), {
-        "jit": True, "compiler": "shell", "jit_temp_suffix": True,
-        "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep, "verbose": False},
-    })
-
-
-_JIT_DIR: list[str] = []
-
-
-def _jit_dir() -> str:
-    """One private folder per process for JIT objects; CasADi removes its files, we remove the folder."""
-    if not _JIT_DIR:
-        _JIT_DIR.append(tempfile.mkdtemp(prefix="coordsim-jit-"))
-        atexit.register(shutil.rmtree, _JIT_DIR[0], True)
-    return _JIT_DIR[0]

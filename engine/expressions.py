@@ -43,7 +43,13 @@ class ExpressionError(CoordsimError, ValueError):
         self.reason = reason
         self.column = column
         where = f", column {column}" if column else ""
-        super().__init__(f"expression '{expression}'{where}: {reason}")
+        shown = _flatten(expression)
+        super().__init__(f"expression '{shown}'{where}: {reason}")
+
+
+def _flatten(text: str) -> str:
+    """The expression on one line, same length, so columns still point at the right place."""
+    return text.replace("\r", " ").replace("\n", " ").replace("\t", " ")
 
 
 def _variadic(op: Callable) -> Callable:
@@ -124,7 +130,7 @@ def parse_expression(text: str, symbols: Mapping[str, Any]) -> Any:
     if not isinstance(text, str):
         raise ExpressionError(str(text), "expected an expression string")
     # One logical line: YAML block scalars may contain newlines; keep columns unchanged.
-    flat = text.replace("\r", " ").replace("\n", " ").replace("\t", " ")
+    flat = _flatten(text)
     body = flat.lstrip()
     lead = len(flat) - len(body)
     if not body.strip():

@@ -19,8 +19,8 @@ import casadi as ca
 import numpy as np
 
 from .build import System, build_system
-from .compiler import (Layout, TickBuilder, _Algebra, _NumericAlgebra, draw_noise, have_c_compiler,
-                       initial_state, jit_function, make_layout)
+from .compiler import Layout, TickBuilder, _Algebra, _NumericAlgebra, draw_noise, initial_state, make_layout
+from .native import NativeTick, build_native, compiler
 from .diagram import Diagram, load_diagram
 from .errors import DivergenceError, SimulationError
 from .results import Results
@@ -32,11 +32,12 @@ class CompiledSystem:
 
     system: System
     layout: Layout
-    tick: ca.Function | None  # symbolic tick (compiled path) or None (interpreted)
+    tick: ca.Function | None  # symbolic tick (compiled paths) or None (interpreted)
     builder: TickBuilder
-    path: str  # "jit", "vm" or "interpreted"
+    path: str  # "native" (C), "vm" (CasADi virtual machine) or "interpreted"
     compile_time: float
     notes: list = field(default_factory=list)
+    native: NativeTick | None = None
     _chunks: dict = field(default_factory=dict)
 
     @property
@@ -49,6 +50,8 @@ class CompiledSystem:
         if sim.chunk:
             return min(sim.chunk, self.n_ticks)
         per = max(100, min(20000, int(2e6 / max(1, self.layout.n_state + self.layout.n_log))))
+        if self.path == "vm":  # building mapaccum costs time proportional to its length
+            per = min(per, 500)
         return min(per, self.n_ticks)
 
     def _chunk_fn(self, m: int) -> ca.Function:
@@ -89,6 +92,11 @@ class CompiledSystem:
                             break
                     count = states.shape[1]
                     chunk_logs = logs[:, done:done + count]
+                elif self.path == "native":
+                    count = min(m, n - done)
+                    S_new, chunk_logs, states = self.native.run(S, done, count, W[:, done:done + count])
+                    logs[:, done:done + count] = chunk_logs
+                    S = S_new
                 else:
                     count = min(m, n - done)
                     ks = np.arange(done, done + m, dtype=float)
@@ -180,22 +188,24 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
         raise
     except Exception as exc:  # a block's equations failed to build symbolically
         raise SimulationError(f"could not build the step function: {exc}") from exc
-    path = "vm"
+    path, native = "vm", None
     if jit != "off" and sim.solver == "rk4":
-        if have_c_compiler():
+        if compiler() is not None:
             try:
-                tick = jit_function(tick, "tick")
-                path = "jit"
+                native = build_native(tick)
+                path = "native"
             except Exception as exc:  # compiler present but failed: fall back, and say so
                 if jit == "on":
-                    raise SimulationError(f"JIT compilation failed: {exc}") from exc
-                warnings.warn(f"JIT compilation failed, using the CasADi VM: {exc}", RuntimeWarning)
-                notes.append("JIT compilation failed; CasADi VM used")
+                    raise SimulationError(f"compilation to C failed: {exc}") from exc
+                warnings.warn(f"compilation to C failed, using the CasADi VM: {exc}", RuntimeWarning)
+                notes.append("compilation to C failed; CasADi VM used")
         elif jit == "on":
             raise SimulationError("simulation.jit is 'on' but no C compiler (gcc/cc) was found")
         else:
-            notes.append("no C compiler found; CasADi VM used")
-    return CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes)
+            notes.append("no C compiler found; CasADi VM used (slower)")
+    elif jit != "off":
+        notes.append(f"solver {sim.solver} runs on the CasADi VM")
+    return CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes, native)
 
 
 def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, seed: int | None = None,
