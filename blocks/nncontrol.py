@@ -172,12 +172,15 @@ class NNController(Block):
     the hit counter modulo ``update_every`` (only when > 1), d stored activations (newest
     first). Initial weights: Uniform(-init_spread, init_spread) from
     ``numpy.random.default_rng(seed)``.
+
+    The seed gives no learning gains, initial weights or input ranges; the defaults are ours
+    (gains 0.003: on the boiler 0.003-0.01 tracks, >= 0.03 hunts, >= 0.1 acts bang-bang).
     """
 
     TYPE = "nn_controller"
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("direction", "matrix", [[1.0]],
+        Param("direction", "matrix", ((1.0,),),
               doc="direction matrix D(G) = sign(dy/du), m x n (Def. 2/3); -1 for a negative-responded SISO plant"),
         Param("u_min", "vector", doc="actuator range lower end U_min (one value or n)"),
         Param("u_max", "vector", doc="actuator range upper end U_max (one value or n)"),
@@ -197,9 +200,9 @@ class NNController(Block):
         Param("train_delay", "int", 0, doc="pair e(k) with the activations of hit k - d (0: the seed)", minimum=0),
         Param("seed", "int", 0, doc="seed of numpy.random.default_rng for the initial weights"),
         Param("init_spread", "float", 0.5, doc="initial weights ~ Uniform(-spread, spread)", minimum=0.0),
-        Param("yd_range", "matrix", [[0.0, 1.0]], shape=(None, 2), doc=_RANGE_DOC),
-        Param("y_range", "matrix", [[0.0, 1.0]], shape=(None, 2), doc=_RANGE_DOC),
-        Param("e_range", "matrix", [[0.0, 1.0]], shape=(None, 2), doc=_RANGE_DOC),
+        Param("yd_range", "matrix", ((0.0, 1.0),), shape=(None, 2), doc=_RANGE_DOC),
+        Param("y_range", "matrix", ((0.0, 1.0),), shape=(None, 2), doc=_RANGE_DOC),
+        Param("e_range", "matrix", ((0.0, 1.0),), shape=(None, 2), doc=_RANGE_DOC),
         Param("y_unit", "str", "", doc="unit of yd and y"),
         Param("u_unit", "str", "", doc="unit of u"),
     )
@@ -232,7 +235,6 @@ class NNController(Block):
         self.has_counter = p["update_every"] > 1
         d = p["train_delay"]
         # state layout offsets
-        self.o_net = 0
         self.o_yd = self.net.size
         self.o_y = self.o_yd + self.m * self.hist_yd
         self.o_cnt = self.o_y + self.m * self.hist_y

@@ -195,12 +195,10 @@ class Ode(Block):
             raise ParameterError(
                 f"parameter 'x0' expects {self.n_cstate} numbers (one per state), got {self.x0.size}", "x0")
 
+        # Inlined when called on SX; fixed names since block and user names need not be C identifiers.
         args = [t, x, *u.values()]
-        names = ["time", "state", *[f"in_{n}" for n in u]]  # prefixed: user names may be t or x
-        self._rhs = ca.Function(f"{self.name}_rhs", args, [_column(f)], names, ["xdot"])
-        ports = list(self.output_sizes)
-        self._out = ca.Function(f"{self.name}_outputs", args, [_column(out_exprs[k]) for k in ports],
-                                names, [f"out_{k}" for k in ports])
+        self._rhs = ca.Function("ode_rhs", args, [_column(f)])
+        self._out = ca.Function("ode_outputs", args, [_column(out_exprs[k]) for k in self.output_sizes])
 
     @staticmethod
     def _inputs(value: Any, taken: dict[str, str]) -> dict[str, int]:
@@ -295,8 +293,7 @@ class Expression(Block):
                 values[name] = y
                 self.port_info[name] = (len(ex), unit + ("/s", "/s^2")[k] if unit else "")
         ports = list(values)
-        self._f = ca.Function(f"{self.name}_outputs", [t], [values[k] for k in ports], ["time"],
-                              [f"out_{k}" for k in ports])
+        self._f = ca.Function("expression_outputs", [t], [values[k] for k in ports])
 
     def output_ports(self):
         return tuple(Port(n, size, unit) for n, (size, unit) in self.port_info.items())

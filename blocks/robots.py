@@ -123,7 +123,7 @@ def _is_casadi(*args) -> bool:
 
 
 class _Casadi:
-    sin, cos, sqrt, atan2, acos = ca.sin, ca.cos, ca.sqrt, ca.atan2, ca.acos
+    sin, cos, sqrt, atan2 = ca.sin, ca.cos, ca.sqrt, ca.atan2
 
     @staticmethod
     def vec2(v, what):
@@ -162,10 +162,6 @@ class _Casadi:
 
 class _Numpy:
     sin, cos, sqrt, atan2 = np.sin, np.cos, np.sqrt, np.arctan2
-
-    @staticmethod
-    def acos(x):
-        return np.arccos(x)
 
     @staticmethod
     def vec2(v, what):

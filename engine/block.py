@@ -69,6 +69,12 @@ class Param:
     def required(self) -> bool:
         return self.default is REQUIRED
 
+    def default_value(self) -> Any:
+        """The default, coerced like a given value (``None`` stays ``None``: "not given")."""
+        if self.default is None or self.required:
+            return self.default
+        return self.coerce(self.default)
+
     def coerce(self, value: Any) -> Any:
         """Return ``value`` converted to this parameter's kind, or raise :class:`ParameterError`."""
         kind = self.kind
@@ -223,7 +229,7 @@ class Block:
             elif spec.required:
                 raise ParameterError(f"missing required parameter '{spec.name}'", spec.name)
             else:
-                params[spec.name] = spec.default
+                params[spec.name] = spec.default_value()
         unknown = set(raw) - {s.name for s in cls.PARAMS}
         if unknown:
             raise ParameterError(f"unknown parameter '{sorted(unknown)[0]}'", sorted(unknown)[0])

@@ -110,7 +110,7 @@ def instantiate(spec, problems: list) -> Block | None:
                                               f"{', ' + p.doc if p.doc else ''})", spec.name))
             ok = False
         else:
-            params[p.name] = p.default
+            params[p.name] = p.default_value()
     if cls.TIME_DOMAIN == "discrete" and spec.sample_time is None:
         problems.append(Problem(spec.loc, f"block type '{spec.type}' is discrete: give it a 'sample_time' (s)", spec.name))
         ok = False

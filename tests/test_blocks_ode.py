@@ -210,3 +210,12 @@ def test_expression_parameter_errors(raw, param, fragment):
         source(raw)
     assert fragment in str(err.value)
     assert err.value.param == param
+
+
+def test_any_block_and_signal_names_work():
+    b = REGISTRY["ode"].from_params("robot-1 plant", {"states": ["a__b"], "inputs": ["x"], "rhs": ["x"],
+                                                      "outputs": {"t_out": "a__b + x"}})
+    np.testing.assert_allclose(np1(b.derivatives(ctx_for(ca.DM([0.0]), {"x": ca.DM(2.0)}))), [2.0])
+    s = REGISTRY["expression"].from_params("ref.1", {"outputs": {"x": "t"}, "derivatives": 1})
+    y = evaluate(s, 2.0)
+    assert list(y) == ["x", "x_dot"] and y["x"][0] == 2.0 and y["x_dot"][0] == 1.0

@@ -1,0 +1,123 @@
+"""The escape hatch: a discrete block whose equations are plain Python (numpy) functions.
+
+A diagram that uses one runs on the interpreted path (slower; the run says so).
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..engine.block import Block, Context, Param, Port, register
+from ..engine.errors import ParameterError
+
+
+def load_callable(spec: str, param: str):
+    """``"package.module:function"`` or ``"path/to/file.py:function"`` -> the callable."""
+    if ":" not in spec:
+        raise ParameterError(f"parameter '{param}' must read 'module:function' or 'file.py:function', got '{spec}'", param)
+    mod_name, _, attr = spec.rpartition(":")
+    try:
+        if mod_name.endswith(".py"):
+            path = Path(mod_name).resolve()
+            if not path.is_file():
+                raise ParameterError(f"parameter '{param}': file '{mod_name}' not found", param)
+            key = f"coordsim_user_{abs(hash(str(path)))}"
+            module = sys.modules.get(key)
+            if module is None:
+                spec_ = importlib.util.spec_from_file_location(key, path)
+                module = importlib.util.module_from_spec(spec_)
+                spec_.loader.exec_module(module)
+                sys.modules[key] = module
+        else:
+            module = importlib.import_module(mod_name)
+    except ParameterError:
+        raise
+    except Exception as exc:
+        raise ParameterError(f"parameter '{param}': cannot import '{mod_name}': {exc}", param) from None
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise ParameterError(f"parameter '{param}': '{mod_name}' has no function '{attr}'", param)
+    return fn
+
+
+@register
+class PythonBlock(Block):
+    """A discrete block computed by Python functions (interpreted path).
+
+    ``outputs_fn(t, z, u) -> {port: array}`` gives the outputs at a sample hit from the state
+    ``z`` (1-D array) and the inputs ``u`` (dict of 1-D arrays); ``update_fn(t, z, u) -> z_next``
+    (optional) advances the state. Ports and their sizes are declared by ``inputs`` and
+    ``outputs`` (name -> size); ``feedthrough: false`` declares that no output depends on the
+    inputs at the same instant (then ``outputs_fn`` receives an empty ``u``).
+    """
+
+    TYPE = "python"
+    TIME_DOMAIN = "discrete"
+    SYMBOLIC = False
+    PARAMS = (
+        Param("outputs_fn", "str", doc="'module:function' or 'file.py:function' giving the outputs"),
+        Param("update_fn", "str", None, doc="'module:function' giving the next state (optional)"),
+        Param("inputs", "any", None, doc="mapping input port -> size"),
+        Param("outputs", "any", doc="mapping output port -> size"),
+        Param("state0", "vector", None, doc="initial discrete state"),
+        Param("feedthrough", "bool", True, doc="outputs depend on the inputs at the same instant"),
+    )
+
+    def setup(self):
+        self._ins = self._ports("inputs", self.p["inputs"] or {})
+        self._outs = self._ports("outputs", self.p["outputs"])
+        if not self._outs:
+            raise ParameterError("parameter 'outputs' must declare at least one port", "outputs")
+        self._out_fn = load_callable(self.p["outputs_fn"], "outputs_fn")
+        self._upd_fn = load_callable(self.p["update_fn"], "update_fn") if self.p["update_fn"] else None
+        z0 = self.p["state0"]
+        self._z0 = np.zeros(0) if z0 is None else np.asarray(z0, dtype=float)
+        if self._z0.size and self._upd_fn is None:
+            raise ParameterError("a state needs 'update_fn'", "state0")
+        self.n_dstate = self._z0.size
+
+    @staticmethod
+    def _ports(param, mapping):
+        if not isinstance(mapping, dict) or not all(
+                isinstance(k, str) and isinstance(v, int) and not isinstance(v, bool) and v > 0 for k, v in mapping.items()):
+            raise ParameterError(f"parameter '{param}' must map port names to positive sizes", param)
+        return tuple(Port(k, v) for k, v in mapping.items())
+
+    def input_ports(self):
+        return self._ins
+
+    def output_ports(self):
+        return self._outs
+
+    def feedthrough(self):
+        if not self.p["feedthrough"]:
+            return set()
+        return {(i.name, o.name) for i in self._ins for o in self._outs}
+
+    def initial_dstate(self):
+        return self._z0.copy()
+
+    def outputs(self, ctx: Context):
+        u = ctx.u if self.p["feedthrough"] else {}
+        out = self._out_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(u))
+        res = {}
+        for p in self._outs:
+            if p.name not in out:
+                raise ParameterError(f"outputs_fn returned no value for output '{p.name}'", "outputs_fn")
+            v = np.atleast_1d(np.asarray(out[p.name], dtype=float)).ravel()
+            if v.size != p.size:
+                raise ParameterError(f"outputs_fn returned {v.size} values for '{p.name}', declared {p.size}",
+                                     "outputs_fn")
+            res[p.name] = v
+        return res
+
+    def update(self, ctx: Context):
+        z = np.atleast_1d(np.asarray(self._upd_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(ctx.u)),
+                                     dtype=float)).ravel()
+        if z.size != self.n_dstate:
+            raise ParameterError(f"update_fn returned {z.size} values, the state has {self.n_dstate}", "update_fn")
+        return z

@@ -1,0 +1,240 @@
+"""Sampled-data semantics of the engine, pinned against the mistakes other tools make."""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from coordsim.engine.errors import DivergenceError
+
+LOOP = """
+simulation: {duration: 2.0, max_step: 0.01}
+blocks:
+  ref: {type: step, step_time: 0.0, final: 1.0}
+  ctrl: {type: pid, sample_time: 0.1, kp: 3.0, ki: 1.0}
+  plant: {type: state_space, A: [[-1.0]], B: [[1.0]], C: [[1.0]]}
+connections:
+  - ref.y -> ctrl.r
+  - plant.y -> ctrl.y
+  - ctrl.u -> plant.u
+"""
+
+
+@pytest.mark.parametrize("jit", ["on", "off"])
+def test_first_sample_is_taken_at_t0(run_text, jit):
+    res = run_text(LOOP, jit=jit)
+    u = res["ctrl.u"][:, 0]
+    # e(0) = 1: u(0) = kp*e + ki*Ts*e, and it is held (not zero) over the first period
+    assert u[0] == pytest.approx(3.0 + 1.0 * 0.1 * 1.0)
+    assert res.t[0] == 0.0
+    assert res["plant.y"][10, 0] > 0.0  # the plant moved during the first period
+
+
+def test_discrete_block_sees_inputs_at_the_instant(run_text):
+    res = run_text("""
+        simulation: {duration: 1.0}
+        blocks:
+          s: {type: step, step_time: 0.5, final: 1.0}
+          g: {type: gain, k: 2.0, sample_time: 0.1}
+          ramp: {type: ramp, slope: 1.0}
+          clock: {type: ode, states: [x], rhs: ["1"], x0: [0.0]}
+          sample: {type: gain, k: 1.0, sample_time: 0.1}
+        connections:
+          - s.y -> g.u
+          - clock.x -> sample.u
+        """)
+    t = res.t
+    g = res["g.y"][:, 0]
+    assert np.all(g[t >= 0.5 - 1e-12] == 2.0) and np.all(g[t < 0.5 - 1e-12] == 0.0)
+    # a discrete block sampling a continuous plant sees x(t_k), not x(t_{k-1})
+    np.testing.assert_allclose(res["sample.y"][:, 0], t, atol=1e-12)
+
+
+def test_multirate_hits_and_hold(run_text):
+    res = run_text("""
+        simulation: {duration: 1.0}
+        blocks:
+          r: {type: ramp, slope: 1.0}
+          fast: {type: gain, k: 1.0, sample_time: 0.1}
+          slow: {type: gain, k: 1.0, sample_time: 0.3}
+        connections:
+          - r.y -> fast.u
+          - r.y -> slow.u
+        """)
+    assert res.info["base_tick_s"] == pytest.approx(0.1)
+    slow = res["slow.y"][:, 0]
+    expected = np.floor(res.t / 0.3 + 1e-9) * 0.3
+    np.testing.assert_allclose(slow, expected, atol=1e-12)
+
+
+def test_stable_discrete_loop_stays_stable(run_text):
+    # x(k+1) = 0.5 x(k) + u, u = -0.9 x: closed loop pole -0.4
+    res = run_text("""
+        simulation: {duration: 10.0}
+        blocks:
+          plant: {type: discrete_ss, sample_time: 0.1, A: [[0.5]], B: [[1.0]], C: [[1.0]], x0: [1.0]}
+          k: {type: gain, k: -0.9}
+        connections:
+          - plant.y -> k.u
+          - k.y -> plant.u
+        """)
+    y = res["plant.y"][:, 0]
+    np.testing.assert_allclose(y, (-0.4) ** np.arange(y.size), atol=1e-14)
+
+
+def test_noise_is_seeded_and_per_block(run_text):
+    text = """
+        simulation: {duration: 1.0, seed: 7}
+        blocks:
+          n1: {type: white_noise, sample_time: 0.01, variance: 2.0}
+          n2: {type: white_noise, sample_time: 0.01}
+        connections: []
+        """
+    a = run_text(text)
+    b = run_text(text)
+    c = run_text(text, seed=8)
+    np.testing.assert_array_equal(a["n1.y"], b["n1.y"])
+    assert not np.array_equal(a["n1.y"], c["n1.y"])
+    only = run_text("""
+        simulation: {duration: 1.0, seed: 7}
+        blocks:
+          n1: {type: white_noise, sample_time: 0.01, variance: 2.0}
+        connections: []
+        """)
+    np.testing.assert_array_equal(a["n1.y"], only["n1.y"])  # other blocks do not shift the stream
+    assert np.var(a["n1.y"]) == pytest.approx(2.0, rel=0.3)
+
+
+UNSTABLE = """
+simulation: {duration: 10.0, divergence_bound: 1.0e+6}
+blocks:
+  plant: {type: discrete_ss, sample_time: 0.1, A: [[2.0]], B: [[1.0]], C: [[1.0]], x0: [1.0]}
+  zero: {type: constant, value: 0.0}
+connections:
+  - zero.y -> plant.u
+"""
+
+
+def test_divergence_names_time_block_signal(run_text):
+    with pytest.raises(DivergenceError) as info:
+        run_text(UNSTABLE)
+    err = info.value
+    # 2^k > 1e6 first at k = 20 (output), t = 2.0 s
+    assert err.time == pytest.approx(2.0)
+    assert err.block == "plant"
+    assert "y" in err.signal or "state" in err.signal
+    assert err.results is not None and err.results.t.size == 20
+    np.testing.assert_allclose(err.results["plant.y"][:, 0], 2.0 ** np.arange(20))
+
+
+def test_divergence_from_the_cli_writes_partial_results(write_text, tmp_path):
+    import subprocess
+    path = write_text(UNSTABLE)
+    out = tmp_path / "res"
+    proc = subprocess.run([sys.executable, "-m", "coordsim.cli", "run", str(path), "-o", str(out), "--no-plot"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr
+    assert "diverged at t = 2 s" in proc.stderr and "'plant'" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    run = json.loads((out / "run.json").read_text())
+    assert run["status"] == "diverged"
+    assert (out / "signals.csv").read_text().count("\n") == 21  # header + 20 rows
+
+
+def test_compiled_and_interpreted_paths_agree(run_text, tmp_path):
+    mod = tmp_path / "userblock.py"
+    mod.write_text("import numpy as np\n"
+                   "def out(t, z, u):\n    return {'y': 3.0 * u['u'] + z}\n"
+                   "def upd(t, z, u):\n    return 0.5 * z + u['u']\n")
+    native = """
+        simulation: {duration: 2.0, max_step: 0.01}
+        blocks:
+          ref: {type: sine, amplitude: 1.0, frequency: 0.5}
+          ctrl: {type: discrete_ss, sample_time: 0.1, A: [[0.5]], B: [[1.0]], C: [[1.0]], D: [[3.0]]}
+          plant: {type: state_space, A: [[-1.0]], B: [[1.0]], C: [[1.0]]}
+          err: {type: sum, signs: "+-"}
+        connections:
+          - ref.y -> err.u1
+          - plant.y -> err.u2
+          - err.y -> ctrl.u
+          - ctrl.y -> plant.u
+        """
+    python = native.replace("ctrl: {type: discrete_ss, sample_time: 0.1, A: [[0.5]], B: [[1.0]], C: [[1.0]], D: [[3.0]]}",
+                            f"ctrl: {{type: python, sample_time: 0.1, outputs_fn: '{mod}:out', update_fn: '{mod}:upd', "
+                            "inputs: {u: 1}, outputs: {y: 1}, state0: [0.0]}")
+    a = run_text(native)
+    b = run_text(python)
+    assert a.info["path"] in ("native", "vm") and b.info["path"] == "interpreted"
+    assert any("interpreted" in n for n in b.info["notes"])
+    np.testing.assert_allclose(b["plant.y"], a["plant.y"], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(b["ctrl.y"], a["ctrl.y"], rtol=0, atol=1e-13)
+
+
+def test_vm_and_native_paths_agree(run_text):
+    a = run_text(LOOP, jit="on")
+    b = run_text(LOOP, jit="off")
+    assert a.info["path"] == "native" and b.info["path"] == "vm"
+    np.testing.assert_allclose(a["plant.y"], b["plant.y"], rtol=0, atol=1e-13)
+
+
+def test_cvodes_matches_rk4(run_text):
+    a = run_text(LOOP.replace("max_step: 0.01", "max_step: 0.001"))
+    b = run_text(LOOP.replace("max_step: 0.01", "solver: cvodes"))
+    np.testing.assert_allclose(a["plant.y"], b["plant.y"], atol=1e-8)
+
+
+def test_overrides_change_parameters(run_text):
+    a = run_text(LOOP)
+    b = run_text(LOOP, {"ctrl.kp": 1.0, "simulation.duration": 1.0})
+    assert b.t[-1] == pytest.approx(1.0)
+    assert b["ctrl.u"][0, 0] == pytest.approx(1.0 + 0.1)
+    assert a["ctrl.u"][0, 0] != b["ctrl.u"][0, 0]
+
+
+def test_subdiagram_is_flattened(write_text, tmp_path):
+    write_text("""
+        blocks:
+          ctrl: {type: pid, sample_time: 0.1, kp: 3.0, ki: 1.0}
+          plant: {type: state_space, A: [[-1.0]], B: [[1.0]], C: [[1.0]]}
+        connections:
+          - plant.y -> ctrl.y
+          - ctrl.u -> plant.u
+        inputs: {r: [ctrl.r]}
+        outputs: {y: plant.y}
+        """, "servo.yaml")
+    top = write_text("""
+        simulation: {duration: 2.0, max_step: 0.01}
+        blocks:
+          ref: {type: step, step_time: 0.0, final: 1.0}
+          loop: {type: diagram, file: servo.yaml, set: {ctrl.kp: 3.0}}
+          watch: {type: gain, k: 1.0}
+        connections:
+          - ref.y -> loop.r
+          - loop.y -> watch.u
+        metrics:
+          - {name: final_y, kind: final, signal: loop.y}
+        """, "top.yaml")
+    from coordsim.engine.simulate import simulate
+    res = simulate(top)
+    flat = simulate(write_text(LOOP, "flat.yaml"))
+    np.testing.assert_allclose(res["loop/plant.y"], flat["plant.y"], atol=1e-14)
+    np.testing.assert_allclose(res["watch.y"], flat["plant.y"], atol=1e-14)
+    assert res.metrics["final_y"] == pytest.approx(flat["plant.y"][-1, 0])
+
+
+def test_metrics_windows(run_text):
+    res = run_text("""
+        simulation: {duration: 1.99, dt: 0.01}
+        blocks:
+          r: {type: ramp, slope: 1.0}
+        connections: []
+        metrics:
+          - {name: ms, kind: mean_square, signal: r.y, unit: samples, windows: [[0, 100], [100, 200]]}
+          - {name: rmse_s, kind: rmse, signal: r.y, windows: [[1.0, 2.0]]}
+        """)
+    t = np.arange(200) * 0.01
+    assert res.metrics["ms"][0] == pytest.approx(np.mean(t[:100] ** 2))
+    assert res.metrics["ms"][1] == pytest.approx(np.mean(t[100:] ** 2))
+    assert res.metrics["rmse_s"] == pytest.approx(np.sqrt(np.mean(t[100:] ** 2)))
