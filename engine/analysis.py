@@ -333,7 +333,7 @@ def linearize(f, x0, u0, g=None, *, states: Sequence[str] | None = None,
     if fx.shape[0] != x0.size:
         raise ParameterError(f"f must return {x0.size} derivatives, got {fx.shape[0]}", "f")
     gx = x if g is None else ca.vec(ca.SX(g(x, u)))
-    jac = ca.Function("jac", [x, u], [fx, ca.jacobian(fx, x), ca.jacobian(fx, u),
+    jac = ca.Function("linearization", [x, u], [fx, ca.jacobian(fx, x), ca.jacobian(fx, u),
                                       ca.jacobian(gx, x), ca.jacobian(gx, u)])
     f0, A, B, C, D = (np.array(m, dtype=float) for m in jac(x0, u0))
     if require_equilibrium and np.linalg.norm(f0) > tol * (1.0 + np.linalg.norm(x0)):

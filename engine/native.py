@@ -104,8 +104,9 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> Native
         digest = hashlib.sha256((source + " ".join(flags)).encode()).hexdigest()[:20]
         if digest in _CACHE:
             return _CACHE[digest]
-        cache_dir = Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}"
-        cache_dir.mkdir(mode=0o700, exist_ok=True)
+        cache_dir = Path(os.environ.get("COORDSIM_CACHE_DIR")
+                         or Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}")
+        cache_dir.mkdir(mode=0o700, parents=True, exist_ok=True)
         lib = cache_dir / f"tick_{digest}.so"
         if not lib.exists():
             src = tmp / "tick_all.c"

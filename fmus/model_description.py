@@ -177,13 +177,27 @@ def _fmi3_variables(meta):
     for p in meta.inputs:
         out.append((p.name, "input", "port", e, p.size, [p.size] if p.size > 1 else [], p.unit, p.doc))
         e += p.size
-    for n in meta.state_names:
-        out.append((n, "local", "state", e, 1, [], "", ""))
-        e += 1
+    for name, count in _group_elements(meta.state_names):
+        out.append((name, "local", "state", e, count, [count] if count > 1 else [], "", ""))
+        e += count
     for p in meta.parameters:
         dims = [] if p.kind == "float" else ([p.shape[0]] if p.kind == "vector" else list(p.shape))
         out.append((p.name, "parameter", p.variability, e, p.size, dims, p.unit, p.doc))
         e += p.size
+    return out
+
+
+def _group_elements(names) -> list[tuple[str, int]]:
+    """Runs ``a[1]..a[n]`` of consecutive scalar names -> (``a``, n); others -> (name, 1)."""
+    out: list[tuple[str, int]] = []
+    for name in names:
+        m = re.fullmatch(r"(.+)\[(\d+)\]", name)
+        if m and out and out[-1][0] == m.group(1) and int(m.group(2)) == out[-1][1] + 1 and out[-1][1] > 0:
+            out[-1] = (m.group(1), out[-1][1] + 1)
+        elif m and int(m.group(2)) == 1:
+            out.append((m.group(1), 1))
+        else:
+            out.append((name, 1))
     return out
 
 

@@ -357,8 +357,9 @@ def test_nn_predictor_first_update_is_gradient_of_a_posteriori_cost(eq448):
     net = blk.net
     nw = net.n_weights
     w0 = np.array(Z[0][:nw]).ravel()
-    assert np.allclose(np.array(Z[L - 1][:nw]).ravel(), w0)      # no learning before
-    w_after = np.array(Z[L][:nw]).ravel()
+    # Z[k] is the state after the update at sample k
+    assert np.array_equal(np.array(Z[L][:nw]).ravel(), w0)      # no learning before
+    w_after = np.array(Z[L + 1][:nw]).ravel()
     # network input at k = L (prediction Y^(L+1|L)), built independently from the data
     ys = (Y - Y.min(0)) / (Y.max(0) - Y.min(0))
     us = (U + 10.0) / 20.0
