@@ -73,7 +73,9 @@ def tree_search(predict, target, *, a0, b0, c0, K, epsilon, delta, n_unroll, max
       of the current interval (the bound-hit rule) -> move that bound by expand (b0 - a0)
       and continue if expansions are left, else stop with the best c (BOUND_HIT);
       step <= delta otherwise                      -> stop with the best c (RESOLUTION);
-      max_iter iterations done                     -> stop with the best c (SEARCH_LIMIT).
+      max_iter iterations done                     -> stop with the best c (SEARCH_LIMIT),
+    in this order of precedence (a search that ends by its own rules on its last allowed
+    iteration is not a search-limit stop).
     The result is always the evaluated c with the smallest |e| (with |e| <= epsilon this is
     the node where the search stopped). Returns a dict of expressions: ``c``, ``e`` (its
     predicted error), ``iterations``, ``status`` and ``trace`` (the list of (c, active) per
@@ -97,8 +99,8 @@ def tree_search(predict, target, *, a0, b0, c0, K, epsilon, delta, n_unroll, max
         a_new = ca.if_else(up, c, a)
         b_new = ca.if_else(up, b, c)
         c_new = ca.if_else(up, b - (b - c) * K, a + (c - a) * K)
-        lo_end_new = ca.if_else(up, lo_end, 0)
-        hi_end_new = ca.if_else(up, 0, hi_end)
+        lo_end_new = ca.if_else(up, 0, lo_end)
+        hi_end_new = ca.if_else(up, hi_end, 0)
         step = ca.fabs(c_new - c)
         e_new = predict(c_new, i) - target
         n_new = n + 1
@@ -125,8 +127,8 @@ def tree_search(predict, target, *, a0, b0, c0, K, epsilon, delta, n_unroll, max
         done_new = ca.logic_or(ca.logic_or(conv, stop_small), limit)
         status_new = ca.if_else(conv, CONVERGED,
                                 ca.if_else(ca.logic_and(bound_hit, ca.logic_not(can)), BOUND_HIT,
-                                           ca.if_else(limit, SEARCH_LIMIT,
-                                                      ca.if_else(stop_small, RESOLUTION, UNROLL_END))))
+                                           ca.if_else(stop_small, RESOLUTION,
+                                                      ca.if_else(limit, SEARCH_LIMIT, UNROLL_END))))
 
         def sel(new, old):
             return ca.if_else(active, new, old)

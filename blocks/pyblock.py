@@ -15,11 +15,9 @@ from ..engine.block import Block, Context, Param, Port, register
 from ..engine.errors import ParameterError
 
 
-def load_callable(spec: str, param: str):
-    """``"package.module:function"`` or ``"path/to/file.py:function"`` -> the callable."""
-    if ":" not in spec:
-        raise ParameterError(f"parameter '{param}' must read 'module:function' or 'file.py:function', got '{spec}'", param)
-    mod_name, _, attr = spec.rpartition(":")
+def load_callable(module: str, attr: str, param: str):
+    """``module`` (a dotted module name or a ``.py`` file path) and a function name -> the callable."""
+    mod_name = module
     try:
         if mod_name.endswith(".py"):
             path = Path(mod_name).resolve()
@@ -37,7 +35,7 @@ def load_callable(spec: str, param: str):
     except ParameterError:
         raise
     except Exception as exc:
-        raise ParameterError(f"parameter '{param}': cannot import '{mod_name}': {exc}", param) from None
+        raise ParameterError(f"parameter 'module': cannot import '{mod_name}': {exc}", "module") from None
     fn = getattr(module, attr, None)
     if not callable(fn):
         raise ParameterError(f"parameter '{param}': '{mod_name}' has no function '{attr}'", param)
@@ -48,6 +46,7 @@ def load_callable(spec: str, param: str):
 class PythonBlock(Block):
     """A discrete block computed by Python functions (interpreted path).
 
+    ``module`` is a ``.py`` file (relative to the diagram) or an importable module name; in it,
     ``outputs_fn(t, z, u) -> {port: array}`` gives the outputs at a sample hit from the state
     ``z`` (1-D array) and the inputs ``u`` (dict of 1-D arrays); ``update_fn(t, z, u) -> z_next``
     (optional) advances the state. Ports and their sizes are declared by ``inputs`` and
@@ -59,8 +58,9 @@ class PythonBlock(Block):
     TIME_DOMAIN = "discrete"
     SYMBOLIC = False
     PARAMS = (
-        Param("outputs_fn", "str", doc="'module:function' or 'file.py:function' giving the outputs"),
-        Param("update_fn", "str", None, doc="'module:function' giving the next state (optional)"),
+        Param("module", "path", doc="a .py file (relative to the diagram) or a dotted module name"),
+        Param("outputs_fn", "str", doc="name of the function giving the outputs"),
+        Param("update_fn", "str", None, doc="name of the function giving the next state (optional)"),
         Param("inputs", "any", None, doc="mapping input port -> size"),
         Param("outputs", "any", doc="mapping output port -> size"),
         Param("state0", "vector", None, doc="initial discrete state"),
@@ -72,8 +72,11 @@ class PythonBlock(Block):
         self._outs = self._ports("outputs", self.p["outputs"])
         if not self._outs:
             raise ParameterError("parameter 'outputs' must declare at least one port", "outputs")
-        self._out_fn = load_callable(self.p["outputs_fn"], "outputs_fn")
-        self._upd_fn = load_callable(self.p["update_fn"], "update_fn") if self.p["update_fn"] else None
+        module = self.p["module"]
+        if not module.endswith(".py"):
+            module = Path(module).name  # a dotted name was resolved as a path by the loader
+        self._out_fn = load_callable(module, self.p["outputs_fn"], "outputs_fn")
+        self._upd_fn = load_callable(module, self.p["update_fn"], "update_fn") if self.p["update_fn"] else None
         z0 = self.p["state0"]
         self._z0 = np.zeros(0) if z0 is None else np.asarray(z0, dtype=float)
         if self._z0.size and self._upd_fn is None:

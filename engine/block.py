@@ -50,7 +50,8 @@ class Port:
 class Param:
     """A block parameter declaration.
 
-    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``vector`` (1-D float array),
+    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``path`` (a file name; the loader
+    resolves a relative one against the diagram file's folder), ``vector`` (1-D float array),
     ``matrix`` (2-D float array), ``any`` (a YAML value passed through), ``expr`` (a string
     or list of strings holding arithmetic expressions). ``shape`` optionally fixes the
     shape of vectors/matrices (``None`` entries are free). ``choices`` restricts ``str``.
@@ -94,7 +95,7 @@ class Param:
                 if not isinstance(value, bool):
                     raise TypeError
                 out = value
-            elif kind == "str":
+            elif kind in ("str", "path"):
                 if not isinstance(value, str):
                     raise TypeError
                 out = value
@@ -151,6 +152,7 @@ class Param:
             "int": "an integer",
             "bool": "true or false",
             "str": "a string",
+            "path": "a file path",
             "vector": "a list of numbers",
             "matrix": "a list of rows of numbers",
             "expr": "an expression string or a list of them",

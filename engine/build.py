@@ -9,6 +9,7 @@ whose edges are the connections and each block's direct-feedthrough pairs.
 from __future__ import annotations
 
 import difflib
+from pathlib import Path
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -80,6 +81,17 @@ def _check_block_outputs(block: Block) -> str | None:
     return None
 
 
+def _resolve_path(value: str, spec) -> str:
+    """A relative path in a diagram is relative to the file that wrote it (not the cwd)."""
+    path = Path(value).expanduser()
+    if path.is_absolute():
+        return str(path)
+    loc = spec.param_locs.get("__file__") or spec.loc
+    if loc is None or not loc.file or loc.file.startswith("--"):
+        return str(path.resolve())
+    return str((Path(loc.file).parent / path).resolve())
+
+
 def instantiate(spec, problems: list) -> Block | None:
     """Build one block from its spec, appending located problems instead of raising."""
     cls = REGISTRY.get(spec.type)
@@ -102,6 +114,8 @@ def instantiate(spec, problems: list) -> Block | None:
         if p.name in spec.params:
             try:
                 params[p.name] = p.coerce(spec.params[p.name])
+                if p.kind == "path" and params[p.name] is not None:
+                    params[p.name] = _resolve_path(params[p.name], spec)
             except ParameterError as exc:
                 problems.append(Problem(spec.param_locs.get(p.name, spec.loc), str(exc), spec.name))
                 ok = False

@@ -455,6 +455,24 @@ def _first_crossing(f: Callable[[float], float], lo: float, hi: float, step: flo
     return None
 
 
+def _exact_roots(num, den, xi: float, order: int) -> np.ndarray:
+    """Roots of d(s) + n(s) e^{-s xi}: Padé closed-loop poles polished by Newton on the exact
+    quasi-polynomial, deduplicated, sorted by decreasing real part."""
+    cand = np.linalg.eigvals(_pade_closed_loop_matrix(num, den, float(xi), order))
+    if xi > 0:
+        char = DelayedCharacteristic(num, den)
+        roots: list[complex] = []
+        for s0 in cand:
+            s, ok = char.newton(s0, float(xi))
+            scale = abs(np.polyval(den, s)) + abs(np.polyval(num, s) * np.exp(-s * xi))
+            if not ok or abs(char(s, float(xi))) > 1e-8 * max(scale, 1e-300):
+                continue
+            if all(abs(s - r) > 1e-7 * max(1.0, abs(s)) for r in roots):
+                roots.append(s)
+        cand = np.array(roots, dtype=complex)
+    return cand[np.argsort(-cand.real, kind="stable")]
+
+
 def continuous_poles(L0, xis, order: int = 12, refine: bool = True,
                      count: int | None = None) -> np.ndarray:
     """Closed-loop poles of L0(s) e^{-s xi} versus xi (for plotting), continuous.
@@ -471,31 +489,26 @@ def continuous_poles(L0, xis, order: int = 12, refine: bool = True,
     order = _order(order)
     xis = np.atleast_1d(np.asarray(xis, dtype=float))
     count = den.size - 1 if count is None else int(count)
-    char = DelayedCharacteristic(num, den)
     out = np.full((xis.size, count), np.nan + 1j * np.nan)
     for i, xi in enumerate(xis):
-        cand = np.linalg.eigvals(_pade_closed_loop_matrix(num, den, float(xi), order))
-        if refine and xi > 0:
-            roots: list[complex] = []
-            for s0 in cand:
-                s, ok = char.newton(s0, float(xi))
-                scale = abs(np.polyval(den, s)) + abs(np.polyval(num, s) * np.exp(-s * xi))
-                if not ok or abs(char(s, float(xi))) > 1e-8 * max(scale, 1e-300):
-                    continue
-                if all(abs(s - r) > 1e-7 * max(1.0, abs(s)) for r in roots):
-                    roots.append(s)
-            cand = np.array(roots, dtype=complex)
-        cand = cand[np.argsort(-cand.real, kind="stable")][:count]
+        if refine:
+            cand = _exact_roots(num, den, float(xi), order)
+        else:
+            cand = np.linalg.eigvals(_pade_closed_loop_matrix(num, den, float(xi), order))
+            cand = cand[np.argsort(-cand.real, kind="stable")]
+        cand = cand[:count]
         out[i, :cand.size] = cand
     return out
 
 
-def track_roots(L0, xis, roots0=None) -> np.ndarray:
-    """Continue roots of the exact quasi-polynomial d(s) + n(s) e^{-s xi} along ``xis``
-    (ascending, starting at or near 0) by predictor-corrector (Euler on ds/dxi, then
-    Newton). ``roots0`` defaults to the closed-loop poles at xi = xis[0] (exact for
-    xis[0] = 0). Returns shape (len(xis), len(roots0)); exact, continuous. Roots entering
-    from Re s = -inf as xi grows are not followed (use :func:`continuous_poles` for those).
+def track_roots(L0, xis, roots0=None, order: int = 16) -> np.ndarray:
+    """Follow roots of the exact quasi-polynomial d(s) + n(s) e^{-s xi} along ``xis``
+    (ascending). ``roots0`` defaults to the closed-loop poles at xis[0] (exact for
+    xis[0] = 0). Each step predicts with ds/dxi = -(dDelta/dxi)/(dDelta/ds) and corrects by
+    Newton; where that fails or two roots merge (near a double root, e.g. a critically damped
+    design) the step takes the complete root set of :func:`continuous_poles` and assigns it
+    to the predictions by minimal total distance. Returns shape (len(xis), len(roots0));
+    exact, continuous. Roots entering from Re s = -inf as xi grows are not followed.
     """
     num, den = _siso_tf(L0)
     char = DelayedCharacteristic(num, den)
@@ -503,45 +516,35 @@ def track_roots(L0, xis, roots0=None) -> np.ndarray:
     if np.any(np.diff(xis) < 0):
         raise ParameterError("xis must be ascending", "xis")
     if roots0 is None:
-        if xis[0] == 0:
-            roots0 = np.roots(np.polyadd(den, num))
-        else:
-            roots0 = continuous_poles((num, den), xis[:1])[0]
+        roots0 = (np.roots(np.polyadd(den, num)) if xis[0] == 0
+                  else continuous_poles((num, den), xis[:1], order)[0])
     s = np.array(roots0, dtype=complex)
     out = np.empty((xis.size, s.size), dtype=complex)
-    prev = xis[0]
-    for j in range(s.size):
-        s[j], _ = char.newton(s[j], prev)
+    if xis[0] > 0:
+        s = np.array([char.newton(r, xis[0])[0] for r in s])
     out[0] = s
     for i in range(1, xis.size):
-        xi = xis[i]
-        h = xi - prev
-        for j in range(s.size):
-            pred = s[j] - h * complex(char.dxi(s[j], prev)) / complex(char.ds(s[j], prev))
-            new, ok = char.newton(pred, xi)
-            if not ok:
-                # halve the step locally until Newton converges
-                sub = s[j]
-                x0 = prev
-                for k in range(1, 11):
-                    m = 2 ** k
-                    sub = s[j]
-                    x0 = prev
-                    good = True
-                    for _ in range(m):
-                        x1 = x0 + h / m
-                        p = sub - (h / m) * complex(char.dxi(sub, x0)) / complex(char.ds(sub, x0))
-                        sub, ok = char.newton(p, x1)
-                        if not ok:
-                            good = False
-                            break
-                        x0 = x1
-                    if good:
-                        break
-                new = sub
-            s[j] = new
+        prev, xi = xis[i - 1], xis[i]
+        pred = np.empty_like(s)
+        for j, r in enumerate(s):
+            d = complex(char.ds(r, prev))
+            pred[j] = r - (xi - prev) * complex(char.dxi(r, prev)) / d if d != 0 else r
+        new = np.empty_like(s)
+        ok_all = True
+        for j, p in enumerate(pred):
+            new[j], ok = char.newton(p, xi)
+            ok_all &= ok
+        scale = max(1.0, float(np.max(np.abs(new)))) if new.size else 1.0
+        merged = new.size > 1 and min(abs(a - b) for k, a in enumerate(new) for b in new[k + 1:]) \
+            < 1e-6 * scale
+        if not ok_all or merged:
+            cand = _exact_roots(num, den, xi, order)
+            if cand.size >= s.size:
+                cost = np.abs(pred[:, None] - cand[None, :])
+                rows, cols = optimize.linear_sum_assignment(cost)
+                new[rows] = cand[cols]
+        s = new
         out[i] = s
-        prev = xi
     return out
 
 

@@ -14,6 +14,7 @@ def _param_schema(p: Param) -> dict:
         "int": {"type": "integer"},
         "bool": {"type": "boolean"},
         "str": {"type": "string", **({"enum": list(p.choices)} if p.choices else {})},
+        "path": {"type": "string"},
         "vector": {"oneOf": [_NUMBER, {"type": "array", "items": _NUMBER}]},
         "matrix": {"oneOf": [_NUMBER, {"type": "array", "items": _NUMBER},
                              {"type": "array", "items": {"type": "array", "items": _NUMBER}}]},

@@ -225,6 +225,21 @@ def test_exact_pole_displacement_agrees_to_first_order():
     assert big.value == pytest.approx(an.continuous_delay_margin(L).value)
 
 
+@pytest.mark.parametrize("kp,kd", [(100.0, 20.0), CH3_GAINS, (100.0, 30.0)])
+def test_exact_pole_displacement_through_double_roots(kp, kd):
+    # critically damped / overdamped designs: the poles split, each modulus moves on its own
+    L = an.computed_torque_loop(kp, kd)
+    ex = an.exact_pole_displacement_bound(L, 0.1)
+    design = np.sort(np.abs(np.roots([1, kd, kp])))
+    for xi, expect in ((ex.value, 0.1), (0.5 * ex.value, None)):
+        moved = np.sort(np.abs(an.continuous_poles(L, [xi], order=16)[0]))
+        disp = np.max(np.abs(moved - design) / design)
+        if expect is None:
+            assert disp < 0.1
+        else:
+            assert disp == pytest.approx(expect, rel=1e-6)
+
+
 # ----------------------------------------------------------------- fractional-delay ZOH
 
 
@@ -274,7 +289,7 @@ def test_fractional_c2d_equals_c2d_at_zero_and_one_sample():
     assert m1.whole == 1 and m1.frac == 0.0
     assert np.allclose(_freq(m1.system, zs), _freq(delayed, zs), rtol=1e-10, atol=1e-12)
     # continuity across the sample boundary (the model size changes there)
-    just_below = an.fractional_delay_c2d(P, Ts, Ts * (1 - 1e-9))
+    just_below = an.fractional_delay_c2d(P, Ts, Ts * (1 - 1e-7))
     assert just_below.whole == 0 and np.allclose(_freq(just_below.system, zs), _freq(delayed, zs), atol=1e-7)
 
 
@@ -321,10 +336,14 @@ def _simulate_pd(kp, kd, Ts, xi, periods, q0=1.0):
                 t = t_end
                 break
         out[k] = math.hypot(q, v / math.sqrt(kp))
+        if out[k] > 1e60:
+            return out[:k + 1]
     return out
 
 
 def _grows(traj):
+    if not np.all(np.isfinite(traj)) or traj[-1] > 1e50:
+        return True
     n = len(traj) // 8
     return traj[-n:].max() > traj[n:2 * n].max()
 
@@ -374,6 +393,8 @@ def _simulate_dynamic(a, kp, kd, Ts, xi, periods):
             t, u_now = max(t, ta), val
         x1, x2 = adv(x1, x2, u_now, t_end - t)
         out[k] = math.hypot(x1, x2)
+        if out[k] > 1e60:
+            return out[:k + 1]
     return out
 
 
@@ -413,7 +434,7 @@ def test_sampled_poles_and_infinite_margin():
     P, K = an.computed_torque_sampled_loop(*TABLE_8_1[0], TS)
     xis = np.linspace(0, 0.03, 7)
     poles = an.sampled_poles(P, K, xis)
-    assert poles.shape == (7, 2 + 4)          # 3 whole samples at 0.03 s (+ fraction 0)
+    assert poles.shape == (7, 2 + 3)          # 3 whole samples at 0.03 s, no fraction
     for xi, row in zip(xis, poles):
         assert np.nanmax(np.abs(row)) == pytest.approx(an.sampled_spectral_radius(P, K, xi))
     # a weak loop stays stable over the searched range

@@ -162,7 +162,7 @@ def test_compiled_and_interpreted_paths_agree(run_text, tmp_path):
           - ctrl.y -> plant.u
         """
     python = native.replace("ctrl: {type: discrete_ss, sample_time: 0.1, A: [[0.5]], B: [[1.0]], C: [[1.0]], D: [[3.0]]}",
-                            f"ctrl: {{type: python, sample_time: 0.1, outputs_fn: '{mod}:out', update_fn: '{mod}:upd', "
+                            f"ctrl: {{type: python, sample_time: 0.1, module: '{mod}', outputs_fn: out, update_fn: upd, "
                             "inputs: {u: 1}, outputs: {y: 1}, state0: [0.0]}")
     a = run_text(native)
     b = run_text(python)

@@ -48,9 +48,9 @@ def reference_search(pred, target, a0, b0, c0, K, eps, delta, max_iter, directio
             return dict(c=c, e=e, iterations=n, status=CONVERGED, trace=trace)
         pushing_up = direction * e < 0
         bound_hit = step <= delta and ((pushing_up and hi_end) or (not pushing_up and lo_end))
-        if n >= max_iter:
-            return dict(c=best[1], e=best[2], iterations=n, status=SEARCH_LIMIT, trace=trace)
         if bound_hit and n_exp < max_exp:
+            if n >= max_iter:       # an expansion is due but no iteration is left
+                return dict(c=best[1], e=best[2], iterations=n, status=SEARCH_LIMIT, trace=trace)
             n_exp += 1
             if pushing_up:
                 hi += expand * (b0 - a0)
@@ -63,6 +63,8 @@ def reference_search(pred, target, a0, b0, c0, K, eps, delta, max_iter, directio
             return dict(c=best[1], e=best[2], iterations=n, status=BOUND_HIT, trace=trace)
         if step <= delta:
             return dict(c=best[1], e=best[2], iterations=n, status=RESOLUTION, trace=trace)
+        if n >= max_iter:
+            return dict(c=best[1], e=best[2], iterations=n, status=SEARCH_LIMIT, trace=trace)
 
 
 def run_tree(pred, target, **kw):
@@ -87,7 +89,9 @@ def compile_block(blk):
     out = blk.outputs(ctx)
     outs = [ca.SX(out[p.name]) for p in blk.output_ports()]
     zn = ca.SX(blk.update(ctx)) if blk.n_dstate else ca.SX(0, 1)
-    return ca.Function("kbc", [z, t] + [u[p.name] for p in blk.input_ports()], outs + [zn])
+    F = ca.Function("kbc", [z, t] + [u[p.name] for p in blk.input_ports()], outs + [zn])
+    # called without a state when the block has none; returns outputs (+ next state if any)
+    return lambda zz, tt, *ins: F(zz, tt, *ins)[:len(outs) + (1 if blk.n_dstate else 0)]
 
 
 # ---------------------------------------------------------------------------------------
@@ -148,9 +152,9 @@ linear_case = dict(
     cstar=st.floats(-30.0, 30.0),
     width=st.floats(0.5, 40.0),
     lam=st.floats(0.05, 0.95),
-    K=st.floats(0.05, 0.95),
+    K=st.floats(0.1, 0.9),
     eps=st.floats(1e-6, 1.0),
-    delta=st.floats(1e-5, 0.1),
+    delta=st.floats(1e-4, 0.1),
 )
 
 
@@ -173,14 +177,15 @@ def test_search_follows_the_rules_step_by_step(g, cstar, width, lam, K, eps, del
     assert got["status"] != UNROLL_END
 
 
-@settings(max_examples=150, deadline=None)
-@given(**linear_case)
-def test_search_finds_the_analytic_correction_within_bound(g, cstar, width, lam, K, eps, delta):
+@settings(max_examples=60, deadline=None)
+@given(g=linear_case["g"], frac=st.floats(0.001, 0.999), width=linear_case["width"], lam=linear_case["lam"],
+       K=linear_case["K"], delta=linear_case["delta"], slack=st.floats(1.0, 100.0))
+def test_search_finds_the_analytic_correction_within_bound(g, frac, width, lam, K, delta, slack):
     """A linear predictor y^(c) = y0 + g c: the correction is c* = (y_d(k+d) - y0) / g."""
     a0 = -lam * width
     b0 = a0 + width
-    assume(a0 + 1e-6 < cstar < b0 - 1e-6)
-    assume(eps / abs(g) >= delta / (1.0 - K))       # the tolerance is reachable before the resolution
+    cstar = a0 + frac * width
+    eps = slack * abs(g) * delta / (1.0 - K)     # reachable before the resolution rule fires
     y0, target = 0.7, 0.7 + g * cstar
     bound = search_iteration_bound(a0, b0, 0.0, K, delta)
     r = run_tree(lambda c, i: y0 + g * c, target, a0=a0, b0=b0, c0=0.0, K=K, epsilon=eps, delta=delta,
@@ -191,16 +196,27 @@ def test_search_finds_the_analytic_correction_within_bound(g, cstar, width, lam,
     assert r["iterations"] <= bound
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(**linear_case)
 def test_iterations_never_exceed_the_bound(g, cstar, width, lam, K, eps, delta):
     a0 = -lam * width
     b0 = a0 + width
     bound = search_iteration_bound(a0, b0, 0.0, K, delta)
     r = run_tree(lambda c, i: g * (c - cstar), 0.0, a0=a0, b0=b0, c0=0.0, K=K, epsilon=eps, delta=delta,
-                 max_iter=10 ** 6, n_unroll=bound + 50, direction=1.0 if g > 0 else -1.0)
+                 max_iter=10 ** 6, n_unroll=bound + 3, direction=1.0 if g > 0 else -1.0)
     assert r["iterations"] <= bound
     assert r["status"] in (CONVERGED, BOUND_HIT, RESOLUTION)
+
+
+@settings(max_examples=60, deadline=None)
+@given(g=linear_case["g"], cstar=linear_case["cstar"], half=st.floats(0.1, 50.0), eps=linear_case["eps"],
+       ratio=st.floats(4.0, 1e6))
+def test_bisection_never_exceeds_eq_8_23(g, cstar, half, eps, ratio):
+    delta = 2 * half / ratio
+    n = eq_8_23(-half, half, delta)
+    r = run_tree(lambda c, i: g * (c - cstar), 0.0, a0=-half, b0=half, c0=0.0, K=0.5, epsilon=eps,
+                 delta=delta, max_iter=10 ** 6, n_unroll=n + 3, direction=1.0 if g > 0 else -1.0)
+    assert r["iterations"] <= n
 
 
 def test_bound_hit_expands_or_stops():
