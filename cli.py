@@ -137,6 +137,22 @@ def cmd_blocks(args) -> int:
     return EXIT_OK
 
 
+def cmd_reproduce(args) -> int:
+    import coordsim
+    from coordsim.engine.reproduce import format_table, reproduce, seed_diagrams, write_markdown
+
+    root = Path(coordsim.__file__).resolve().parent
+    paths = [Path(p) for p in args.diagrams] or seed_diagrams(root)
+    rows = reproduce(paths, only=args.only,
+                     progress=(lambda msg: print(f"running {msg}", file=sys.stderr)) if not args.quiet else None)
+    print(format_table(rows))
+    out = Path(args.output)
+    write_markdown(rows, out)
+    print(f"\nreport: {out}")
+    failed = [r for r in rows if r.status != "ok"]
+    return EXIT_RUNTIME if failed else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="coordsim", description="Block-diagram co-simulation for coordinated systems.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -165,6 +181,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("schema", help="print the JSON Schema of the diagram format")
     p.add_argument("-o", "--output")
     p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("reproduce", help="run the seed's experiments; print our figures beside the seed's")
+    p.add_argument("diagrams", nargs="*", help="diagrams with a 'reproduce' section (default: all bundled)")
+    p.add_argument("--only", help="only experiments, cases or files whose name contains this text")
+    p.add_argument("-o", "--output", default="results/reproduce.md", help="Markdown report (default %(default)s)")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("blocks", help="list block types, or document one")
     p.add_argument("type", nargs="?")

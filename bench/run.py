@@ -104,7 +104,9 @@ def numpy_robot(duration: float, Ts: float = 0.01, h: float = 0.001) -> np.ndarr
 
 def bench_w1(repeat: int) -> dict:
     n = 20000
-    d = load_diagram(ROOT / "diagrams" / "ch7_thermal_pi.yaml", {"simulation.duration": 8.0 * (n - 1)})
+    d = load_diagram(ROOT / "diagrams" / "ch7_thermal_pi.yaml", {
+        "simulation.duration": 8.0 * (n - 1),  # W1: set-point +-10, period 400 samples
+        "setpoint.amplitude": 10.0, "setpoint.period": 3200.0})
     t0 = time.perf_counter()
     compiled = compile_system(build_system(d))
     compile_s = time.perf_counter() - t0

@@ -3,15 +3,15 @@ description: >
   Seed Ch. 7.5: middle-point temperature of a once-through boiler, ARMAX model Eq. (7.21)
   (Ts = 8 s, pure delay d0 = 18 samples), actuator dead zone + saturation Eq. (7.22)
   (dead zone 5, U = +-10), under the seed's comparison PI controller (Kp = 2.2, KI = 0.3).
-  Not given by the seed and chosen here: the set-point (square wave +-10, period 400 samples =
-  3200 s), the PI's discrete form (position form u(k) = Kp e(k) + KI sum_{j<=k} e(j), i.e. KI per
+  Not given by the seed and chosen here: the set-point (square wave +-4, period 1000 samples =
+  8000 s; with |u| <= 10 and DC gain -0.68 the plant cannot exceed |y| = 6.8), the PI's discrete form (position form u(k) = Kp e(k) + KI sum_{j<=k} e(j), i.e. KI per
   sample, with e = y - r because the plant's DC gain is negative, -0.68), and the noise seed.
   Set boiler.noise_variance to 0.5 for the seed's noisy case (R = 0.5).
 simulation:
-  duration: 15992      # 2000 samples of 8 s: t = 0 ... 15992 s
+  duration: 31992      # 4000 samples of 8 s: t = 0 ... 31992 s
   seed: 1
 blocks:
-  setpoint: {type: square, amplitude: 10.0, period: 3200.0, sample_time: 8.0}
+  setpoint: {type: square, amplitude: 4.0, period: 8000.0, sample_time: 8.0}
   pi:
     type: pid
     sample_time: 8.0
@@ -39,5 +39,5 @@ log: [setpoint.y, boiler.y, pi.u, actuator.y]
 metrics:
   - {name: rmse_y, kind: rmse, signal: boiler.y, reference: setpoint.y}
   - {name: rmse_y_windows, kind: rmse, signal: boiler.y, reference: setpoint.y, unit: samples,
-     windows: [[0, 1000], [1000, 2000]]}
+     windows: [[0, 2000], [2000, 4000]]}
   - {name: max_abs_u, kind: max_abs, signal: pi.u}

@@ -96,8 +96,10 @@ def pole_displacement_bound(kp, kd, alpha: float, reading: str = "corrected") ->
     max_i 3/(8 zeta_i wn_i) for alpha = 1 (2 zeta wn = KD by Eq. 8.19). The printed
     (1 - alpha) contradicts sigma_a >= sigma_d and its own alpha = 1 case (which equals the
     corrected formula), and max_i must be min_i for the tolerance to hold on every joint.
-    |s_a| is the geometric mean of the poles (exact modulus while they stay complex).
-    Approximation (first-order Taylor), continuous; value in seconds.
+    |s_a| is the geometric mean of the poles (exact modulus while they stay complex); for a
+    (nearly) critically damped design the individual poles split and move much faster —
+    see :func:`exact_pole_displacement_bound`. Approximation (first-order Taylor),
+    continuous; value in seconds.
     """
     kp, kd = _gain_arrays(kp, kd)
     alpha = _positive(alpha, "alpha")

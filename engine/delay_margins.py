@@ -17,6 +17,10 @@ Two kinds of loop are analysed, and every figure returned says which it belongs 
   xi to a substep). The loop is stable iff the spectral radius of the augmented closed-loop
   matrix is below 1.
 
+Also here: Padé approximations of the delayed loop, closed-loop poles versus xi (Padé or
+exact roots of the quasi-polynomial), and the exact counterpart of the seed's
+pole-displacement bound (Eq. 8.20/8.21).
+
 Units: time in seconds, frequency in rad/s. Transfer functions and state-space models are
 python-control objects; continuous ones have ``dt = 0``, discrete ones ``dt = Ts``.
 """
@@ -441,7 +445,7 @@ def pade_delay_margin(L0, order: int, xi_max: float | None = None,
 def _first_crossing(f: Callable[[float], float], lo: float, hi: float, step: float,
                     level: float, xtol: float = 1e-14) -> float | None:
     """Smallest x in (lo, hi] where f(x) - level changes sign from negative, or None."""
-    prev_x, prev_v = lo, f(lo) - level
+    prev_x = lo
     n = max(1, int(math.ceil((hi - lo) / step - 1e-9)))
     for i in range(1, n + 1):
         x = min(hi, lo + i * step)
@@ -451,7 +455,7 @@ def _first_crossing(f: Callable[[float], float], lo: float, hi: float, step: flo
                 return x
             return optimize.brentq(lambda t: f(t) - level, prev_x, x, xtol=xtol, rtol=4 * np.finfo(float).eps,
                                    maxiter=200)
-        prev_x, prev_v = x, v
+        prev_x = x
     return None
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import xml.etree.ElementTree as ET
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -171,17 +172,21 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
     names = {i.orig_filename for i in infos}
     if "modelDescription.xml" not in names:
         raise FmuArchiveError(f"{file}: no modelDescription.xml in the archive; not an FMU", file)
-    _check_xml(archive.read_member(file, "modelDescription.xml", limits), file)
+    data = archive.read_member(file, "modelDescription.xml", limits)
+    _check_xml(data, file)
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise FmuArchiveError(f"{file}: modelDescription.xml is not well-formed XML ({exc})", file) from exc
+    version = str(root.get("fmiVersion"))
+    if root.tag != "fmiModelDescription":
+        raise FmuArchiveError(f"{file}: modelDescription.xml has root <{root.tag}>, not <fmiModelDescription>", file)
+    if version != "2.0" and not version.startswith("3."):
+        raise FmuArchiveError(f"{file}: unsupported FMI version {version}; supported: 2.0, 3.0", file)
     try:
         md = read_model_description(file, validate=False)
     except Exception as exc:
-        text = str(exc)
-        if "Unsupported FMI version" in text:
-            raise FmuArchiveError(f"{file}: {text.rstrip('.')}; supported: 2.0, 3.0", file) from exc
         raise FmuArchiveError(f"{file}: cannot read modelDescription.xml ({type(exc).__name__}: {exc})", file) from exc
-    version = str(md.fmiVersion)
-    if version != "2.0" and not version.startswith("3."):
-        raise FmuArchiveError(f"{file}: unsupported FMI version {version}; supported: 2.0, 3.0", file)
     major = 3 if version.startswith("3.") else 2
     if md.coSimulation is None:
         if md.modelExchange is not None:

@@ -597,7 +597,8 @@ def test_linearize_pendulum_with_names():
 
 
 def test_measure_execution_time_against_deadline():
-    fn = ca.Function("f", [ca.SX.sym("x")], [ca.SX.sym("x") * 0 + 1])
+    x = ca.SX.sym("x")
+    fn = ca.Function("f", [x], [ca.sin(x) + 1])
     t = an.measure_execution_time(lambda: sum(range(100)), repeat=50, name="sum")
     assert t.samples.shape == (50,) and 0 < t.median <= t.worst
     r = t.against(1.0)

@@ -118,7 +118,7 @@ def test_thermal_pi_equals_numpy_loop():
     ys = []
     for k in range(n):
         t = 8.0 * k
-        r = 10.0 if (t % 3200.0) < 1600.0 else -10.0
+        r = 4.0 if (t % 8000.0) < 4000.0 else -4.0
         # y(k) = -a1 y(k-1) - a2 y(k-2) + b1 ua(k-1-d) + b2 ua(k-2-d)
         yk = (-a1 * y[k + 1] - a2 * y[k]
               + b1 * (ua[k - 1 - d] if k - 1 - d >= 0 else 0.0)

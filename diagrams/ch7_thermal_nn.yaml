@@ -1,0 +1,83 @@
+name: ch7_thermal_nn
+description: >
+  Seed Ch. 7.5: the once-through boiler of Eq. (7.21) (Ts = 8 s, d0 = 18) behind the actuator
+  dead zone + saturation of Eq. (7.22), under the NN controller of Ch. 7.2-7.4: 6 inputs
+  (y_d(k..k-2) and e(k..k-2)), 3 hidden nodes, output scaled to (U_min, U_max) = (-10, 10),
+  trained on line by the plant-output error with the system direction D(G) = -1 (the plant's
+  DC gain is negative). Not given by the seed and chosen here: the learning gains (0.003 each;
+  >= 0.03 hunts, >= 0.1 turns bang-bang), initial weights (Uniform(-0.5, 0.5), seed 0), the
+  set-point (square wave +-4, period 1000 samples) and the noise seed. The reproduction cases
+  cover dead zone 5 and 7, R = 0 and 0.5, 6 hidden nodes, and the -D(G) run; the PI
+  comparison is ch7_thermal_pi.yaml.
+simulation:
+  duration: 31992      # 4000 samples
+  seed: 1
+blocks:
+  setpoint: {type: square, amplitude: 4.0, period: 8000.0, sample_time: 8.0}
+  nn:
+    type: nn_controller
+    sample_time: 8.0
+    direction: [[-1.0]]
+    u_min: -10.0
+    u_max: 10.0
+    hidden: 3
+    taps_yd: 3
+    taps_e: 3
+    eta: 0.003
+    eta1: 0.003
+    eta_theta: 0.003
+    eta1_theta: 0.003
+    seed: 0
+  actuator: {type: dead_zone_saturation, dead_zone: 5.0, u_min: -10.0, u_max: 10.0}
+  boiler:
+    type: armax
+    sample_time: 8.0
+    a: [1.0, -0.45181, -0.47546]
+    b: [-0.04560, -0.00404]
+    c: [1.0, -0.35740, -0.03392]
+    delay: 18
+    noise_variance: 0.0
+connections:
+  - setpoint.y -> nn.yd
+  - boiler.y -> nn.y
+  - nn.u -> actuator.u
+  - actuator.y -> boiler.u
+log: [setpoint.y, boiler.y, nn.u, actuator.y, boiler.noise]
+metrics:
+  - {name: rmse_y, kind: rmse, signal: boiler.y, reference: setpoint.y}
+  - {name: rmse_y_late, kind: rmse, signal: boiler.y, reference: setpoint.y, unit: samples, windows: [[2000, 4000]]}
+reproduce:
+  experiment: "Ch. 7.5 boiler temperature: NN controller (seed Figs. 7.4-7.8)"
+  cases:
+    - label: "NN, dead zone 5, R = 0"
+      figures:
+        - {metric: rmse_y, note: "seed: Fig. 7.4 only, weights converge within 150 samples"}
+        - {metric: rmse_y_late}
+    - label: "NN, dead zone 7, R = 0"
+      set: {actuator.dead_zone: 7.0}
+      figures:
+        - {metric: rmse_y, note: "seed: Figs. 7.5-7.6 only"}
+        - {metric: rmse_y_late}
+    - label: "NN, dead zone 5, R = 0.5"
+      set: {boiler.noise_variance: 0.5}
+      figures:
+        - {metric: rmse_y, note: "seed: Figs. 7.7-7.8 only"}
+        - {metric: rmse_y_late}
+    - label: "NN, 6 hidden nodes, dead zone 5, R = 0"
+      set: {nn.hidden: 6}
+      figures:
+        - {metric: rmse_y}
+        - {metric: rmse_y_late}
+    - label: "NN with -D(G) (wrong direction)"
+      set: {nn.direction: [[1.0]]}
+      figures:
+        - {metric: rmse_y, note: "seed: diverges at once; here u locks at a rail"}
+    - label: "PI (Kp 2.2, KI 0.3), dead zone 5, R = 0"
+      diagram: ch7_thermal_pi.yaml
+      figures:
+        - {metric: rmse_y, note: "seed: Fig. 7.9; linear loop spectral radius 1.022 (unstable)"}
+    - label: "PI (Kp 2.2, KI 0.3), dead zone 5, R = 0.5"
+      diagram: ch7_thermal_pi.yaml
+      set: {boiler.noise_variance: 0.5}
+      figures:
+        - {metric: rmse_y, note: "seed: Fig. 7.10"}
