@@ -3,7 +3,8 @@ from importlib import import_module
 
 _MODULES = (
     "math", "sources", "nonlinear", "linear", "controllers", "robots", "ode", "pyblock",
-    "predictors", "kbc", "nncontrol", "closed_chain", "cylindrical", "fmu",
+    "predictors", "kbc", "nncontrol", "closed_chain", "cylindrical", "fmu", "delay_loss",
+    "two_arm_servo", "nnbc", "kbc_multi", "collision",
 )
 
 for _name in _MODULES:

@@ -26,9 +26,14 @@ class FmuBlock(Block):
     ``DefaultExperiment stepSize``. At each sample instant t_k the engine calls
     ``outputs`` (all inputs set with one call per variable type, then all outputs read the
     same way: y_k is the FMU's output at t_k for the inputs at t_k) and then ``update``, which
-    advances the FMU from t_k to t_k + Ts by ``doStep`` calls of length ``step`` (inputs held).
+    sets the inputs of t_k again if they changed since ``outputs`` and advances the FMU from
+    t_k to t_k + Ts by ``doStep`` calls of length ``step`` (inputs held).
     ``step`` must divide the sample time. No state is kept by the engine (``n_dstate`` = 0):
-    the FMU holds its own state.
+    the FMU holds its own state. Loops: an output the FMU declares independent of the inputs
+    (``dependencies=""``) is read before the inputs of the same instant are known, so a loop
+    through it needs no extra delay; an output with declared dependencies is ordered after
+    the blocks feeding those inputs (a loop through it is an algebraic loop). The state
+    update always uses the inputs given to ``update``.
 
     Parameters: ``path`` (the .fmu), ``instance_name`` (default: the block name),
     ``start_values`` (variable name -> value, set before initialisation; parameters, inputs
@@ -113,6 +118,7 @@ class FmuBlock(Block):
 
     def update(self, ctx):
         runner = self._running()
+        runner.set_inputs(ctx.u)  # no FMI call when unchanged since outputs()
         t = float(ctx.t)
         for _ in range(self.n_sub):
             runner.do_step(t, self.step)

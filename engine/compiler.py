@@ -245,7 +245,28 @@ class TickBuilder:
         self.solver = solver
         self.substeps = max(1, int(math.ceil(lay.h / max_step - 1e-9))) if max_step else 1
         self.continuous = [n for n, b in system.blocks.items() if b.sample_time is None]
+        self.split = self._split_block()
         self.flow = self._flow_function() if lay.n_x else None
+
+    def _split_block(self):
+        """The block whose held output switches inside a tick (a computing delay), if any."""
+        names = [n for n, b in self.sys.blocks.items() if getattr(b, "SPLIT_HOLD", False)]
+        if not names:
+            return None
+        locs = [self.sys.diagram.block(n).loc for n in names]
+        if len(names) > 1:
+            raise DiagramError(Problem(locs[1], f"at most one computing-delay block per diagram (found "
+                                                f"{', '.join(names)}): mux the delayed signals through one", names[1]))
+        if self.solver != "rk4":
+            raise DiagramError(Problem(locs[0], "a computing-delay block needs simulation.solver: rk4 "
+                                                "(the hold interval is split inside the fixed-step integration)", names[0]))
+        return names[0]
+
+    def _split_values(self, S):
+        """(held slice, value before the switch, after, absolute switch time) from the state S."""
+        b = self.sys.blocks[self.split]
+        port, before, after, t_sw = b.held_values(S[self.lay.z[self.split]])
+        return self.lay.held[(self.split, port)], port, before, after, t_sw
 
     # -- helpers shared by the tick and the continuous right-hand side ------------
     def _inputs(self, name: str, vals: dict) -> dict:
@@ -308,18 +329,27 @@ class TickBuilder:
         x0 = S[:lay.n_x]
         rest = S[lay.n_x:]
         if self.solver == "rk4":
-            dt = lay.h / self.substeps
             xs = ca.SX.sym("xs", lay.n_x)
             ts = ca.SX.sym("ts")
             f = ca.Function("rhs", [ts, xs, S], [self._continuous_rhs(ts, xs, ca.vertcat(xs, rest))])
+            if self.split is None:
+                segments = [(tk, ca.SX(lay.h), S)]
+            else:  # two exact segments: [t_k, t_k + s] holding the old value, then the new one
+                sl, _, before, after, t_sw = self._split_values(S)
+                s_len = ca.fmin(ca.fmax(t_sw - tk, 0), lay.h)
+                S_before = ca.vertcat(S[:sl.start], before, S[sl.stop:])
+                S_after = ca.vertcat(S[:sl.start], after, S[sl.stop:])
+                segments = [(tk, s_len, S_before), (tk + s_len, lay.h - s_len, S_after)]
             x = x0
-            for i in range(self.substeps):
-                t = tk + i * dt
-                k1 = f(t, x, S)
-                k2 = f(t + dt / 2, x + dt / 2 * k1, S)
-                k3 = f(t + dt / 2, x + dt / 2 * k2, S)
-                k4 = f(t + dt, x + dt * k3, S)
-                x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            for t_start, length, S_seg in segments:
+                dt = length / self.substeps
+                for i in range(self.substeps):
+                    t = t_start + i * dt
+                    k1 = f(t, x, S_seg)
+                    k2 = f(t + dt / 2, x + dt / 2 * k1, S_seg)
+                    k3 = f(t + dt / 2, x + dt / 2 * k2, S_seg)
+                    k4 = f(t + dt, x + dt * k3, S_seg)
+                    x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             return ca.Function("flow", [tk, S], [x], {"cse": True})
         tau = ca.SX.sym("tau")
         xs = ca.SX.sym("xs", lay.n_x)
@@ -346,6 +376,10 @@ class TickBuilder:
                 vals[(name, port)] = self._port(name, port, t, k, S, W, vals, cache)
             else:
                 held = S[self.lay.held[(name, port)]]
+                if name == self.split:
+                    _, sport, before, after, t_sw = self._split_values(S)
+                    if port == sport:  # between hits the switch may fall at any tick
+                        held = self.alg.where(t >= t_sw, after, before)
                 hit = hits[name]
                 if hit is False:
                     vals[(name, port)] = held

@@ -127,18 +127,24 @@ def extract(path: str | os.PathLike, dest: str | os.PathLike, limits: ArchiveLim
                 continue
             target.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
             written = 0
-            with zf.open(info) as src, open(target, "xb") as out:
-                while True:
-                    chunk = src.read(1 << 16)
-                    if not chunk:
-                        break
-                    written += len(chunk)
-                    total += len(chunk)
-                    if written > min(limits.max_member_bytes, info.file_size) or total > limits.max_total_bytes:
-                        raise FmuArchiveError(
-                            f"{file}: member '{name}' is oversized: it inflates beyond its declared size "
-                            f"or the limit of {limits.max_member_bytes} bytes", file)
-                    out.write(chunk)
+            try:
+                with zf.open(info) as src, open(target, "xb") as out:
+                    while True:
+                        chunk = src.read(1 << 16)
+                        if not chunk:
+                            break
+                        written += len(chunk)
+                        total += len(chunk)
+                        # zipfile stops at the declared size; this guards the limits regardless
+                        if written > limits.max_member_bytes or total > limits.max_total_bytes:
+                            raise FmuArchiveError(
+                                f"{file}: member '{name}' is oversized: it inflates beyond the limit of "
+                                f"{limits.max_member_bytes} bytes", file)
+                        out.write(chunk)
+            except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
+                if isinstance(exc, FileExistsError):
+                    raise FmuArchiveError(f"{file}: member '{name}' would overwrite an extracted file", file) from exc
+                raise FmuArchiveError(f"{file}: member '{name}' is corrupt ({exc})", file) from exc
             os.chmod(target, 0o700 if name.endswith((".so", ".dylib", ".dll")) else 0o600)
     return root
 

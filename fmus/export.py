@@ -575,6 +575,7 @@ def export_fmu(block: Block, path, fmi_version: str = "2.0", *, parameters=None,
 
         problems = validate_fmu(str(path))
         if problems:
+            path.unlink(missing_ok=True)
             raise FmuError(f"{path}: the exported FMU fails validation:\n  " + "\n  ".join(problems),
                            file=str(path))
     return path

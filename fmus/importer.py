@@ -240,7 +240,9 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
 
     settable = {}
     for v in variables:
-        if v.causality in ("parameter", "input") or v.initial in ("exact", "approx"):
+        if v.causality in ("output", "independent", "calculatedParameter"):
+            continue  # never set by the importer
+        if v.causality in ("parameter", "structuralParameter", "input") or v.initial in ("exact", "approx"):
             if v.variability != "constant" and v.type in (_NUMERIC_2 | _NUMERIC_3 | {"String"}):
                 settable[v.name] = (v.type, int(v.valueReference), _count(v))
     step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
@@ -295,6 +297,7 @@ class FmuRunner:
         self.failed = False
         self.time = None
         self._in = _IO(info.inputs, info.major)
+        self._last_inputs: dict[str, list] = {}  # values last set, per type (skip identical calls)
         self._out = _IO(info.outputs, info.major)
 
     # -- messages -----------------------------------------------------------------------------
@@ -424,12 +427,19 @@ class FmuRunner:
         buffers = {k: [0.0] * total for k, (_, total) in self._in.groups.items()}
         for sig in self.info.inputs:
             vals = np.asarray(u[sig.name], dtype=float).reshape(-1)
+            if vals.size != sig.size:
+                raise FmuError(f"{self.info.file}: input '{sig.name}' needs {sig.size} value(s), got {vals.size}",
+                               file=self.info.file)
             pos = 0
             for kind, off, n in self._in.slices[sig.name]:
                 buffers[kind][off:off + n] = vals[pos:pos + n].tolist()
                 pos += n
         for kind, (vrs, _) in self._in.groups.items():
-            self._call("set" + kind, vrs, _convert(kind, buffers[kind]))
+            values = _convert(kind, buffers[kind])
+            if self._last_inputs.get(kind) == values:
+                continue
+            self._call("set" + kind, vrs, values)
+            self._last_inputs[kind] = values
 
     def get_outputs(self) -> dict[str, np.ndarray]:
         """Read every output with one call per variable type: port name -> 1-D array."""

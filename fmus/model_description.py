@@ -158,7 +158,7 @@ def fmi2_model_description(meta, model_identifier: str, guid: str) -> str:
             scalar(n, "parameter", p.variability, "exact", v, p.unit, p.doc or f"block parameter {p.name}")
 
     ms = ET.SubElement(root, "ModelStructure")
-    outs = ET.SubElement(ms, "Outputs")
+    outs = ET.SubElement(ms, "Outputs") if meta.dependencies else None
     for i, deps in enumerate(meta.dependencies):
         ET.SubElement(outs, "Unknown", {
             "index": str(i + 1),
