@@ -23,7 +23,8 @@ class FmuBlock(Block):
     (input -> output pairs) comes from ``ModelStructure/Outputs``.
 
     Sample time: the block's ``sample_time`` if given, else ``step``, else the FMU's
-    ``DefaultExperiment stepSize``. At each sample instant t_k the engine calls
+    ``DefaultExperiment stepSize``. Communication step: ``step`` if given, else the FMU's
+    ``stepSize`` when it divides the sample time, else the sample time. At each sample instant t_k the engine calls
     ``outputs`` (all inputs set with one call per variable type, then all outputs read the
     same way: y_k is the FMU's output at t_k for the inputs at t_k) and then ``update``, which
     sets the inputs of t_k again if they changed since ``outputs`` and advances the FMU from
@@ -38,7 +39,7 @@ class FmuBlock(Block):
     Parameters: ``path`` (the .fmu), ``instance_name`` (default: the block name),
     ``start_values`` (variable name -> value, set before initialisation; parameters, inputs
     and variables with initial exact/approx), ``step`` (communication step in s; 0 = the
-    sample time), ``max_member_mb`` (largest uncompressed archive member accepted).
+    default), ``max_member_mb`` (largest uncompressed archive member accepted).
 
     The archive is checked when the block is built and extracted, at ``start``, into a
     private temporary folder that ``stop`` removes. Model-exchange FMUs are not supported yet.
@@ -51,7 +52,8 @@ class FmuBlock(Block):
         Param("path", "str", doc="FMU file (.fmu)"),
         Param("instance_name", "str", "", doc="instance name passed to the FMU (default: block name)"),
         Param("start_values", "any", None, doc="mapping variable name -> start value"),
-        Param("step", "float", 0.0, doc="communication step size (0: the sample time)", unit="s", minimum=0.0),
+        Param("step", "float", 0.0, doc="communication step size (0: the FMU's stepSize if it divides the "
+              "sample time, else the sample time)", unit="s", minimum=0.0),
         Param("max_member_mb", "float", 256.0, doc="largest uncompressed archive member accepted",
               unit="MiB", minimum=0.0),
     )
@@ -67,9 +69,12 @@ class FmuBlock(Block):
                 "(the FMU has no DefaultExperiment stepSize)", "step")
         if self.sample_time is None:
             self.sample_time = float(ts)
+        default = self.info.default_step
+        if step is None and default and default <= self.sample_time and _divides(default, self.sample_time):
+            step = default
         step = step or self.sample_time
         n_sub = self.sample_time / step
-        if abs(n_sub - round(n_sub)) > 1e-9 * max(1.0, n_sub) or round(n_sub) < 1:
+        if not _divides(step, self.sample_time):
             raise ParameterError(
                 f"parameter 'step' = {step} s must divide the sample time {self.sample_time} s", "step")
         self.step = float(step)
@@ -129,3 +134,8 @@ class FmuBlock(Block):
         runner, self.runner = getattr(self, "runner", None), None
         if runner is not None:
             runner.stop()
+
+
+def _divides(step: float, period: float) -> bool:
+    n = period / step
+    return round(n) >= 1 and abs(n - round(n)) <= 1e-9 * max(1.0, n)

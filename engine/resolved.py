@@ -1,20 +1,9 @@
 """The diagram as it was run (flattened, overrides applied), as YAML, with the versions used."""
 from __future__ import annotations
 
-import numpy as np
 import yaml
 
-
-def _plain(v):
-    if isinstance(v, dict):
-        return {str(k): _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    return v
+from .results import to_plain as _plain
 
 
 def diagram_dict(d) -> dict:

@@ -113,15 +113,20 @@ class Results:
         plt.close(fig)
 
 
-def _jsonable(obj):
+def to_plain(obj, json_safe: bool = False):
+    """numpy arrays/scalars -> lists/floats recursively; ``json_safe`` also turns inf/nan into strings."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): to_plain(v, json_safe) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [to_plain(v, json_safe) for v in obj]
     if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
+        return to_plain(obj.tolist(), json_safe)
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        obj = obj.item()
+    if json_safe and isinstance(obj, float) and not np.isfinite(obj):
         return str(obj)
     return obj
+
+
+def _jsonable(obj):
+    return to_plain(obj, json_safe=True)

@@ -1,57 +1,19 @@
 """Unit and property tests of the arithmetic blocks (coordsim.blocks.math)."""
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
 import coordsim.blocks  # noqa: F401  (registers the block types)
-from coordsim.engine.block import REGISTRY, Context
+from coordsim.engine.blocktest import evaluate, make
 from coordsim.engine.errors import ParameterError
 
 FAST = settings(max_examples=40, deadline=None)
 finite = st.floats(-1e3, 1e3)
 
 
-def make(type_, sample_time=None, **params):
-    return REGISTRY[type_].from_params("b", params, sample_time)
-
-
-# --- evaluation helper (duplicated in each block test file; no shared conftest yet) -------------
-def evaluate(block, t=0.0, u=None, w=None, symbolic=False):
-    """Outputs of ``block`` at time t, as {port: 1-D array}; on ca.DM numbers, or through a
-    ca.Function of SX symbols when ``symbolic``. Checks every port has its declared size."""
-    u = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in (u or {}).items()}
-    w = np.zeros(block.n_noise) if w is None else np.atleast_1d(np.asarray(w, dtype=float))
-    if symbolic:
-        ts, ks = ca.SX.sym("t"), ca.SX.sym("k")
-        us = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
-        ws = ca.SX.sym("w", block.n_noise)
-        ctx = Context(ts, ks, ca.SX.sym("x", block.n_cstate), ca.SX.sym("z", block.n_dstate), us, ws,
-                      block.sample_time)
-        out = block.outputs(ctx)
-        names = list(out)
-        f = ca.Function("f", [ts, ks, *us.values(), ws], [out[n] for n in names])
-        assert f.is_a("SXFunction")
-        res = f.call([t, 0, *[u[n] for n in us], w])
-        out = dict(zip(names, res))
-    else:
-        ctx = Context(ca.DM(t), ca.DM(0), ca.DM.zeros(block.n_cstate), ca.DM.zeros(block.n_dstate),
-                      {k: ca.DM(v) for k, v in u.items()}, ca.DM(w), block.sample_time)
-        out = block.outputs(ctx)
-    ports = {p.name: p.size for p in block.output_ports()}
-    assert set(out) == set(ports)
-    result = {}
-    for name, value in out.items():
-        value = ca.DM(value)
-        assert value.shape == (ports[name], 1), (name, value.shape)
-        result[name] = np.array(value, dtype=float).ravel()
-    return result
-
-
 @pytest.fixture(params=[False, True], ids=["DM", "SX"])
 def symbolic(request):
     return request.param
-# -----------------------------------------------------------------------------------------------
 
 
 def test_gain_and_sum(symbolic):

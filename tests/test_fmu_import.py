@@ -2,8 +2,6 @@
 are rejected before anything is extracted."""
 from __future__ import annotations
 
-import io
-import os
 import stat
 import tempfile
 import zipfile

@@ -5,9 +5,7 @@ from pathlib import Path
 
 import control
 import numpy as np
-import pytest
 from scipy.integrate import solve_ivp
-from scipy.linalg import expm
 
 from coordsim.engine.simulate import simulate
 

@@ -19,7 +19,7 @@ typedef struct {
     char name[128];
 } Instance;
 
-static void log2(void *env, int status, const char *category, const char *message) {
+static void log_fmi2(void *env, int status, const char *category, const char *message) {
     Instance *inst = (Instance *)env;
     if (inst->cb.logger)
         inst->cb.logger(inst->cb.componentEnvironment, inst->name, (fmi2Status)status, category, message);
@@ -91,7 +91,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->cb = *functions;
     strncpy(inst->name, name, sizeof inst->name - 1);
     inst->name[sizeof inst->name - 1] = '\0';
-    cs_init(&inst->core, inst, log2, loggingOn ? 1 : 0, "fmi2");
+    cs_init(&inst->core, inst, log_fmi2, loggingOn ? 1 : 0, "fmi2");
     cs_debug(&inst->core, "Instantiate", "model " CS_MODEL_IDENTIFIER ", sample time %.17g s",
              (double)CS_SAMPLE_TIME);
     return inst;

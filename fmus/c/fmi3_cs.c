@@ -19,7 +19,7 @@ typedef struct {
     fmi3LogMessageCallback logMessage;
 } Instance;
 
-static void log3(void *env, int status, const char *category, const char *message) {
+static void log_fmi3(void *env, int status, const char *category, const char *message) {
     Instance *inst = (Instance *)env;
     if (inst->logMessage) inst->logMessage(inst->env, (fmi3Status)status, category, message);
 }
@@ -90,7 +90,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     }
     inst->env = instanceEnvironment;
     inst->logMessage = logMessage;
-    cs_init(&inst->core, inst, log3, loggingOn ? 1 : 0, "fmi3");
+    cs_init(&inst->core, inst, log_fmi3, loggingOn ? 1 : 0, "fmi3");
     return inst;
 }
 
