@@ -1,43 +1,27 @@
 """Closed kinematic chain: two 2-link arms rigidly holding one object (seed Appendix A).
 
-The arm helpers below (``_inertia`` ... ``_inverse_kinematics``) are private on purpose; they
-follow Appendix A1 and are written with CasADi operations so they accept ``SX``/``DM``/floats.
+Each arm's kinematics and dynamics (Appendix A1) are the shared helpers of :mod:`.robots`.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..engine.block import Block, Param, Port, register
 from ..engine.errors import ParameterError
+from .robots import (ArmParams, ArmParamsError, coriolis, end_effector_velocity, forward_kinematics,
+                     gravity, inertia, inverse_kinematics, jacobian, jacobian_dot)
 
-# Table 3.1 (the seed prints the inertia unit "kg m s^2"; it is kg m^2).
-_TABLE_3_1 = (("L1", 1.0), ("L2", 1.0), ("Lc1", 0.5), ("Lc2", 0.5),
-              ("m1", 20.0), ("m2", 10.0), ("I1", 0.8), ("I2", 0.2))
-_ARM_KEYS = tuple(k for k, _ in _TABLE_3_1)
-
-
-@dataclass(frozen=True)
-class _Arm:
-    """Link lengths L [m], mass centres Lc [m], masses m [kg], inertias I [kg m^2] (Table 3.1)."""
-
-    L1: float = 1.0
-    L2: float = 1.0
-    Lc1: float = 0.5
-    Lc2: float = 0.5
-    m1: float = 20.0
-    m2: float = 10.0
-    I1: float = 0.8
-    I2: float = 0.2
+_ARM_KEYS = ("L1", "L2", "Lc1", "Lc2", "m1", "m2", "I1", "I2")
+_Arm = ArmParams  # Table 3.1 defaults
 
 
-def _arm_from_param(value, name: str) -> _Arm:
-    """Table 3.1 overridden by the keys given in ``value`` (a mapping or None)."""
+def _arm_from_param(value, name: str, g: float = ArmParams.g) -> ArmParams:
+    """Table 3.1 overridden by the keys given in ``value`` (a mapping or None), with gravity ``g``."""
     if value is None:
-        return _Arm()
+        return ArmParams(g=g)
     if not isinstance(value, dict):
         raise ParameterError(
             f"parameter '{name}' expects a mapping with some of the keys {', '.join(_ARM_KEYS)}", name)
@@ -45,7 +29,8 @@ def _arm_from_param(value, name: str) -> _Arm:
     if unknown:
         raise ParameterError(
             f"parameter '{name}': unknown key '{unknown[0]}' (expected {', '.join(_ARM_KEYS)})", name)
-    vals = dict(_TABLE_3_1)
+    defaults = ArmParams()
+    vals = {key: getattr(defaults, key) for key in _ARM_KEYS}
     for key, v in value.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ParameterError(f"parameter '{name}': '{key}' must be a finite number, got {v!r}", name)
@@ -56,81 +41,41 @@ def _arm_from_param(value, name: str) -> _Arm:
     for key in ("Lc1", "Lc2", "m1", "m2", "I1", "I2"):
         if vals[key] < 0:
             raise ParameterError(f"parameter '{name}': '{key}' must be >= 0, got {vals[key]}", name)
-    arm = _Arm(**vals)
     # H(q) = [[a + 2b c2, d + b c2], [d + b c2, d]] is positive definite for every q2 iff
     # d > 0 and det H = d (a - d) - b^2 c2^2 > 0 at c2^2 = 1.
-    b = arm.m2 * arm.L1 * arm.Lc2
-    d = arm.m2 * arm.Lc2**2 + arm.I2
-    a_minus_d = arm.m1 * arm.Lc1**2 + arm.m2 * arm.L1**2 + arm.I1
+    b = vals["m2"] * vals["L1"] * vals["Lc2"]
+    d = vals["m2"] * vals["Lc2"]**2 + vals["I2"]
+    a_minus_d = vals["m1"] * vals["Lc1"]**2 + vals["m2"] * vals["L1"]**2 + vals["I1"]
+    message = (f"parameter '{name}': the inertia matrix H(q) is not positive definite for every q2 "
+               "(give the links inertias I1, I2 > 0 or masses away from the joints)")
     if d <= 0 or d * a_minus_d - b**2 <= 0:
-        raise ParameterError(
-            f"parameter '{name}': the inertia matrix H(q) is not positive definite for every q2 "
-            "(give the links inertias I1, I2 > 0 or masses away from the joints)", name)
-    return arm
+        raise ParameterError(message, name)
+    try:
+        return ArmParams(**vals, g=g)
+    except ArmParamsError:  # its own (numerical) H check, at the margin of the one above
+        raise ParameterError(message, name) from None
 
 
-# -- single-arm helpers (Appendix A1) -------------------------------------------------------
-
-def _inertia(q, a: _Arm):
-    """H(q) of Eq. A.1, 2x2."""
-    c2 = ca.cos(q[1])
-    h12 = a.m2 * a.L1 * a.Lc2 * c2 + a.m2 * a.Lc2**2 + a.I2
-    h11 = a.m1 * a.Lc1**2 + a.m2 * (a.L1**2 + a.Lc2**2 + 2 * a.L1 * a.Lc2 * c2) + a.I1 + a.I2
-    return ca.blockcat([[h11, h12], [h12, a.m2 * a.Lc2**2 + a.I2]])
-
-
-def _coriolis(q, dq, a: _Arm):
-    """C(q, q') q' of Eq. A.1, 2x1."""
-    h = a.m2 * a.L1 * a.Lc2 * ca.sin(q[1])
-    return ca.vertcat(-h * (2 * dq[0] * dq[1] + dq[1] ** 2), h * dq[0] ** 2)
-
-
-def _gravity(q, a: _Arm, g: float):
-    """G(q) of Eq. A.1, 2x1."""
-    c1, c12 = ca.cos(q[0]), ca.cos(q[0] + q[1])
-    return ca.vertcat(a.m1 * a.Lc1 * g * c1 + a.m2 * g * (a.Lc2 * c12 + a.L1 * c1), a.m2 * a.Lc2 * g * c12)
-
-
-def _forward_kinematics(q, a: _Arm):
-    """End-effector position [Px, Py] in the arm's base frame, 2x1."""
-    return ca.vertcat(a.L1 * ca.cos(q[0]) + a.L2 * ca.cos(q[0] + q[1]),
-                      a.L1 * ca.sin(q[0]) + a.L2 * ca.sin(q[0] + q[1]))
-
-
-def _jacobian(q, a: _Arm):
+# (q, arm)-ordered views of the robots helpers, used by this block's tests.
+def _jacobian(q, a: ArmParams):
     """J = d[Px, Py]/dq, 2x2 (Appendix A1)."""
-    s1, c1 = ca.sin(q[0]), ca.cos(q[0])
-    s12, c12 = ca.sin(q[0] + q[1]), ca.cos(q[0] + q[1])
-    return ca.blockcat([[-(a.L1 * s1 + a.L2 * s12), -a.L2 * s12],
-                        [a.L1 * c1 + a.L2 * c12, a.L2 * c12]])
+    return jacobian(a, q)
 
 
-def _jacobian_dot(q, dq, a: _Arm, printed: bool = False):
-    """dJ/dt, 2x2. ``printed=True`` uses Appendix A1 as printed, whose entry (2,1) starts with
-    +L1 s1 q1'; the time derivative of J(2,1) = L1 c1 + L2 c12 has -L1 s1 q1' there."""
-    s1, c1 = ca.sin(q[0]), ca.cos(q[0])
-    s12, c12 = ca.sin(q[0] + q[1]), ca.cos(q[0] + q[1])
-    w12 = dq[0] + dq[1]
-    sign21 = 1.0 if printed else -1.0
-    return ca.blockcat([[-a.L1 * c1 * dq[0] - a.L2 * c12 * w12, -a.L2 * c12 * w12],
-                        [sign21 * a.L1 * s1 * dq[0] - a.L2 * s12 * w12, -a.L2 * s12 * w12]])
+def _jacobian_dot(q, dq, a: ArmParams, printed: bool = False):
+    """dJ/dt, 2x2; ``printed=True`` is Appendix A1's entry (2,1) sign slip."""
+    return jacobian_dot(a, q, dq, form="printed" if printed else "corrected")
 
 
-def _inverse_kinematics(p, a: _Arm, elbow: int = 1, printed: bool = False):
+def _inverse_kinematics(p, a: ArmParams, elbow: int = 1, printed: bool = False):
     """Joint angles reaching the base-frame point ``p`` = [Px, Py].
 
     ``elbow`` = +1 gives q2 in [0, pi] (the printed branch q1 = theta - theta1), -1 gives
     q2 in [-pi, 0] (q1 = theta + theta1). ``printed=True`` follows Appendix A1 literally:
     theta = arctan(Py/Px), which is wrong by pi for Px < 0, and always the +1 branch.
-    The caller checks reachability: the arccos arguments must lie in [-1, 1].
+    The caller checks reachability (the point must lie in the arm's annulus).
     """
-    px, py = p[0], p[1]
-    r2 = px**2 + py**2
-    theta = ca.atan(py / px) if printed else ca.atan2(py, px)
-    theta1 = ca.acos((a.L1**2 + r2 - a.L2**2) / (2 * a.L1 * ca.sqrt(r2)))
-    q2 = ca.acos((r2 - a.L1**2 - a.L2**2) / (2 * a.L1 * a.L2))
-    s = 1 if printed else elbow
-    return ca.vertcat(theta - s * theta1, s * q2)
+    return inverse_kinematics(a, p, 1 if printed else elbow, form="printed" if printed else "atan2")
 
 
 def _wrap_deg(angle_rad: float) -> float:
@@ -205,8 +150,8 @@ class TwoArmObject(Block):
         for key in ("base_distance", "g"):
             if not math.isfinite(p[key]):
                 raise ParameterError(f"parameter '{key}' must be finite, got {p[key]}", key)
-        self.arm1 = _arm_from_param(p["arm1"], "arm1")
-        self.arm2 = _arm_from_param(p["arm2"], "arm2")
+        self.arm1 = _arm_from_param(p["arm1"], "arm1", p["g"])
+        self.arm2 = _arm_from_param(p["arm2"], "arm2", p["g"])
         self.base2 = np.array([p["base_distance"], 0.0])
         self.n_cstate = 8
         self._x0 = self._initial_configuration()
@@ -229,9 +174,8 @@ class TwoArmObject(Block):
             if printed and rel[0] == 0.0:
                 raise ParameterError(
                     f"parameter 'ik': the printed arctan(Py/Px) is undefined for arm {i} at Px = 0", "ik")
-            q = np.array(ca.DM(_inverse_kinematics(ca.DM(rel), arm, elbow, printed))).ravel()
-            J = np.array(ca.DM(_jacobian(ca.DM(q), arm)))
-            dq = np.linalg.solve(J, v0)
+            q = _inverse_kinematics(rel, arm, elbow, printed)
+            dq = np.linalg.solve(jacobian(arm, q), v0)
             rng = self.p[f"joint_range{i}"]
             for j in range(2):
                 deg = _wrap_deg(q[j])
@@ -272,24 +216,24 @@ class TwoArmObject(Block):
     def kinematics(self, x):
         """End-effector positions e1, e2 (world frame) and velocities of the state ``x``."""
         q1, q2, dq1, dq2 = x[0:2], x[2:4], x[4:6], x[6:8]
-        e1 = _forward_kinematics(q1, self.arm1)
-        e2 = _forward_kinematics(q2, self.arm2) + ca.DM(self.base2)
-        ve1 = ca.mtimes(_jacobian(q1, self.arm1), dq1)
-        ve2 = ca.mtimes(_jacobian(q2, self.arm2), dq2)
+        e1 = forward_kinematics(self.arm1, q1)
+        e2 = forward_kinematics(self.arm2, q2) + ca.DM(self.base2)
+        ve1 = end_effector_velocity(self.arm1, q1, dq1)
+        ve2 = end_effector_velocity(self.arm2, q2, dq2)
         return e1, e2, ve1, ve2
 
     def solve_chain(self, x, tau1, tau2):
         """Solve Appendix A2's A X = B: returns dict a, ddq1, ddq2, f1, f2 (columns)."""
-        g, m = self.p["g"], self.p["mass"]
-        printed = self.p["jdot"] == "printed"
+        g, m = self.p["g"], self.p["mass"]  # the arms carry the same g (setup)
+        jdot = self.p["jdot"]
         q1, q2, dq1, dq2 = x[0:2], x[2:4], x[4:6], x[6:8]
         a1, a2 = self.arm1, self.arm2
-        H1, H2 = _inertia(q1, a1), _inertia(q2, a2)
-        J1, J2 = _jacobian(q1, a1), _jacobian(q2, a2)
-        K1 = tau1 - _coriolis(q1, dq1, a1) - _gravity(q1, a1, g)
-        K2 = tau2 - _coriolis(q2, dq2, a2) - _gravity(q2, a2, g)
-        r1 = -ca.mtimes(_jacobian_dot(q1, dq1, a1, printed), dq1)
-        r2 = -ca.mtimes(_jacobian_dot(q2, dq2, a2, printed), dq2)
+        H1, H2 = inertia(a1, q1), inertia(a2, q2)
+        J1, J2 = jacobian(a1, q1), jacobian(a2, q2)
+        K1 = tau1 - coriolis(a1, q1, dq1) - gravity(a1, q1)
+        K2 = tau2 - coriolis(a2, q2, dq2) - gravity(a2, q2)
+        r1 = -ca.mtimes(jacobian_dot(a1, q1, dq1, jdot), dq1)
+        r2 = -ca.mtimes(jacobian_dot(a2, q2, dq2, jdot), dq2)
         alpha, beta = self.p["baumgarte_alpha"], self.p["baumgarte_beta"]
         if alpha or beta:
             e1, e2, ve1, ve2 = self.kinematics(x)

@@ -123,7 +123,7 @@ def _is_casadi(*args) -> bool:
 
 
 class _Casadi:
-    sin, cos, sqrt, atan2 = ca.sin, ca.cos, ca.sqrt, ca.atan2
+    sin, cos, sqrt, atan, atan2 = ca.sin, ca.cos, ca.sqrt, ca.atan, ca.atan2
 
     @staticmethod
     def vec2(v, what):
@@ -161,7 +161,7 @@ class _Casadi:
 
 
 class _Numpy:
-    sin, cos, sqrt, atan2 = np.sin, np.cos, np.sqrt, np.arctan2
+    sin, cos, sqrt, atan, atan2 = np.sin, np.cos, np.sqrt, np.arctan, np.arctan2
 
     @staticmethod
     def vec2(v, what):
@@ -264,21 +264,28 @@ def end_effector_velocity(p: ArmParams, q, dq) -> Any:
     return o.matvec(jacobian(p, q), o.vec2(dq, "dq"))
 
 
-def inverse_kinematics(p: ArmParams, pos, elbow: int = 1) -> Any:
+def inverse_kinematics(p: ArmParams, pos, elbow: int = 1, form: str = "atan2") -> Any:
     """Joint angles reaching ``pos`` = [Px, Py] (m); ``elbow`` = +1 or -1 picks the branch.
 
     elbow = +1 gives q2 = +acos(D) in [0, pi] with q1 = theta - theta1, the branch Appendix A1
     prints; elbow = -1 gives q2 = -acos(D), q1 = theta + theta1. Here r^2 = Px^2 + Py^2,
-    D = (r^2 - L1^2 - L2^2) / (2 L1 L2), theta = atan2(Py, Px) (the printed arctan loses the
-    quadrant) and theta1 = atan2(L2 sin|q2|, L1 + L2 cos q2), the angle at joint 1 between
-    link 1 and the line to the end-effector (equal to the printed arccos where that is
-    defined). Numeric arguments out of reach (|D| > 1) raise ValueError; symbolic ones give NaN.
+    D = (r^2 - L1^2 - L2^2) / (2 L1 L2), theta = atan2(Py, Px) and
+    theta1 = atan2(L2 sin|q2|, L1 + L2 cos q2), the angle at joint 1 between link 1 and the
+    line to the end-effector (equal to the printed arccos where that is defined). Numeric
+    arguments out of reach (|D| > 1) raise ValueError; symbolic ones give NaN.
+
+    ``form="printed"`` takes Appendix A1's theta = arctan(Py/Px) instead, which loses the
+    quadrant (wrong by pi where Px < 0) and is undefined at Px = 0 (numeric: ValueError).
     """
     if elbow not in (1, -1):
         raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
+    if form not in ("atan2", "printed"):
+        raise ValueError(f"form must be 'atan2' or 'printed', got {form!r}")
     o = _ops(pos)
     pos = o.vec2(pos, "pos")
     px, py = pos[0], pos[1]
+    if form == "printed" and o is _Numpy and px == 0:
+        raise ValueError("the printed arctan(Py/Px) is undefined at Px = 0")
     D = (px * px + py * py - p.L1**2 - p.L2**2) / (2 * p.L1 * p.L2)
     if o is _Numpy and not abs(D) <= 1 + 1e-12:
         r = float(np.hypot(px, py))
@@ -290,7 +297,7 @@ def inverse_kinematics(p: ArmParams, pos, elbow: int = 1) -> Any:
         D = min(1.0, max(-1.0, D))
     s2_abs = o.sqrt(1 - D * D)  # NaN when out of reach (symbolic)
     q2_abs = o.atan2(s2_abs, D)
-    theta = o.atan2(py, px)
+    theta = o.atan(py / px) if form == "printed" else o.atan2(py, px)
     theta1 = o.atan2(p.L2 * s2_abs, p.L1 + p.L2 * D)
     return o.col(theta - elbow * theta1, elbow * q2_abs)
 
@@ -304,7 +311,8 @@ def inertia(p: ArmParams, q) -> Any:
     q = o.vec2(q, "q")
     c2 = o.cos(q[1])
     h22 = p.m2 * p.Lc2**2 + p.I2
-    h12 = p.m2 * p.L1 * p.Lc2 * c2 + h22
+    # Summed left to right on purpose: two_arm_object's A X = B amplifies 1-ulp changes in H.
+    h12 = p.m2 * p.L1 * p.Lc2 * c2 + p.m2 * p.Lc2**2 + p.I2
     h11 = p.m1 * p.Lc1**2 + p.m2 * (p.L1**2 + p.Lc2**2 + 2 * p.L1 * p.Lc2 * c2) + p.I1 + p.I2
     return o.mat([[h11, h12], [h12, h22]])
 
