@@ -153,6 +153,86 @@ def cmd_reproduce(args) -> int:
     return EXIT_RUNTIME if failed else EXIT_OK
 
 
+def cmd_export_fmu(args) -> int:
+    from coordsim.fmus.export import export_block
+
+    out = Path(args.output or f"{args.block}.fmu")
+    export_block(args.diagram, args.block, out, args.fmi)
+    print(f"wrote {out} (FMI {args.fmi} co-simulation, block '{args.block}')")
+    return EXIT_OK
+
+
+def _parse_seeds(text: str | None) -> list[int] | None:
+    from coordsim.engine.errors import DiagramError, Problem
+
+    if text is None:
+        return None
+    try:
+        if ":" in text:
+            a, b = text.split(":", 1)
+            seeds = list(range(int(a), int(b)))
+        else:
+            seeds = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        seeds = []
+    if not seeds:
+        raise DiagramError(Problem(None, f"--seeds expects integers '0,1,2' or a range 'start:stop', got '{text}'"))
+    return seeds
+
+
+def cmd_sweep(args) -> int:
+    from coordsim.engine.diagram import parse_overrides
+    from coordsim.engine.sweep import (combine, grid, make_executor, parse_assignment, parse_distribution,
+                                       parse_values, random_points, sweep)
+
+    axes = dict(parse_assignment(a) for a in args.grid or [])
+    dists = dict(parse_assignment(a) for a in args.random or [])
+    pts_grid = grid({k: parse_values(v) for k, v in axes.items()}) if axes else [{}]
+    pts_rand = (random_points({k: parse_distribution(v) for k, v in dists.items()}, args.samples, args.sample_seed)
+                if dists else [{}])
+    points = combine(pts_grid, pts_rand)
+    seeds = _parse_seeds(args.seeds)
+    out = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem / "sweep.csv"
+    show = not args.quiet and sys.stderr.isatty()
+
+    def progress(done, total, row):
+        if show:
+            print(f"\r{done}/{total} runs", end="" if done < total else "\n", file=sys.stderr, flush=True)
+
+    with make_executor(args.executor, args.workers) as ex:
+        res = sweep(args.diagram, points, seeds=seeds, base=parse_overrides(args.set or []), executor=ex,
+                    jit=args.jit or "auto", progress=progress, csv_path=out)
+    if not args.quiet:
+        print(res.format_table(max_rows=args.rows))
+    counts = res.counts()
+    info = res.info
+    print(f"{info['runs']} runs ({info['configurations']} configurations, {info['workers']} worker(s)) in "
+          f"{res.wall_time_s:.2f} s: {counts['ok']} ok, {counts['diverged']} diverged, {counts['error']} error")
+    for r in [r for r in res.rows if r["status"] == "error"][:3]:
+        print(f"  run {r['index']} (seed {r['seed']}): {r['message']}", file=sys.stderr)
+    print(f"table: {out}")
+    return EXIT_RUNTIME if counts["error"] else EXIT_OK
+
+
+def cmd_report(args) -> int:
+    from coordsim.engine.report import report
+    from coordsim.engine.sweep import make_executor
+
+    say = None if args.quiet else (lambda msg: print(f"report: {msg}", file=sys.stderr))
+    with make_executor(args.executor, args.workers) as ex:
+        rep = report(args.diagram, args.output, executor=ex, jit=args.jit or "auto", progress=say)
+    for lp, figs in rep.margins.items():
+        print(f"{lp}:")
+        for key in ("first_order", "continuous", "sampled"):
+            print(f"  {figs[key].describe()}")
+    if rep.checks:
+        n_ok = sum(c.agree for c in rep.checks)
+        print(f"cross-check: simulation and analysis agree on {n_ok} of {len(rep.checks)} checks"
+              + ("" if rep.agree else " (see the report)"))
+    print(f"report: {rep.files['markdown']} and {rep.files['html']} ({rep.seconds:.1f} s)")
+    return EXIT_RUNTIME if args.check and rep.agree is False else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="coordsim", description="Block-diagram co-simulation for coordinated systems.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -188,6 +268,47 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="results/reproduce.md", help="Markdown report (default %(default)s)")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("export-fmu", help="export a discrete block as a native FMI co-simulation FMU")
+    p.add_argument("diagram")
+    p.add_argument("--block", required=True, help="name of the block to export")
+    p.add_argument("-o", "--output", help="output .fmu (default <block>.fmu)")
+    p.add_argument("--fmi", choices=("2.0", "3.0"), default="2.0", help="FMI version (default %(default)s)")
+    p.set_defaults(func=cmd_export_fmu)
+
+    p = sub.add_parser("sweep", help="run a diagram over a grid or random sample of parameters; one table",
+                       description="Run a diagram once per parameter point (and seed) in parallel and write "
+                                   "one CSV row per run: parameters, seed, metrics, status "
+                                   "(ok/diverged/error), wall time. Exit 2 when a run ended in error.")
+    p.add_argument("diagram")
+    p.add_argument("--grid", action="append", metavar="BLOCK.PARAM=VALUES",
+                   help="grid axis: values '0,0.005,0.01' or 'start:stop:num' (repeatable; Cartesian product)")
+    p.add_argument("--random", action="append", metavar="BLOCK.PARAM=DIST",
+                   help="random axis: uniform(a,b), loguniform(a,b), normal(m,s), randint(a,b), choice(x,y,..)")
+    p.add_argument("-n", "--samples", type=int, default=10, help="random samples (default %(default)s)")
+    p.add_argument("--sample-seed", type=int, default=0, help="seed of the random sample (default %(default)s)")
+    p.add_argument("--seeds", help="noise seeds per point: '0,1,2' or 'start:stop' (default simulation.seed)")
+    p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help="fixed override (repeatable)")
+    p.add_argument("--workers", type=int, help="parallel workers (default: all cores)")
+    p.add_argument("--executor", choices=("inline", "process"), help="where runs execute (default: process "
+                                                                        "when more than one worker)")
+    p.add_argument("--jit", choices=("auto", "on", "off"), help="compile to C (auto: for batches of many seeds)")
+    p.add_argument("-o", "--output", help="CSV table (default results/<diagram>/sweep.csv)")
+    p.add_argument("--rows", type=int, default=30, help="rows to print (default %(default)s)")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("report", help="delay margins, poles, cost versus delay, loss tables and a cross-check",
+                       description="Write a Markdown and HTML report with plots as the diagram's 'analysis' "
+                                   "section declares (see coordsim.engine.report).")
+    p.add_argument("diagram")
+    p.add_argument("-o", "--output", help="report folder (default results/<diagram>/report)")
+    p.add_argument("--workers", type=int, help="parallel workers for the simulations (default: all cores)")
+    p.add_argument("--executor", choices=("inline", "process"))
+    p.add_argument("--jit", choices=("auto", "on", "off"))
+    p.add_argument("--check", action="store_true", help="exit 2 when simulation and analysis disagree")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("blocks", help="list block types, or document one")
     p.add_argument("type", nargs="?")

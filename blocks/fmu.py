@@ -15,41 +15,43 @@ from ..fmus.importer import FmuRunner, inspect_fmu
 
 @register
 class FmuBlock(Block):
-    """A co-simulation FMU run through fmpy, sampled every ``sample_time`` seconds.
+    """A co-simulation FMU (FMI 2.0 or 3.0) run through fmpy as a sampled block.
 
-    Ports: from the model description. Inputs and outputs of numeric/Boolean type become
-    ports; scalar variables ``y[1]`` ... ``y[n]`` form one port ``y`` of size n (an FMI 3 array
-    variable one port of its total size); units are the variables' units. Feedthrough
-    (input -> output pairs) comes from ``ModelStructure/Outputs``.
+    Ports: from the model description. Numeric and Boolean inputs/outputs become ports (String,
+    Binary and Clock variables do not; such inputs keep their start values);
+    scalar variables ``y[1]`` ... ``y[n]`` form one port ``y`` of size n, an FMI 3 array variable
+    one port of its total size; units are the variables' units. Feedthrough pairs come from
+    ``ModelStructure/Outputs`` (no ``dependencies`` attribute: depends on every input).
 
-    Sample time: the block's ``sample_time`` if given, else ``step``, else the FMU's
-    ``DefaultExperiment stepSize``. Communication step: ``step`` if given, else the FMU's
-    ``stepSize`` when it divides the sample time, else the sample time. At each sample instant t_k the engine calls
-    ``outputs`` (all inputs set with one call per variable type, then all outputs read the
-    same way: y_k is the FMU's output at t_k for the inputs at t_k) and then ``update``, which
-    sets the inputs of t_k again if they changed since ``outputs`` and advances the FMU from
-    t_k to t_k + Ts by ``doStep`` calls of length ``step`` (inputs held).
-    ``step`` must divide the sample time. No state is kept by the engine (``n_dstate`` = 0):
-    the FMU holds its own state. Loops: an output the FMU declares independent of the inputs
-    (``dependencies=""``) is read before the inputs of the same instant are known, so a loop
-    through it needs no extra delay; an output with declared dependencies is ordered after
-    the blocks feeding those inputs (a loop through it is an algebraic loop). The state
-    update always uses the inputs given to ``update``.
+    Sample time Ts: the block's ``sample_time``, else ``step``, else the FMU's ``DefaultExperiment
+    stepSize``. Communication step h: ``step``, else the FMU's stepSize when it divides Ts, else
+    Ts; h must divide Ts.
 
-    Parameters: ``path`` (the .fmu), ``instance_name`` (default: the block name),
-    ``start_values`` (variable name -> value, set before initialisation; parameters, inputs
-    and variables with initial exact/approx), ``step`` (communication step in s; 0 = the
-    default), ``max_member_mb`` (largest uncompressed archive member accepted).
+    Semantics at each sample instant t_k (ZOH, like a native discrete block): ``outputs`` sets
+    all inputs of t_k (one call per variable type; inputs missing from ``ctx.u`` keep their
+    values) and reads all outputs the same way, so y_k is the FMU's output at t_k for the
+    inputs at t_k; ``update`` sets the inputs given to it and advances the FMU from t_k to
+    t_k + Ts by ``doStep`` calls of length h, inputs held. The engine keeps no state for the block
+    (``n_dstate`` = 0): the FMU holds it. If ``update`` is not called at an instant, the next
+    ``outputs`` first advances the FMU with the inputs of that instant (the same hold) — or
+    raises :class:`FmuError` when those inputs were incomplete. An output declared without
+    dependencies does not wait for the inputs of its instant, so a loop through it needs no
+    added delay; one with dependencies is ordered after its sources.
 
-    The archive is checked when the block is built and extracted, at ``start``, into a
-    private temporary folder that ``stop`` removes. Model-exchange FMUs are not supported yet.
+    Parameters: ``path`` (the .fmu, relative to the diagram), ``instance_name`` (default: the
+    block name), ``start_values`` (variable name -> value set before initialisation: parameters,
+    inputs, variables with initial exact/approx; a vector for ``y`` sets ``y[1]`` ... ``y[n]``),
+    ``step`` [s] (0: the default above), ``max_member_mb`` (largest uncompressed archive member).
+
+    The archive is checked when the block is built and extracted, at ``start``, into a private
+    temporary folder that ``stop`` removes. Model-exchange-only FMUs are not supported yet.
     """
 
     TYPE = "fmu"
     TIME_DOMAIN = "discrete"
     SYMBOLIC = False
     PARAMS = (
-        Param("path", "str", doc="FMU file (.fmu)"),
+        Param("path", "path", doc="FMU file (.fmu); relative to the diagram file"),
         Param("instance_name", "str", "", doc="instance name passed to the FMU (default: block name)"),
         Param("start_values", "any", None, doc="mapping variable name -> start value"),
         Param("step", "float", 0.0, doc="communication step size (0: the FMU's stepSize if it divides the "
@@ -82,6 +84,7 @@ class FmuBlock(Block):
         values = self.p["start_values"] or {}
         if not isinstance(values, Mapping):
             raise ParameterError("parameter 'start_values' expects a mapping variable name -> value", "start_values")
+        values = _expand_vectors(values, self.info.settable)
         unknown = sorted(set(values) - set(self.info.settable))
         if unknown:
             raise ParameterError(
@@ -90,6 +93,7 @@ class FmuBlock(Block):
         self.start_values = dict(values)
         self.n_dstate = 0
         self.runner: FmuRunner | None = None
+        self._partial_at: float | None = None
 
     def input_ports(self):
         return tuple(Port(s.name, s.size, s.unit) for s in self.info.inputs)
@@ -109,6 +113,7 @@ class FmuBlock(Block):
         runner = FmuRunner(self.info, self.p["instance_name"] or self.name, self.limits)
         runner.start(float(t0), self.start_values)
         self.runner = runner
+        self._partial_at = None  # instant whose outputs() lacked inputs, until update() runs
 
     def _running(self) -> FmuRunner:
         if self.runner is None:
@@ -116,15 +121,37 @@ class FmuBlock(Block):
                            file=self.info.file)
         return self.runner
 
+    def _catch_up(self, runner: FmuRunner, t: float) -> None:
+        """Advance the FMU to ``t`` (inputs held) when no update reached it there."""
+        tol = 1e-9 * self.step
+        while runner.time < t - tol:
+            h = min(self.step, t - runner.time)
+            if t - (runner.time + h) < tol:
+                h = t - runner.time
+            runner.do_step(runner.time, h)
+
     def outputs(self, ctx) -> dict[str, Any]:
         runner = self._running()
+        t = float(ctx.t)
+        if self._partial_at is not None and runner.time < t - 1e-9 * self.step:
+            raise FmuError(
+                f"block '{self.name}': update() was not called at t = {self._partial_at:.9g} s although "
+                "outputs() got only some inputs there; the FMU cannot advance without the inputs of that "
+                "instant (the engine must call update() of Python blocks at their sample hits)",
+                file=self.info.file)
+        self._catch_up(runner, t)
+        self._partial_at = t if any(p.name not in ctx.u for p in self.input_ports()) else None
         runner.set_inputs(ctx.u)
         return runner.get_outputs()
 
     def update(self, ctx):
         runner = self._running()
-        runner.set_inputs(ctx.u)  # no FMI call when unchanged since outputs()
         t = float(ctx.t)
+        self._partial_at = None
+        self._catch_up(runner, t)
+        runner.set_inputs(ctx.u)  # no FMI call when unchanged since outputs()
+        if abs(runner.time - t) <= 1e-9 * self.step:
+            t = runner.time  # the FMU's own accumulated time
         for _ in range(self.n_sub):
             runner.do_step(t, self.step)
             t += self.step
@@ -139,3 +166,19 @@ class FmuBlock(Block):
 def _divides(step: float, period: float) -> bool:
     n = period / step
     return round(n) >= 1 and abs(n - round(n)) <= 1e-9 * max(1.0, n)
+
+
+def _expand_vectors(values: Mapping[str, Any], settable: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"y": [a, b]}`` -> ``{"y[1]": a, "y[2]": b}`` when the FMU has scalars y[1], y[2]."""
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in settable and f"{name}[1]" in settable:
+            vals = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+            names = [f"{name}[{i + 1}]" for i in range(vals.size)]
+            if f"{name}[{vals.size + 1}]" in settable or not all(n in settable for n in names):
+                raise ParameterError(f"parameter 'start_values': '{name}' has a different number of "
+                                     f"elements than the {vals.size} given", "start_values")
+            out.update(zip(names, vals.tolist()))
+        else:
+            out[name] = value
+    return out

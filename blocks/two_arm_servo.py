@@ -46,21 +46,12 @@ def arm_from_mapping(value: Any, name: str) -> ArmParams:
         raise ParameterError(f"parameter '{name}': {exc}", name) from None
 
 
-def _printed_ik(a: ArmParams, rel):
-    """Appendix A1 literally: theta = arctan(Py/Px), q1 = theta - theta1, q2 = +arccos(...)."""
-    px, py = rel[0], rel[1]
-    r2 = px * px + py * py
-    theta = ca.atan(py / px)
-    theta1 = ca.acos(-(a.L2**2 - a.L1**2 - r2) / (2 * a.L1 * ca.sqrt(r2)))
-    q2 = ca.acos((r2 - a.L1**2 - a.L2**2) / (2 * a.L1 * a.L2))
-    return ca.vertcat(theta - theta1, q2)
-
-
 def joint_trajectory(a: ArmParams, rel, vel, acc, elbow: int, ik: str = "atan2", jdot: str = "corrected"):
     """(q_d, q_d', q_d'') of one arm from its end-effector's desired (position in the arm's base
     frame, velocity, acceleration): q_d by inverse kinematics, q_d' = J^-1 v,
     q_d'' = J^-1 (a - J' q_d') (Appendix A1). CasADi in, CasADi columns out."""
-    q = inverse_kinematics(a, rel, elbow) if ik == "atan2" else _printed_ik(a, rel)
+    # Appendix A1 prints one branch only (q2 = +arccos), hence elbow +1 with the printed form.
+    q = inverse_kinematics(a, rel, elbow) if ik == "atan2" else inverse_kinematics(a, rel, 1, form="printed")
     J = jacobian(a, q)
     dq = ca.solve(J, vel)
     ddq = ca.solve(J, acc - ca.mtimes(jacobian_dot(a, q, dq, jdot), dq))
@@ -83,7 +74,7 @@ class ObjectTrajectoryIK(Block):
     (sign of q_i2; Sec. 7.7's joint ranges need -1 for arm 1 and +1 for arm 2) and atan2
     (``ik: atan2``; ``ik: printed`` is Appendix A1 literally, arctan and the branch q_i2 >= 0 for
     both arms, wrong by pi wherever P_x < 0 as for arm 2), q_id' = J_i^-1 P_i',
-    q_id'' = J_i^-1 (P_i'' - J_i' q_id'') with J' as derived (``jdot: corrected``) or as printed
+    q_id'' = J_i^-1 (P_i'' - J_i' q_id') with J' as derived (``jdot: corrected``) or as printed
     (``jdot: printed``, entry (2,1) with +L1 s1 q1'). Singular where an arm is stretched or
     folded (|P_i| = L1 + L2 or |L1 - L2|); out of reach gives NaN.
     No state; any time domain (in the servo level it runs at the servos' 10 ms).

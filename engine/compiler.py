@@ -412,6 +412,9 @@ class TickBuilder:
                     raise SimulationError(f"block '{name}': update returns shape {znew.shape}, "
                                           f"expected ({b.n_dstate}, 1)")
             z_parts.append(self.alg.where(hits[name], znew, z))
+        for name, b in self.sys.blocks.items():  # Python blocks without state still advance at their hits
+            if not b.SYMBOLIC and not b.n_dstate and hits.get(name) is True:
+                self.alg.update(b, self._ctx(name, t, k, S, W, self._inputs(name, vals)))
         held = [vals[key] for key in self.lay.held]
         return z_parts, held
 

@@ -105,6 +105,13 @@ def read_member(path: str | os.PathLike, name: str, limits: ArchiveLimits = Arch
     return data
 
 
+def read_head(path: str | os.PathLike, name: str, n: int = 64) -> bytes:
+    """The first ``n`` bytes of one member."""
+    with zipfile.ZipFile(str(path)) as zf:
+        with zf.open(name) as src:
+            return src.read(n)
+
+
 def private_tempdir(prefix: str = "coordsim-fmu-") -> Path:
     """A new folder only the current user can read (mode 0700)."""
     return Path(tempfile.mkdtemp(prefix=prefix))

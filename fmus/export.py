@@ -585,15 +585,24 @@ def export_block(diagram_path_or_block, block_name: str | None, output_path, fmi
                  **options) -> Path:
     """Export one block as an FMU: the single entry point of ``coordsim export-fmu``.
 
-    ``diagram_path_or_block`` is a :class:`~coordsim.engine.block.Block` (its name must equal
-    ``block_name`` when given); ``options`` go to :func:`export_fmu`.
+    ``diagram_path_or_block`` is a diagram file (the block ``block_name`` is built as the
+    diagram configures it: parameters, sample time, paths) or a
+    :class:`~coordsim.engine.block.Block` (its name must equal ``block_name`` when given);
+    ``options`` go to :func:`export_fmu`.
     """
     if isinstance(diagram_path_or_block, Block):
         block = diagram_path_or_block
         if block_name is not None and block.name != block_name:
             raise FmuError(f"block is named '{block.name}', not '{block_name}'")
         return export_fmu(block, output_path, fmi_version, **options)
-    raise TypeError(
-        "export_block expects a Block; resolving a block inside a diagram file is done by the "
-        f"diagram loader (got {type(diagram_path_or_block).__name__})"
-    )
+    if not isinstance(diagram_path_or_block, (str, os.PathLike)):
+        raise TypeError(f"export_block expects a diagram path or a Block, got {type(diagram_path_or_block).__name__}")
+    from ..engine.build import build_system
+    from ..engine.diagram import load_diagram
+
+    system = build_system(load_diagram(diagram_path_or_block))
+    if block_name not in system.blocks:
+        raise FmuError(
+            f"{diagram_path_or_block}: no block '{block_name}' (blocks: {', '.join(sorted(system.blocks))})",
+            file=str(diagram_path_or_block))
+    return export_fmu(system.blocks[block_name], output_path, fmi_version, **options)

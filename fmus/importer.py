@@ -133,13 +133,9 @@ def _count(v) -> int:
 
 def _signals(variables, major: int, file: str, causality: str) -> list[FmuSignal]:
     numeric = _NUMERIC_2 if major == 2 else _NUMERIC_3
-    usable = []
-    for v in variables:
-        if v.type in numeric:
-            usable.append(v)
-        elif causality == "input":
-            raise FmuArchiveError(
-                f"{file}: input '{v.name}' is of type {v.type}; only numeric and Boolean inputs are supported", file)
+    # String, Binary and Clock variables are not ports (inputs keep their start values, which
+    # start_values may set)
+    usable = [v for v in variables if v.type in numeric]
     out = []
     for name, vs in _group_ports(usable, file):
         segs, start = [], []
@@ -204,7 +200,7 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
         raise FmuArchiveError(
             f"{file}: no binary for {plat} ({binary} is missing); the archive has binaries for: "
             f"{', '.join(found) if found else 'none'}", file)
-    head = archive.read_member(file, binary, limits)[:64]
+    head = archive.read_head(file, binary, 64)
     ok, what = archive.describe_binary(head)
     if not ok:
         raise FmuArchiveError(
@@ -214,28 +210,28 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
     variables = [v for v in md.modelVariables if getattr(v, "alias", None) is None]
     inputs = _signals([v for v in variables if v.causality == "input"], major, file, "input")
     outputs = _signals([v for v in variables if v.causality == "output"], major, file, "output")
-    port_of = {}
-    for sig in (*inputs, *outputs):
-        for _, vr, _ in sig.segments:
-            port_of[vr] = sig.name
-    in_vrs = {vr for s in inputs for _, vr, _ in s.segments}
+    # FMI 2 value references are unique per type only: key variables by (type, vr)
+    in_port = {(t, vr): s.name for s in inputs for t, vr, _ in s.segments}
+    out_port = {(t, vr): s.name for s in outputs for t, vr, _ in s.segments}
     feed = set()
     listed = set()
     for unknown in md.outputs:
         v = unknown.variable
-        if v is None or int(v.valueReference) not in port_of:
+        key = (v.type, int(v.valueReference)) if v is not None else None
+        if key not in out_port:
             continue
-        out = port_of[int(v.valueReference)]
-        listed.add(int(v.valueReference))
+        out = out_port[key]
+        listed.add(key)
         if unknown.dependencies is None:
             feed |= {(s.name, out) for s in inputs}
         else:
             for d in unknown.dependencies:
-                if int(d.valueReference) in in_vrs:
-                    feed.add((port_of[int(d.valueReference)], out))
+                dkey = (d.type, int(d.valueReference))
+                if dkey in in_port:
+                    feed.add((in_port[dkey], out))
     for sig in outputs:  # outputs missing from ModelStructure: assume they depend on every input
-        for _, vr, _ in sig.segments:
-            if vr not in listed:
+        for t, vr, _ in sig.segments:
+            if (t, vr) not in listed:
                 feed |= {(s.name, sig.name) for s in inputs}
 
     settable = {}
@@ -424,6 +420,9 @@ class FmuRunner:
         """Set every input (port name -> 1-D array) with one call per variable type."""
         if not self._in.groups:
             return
+        if any(sig.name not in u for sig in self.info.inputs):
+            self._set_some_inputs(u)
+            return
         buffers = {k: [0.0] * total for k, (_, total) in self._in.groups.items()}
         for sig in self.info.inputs:
             vals = np.asarray(u[sig.name], dtype=float).reshape(-1)
@@ -440,6 +439,27 @@ class FmuRunner:
                 continue
             self._call("set" + kind, vrs, values)
             self._last_inputs[kind] = values
+
+    def _set_some_inputs(self, u: Mapping[str, Any]) -> None:
+        """Set the inputs present in ``u`` only (the others keep their values)."""
+        per_kind: dict[str, tuple[list[int], list]] = {}
+        for sig in self.info.inputs:
+            if sig.name not in u:
+                continue
+            vals = np.asarray(u[sig.name], dtype=float).reshape(-1)
+            if vals.size != sig.size:
+                raise FmuError(f"{self.info.file}: input '{sig.name}' needs {sig.size} value(s), got {vals.size}",
+                               file=self.info.file)
+            pos = 0
+            for (t, vr, n) in sig.segments:
+                kind = _kind_of(t, self.info.major)
+                vrs, vs = per_kind.setdefault(kind, ([], []))
+                vrs.append(vr)
+                vs.extend(vals[pos:pos + n].tolist())
+                pos += n
+        for kind, (vrs, vs) in per_kind.items():
+            self._call("set" + kind, vrs, _convert(kind, vs))
+        self._last_inputs.clear()
 
     def get_outputs(self) -> dict[str, np.ndarray]:
         """Read every output with one call per variable type: port name -> 1-D array."""

@@ -153,7 +153,7 @@ def block_functions(block):
     y = block.outputs(ctx)
     u_all = ca.vertcat(*u.values())
     g = ca.Function("g", [z, u_all, t], [ca.vertcat(*[y[p.name] for p in block.output_ports()])])
-    f = ca.Function("f", [z, u_all, t], [block.update(ctx)])
+    f = ca.Function("f", [z, u_all, t], [block.update(ctx) if block.n_dstate else ca.SX(0, 1)])
     return g, f
 
 
@@ -320,6 +320,42 @@ def test_isolated_pi_with_parameters_matches_closed_form(fmus, fmpy_only_path, t
     np.testing.assert_allclose(np.array(res["y"]).ravel(), want, rtol=1e-12, atol=1e-12)
 
 
+def scalar_names(ports):
+    return [n for p in ports for n in ([p.name] if p.size == 1 else [f"{p.name}[{i + 1}]" for i in range(p.size)])]
+
+
+def library_coordinators():
+    """The NN controller of the seed's Ch. 7 boiler diagram and a KBC (Ch. 3 tree search)."""
+    import coordsim
+    import coordsim.blocks  # noqa: F401  (registers the library)
+    from coordsim.engine.block import REGISTRY
+    from coordsim.engine.build import build_system
+    from coordsim.engine.diagram import load_diagram
+
+    diagram = Path(coordsim.__file__).parent / "diagrams" / "ch7_thermal_nn.yaml"
+    nn = build_system(load_diagram(diagram)).blocks["nn"]
+    kbc = REGISTRY["kbc"].from_params("kbc", dict(a0=-5.0, b0=5.0, epsilon=1e-3, delta=1e-4), 0.01)
+    return {"nn": nn, "kbc": kbc}
+
+
+@pytest.mark.parametrize("which", ["nn", "kbc"])
+def test_isolated_fmpy_matches_library_coordinator(fmpy_only_path, tmp_path, which):
+    block = library_coordinators()[which]
+    path = export_fmu(block, tmp_path / f"{which}.fmu")
+    ts = block.sample_time
+    steps = [ts] * 40 + [0.3 * ts, 0.7 * ts, 2.5 * ts, 0.5 * ts] * 5
+    nu = sum(p.size for p in block.input_ports())
+    rng = np.random.default_rng(11)
+    inputs = rng.uniform(-3, 3, (len(steps) + 1, nu))
+    outs = scalar_names(block.output_ports())
+    job = {"fmu": str(path), "t0": 0.0, "steps": steps, "u": inputs.tolist(),
+           "inputs": scalar_names(block.input_ports()), "outputs": outs, "ny": len(outs),
+           "plain_stop": 2 * ts, "plain_interval": ts, "plain_outputs": outs[:1]}
+    res = run_isolated(fmpy_only_path, tmp_path, job)
+    assert res["isolated"] == {"casadi": True, "coordsim": True} and res["validate"] == []
+    np.testing.assert_allclose(np.array(res["y"]), reference_run(block, steps, inputs), rtol=1e-12, atol=1e-12)
+
+
 # --------------------------------------------------------------------------------------------
 # tick function and metadata
 
@@ -463,8 +499,8 @@ def test_export_block_entry_point(tmp_path):
     assert path.is_file() and zipfile.is_zipfile(path)
     with pytest.raises(FmuError, match="not 'other'"):
         export_block(make_pi(), "other", tmp_path / "o.fmu")
-    with pytest.raises(TypeError, match="expects a Block"):
-        export_block("diagram.yaml", "pi", tmp_path / "o.fmu")
+    with pytest.raises(TypeError, match="expects a diagram path or a Block"):
+        export_block(3.0, "pi", tmp_path / "o.fmu")
     with pytest.raises(FmuError, match="not supported"):
         export_fmu(make_pi(), tmp_path / "o.fmu", fmi_version="1.0")
 

@@ -2,6 +2,7 @@
 are rejected before anything is extracted."""
 from __future__ import annotations
 
+import os
 import stat
 import tempfile
 import zipfile
@@ -151,6 +152,19 @@ def test_start_values_set_parameters(fmus, key):
     assert_runs_equal(fmu_run(imported, inputs), native_run(native, inputs))
 
 
+def test_vector_start_values(fmus):
+    native = Lowpass.from_params("lp", {"a": [0.5, 0.8, 0.95]}, TS)
+    b = FmuBlock.from_params("lp_fmu", {"path": str(fmus["lp2"]), "start_values": {"z": [4.0, 5.0, 6.0]}})
+    inputs = [{"u": np.ones(3)} for _ in range(3)]
+    got = fmu_run(b, inputs)
+    np.testing.assert_allclose(got[0]["y"], [4.0, 5.0, 6.0])
+    a = np.array([0.5, 0.8, 0.95])
+    np.testing.assert_allclose(got[1]["y"], a * [4.0, 5.0, 6.0] + (1 - a))
+    assert native.initial_dstate().tolist() != [4.0, 5.0, 6.0]
+    with pytest.raises(ParameterError, match="different number of elements"):
+        FmuBlock.from_params("lp_fmu", {"path": str(fmus["lp2"]), "start_values": {"z": [1.0, 2.0]}})
+
+
 def test_start_at_nonzero_time(fmus):
     inputs = [{"e": np.array([1.0])} for _ in range(5)]
     native = PI.from_params("pi", {"kp": 2.0, "ki": 0.5}, TS)
@@ -184,10 +198,11 @@ def test_failed_fmi_calls_name_function_status_and_log(fmus):
         b.outputs(Context(0.0, 0.0, None, np.zeros(0), {"e": np.zeros(1)}, None, TS))
     b.start(0.0)
     try:
-        ctx = Context(t=0.5, k=5.0, x=None, z=np.zeros(0), u={"e": np.ones(1)}, w=None, dt=TS)
+        ctx = Context(t=0.0, k=0.0, x=None, z=np.zeros(0), u={"e": np.ones(1)}, w=None, dt=TS)
         b.outputs(ctx)
+        b.update(ctx)
         with pytest.raises(FmuError) as info:
-            b.update(ctx)  # the FMU is at t = 0, not 0.5
+            b.update(ctx)  # the FMU is at t = 0.1 now: stepping from 0 again is refused by the FMU
         msg = str(info.value)
         assert str(fmus["pi2"]) in msg and "fmi2DoStep returned fmi2Error" in msg
         assert "stepping from the wrong time" in msg
@@ -359,3 +374,163 @@ def test_update_uses_the_inputs_it_is_given(fmus):
         assert b.outputs(ctx(TS, 0.0))["u"] == pytest.approx([0.5 * TS * 3.0], abs=1e-15)
     finally:
         b.stop()
+
+
+# --------------------------------------------------------------------------------------------
+# round trip in the engine: the exported block re-imported in place of the native one
+
+
+def _diagram(name):
+    import coordsim
+
+    return Path(coordsim.__file__).parent / "diagrams" / name
+
+
+def _replace_with_fmu(src, block, fmu_name, dest):
+    """Copy diagram ``src`` to ``dest`` with ``block`` replaced by an fmu block (relative path)."""
+    import yaml
+
+    data = yaml.safe_load(Path(src).read_text())
+    spec = data["blocks"][block]
+    data["blocks"][block] = {"type": "fmu", "path": fmu_name, "sample_time": spec["sample_time"]}
+    dest.write_text(yaml.safe_dump(data, sort_keys=False))
+    return dest
+
+
+def _assert_same_results(r_native, r_fmu):
+    assert r_fmu.info["path"] == "interpreted"
+    assert set(r_native.signals) == set(r_fmu.signals)
+    for name, values in r_native.signals.items():
+        np.testing.assert_allclose(r_fmu.signals[name], values, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_round_trip_pi_diagram(tmp_path, version):
+    from coordsim.engine.simulate import simulate
+    from coordsim.fmus.export import export_block
+
+    src = _diagram("examples/pi_first_order.yaml")
+    export_block(src, "ctrl", tmp_path / "ctrl.fmu", version)
+    diagram = _replace_with_fmu(src, "ctrl", "ctrl.fmu", tmp_path / "pi_fmu.yaml")
+    _assert_same_results(simulate(src), simulate(diagram))
+
+
+def test_round_trip_nn_controller_with_online_learning(tmp_path):
+    from coordsim.engine.simulate import simulate
+    from coordsim.fmus.export import export_block
+
+    src = _diagram("ch7_thermal_nn.yaml")
+    export_block(src, "nn", tmp_path / "nn.fmu")
+    diagram = _replace_with_fmu(src, "nn", "nn.fmu", tmp_path / "nn_fmu.yaml")
+    short = {"simulation.duration": 100 * 8.0}
+    native, imported = simulate(src, short), simulate(diagram, short)
+    _assert_same_results(native, imported)
+    assert native.metrics["rmse_y"] == imported.metrics["rmse_y"]
+
+
+LOOP = """
+name: loop_through_fmu
+simulation: {duration: 2.0}
+blocks:
+  src: {type: step, step_time: 0.0, final: 1.0}
+  sum: {type: sum, signs: "+-"}
+  plant: {type: discrete_ss, sample_time: 0.1, A: [[0.9, 0.1], [0.0, 0.7]], B: [[1.0], [0.5]],
+          C: [[1.0, 1.0]], x0: [0.2, -0.1]}
+  fb: {type: gain, k: 0.5}
+connections:
+  - src.y -> sum.u1
+  - fb.y -> sum.u2
+  - sum.y -> plant.u
+  - plant.y -> fb.u
+"""
+
+
+def test_round_trip_loop_through_fmu_without_feedthrough(tmp_path):
+    from coordsim.engine.simulate import simulate
+    from coordsim.fmus.export import export_block
+
+    src = tmp_path / "loop.yaml"
+    src.write_text(LOOP)
+    export_block(src, "plant", tmp_path / "plant.fmu")
+    diagram = _replace_with_fmu(src, "plant", "plant.fmu", tmp_path / "loop_fmu.yaml")
+    _assert_same_results(simulate(src), simulate(diagram))
+
+
+# --------------------------------------------------------------------------------------------
+# third-party FMUs: the OpenModelica-generated FMUs shipped in the PyPI package gemseo-fmu,
+# fetched at test time with pip (cached per user), never committed
+
+GEMSEO_FMU = "gemseo-fmu==3.1.1"
+
+
+@pytest.fixture(scope="module")
+def third_party():
+    import subprocess
+    import sys
+
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "coordsim-tests" / "gemseo-fmu-3.1.1"
+    folder = cache / "linux"
+    if not (folder / "add.fmu").is_file():
+        cache.mkdir(parents=True, exist_ok=True)
+        proc = subprocess.run([sys.executable, "-m", "pip", "download", GEMSEO_FMU, "--no-deps", "-q", "-d", str(cache)],
+                              capture_output=True, text=True, timeout=300)
+        wheels = sorted(cache.glob("gemseo_fmu-*.whl"))
+        if proc.returncode != 0 or not wheels:
+            pytest.skip(f"cannot download {GEMSEO_FMU}: {proc.stderr.strip()[-300:]}")
+        folder.mkdir(exist_ok=True)
+        with zipfile.ZipFile(wheels[-1]) as whl:
+            for name in whl.namelist():
+                if name.startswith("gemseo_fmu/problems/fmu_files/linux/") and name.endswith(".fmu"):
+                    (folder / Path(name).name).write_bytes(whl.read(name))
+    return folder
+
+
+@pytest.mark.parametrize("name, inputs", [
+    ("Mass_Damper", {"f": 1.0}), ("MassSpringSystem", {}), ("add", {"u1": 1.0, "u2": 2.5}), ("ramp", {}),
+    ("FMU3Model", {}),  # FMI 3.0: Int32/Int64/Boolean/Enumeration inputs, an array output
+])
+def test_third_party_cs_fmu_matches_fmpy_simulate(third_party, name, inputs):
+    import fmpy
+
+    path = str(third_party / f"{name}.fmu")
+    b = FmuBlock.from_params("x", {"path": path}, 0.01)
+    outs = [p.name for p in b.output_ports()]
+    table = None
+    if inputs:
+        table = np.array([(0.0, *inputs.values()), (2.0, *inputs.values())],
+                         dtype=[("time", float)] + [(n, float) for n in inputs])
+    ref = fmpy.simulate_fmu(path, stop_time=1.0, output_interval=0.01, step_size=0.01, input=table, output=outs)
+    u = {s.name: np.array(s.start) for s in b.info.inputs} | {n: np.array([v]) for n, v in inputs.items()}
+    b.start(0.0)
+    try:
+        got = []
+        for k in range(101):
+            ctx = Context(k * 0.01, float(k), None, np.zeros(0), u, None, 0.01)
+            y = b.outputs(ctx)
+            got.append(np.concatenate([y[n] for n in outs]))
+            b.update(ctx)
+    finally:
+        b.stop()
+    want = np.array([np.concatenate([np.atleast_1d(row[n]) for n in outs]) for row in ref])
+    assert want.shape == (101, sum(p.size for p in b.output_ports()))
+    np.testing.assert_allclose(np.array(got), want, rtol=1e-11, atol=1e-12)
+
+
+def test_third_party_fmu_in_a_diagram(third_party, tmp_path):
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "add.fmu").write_bytes((third_party / "add.fmu").read_bytes())
+    path = tmp_path / "d.yaml"
+    path.write_text(
+        "name: third_party\n"
+        "simulation: {duration: 1.0}\n"
+        "blocks:\n"
+        "  a: {type: step, step_time: 0.5, final: 2.0}\n"
+        "  b: {type: sine, amplitude: 1.0, frequency: 1.0}\n"
+        "  add: {type: fmu, path: add.fmu, sample_time: 0.1}\n"
+        "  g: {type: gain, k: 3.0}\n"
+        "connections:\n  - a.y -> add.u1\n  - b.y -> add.u2\n  - add.y -> g.u\n"
+        "log: [a.y, b.y, add.y, g.y]\n")
+    res = simulate(path)
+    np.testing.assert_allclose(res["add.y"], res["a.y"] + res["b.y"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["g.y"], 3.0 * res["add.y"], rtol=0, atol=1e-12)

@@ -1,0 +1,173 @@
+name: ch6_revolute_collision
+description: >
+  Seed Sec. 6.4: two revolute 2-link robots (Table 3.1) in a shared planar workspace, robot 1
+  (master) based at the origin, robot 2 (slave) at (d12, 0) = (2, 0); angles are world angles
+  (phi02 = pi). The X-Y plane is horizontal (Sec. 6.2: the robots' Z motion is free), so the
+  arms run with g = 0. Each robot has its own PD servo (Sec. 6.4.4 gives none: kp = [1500, 250],
+  kd = [300, 40], the discrete `pid` form, Ts = 10 ms, chosen here), a neural predictor (6 inputs
+  q_i1d, q_i2d at k, k-1, k-2; 8 hidden; 6 outputs, the 1..3-step predictions; on-line learning
+  gains 1.5, initial weights seeds 0/1) and a perfect model-based one; `pick1`/`pick2` choose
+  the 2-step prediction the rules read (indices [2, 3] perfect, [8, 9] neural). The rules are
+  the simplified R4-7/R4-8 of Sec. 6.4.4 (P_s = 0.05 m, phi_s = 0.2 rad); a predicted collision
+  holds robot 2's planned trajectory (time scaling, plan rate 0). Planned trajectories: Table
+  6.1 with cycloidal moves and t_f = 5 s (q11: 90 -> -90 deg, q12: 0 -> 90 -> 0 deg with zero
+  rate and acceleration at t_f/2, robot 2 mirrored: q21: 90 -> 270 deg, q22: 0 -> -90 -> 0 deg;
+  the table's "max" acceleration at the middle of q11 is read as the middle of the move).
+  Chosen here: before the joint motion each robot runs its Table 6.1 motion forwards and back
+  alone while the other points straight up (20 s of warm-up for the predictors); then both start
+  the Table 6.1 motion at t = 21 s and, unslowed, meet with both arms on (1, 0)-(1, 1) at
+  t = 23.5 s. Link half-thickness 0.05 m for the geometric metric; process noise (noise cases
+  only) on both joint torques of both arms.
+simulation:
+  duration: 30.0
+  max_step: 0.0025
+  seed: 1
+blocks:
+  plan1:
+    type: time_scaled_plan
+    sample_time: 0.01
+    initial: [1.5707963, 0.0]
+    moves:
+      - [0, -3.1415927, 0.0, 5.0]
+      - [1, 1.5707963, 0.0, 2.5]
+      - [1, -1.5707963, 2.5, 5.0]
+      - [0, 3.1415927, 5.0, 10.0]
+      - [1, 1.5707963, 5.0, 7.5]
+      - [1, -1.5707963, 7.5, 10.0]
+      - [0, -3.1415927, 21.0, 26.0]
+      - [1, 1.5707963, 21.0, 23.5]
+      - [1, -1.5707963, 23.5, 26.0]
+  plan2:
+    type: time_scaled_plan
+    sample_time: 0.01
+    initial: [1.5707963, 0.0]
+    moves:
+      - [0, 3.1415927, 10.0, 15.0]
+      - [1, -1.5707963, 10.0, 12.5]
+      - [1, 1.5707963, 12.5, 15.0]
+      - [0, -3.1415927, 15.0, 20.0]
+      - [1, -1.5707963, 15.0, 17.5]
+      - [1, 1.5707963, 17.5, 20.0]
+      - [0, 3.1415927, 21.0, 26.0]
+      - [1, -1.5707963, 21.0, 23.5]
+      - [1, 1.5707963, 23.5, 26.0]
+  servo1: {type: pid, sample_time: 0.01, size: 2, kp: [1500.0, 250.0], kd: [300.0, 40.0]}
+  servo2: {type: pid, sample_time: 0.01, size: 2, kp: [1500.0, 250.0], kd: [300.0, 40.0]}
+  noise1: {type: white_noise, sample_time: 0.01, size: 2, variance: [0.0, 0.0]}
+  noise2: {type: white_noise, sample_time: 0.01, size: 2, variance: [0.0, 0.0]}
+  torque1: {type: sum, signs: "++", size: 2}
+  torque2: {type: sum, signs: "++", size: 2}
+  robot1: {type: two_link_arm, g: 0.0, q0: [1.5707963, 0.0]}
+  robot2: {type: two_link_arm, g: 0.0, q0: [1.5707963, 0.0]}
+  x1: {type: mux, sizes: [2, 2]}
+  x2: {type: mux, sizes: [2, 2]}
+  perfect1: &perfect
+    type: closed_loop_predictor
+    sample_time: 0.01
+    robot: revolute
+    g: 0.0
+    kp: [1500.0, 250.0]
+    kd: [300.0, 40.0]
+    horizon: 3
+    substeps: 4
+  perfect2: *perfect
+  nn1:
+    type: nn_predictor
+    sample_time: 0.01
+    u_size: 2
+    y_size: 2
+    u_taps: [0, 1, 2]
+    y_taps: []
+    horizon: 3
+    hidden: 8
+    u_min: [-2.0, -0.5]
+    u_max: [2.2, 2.1]
+    y_min: [-2.0, -0.5]
+    y_max: [2.2, 2.1]
+    eta: 1.5
+    eta1: 1.5
+    eta_theta: 1.5
+    eta1_theta: 1.5
+    seed: 0
+  nn2:
+    type: nn_predictor
+    sample_time: 0.01
+    u_size: 2
+    y_size: 2
+    u_taps: [0, 1, 2]
+    y_taps: []
+    horizon: 3
+    hidden: 8
+    u_min: [0.94, -2.1]
+    u_max: [5.14, 0.5]
+    y_min: [0.94, -2.1]
+    y_max: [5.14, 0.5]
+    eta: 1.5
+    eta1: 1.5
+    eta_theta: 1.5
+    eta1_theta: 1.5
+    seed: 1
+  both1: {type: mux, sizes: [6, 6]}
+  both2: {type: mux, sizes: [6, 6]}
+  pick1: {type: selector, indices: [8, 9], size: 12}
+  pick2: {type: selector, indices: [8, 9], size: 12}
+  rules:
+    type: revolute_collision_rules
+    d12: 2.0
+    P_s: 0.05
+    phi_s: 0.2
+    rules: corrected
+    rule_set: simplified
+  coord: {type: master_slave_coordinator, sample_time: 0.01, master: 1}
+  rates: {type: demux, sizes: 2}
+  delays: {type: mux, sizes: 2}
+  dist:
+    type: collision_distance
+    sample_time: 0.01
+    robots: revolute
+    base2: [2.0, 0.0]
+    radius1: 0.05
+    radius2: 0.05
+connections:
+  - rates.y1 -> plan1.rate
+  - rates.y2 -> plan2.rate
+  - plan1.y -> servo1.r, nn1.u, perfect1.r
+  - plan2.y -> servo2.r, nn2.u, perfect2.r
+  - plan1.preview -> perfect1.preview
+  - plan2.preview -> perfect2.preview
+  - robot1.q -> servo1.y, nn1.y, dist.q1, x1.u1
+  - robot2.q -> servo2.y, nn2.y, dist.q2, x2.u1
+  - robot1.dq -> x1.u2
+  - robot2.dq -> x2.u2
+  - servo1.u -> torque1.u1
+  - servo2.u -> torque2.u1
+  - noise1.y -> torque1.u2
+  - noise2.y -> torque2.u2
+  - torque1.y -> robot1.tau
+  - torque2.y -> robot2.tau
+  - x1.y -> perfect1.x
+  - x2.y -> perfect2.x
+  - perfect1.y_hat -> both1.u1
+  - perfect2.y_hat -> both2.u1
+  - nn1.y_hat -> both1.u2
+  - nn2.y_hat -> both2.u2
+  - both1.y -> pick1.u
+  - both2.y -> pick2.u
+  - pick1.y -> rules.q1
+  - pick2.y -> rules.q2
+  - rules.detect -> coord.detect
+  - plan1.delay -> delays.u1
+  - plan2.delay -> delays.u2
+  - delays.y -> coord.delay
+  - coord.rate -> rates.u
+log: [plan1.y, plan2.y, robot1.q, robot2.q, robot1.p, robot2.p, perfect1.y_hat, perfect2.y_hat, nn1.y_hat,
+      nn2.y_hat, nn1.e, nn2.e, rules.detect, rules.rule, rules.Pc, rules.phic, rules.phi2, rules.dphi_s,
+      rules.dP_s, coord.rate, coord.master, plan2.delay, plan1.delay, dist.distance, dist.min_distance,
+      dist.collisions]
+metrics:
+  - {name: min_distance, kind: final, signal: dist.min_distance}
+  - {name: samples_in_collision, kind: final, signal: dist.collisions}
+  - {name: slave_delay, kind: final, signal: plan2.delay}
+  - {name: master_delay, kind: final, signal: plan1.delay}
+  - {name: track_err_q1_rms, kind: rmse, signal: robot1.q, reference: plan1.y, unit: samples, windows: [[0, 1000]]}
+  - {name: nn2_err_2step_rms, kind: rmse, signal: "nn2.e[2]", unit: samples, windows: [[2100, 2700]]}

@@ -1,0 +1,211 @@
+name: ch7_two_robots_nnbc
+description: >
+  Seed Ch. 7.6-7.7 (Fig. 7.12, Tables 7.1 and 7.2): two 2-link arms (Table 3.1) holding a
+  point object of 5 kg (or 10 kg), each under its own computed-torque servo (Eq. 7.25) with the
+  exact single-arm model, coordinated by the NN-based coordinator: a vector-node perceptron
+  with the four INPUT nodes q, F, F_d, tau (size 4 each), 15 HIDDEN nodes (20 for 10 kg) and
+  one OUTPUT node tau_c (size 4) added to the servo torques, trained on line with the force
+  errors F_d - F through the direction matrix D; sigma = diag(0.5, 0.5), f_b = 0, Ts = 10 ms.
+  The servo level (inverse kinematics, servos, closed chain) is parts/two_arm_servo.yaml.
+  Chosen here, because the seed gives none of it: bases 2 m apart; the object at height 1 m
+  moving in X from 0.5 m to 1.5 m in 5 s and back (cycloidal profile: zero velocity and
+  acceleration at both ends), the 10 s cycle repeated (the tables' equal windows 2 and 3 imply
+  repetition), both arms forming an L at mid-stroke (elbow branches -1 / +1 for the joint
+  ranges of Sec. 7.7); servo gains of Table 8.1 group 1 (Kp 157.90, KD 18.85); RK4 with 1 ms
+  substeps; g = 9.81 m/s^2. This configuration reproduces the seed's uncoordinated internal
+  force (Tables 7.1/7.2 windows 2-3) and Y position error; the seed's X position error (0.037 m)
+  is not reproduced (ours is ~3 mm for 5 kg). NNBC choices: HIDDEN node size 4; input scaling
+  q in (-pi, pi) rad, forces in (-200, 200) N, torques in (-400, 400) N m; output range
+  tau_c in (-50, 50) N m; all four learning gains 0.001 per N of force error; initial weights
+  Uniform(-0.1, 0.1) (seed 0); the coordinator's output at hit k is its forward pass of hit
+  k - 1 (it cannot feed through: the forces depend on its own torques at the same instant).
+  Direction matrix: the default is derived, the signs of dF/dtau_c of the closed chain at rest
+  at mid-stroke (1.0, 1.0) m computed by CasADi from the plant's A X = B; the printed D of
+  Sec. 7.7 repeats rows 1-2 in rows 3-4, so its training signal D^T e sees only the external
+  force error and it cannot lower the internal force; rows 3-4 negated is a possible print slip
+  (then only the internal-force error trains). The reproduction cases run 30 s (3,000 samples)
+  with the seed's windows of samples 0-1000, 1001-2000, 2001-3000; the RMS figures are of the
+  errors f_I - f_Id (f_Id = 0 here), f - f_d (f_d = m (P_d'' + g)) and P - P_d. The seed's
+  reductions (Sec. 7.7 text) are 94.6 % for 5 kg, = 1 - with/without of window 2 of Table 7.1,
+  and 89.8 % for 10 kg, which Table 7.2 does not give (its windows 2 and 3 give 88.2 % and 88.5 %).
+  The object mass is set in three blocks (servo/chain.mass, forces.mass, nnbc.mass): change
+  them together.
+simulation:
+  duration: 30.0
+  max_step: 0.001
+blocks:
+  trajectory: {type: move, start: [0.5, 1.0], end: [1.5, 1.0], t1: 5.0, repeat_period: 10.0,
+               profile: cycloidal, unit: m, sample_time: 0.01}
+  forces: {type: force_sharing, mass: 5.0, sigma: [0.5, 0.5], f_b: [0.0, 0.0], sample_time: 0.01}
+  servo: {type: diagram, file: parts/two_arm_servo.yaml}
+  nnbc:
+    type: nnbc
+    sample_time: 0.01
+    enabled: true
+    hidden: 15
+    hidden_size: 4
+    direction: derived
+    operating_point: [1.0, 1.0]
+    base_distance: 2.0
+    mass: 5.0
+    tau_max: 50.0
+    q_range: [[-3.141592653589793, 3.141592653589793]]
+    force_range: [[-200.0, 200.0]]
+    tau_range: [[-400.0, 400.0]]
+    eta: 0.001
+    eta1: 0.001
+    eta_theta: 0.001
+    eta1_theta: 0.001
+    seed: 0
+    init_spread: 0.1
+connections:
+  - trajectory.y -> servo.p_d
+  - trajectory.dy -> servo.v_d
+  - trajectory.ddy -> servo.a1_d, servo.a2_d, forces.a
+  - nnbc.tau_c1 -> servo.tau_c1
+  - nnbc.tau_c2 -> servo.tau_c2
+  - servo.q1 -> nnbc.q1
+  - servo.q2 -> nnbc.q2
+  - servo.f1 -> nnbc.f1
+  - servo.f2 -> nnbc.f2
+  - forces.f1d -> nnbc.f1d
+  - forces.f2d -> nnbc.f2d
+  - servo.tau1 -> nnbc.tau1
+  - servo.tau2 -> nnbc.tau2
+log: [trajectory.y, trajectory.dy, trajectory.ddy, servo.p, servo.v, servo.a, servo.q1, servo.q2,
+      servo.qd1, servo.qd2, servo.f1, servo.f2, servo.f_int, servo.f_ext, forces.f_d, forces.f_Id,
+      servo.residual, servo.tau1, servo.tau2, servo.tau_p1, servo.tau_p2, nnbc.tau_c]
+metrics:
+  - {name: f_int_x, kind: rmse, signal: "servo.f_int[0]", reference: "forces.f_Id[0]", unit: samples,
+     windows: [[0, 1001], [1001, 2001], [2001, 3001]]}
+  - {name: f_int_y, kind: rmse, signal: "servo.f_int[1]", reference: "forces.f_Id[1]", unit: samples,
+     windows: [[0, 1001], [1001, 2001], [2001, 3001]]}
+  - {name: f_ext_x, kind: rmse, signal: "servo.f_ext[0]", reference: "forces.f_d[0]", unit: samples,
+     windows: [[0, 1001], [1001, 2001], [2001, 3001]]}
+  - {name: f_ext_y, kind: rmse, signal: "servo.f_ext[1]", reference: "forces.f_d[1]", unit: samples,
+     windows: [[0, 1001], [1001, 2001], [2001, 3001]]}
+  - {name: pos_x, kind: rmse, signal: "servo.p[0]", reference: "trajectory.y[0]", unit: samples,
+     windows: [[0, 1001], [1001, 2001], [2001, 3001]]}
+  - {name: pos_y, kind: rmse, signal: "servo.p[1]", reference: "trajectory.y[1]", unit: samples,
+     windows: [[0, 1001], [1001, 2001], [2001, 3001]]}
+  - {name: residual_x_max, kind: max_abs, signal: "servo.residual[0]"}
+  - {name: residual_y_max, kind: max_abs, signal: "servo.residual[1]"}
+  - {name: tau_c_max, kind: max_abs, signal: "nnbc.tau_c"}
+reproduce:
+  experiment: "Ch. 7.7 two robots holding an object: NNBC (seed Tables 7.1, 7.2, Figs. 7.13-7.16)"
+  cases:
+    - label: "5 kg, without the NNBC"
+      set: {nnbc.enabled: false}
+      figures:
+        - {metric: f_int_x, index: 0, seed: 9.58411, source: "Table 7.1"}
+        - {metric: f_int_x, index: 1, seed: 9.57103, source: "Table 7.1"}
+        - {metric: f_int_x, index: 2, seed: 9.57048, source: "Table 7.1"}
+        - {metric: f_int_y, index: 0, seed: 0.93142, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.92337, source: "Table 7.1"}
+        - {metric: f_int_y, index: 2, seed: 0.92337, source: "Table 7.1"}
+        - {metric: f_ext_x, index: 0, seed: 0.72164, source: "Table 7.1"}
+        - {metric: f_ext_x, index: 1, seed: 0.34370, source: "Table 7.1"}
+        - {metric: f_ext_x, index: 2, seed: 0.34370, source: "Table 7.1"}
+        - {metric: f_ext_y, index: 0, seed: 2.54845, source: "Table 7.1"}
+        - {metric: f_ext_y, index: 1, seed: 0.01436, source: "Table 7.1"}
+        - {metric: f_ext_y, index: 2, seed: 0.01436, source: "Table 7.1"}
+        - {metric: pos_x, index: 0, seed: 0.03694, source: "Table 7.1", note: "not reproduced by any pose tried"}
+        - {metric: pos_x, index: 1, seed: 0.03694, source: "Table 7.1"}
+        - {metric: pos_x, index: 2, seed: 0.03694, source: "Table 7.1"}
+        - {metric: pos_y, index: 0, seed: 0.05733, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.05759, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.05759, source: "Table 7.1"}
+        - {metric: residual_x_max, note: "closed-chain constraint residual over the run (m)"}
+    - label: "5 kg, NNBC 15 hidden, derived D"
+      figures:
+        - {metric: f_int_x, index: 0, seed: 2.01236, source: "Table 7.1"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1", note: "seed: -94.6 % vs without"}
+        - {metric: f_int_x, index: 2, seed: 0.51248, source: "Table 7.1"}
+        - {metric: f_int_y, index: 0, seed: 0.51720, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1", note: "seed: -46.2 % vs without"}
+        - {metric: f_int_y, index: 2, seed: 0.49629, source: "Table 7.1"}
+        - {metric: f_ext_x, index: 0, seed: 0.81624, source: "Table 7.1"}
+        - {metric: f_ext_x, index: 1, seed: 0.36121, source: "Table 7.1"}
+        - {metric: f_ext_x, index: 2, seed: 0.36120, source: "Table 7.1"}
+        - {metric: f_ext_y, index: 0, seed: 3.53886, source: "Table 7.1"}
+        - {metric: f_ext_y, index: 1, seed: 0.01104, source: "Table 7.1"}
+        - {metric: f_ext_y, index: 2, seed: 0.01105, source: "Table 7.1"}
+        - {metric: pos_x, index: 0, seed: 0.03772, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_x, index: 2, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 0, seed: 0.00692, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1", note: "the derived D leaves the net push unobserved: the sag grows"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+        - {metric: tau_c_max, note: "largest coordinating torque (N m)"}
+    - label: "5 kg, NNBC 15 hidden, D as printed"
+      set: {nnbc.direction: printed}
+      figures:
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1", note: "printed D: training never sees the internal force"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
+      set: {nnbc.direction: printed_rows34_negated}
+      figures:
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1", note: "it learns to carry the object, like the seed"}
+    - label: "10 kg, without the NNBC"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.enabled: false}
+      figures:
+        - {metric: f_int_x, index: 0, seed: 15.96137, source: "Table 7.2"}
+        - {metric: f_int_x, index: 1, seed: 16.08066, source: "Table 7.2"}
+        - {metric: f_int_x, index: 2, seed: 16.07986, source: "Table 7.2"}
+        - {metric: f_int_y, index: 0, seed: 1.12425, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.10789, source: "Table 7.2"}
+        - {metric: f_int_y, index: 2, seed: 1.10790, source: "Table 7.2"}
+        - {metric: f_ext_x, index: 0, seed: 1.40957, source: "Table 7.2"}
+        - {metric: f_ext_x, index: 1, seed: 0.67540, source: "Table 7.2"}
+        - {metric: f_ext_x, index: 2, seed: 0.67540, source: "Table 7.2"}
+        - {metric: f_ext_y, index: 0, seed: 6.67420, source: "Table 7.2"}
+        - {metric: f_ext_y, index: 1, seed: 0.06293, source: "Table 7.2"}
+        - {metric: f_ext_y, index: 2, seed: 0.06294, source: "Table 7.2"}
+        - {metric: pos_x, index: 0, seed: 0.03696, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03696, source: "Table 7.2"}
+        - {metric: pos_x, index: 2, seed: 0.03696, source: "Table 7.2"}
+        - {metric: pos_y, index: 0, seed: 0.11624, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.11669, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.11669, source: "Table 7.2"}
+        - {metric: residual_x_max, note: "closed-chain constraint residual over the run (m)"}
+    - label: "10 kg, NNBC 20 hidden, derived D"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20}
+      figures:
+        - {metric: f_int_x, index: 0, seed: 3.75179, source: "Table 7.2"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2", note: "text: -89.8 %; the table gives -88.2 % (window 2), -88.5 % (window 3)"}
+        - {metric: f_int_x, index: 2, seed: 1.84620, source: "Table 7.2"}
+        - {metric: f_int_y, index: 0, seed: 1.11996, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: f_int_y, index: 2, seed: 1.10275, source: "Table 7.2"}
+        - {metric: f_ext_x, index: 0, seed: 1.84460, source: "Table 7.2"}
+        - {metric: f_ext_x, index: 1, seed: 0.88516, source: "Table 7.2"}
+        - {metric: f_ext_x, index: 2, seed: 0.85093, source: "Table 7.2"}
+        - {metric: f_ext_y, index: 0, seed: 9.57597, source: "Table 7.2"}
+        - {metric: f_ext_y, index: 1, seed: 0.26797, source: "Table 7.2"}
+        - {metric: f_ext_y, index: 2, seed: 0.13169, source: "Table 7.2"}
+        - {metric: pos_x, index: 0, seed: 0.03903, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_x, index: 2, seed: 0.03882, source: "Table 7.2"}
+        - {metric: pos_y, index: 0, seed: 0.01390, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+        - {metric: tau_c_max, note: "largest coordinating torque (N m)"}
+    - label: "10 kg, NNBC 20 hidden, D as printed"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed}
+      figures:
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2", note: "printed D: training never sees the internal force"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, D printed with rows 3-4 negated"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed_rows34_negated}
+      figures:
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}

@@ -1,0 +1,1041 @@
+"""``coordsim report``: delay margins, poles versus delay, cost versus delay, loss tables and a
+self cross-check of a diagram, written as Markdown and HTML with PNG plots (seed Ch. 8).
+
+What the report contains is declared by the diagram's ``analysis:`` section::
+
+    analysis:
+      loops:                        # one margins-table column per loop
+        - name: "group 1"
+          block: servo              # a computed_torque block: Kp, KD (diagonal) and Ts from it,
+                                    # after `set`; or give kp, kd (one value or one per joint), Ts
+          set: {servo.kp: 157.90, servo.kd: 18.85}   # overrides that make the diagram run this loop
+          alpha: 0.1                # optional: performance tolerance of Eq. 8.20/8.21
+          seed_bound: 0.0530        # optional: the bound the seed prints [s] (shown beside ours)
+          observations:             # optional: the seed's statements, checked by analysis and simulation
+            - {delay: 0.05, stable: true, source: "Sec. 8.4"}
+      delay:                        # how a delay xi [s] becomes overrides of the diagram
+        fraction: cdelay.delay      # a computing_delay parameter: the part of xi below Ts
+        samples: hold.n             # optional: a `delay` block's n, the whole samples of xi
+      cost:                         # J versus delay, like the seed's Figs. 8.2-8.7
+        metric: J
+        delays: {up_to_margin: 1.25, points: 11}   # or a list [s], or {from:, to:, step:}
+        variants:                   # one curve per variant (e.g. with and without a coordinator)
+          - {label: "without coordinator", set: {kbc.enabled: false}}
+        seeds: [0]                  # optional noise seeds (J averaged over them)
+      losses:                       # a table like the seed's Tables 8.2 and 8.4
+        metric: J
+        loop: "group 1"             # optional: that loop's `set` applies
+        variants: [{label: "servo only"}]          # the table's columns
+        cases:                      # its rows; `seed`: the seed's figures, one per variant
+          - {label: "no output loss", seed: [92.584]}
+          - {label: "lose 10 outputs at max velocity", set: {cdelay.loss_start: 12.5, cdelay.loss_count: 10}}
+      cross_check:                  # simulate just below/above the predicted sampled-data margin
+        set: {...}                  # overrides for the check runs (e.g. regulation at a point)
+        signal: arm.q               # the loop's error is signal - reference
+        reference: trajectory.y
+        below: 0.95                 # fractions of the exact sampled-data margin
+        above: 1.05
+
+Loops are computed-torque loops (seed Eq. 8.11-8.17): with an exact model every joint is the
+double integrator q'' = u under u = -(KD q' + Kp q) applied xi after the sample. For each loop
+the report gives, each labelled approximation/exact and continuous/sampled-data: the
+first-order bound (Eq. 8.17), the Padé(2) margin, the exact continuous margin, the exact
+sampled-data margin (ZOH, fractional delay, at the loop's Ts) and, with ``alpha``, the
+pole-displacement bounds (Eq. 8.21 corrected and as printed, and the exact one).
+
+The cross-check simulates the (nonlinear) diagram with ``cross_check.set`` at delays
+``below`` and ``above`` times the predicted sampled-data margin and at each observation, and
+estimates the per-sample growth factor of the error envelope (:func:`estimate_growth`); the
+loop is called stable in simulation when that factor is below 1 (or, when too few windows
+lie in the linear range, when the envelope shrank; a diverged run is unstable). Simulation and
+analysis *agree* when the verdicts match the prediction xi < margin.
+
+Outputs in the report folder: ``report.md``, ``report.html``, ``poles.png``,
+``cost_vs_delay.png``, ``cost_sweep.csv``, ``cross_check.csv`` and ``losses.csv``.
+"""
+from __future__ import annotations
+
+import functools
+import html
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import DiagramError, Problem, SourceLocation
+
+LOOP_KEYS = ("name", "block", "kp", "kd", "Ts", "set", "alpha", "seed_bound", "observations", "doc")
+SECTION_KEYS = ("loops", "delay", "cost", "losses", "cross_check", "doc")
+DELAY_KEYS = ("fraction", "samples")
+COST_KEYS = ("metric", "delays", "variants", "seeds")
+LOSS_KEYS = ("metric", "loop", "variants", "cases", "seeds")
+CHECK_KEYS = ("set", "signal", "reference", "below", "above", "window")
+
+
+# --------------------------------------------------------------------------- the section
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v
+
+
+def _loc(node, fallback: SourceLocation) -> SourceLocation:
+    return getattr(node, "loc", None) or fallback
+
+
+class _Checker:
+    def __init__(self, path: str):
+        self.path = path
+        self.problems: list[Problem] = []
+
+    def mapping(self, node, allowed, where: str, fallback) -> dict:
+        loc = _loc(node, fallback)
+        if not isinstance(node, dict):
+            self.problems.append(Problem(loc, f"{where} must be a mapping"))
+            return {}
+        for k in node:
+            if k not in allowed:
+                kl = node.loc_of(k) if hasattr(node, "loc_of") else loc
+                self.problems.append(Problem(kl, f"unknown key '{k}' in {where}; allowed: {', '.join(allowed)}"))
+        return node
+
+    def number(self, node, key, where, fallback, positive=False, required=False):
+        if key not in node:
+            if required:
+                self.problems.append(Problem(_loc(node, fallback), f"{where} needs '{key}'"))
+            return None
+        v = node[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
+            loc = node.value_loc(key) if hasattr(node, "value_loc") else _loc(node, fallback)
+            self.problems.append(Problem(loc, f"{where}: '{key}' must be a {'positive ' if positive else ''}number, got {v!r}"))
+            return None
+        return float(v)
+
+    def overrides(self, node, key, where, fallback) -> dict:
+        v = node.get(key) if isinstance(node, dict) else None
+        if v is None:
+            return {}
+        if not isinstance(v, dict) or not all(isinstance(k, str) and "." in k for k in v):
+            self.problems.append(Problem(_loc(v, _loc(node, fallback)),
+                                         f"{where}: '{key}' must map block.param to a value"))
+            return {}
+        return _plain(v)
+
+    def fail(self):
+        if self.problems:
+            raise DiagramError(self.problems)
+
+
+@dataclass(frozen=True)
+class Observation:
+    delay: float
+    stable: bool
+    source: str = ""
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """A computed-torque loop declared for analysis: per-joint gains, sample time, overrides."""
+
+    name: str
+    kp: np.ndarray
+    kd: np.ndarray
+    Ts: float
+    set: dict
+    alpha: float | None = None
+    seed_bound: float | None = None
+    observations: tuple = ()
+
+
+@dataclass(frozen=True)
+class Variant:
+    label: str
+    set: dict
+
+
+@dataclass(frozen=True)
+class LossCase:
+    label: str
+    set: dict
+    seed: tuple = ()
+
+
+@dataclass
+class AnalysisSpec:
+    """The parsed ``analysis:`` section of a diagram (see the module docstring)."""
+
+    path: str
+    loops: list
+    delay: dict | None = None
+    cost: dict | None = None
+    losses: dict | None = None
+    cross_check: dict | None = None
+
+
+def read_analysis(path: str | Path) -> AnalysisSpec:
+    """Load the diagram, parse and check its ``analysis:`` section; gains of loops given by a
+    block are read from the diagram with the loop's overrides applied."""
+    from .build import build_system
+    from .diagram import load_diagram
+
+    path = str(path)
+    d = load_diagram(path)
+    top = SourceLocation(path)
+    sec = d.extras.get("analysis")
+    if sec is None:
+        raise DiagramError(Problem(top, "the diagram has no 'analysis' section: nothing to report "
+                                        "(see `coordsim report --help` for its format)"))
+    ck = _Checker(path)
+    sec = ck.mapping(sec, SECTION_KEYS, "the analysis section", top)
+    loops_raw = sec.get("loops") or []
+    if not isinstance(loops_raw, list):
+        ck.problems.append(Problem(_loc(loops_raw, top), "analysis 'loops' must be a list"))
+        loops_raw = []
+    loops = []
+    names = set()
+    for i, raw in enumerate(loops_raw):
+        where = f"analysis loop {i + 1}"
+        raw = ck.mapping(raw, LOOP_KEYS, where, top)
+        if not raw:
+            continue
+        name = str(raw.get("name", f"loop {i + 1}"))
+        if name in names:
+            ck.problems.append(Problem(_loc(raw, top), f"{where}: duplicate loop name '{name}'"))
+        names.add(name)
+        sets = ck.overrides(raw, "set", where, top)
+        alpha = ck.number(raw, "alpha", where, top, positive=True)
+        seed_bound = ck.number(raw, "seed_bound", where, top, positive=True)
+        obs = []
+        for o in raw.get("observations") or []:
+            o = ck.mapping(o, ("delay", "stable", "source"), f"{where} observation", top)
+            xi = ck.number(o, "delay", f"{where} observation", top, required=True)
+            if "stable" not in o or not isinstance(o.get("stable"), bool):
+                ck.problems.append(Problem(_loc(o, top), f"{where} observation needs 'stable: true|false'"))
+                continue
+            if xi is not None:
+                obs.append(Observation(xi, bool(o["stable"]), str(o.get("source", ""))))
+        if "block" in raw:
+            if any(k in raw for k in ("kp", "kd", "Ts")):
+                ck.problems.append(Problem(_loc(raw, top), f"{where}: give either 'block' or kp, kd, Ts"))
+                continue
+            try:
+                system = build_system(load_diagram(path, sets))
+            except DiagramError as exc:
+                ck.problems.extend(exc.problems)
+                continue
+            bname = str(raw["block"])
+            blk = system.blocks.get(bname)
+            if blk is None or not hasattr(blk, "Kp") or blk.sample_time is None:
+                ck.problems.append(Problem(raw.value_loc("block") if hasattr(raw, "value_loc") else top,
+                                           f"{where}: '{bname}' is not a discrete computed_torque block"))
+                continue
+            Kp, Kd = np.asarray(blk.Kp, float), np.asarray(blk.Kd, float)
+            if np.any(Kp != np.diag(np.diag(Kp))) or np.any(Kd != np.diag(np.diag(Kd))):
+                ck.problems.append(Problem(_loc(raw, top), f"{where}: the analysis needs diagonal gains "
+                                                           f"(decoupled joints, Eq. 8.16)"))
+                continue
+            kp, kd, Ts = np.diag(Kp).copy(), np.diag(Kd).copy(), float(blk.sample_time)
+        else:
+            try:
+                kp = np.atleast_1d(np.asarray(raw.get("kp"), dtype=float))
+                kd = np.atleast_1d(np.asarray(raw.get("kd"), dtype=float))
+            except (TypeError, ValueError):
+                kp = kd = np.zeros(0)
+            Ts = ck.number(raw, "Ts", where, top, positive=True, required=True)
+            if kp.size == 0 or kp.shape != kd.shape or np.any(~np.isfinite(kp)) or np.any(kp <= 0) \
+                    or np.any(~np.isfinite(kd)) or np.any(kd <= 0):
+                ck.problems.append(Problem(_loc(raw, top), f"{where}: kp and kd must be positive, one value "
+                                                           f"or one per joint each"))
+                continue
+            if Ts is None:
+                continue
+        loops.append(LoopSpec(name, kp, kd, Ts, sets, alpha, seed_bound, tuple(obs)))
+
+    delay = None
+    if "delay" in sec:
+        dnode = ck.mapping(sec["delay"], DELAY_KEYS, "analysis 'delay'", top)
+        if dnode and "fraction" not in dnode:
+            ck.problems.append(Problem(_loc(dnode, top), "analysis 'delay' needs 'fraction: block.param' "
+                                                         "(a computing_delay block's delay)"))
+        elif dnode:
+            delay = {k: str(dnode[k]) for k in DELAY_KEYS if k in dnode}
+            blocks = {b.name: b for b in d.blocks}
+            for k, want in (("fraction", ("computing_delay", "delay")), ("samples", ("delay", "n"))):
+                if k not in delay:
+                    continue
+                bname, _, pname = delay[k].rpartition(".")
+                b = blocks.get(bname)
+                if b is None or b.type != want[0] or pname != want[1]:
+                    ck.problems.append(Problem(dnode.value_loc(k) if hasattr(dnode, "value_loc") else top,
+                                               f"analysis 'delay': {k} must name the '{want[1]}' parameter of a "
+                                               f"{want[0]} block, got '{delay[k]}'"))
+            if not ck.problems:
+                delay["Ts"] = float(blocks[delay["fraction"].rpartition(".")[0]].sample_time)
+
+    def variants(node, where):
+        out = []
+        raw = node.get("variants") if isinstance(node, dict) else None
+        if raw is None:
+            return [Variant("diagram as given", {})]
+        if not isinstance(raw, list) or not raw:
+            ck.problems.append(Problem(_loc(raw, top), f"{where}: 'variants' must be a non-empty list"))
+            return []
+        for j, v in enumerate(raw):
+            v = ck.mapping(v, ("label", "set"), f"{where} variant {j + 1}", top)
+            if v:
+                out.append(Variant(str(v.get("label", f"variant {j + 1}")), ck.overrides(v, "set", where, top)))
+        return out
+
+    def seeds(node, where):
+        s = node.get("seeds")
+        if s is None:
+            return None
+        if not isinstance(s, list) or not s or not all(isinstance(x, int) and not isinstance(x, bool) for x in s):
+            ck.problems.append(Problem(_loc(s, top), f"{where}: 'seeds' must be a list of integers"))
+            return None
+        return list(s)
+
+    cost = None
+    if "cost" in sec:
+        cnode = ck.mapping(sec["cost"], COST_KEYS, "analysis 'cost'", top)
+        if cnode:
+            if "metric" not in cnode:
+                ck.problems.append(Problem(_loc(cnode, top), "analysis 'cost' needs 'metric'"))
+            if delay is None and "delay" not in sec:
+                ck.problems.append(Problem(_loc(cnode, top), "analysis 'cost' needs the 'delay' mapping"))
+            cost = {"metric": str(cnode.get("metric", "")), "delays": _plain(cnode.get("delays")),
+                    "variants": variants(cnode, "analysis 'cost'"), "seeds": seeds(cnode, "analysis 'cost'")}
+            _check_delays(cost["delays"], ck, _loc(cnode, top))
+    losses = None
+    if "losses" in sec:
+        lnode = ck.mapping(sec["losses"], LOSS_KEYS, "analysis 'losses'", top)
+        if lnode:
+            vs = variants(lnode, "analysis 'losses'")
+            cases = []
+            for j, c in enumerate(lnode.get("cases") or []):
+                c = ck.mapping(c, ("label", "set", "seed"), f"analysis 'losses' case {j + 1}", top)
+                if not c:
+                    continue
+                sv = c.get("seed") or []
+                if not isinstance(sv, list) or len(sv) not in (0, len(vs)) or \
+                        not all(x is None or isinstance(x, (int, float)) for x in sv):
+                    ck.problems.append(Problem(_loc(c, top), f"analysis 'losses' case {j + 1}: 'seed' needs one "
+                                                             f"number (or null) per variant ({len(vs)})"))
+                    sv = []
+                cases.append(LossCase(str(c.get("label", f"case {j + 1}")),
+                                      ck.overrides(c, "set", "analysis 'losses' case", top), tuple(sv)))
+            if not cases:
+                ck.problems.append(Problem(_loc(lnode, top), "analysis 'losses' needs a list of 'cases'"))
+            loop = lnode.get("loop")
+            if loop is not None and loop not in {lp.name for lp in loops}:
+                ck.problems.append(Problem(_loc(lnode, top), f"analysis 'losses': no loop named '{loop}'"))
+            if "metric" not in lnode:
+                ck.problems.append(Problem(_loc(lnode, top), "analysis 'losses' needs 'metric'"))
+            losses = {"metric": str(lnode.get("metric", "")), "loop": loop, "variants": vs, "cases": cases,
+                      "seeds": seeds(lnode, "analysis 'losses'")}
+    check = None
+    if "cross_check" in sec:
+        xnode = ck.mapping(sec["cross_check"], CHECK_KEYS, "analysis 'cross_check'", top)
+        if xnode:
+            for k in ("signal", "reference"):
+                if k not in xnode:
+                    ck.problems.append(Problem(_loc(xnode, top), f"analysis 'cross_check' needs '{k}'"))
+            below = ck.number(xnode, "below", "analysis 'cross_check'", top, positive=True)
+            above = ck.number(xnode, "above", "analysis 'cross_check'", top, positive=True)
+            window = ck.number(xnode, "window", "analysis 'cross_check'", top, positive=True)
+            below = 0.95 if below is None else below
+            above = 1.05 if above is None else above
+            if not below < 1 < above:
+                ck.problems.append(Problem(_loc(xnode, top), "analysis 'cross_check': need below < 1 < above"))
+            if "delay" not in sec:
+                ck.problems.append(Problem(_loc(xnode, top), "analysis 'cross_check' needs the 'delay' mapping"))
+            check = {"set": ck.overrides(xnode, "set", "analysis 'cross_check'", top),
+                     "signal": str(xnode.get("signal", "")), "reference": str(xnode.get("reference", "")),
+                     "below": below, "above": above, "window": window}
+    if (cost or check) and not loops:
+        ck.problems.append(Problem(top, "analysis 'cost' and 'cross_check' need at least one loop"))
+    ck.fail()
+    return AnalysisSpec(path, loops, delay, cost, losses, check)
+
+
+def _check_delays(spec, ck: _Checker, loc):
+    if spec is None:
+        return
+    if isinstance(spec, list):
+        if not spec or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in spec):
+            ck.problems.append(Problem(loc, "analysis 'cost.delays' must be a list of delays >= 0 [s]"))
+        return
+    if isinstance(spec, dict):
+        if set(spec) <= {"up_to_margin", "points"} and "up_to_margin" in spec:
+            ok = isinstance(spec["up_to_margin"], (int, float)) and spec["up_to_margin"] > 0 and \
+                isinstance(spec.get("points", 11), int) and spec.get("points", 11) >= 2
+        elif set(spec) == {"from", "to", "step"}:
+            ok = all(isinstance(spec[k], (int, float)) for k in spec) and spec["step"] > 0 and spec["to"] >= spec["from"] >= 0
+        else:
+            ok = False
+        if ok:
+            return
+    ck.problems.append(Problem(loc, "analysis 'cost.delays': a list [s], {up_to_margin: f, points: n} or "
+                                    "{from: a, to: b, step: h}"))
+
+
+def delay_grid(spec, margin: float, Ts: float, extra: Sequence[float] = ()) -> list[float]:
+    """The delays [s] of a cost sweep: ``spec`` as in the section, ``margin`` the loop's exact
+    sampled-data margin (used by ``up_to_margin``), plus ``extra`` delays (observations)."""
+    if spec is None:
+        spec = {"up_to_margin": 1.25, "points": 11}
+    if isinstance(spec, list):
+        xs = [float(x) for x in spec]
+    elif "up_to_margin" in spec:
+        top = spec["up_to_margin"] * (margin if math.isfinite(margin) else 2 * Ts)
+        xs = np.linspace(0.0, top, int(spec.get("points", 11))).tolist()
+    else:
+        n = int(math.floor((spec["to"] - spec["from"]) / spec["step"] + 1e-9))
+        xs = [spec["from"] + i * spec["step"] for i in range(n + 1)]
+    xs += [float(x) for x in extra]
+    out = []
+    for x in sorted(xs):
+        if not out or abs(x - out[-1]) > 1e-12:
+            out.append(x)
+    return out
+
+
+def delay_overrides(xi: float, delay: Mapping) -> dict:
+    """Overrides that give a delay ``xi`` [s]: the whole samples to ``delay['samples']`` (a
+    ``delay`` block's n) and the rest to ``delay['fraction']`` (a computing_delay block's delay).
+    Without a samples block, xi must stay below Ts (a computing delay >= Ts is a lost output)."""
+    Ts = float(delay["Ts"])
+    n = int(math.floor(xi / Ts + 1e-9))
+    frac = xi - n * Ts
+    if frac < 1e-12 * Ts:
+        frac = 0.0
+    if "samples" not in delay:
+        if n > 0:
+            raise DiagramError(Problem(None, f"delay {xi:g} s >= Ts = {Ts:g} s needs 'samples' in the analysis "
+                                             f"'delay' mapping (a computing delay >= Ts is a lost output)"))
+        return {delay["fraction"]: frac}
+    return {delay["samples"]: n, delay["fraction"]: frac}
+
+
+# --------------------------------------------------------------------------- growth
+
+
+def estimate_growth(t: np.ndarray, e: np.ndarray, Ts: float, window: float,
+                    floor_rel: float = 1e-9, cap_rel: float = 100.0) -> dict:
+    """Per-sample growth factor of an error signal's envelope (a simulation's spectral radius).
+
+    ``e`` (n_ticks x m) on the tick grid ``t``; the envelope is max |e| over consecutive
+    windows of ``window`` seconds; ``log`` of the envelope is fitted by a straight line over
+    the windows after the first, up to the first that leaves [floor_rel, cap_rel] times the
+    first window's value (the linear range). Returns ``rho`` (None with fewer than three such
+    windows), ``windows`` (how many were fitted), ``first`` and ``last`` envelope values.
+    """
+    t = np.asarray(t, float)
+    a = np.max(np.abs(np.asarray(e, float).reshape(t.size, -1)), axis=1) if t.size else np.zeros(0)
+    h = float(t[1] - t[0]) if t.size > 1 else Ts
+    W = max(1, int(round(window / h)))
+    n = a.size // W
+    if n == 0:
+        return {"rho": None, "windows": 0, "first": float("nan"), "last": float("nan")}
+    env = a[:n * W].reshape(n, W).max(axis=1)
+    first = float(env[0])
+    ref = first if first > 0 else float(env.max()) or 1.0
+    use = []
+    for i in range(1, n):
+        if not (np.isfinite(env[i]) and floor_rel * ref < env[i] < cap_rel * ref):
+            break
+        use.append(i)
+    rho = None
+    if len(use) >= 3:
+        idx = np.array(use, float)
+        slope = np.polyfit(idx, np.log(env[use]), 1)[0]
+        rho = float(math.exp(slope * Ts / (W * h)))
+    finite = env[np.isfinite(env)]
+    last = float(finite[-1]) if finite.size else float("nan")
+    return {"rho": rho, "windows": len(use), "first": first, "last": last}
+
+
+def growth_probe(results, status: str, *, signal: str, reference: str, Ts: float, window: float) -> dict:
+    """Sweep probe: :func:`estimate_growth` of ``signal - reference`` of a run (also diverged)."""
+    e = results[signal] - results[reference]
+    g = estimate_growth(results.t, e, Ts, window)
+    return {"rho_sim": g["rho"], "fit_windows": g["windows"], "env_first": g["first"], "env_last": g["last"]}
+
+
+def sim_verdict(row: Mapping) -> bool | None:
+    """Stable (True) / unstable (False) from a cross-check row, None when undecidable."""
+    if row.get("status") == "error":
+        return None
+    rho = row.get("rho_sim")
+    if rho is not None and not (isinstance(rho, float) and math.isnan(rho)):
+        return bool(rho < 1.0)
+    if row.get("status") == "diverged":
+        return False
+    first, last = row.get("env_first"), row.get("env_last")
+    if first is None or last is None or not (np.isfinite(first) and np.isfinite(last)):
+        return None
+    return bool(last < first)
+
+
+# --------------------------------------------------------------------------- margins
+
+
+def loop_margins(loop: LoopSpec) -> dict:
+    """Every delay figure of a loop (AnalysisFigure values; see the module docstring)."""
+    from .analysis import computed_torque_loop, computed_torque_margins, pade_delay_margin
+    from .analysis import _min_over_joints
+
+    # joints with equal gains have equal figures: analyse each distinct pair once
+    pairs = list(dict.fromkeys(zip(loop.kp.tolist(), loop.kd.tolist())))
+    kp = np.array([a for a, _ in pairs])
+    kd = np.array([b for _, b in pairs])
+    figs = computed_torque_margins(kp, kd, loop.Ts, alpha=loop.alpha)
+    figs["pade2"] = _min_over_joints([pade_delay_margin(computed_torque_loop(a, b), 2) for a, b in pairs])
+    return figs
+
+
+def _critical_gains(loop: LoopSpec, figs) -> tuple[float, float]:
+    """(Kp, KD) of the joint with the smallest exact sampled-data margin."""
+    pairs = list(dict.fromkeys(zip(loop.kp.tolist(), loop.kd.tolist())))
+    return pairs[int(figs["sampled"].detail.get("critical_joint", 0))]
+
+
+# --------------------------------------------------------------------------- document
+
+
+class _Doc:
+    """A small document model rendered to Markdown and to HTML."""
+
+    def __init__(self, title: str):
+        self.title = title
+        self.items: list[tuple] = []
+
+    def h(self, text, level=2):
+        self.items.append(("h", level, text))
+
+    def p(self, text):
+        self.items.append(("p", text))
+
+    def table(self, header, rows):
+        self.items.append(("table", list(header), [list(map(str, r)) for r in rows]))
+
+    def img(self, name, caption):
+        self.items.append(("img", name, caption))
+
+    def pre(self, text):
+        self.items.append(("pre", text))
+
+    def markdown(self) -> str:
+        out = [f"# {self.title}", ""]
+        for it in self.items:
+            if it[0] == "h":
+                out += ["#" * it[1] + " " + it[2], ""]
+            elif it[0] == "p":
+                out += [it[1], ""]
+            elif it[0] == "table":
+                esc = lambda s: s.replace("|", "\\|")
+                out.append("| " + " | ".join(esc(c) for c in it[1]) + " |")
+                out.append("|" + "|".join("---" for _ in it[1]) + "|")
+                out += ["| " + " | ".join(esc(c) for c in r) + " |" for r in it[2]]
+                out.append("")
+            elif it[0] == "img":
+                out += [f"![{it[2]}]({it[1]})", "", f"*{it[2]}*", ""]
+            elif it[0] == "pre":
+                out += ["```", it[1], "```", ""]
+        return "\n".join(out).rstrip() + "\n"
+
+    def html(self) -> str:
+        e = html.escape
+        out = ["<!DOCTYPE html>", "<html><head><meta charset=\"utf-8\">", f"<title>{e(self.title)}</title>",
+               "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+               "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;"
+               "text-align:left;vertical-align:top}th{background:#eee}img{max-width:100%}"
+               "figcaption{font-style:italic}pre{background:#f6f6f6;padding:8px}</style>",
+               "</head><body>", f"<h1>{e(self.title)}</h1>"]
+        for it in self.items:
+            if it[0] == "h":
+                out.append(f"<h{it[1]}>{e(it[2])}</h{it[1]}>")
+            elif it[0] == "p":
+                out.append(f"<p>{e(it[1])}</p>")
+            elif it[0] == "table":
+                out.append("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in it[1]) + "</tr>")
+                out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in it[2]]
+                out.append("</table>")
+            elif it[0] == "img":
+                out.append(f"<figure><img src=\"{e(it[1])}\" alt=\"{e(it[2])}\"><figcaption>{e(it[2])}"
+                           f"</figcaption></figure>")
+            elif it[0] == "pre":
+                out.append(f"<pre>{e(it[1])}</pre>")
+        out.append("</body></html>")
+        return "\n".join(out) + "\n"
+
+
+def _ms(x: float | None) -> str:
+    if x is None:
+        return "—"
+    if math.isinf(x):
+        return "none found"
+    return f"{x * 1e3:.4g} ms"
+
+
+def _g(x, digits=4) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    return f"{x:.{digits}g}"
+
+
+# --------------------------------------------------------------------------- the report
+
+
+@dataclass
+class CheckResult:
+    """One cross-check simulation: the loop, the delay, what analysis and simulation say."""
+
+    loop: str
+    kind: str          # "below margin", "above margin", "observation"
+    delay: float
+    rho_analysis: float
+    predicted_stable: bool
+    rho_sim: float | None
+    sim_stable: bool | None
+    status: str
+    seed_stable: bool | None = None
+    source: str = ""
+
+    @property
+    def agree(self) -> bool:
+        return self.sim_stable is not None and self.sim_stable == self.predicted_stable
+
+
+@dataclass
+class Report:
+    """What :func:`report` computed and where it wrote it."""
+
+    diagram: str
+    folder: Path
+    files: dict
+    margins: dict                 # loop name -> {key: AnalysisFigure}
+    checks: list                  # CheckResult
+    cost: list                    # rows of the cost sweep (loop, variant, delay, J, status)
+    losses: list                  # rows of the loss table
+    seconds: float = 0.0
+
+    @property
+    def agree(self) -> bool | None:
+        """True when every cross-check agrees, None when there was none."""
+        return None if not self.checks else all(c.agree for c in self.checks)
+
+
+def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=None,
+           workers: int | None = None, jit: str = "auto",
+           progress: Callable[[str], None] | None = None) -> Report:
+    """Analyse ``diagram`` as its ``analysis:`` section asks and write the report folder
+    (default ``results/<diagram>/report``). Simulations run through :func:`~.sweep.sweep` on
+    ``executor`` (default: local processes, ``workers`` of them). Returns a :class:`Report`."""
+    from .sweep import make_executor
+
+    t0 = time.perf_counter()
+    path = str(diagram)
+    spec = read_analysis(path)
+    from .diagram import load_diagram
+    d = load_diagram(path)
+    folder = Path(out_dir) if out_dir else Path("results") / Path(path).stem / "report"
+    folder.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda msg: None)
+    doc = _Doc(f"Delay and loss report: {d.name}")
+    doc.p(f"Diagram: {path}. Generated by coordsim on {time.strftime('%Y-%m-%d %H:%M:%S')}.")
+    if d.description:
+        doc.p(d.description.strip())
+    files: dict[str, Path] = {}
+
+    say("margins")
+    margins = {lp.name: loop_margins(lp) for lp in spec.loops}
+    if spec.loops:
+        _margins_section(doc, spec, margins)
+        say("poles versus delay")
+        files["poles"] = _poles_plot(spec, margins, folder / "poles.png")
+        doc.h("Poles versus delay")
+        doc.p("Left: the rightmost closed-loop poles of one joint, s^2 + (KD s + Kp) e^{-s xi} = 0, exact "
+              "(roots of the quasi-polynomial) and the seed's first-order model Eq. 8.16, for xi from 0 "
+              "to 1.3 times the exact continuous margin. Middle: eigenvalues of the exact sampled-data "
+              "closed loop (ZOH at Ts, fractional delay) in the z-plane. Right: their spectral radius "
+              "versus xi; the loop is stable below 1.")
+        doc.img("poles.png", "Poles versus computing delay xi (colour: xi)")
+
+    ex = executor
+    own = False
+    needs_sim = spec.cost or spec.losses or spec.cross_check
+    if needs_sim and ex is None:
+        ex, own = make_executor(None, workers), True
+    cost_rows, loss_rows, checks = [], [], []
+    try:
+        if spec.cost:
+            say("cost versus delay")
+            cost_rows = _cost_section(doc, spec, margins, ex, jit, folder, files, say)
+        if spec.losses:
+            say("loss table")
+            loss_rows = _loss_section(doc, spec, ex, jit, folder, files)
+        if spec.cross_check:
+            say("cross-check")
+            checks = _check_section(doc, spec, margins, ex, jit, folder, files)
+    finally:
+        if own:
+            ex.close()
+    seconds = time.perf_counter() - t0
+    doc.p(f"Report computed in {seconds:.1f} s.")
+    files["markdown"] = folder / "report.md"
+    files["html"] = folder / "report.html"
+    files["markdown"].write_text(doc.markdown())
+    files["html"].write_text(doc.html())
+    return Report(path, folder, files, margins, checks, cost_rows, loss_rows, seconds)
+
+
+def _margins_section(doc: _Doc, spec: AnalysisSpec, margins: dict) -> None:
+    doc.h("Delay margins")
+    doc.p("Computed-torque loops, one column per loop. With an exact model every joint is the double "
+          "integrator q'' = u with u = -(KD q' + Kp q) (seed Eq. 8.11-8.14); the computing delay xi "
+          "applies u at kTs + xi. Each figure says whether it is an approximation or exact, and "
+          "whether it treats the controller as continuous or as sampled at Ts with a zero-order hold. "
+          "Figures are the minimum over the joints.")
+    loops = spec.loops
+    header = ["figure", "what it is"] + [lp.name for lp in loops]
+    rows = [["Kp, KD [1/s^2, 1/s]", "gains per joint"]
+            + [", ".join(f"{a:g}/{b:g}" for a, b in zip(lp.kp, lp.kd)) for lp in loops],
+            ["Ts", "controller sample time"] + [_ms(lp.Ts) for lp in loops]]
+    order = [("first_order", "Eq. 8.17 first-order bound"), ("pade2", "Padé(2) margin"),
+             ("continuous", "exact continuous margin"), ("sampled", "exact sampled-data margin")]
+    for key, label in order:
+        f0 = margins[loops[0].name][key]
+        rows.append([label, f0.kind + (f" ({f0.source})" if f0.source else "")]
+                    + [_ms(margins[lp.name][key].value) for lp in loops])
+        if key == "first_order" and any(lp.seed_bound is not None for lp in loops):
+            rows.append(["seed's printed bound (Table 8.1)", "reference, not computed"]
+                        + [_ms(lp.seed_bound) for lp in loops])
+    rows.append(["sampled-data margin / Ts", "exact, sampled-data"]
+                + [_g(margins[lp.name]["sampled"].value / lp.Ts) for lp in loops])
+    for key, label in (("displacement", "Eq. 8.21 pole-displacement bound, corrected"),
+                       ("displacement_literal", "Eq. 8.21 as printed"),
+                       ("displacement_exact", "exact pole-displacement bound")):
+        if any(key in margins[lp.name] for lp in loops):
+            kinds = next(margins[lp.name][key].kind for lp in loops if key in margins[lp.name])
+            rows.append([label, kinds] + [
+                (f"{_ms(margins[lp.name][key].value)} (alpha {lp.alpha:g})" if key in margins[lp.name] else "—")
+                for lp in loops])
+    doc.table(header, rows)
+    notes = []
+    for lp in loops:
+        s = margins[lp.name]["sampled"]
+        if math.isfinite(s.value):
+            notes.append(f"{lp.name}: the sampled-data loop loses stability at xi = {_ms(s.value)} "
+                         f"({s.value / lp.Ts:.3g} Ts) with its critical eigenvalue at "
+                         f"{abs(complex(s.detail['critical_eigenvalue'])):.4f} "
+                         f"∠{math.degrees(math.atan2(complex(s.detail['critical_eigenvalue']).imag, complex(s.detail['critical_eigenvalue']).real)):.1f}°, "
+                         f"{s.detail['critical_frequency'] / (2 * math.pi):.3g} Hz.")
+    if notes:
+        doc.p(" ".join(notes))
+    doc.p("Methods: " + "; ".join(f"{label}: {margins[loops[0].name][key].method}" for key, label in order) + ".")
+
+
+def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .analysis import computed_torque_loop, computed_torque_sampled_loop, continuous_poles, sampled_poles
+
+    loops = spec.loops
+    fig, axes = plt.subplots(len(loops), 3, figsize=(13, 3.6 * len(loops)), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    for r, lp in enumerate(loops):
+        figs = margins[lp.name]
+        kp, kd = _critical_gains(lp, figs)
+        cont = figs["continuous"].value
+        samp = figs["sampled"].value
+        top = 1.3 * max(v for v in (cont, samp, lp.Ts) if math.isfinite(v))
+        xis = np.linspace(0.0, 1.3 * cont if math.isfinite(cont) else top, 61)
+        poles = continuous_poles(computed_torque_loop(kp, kd), xis, order=12, refine=True, count=4)
+        ax = axes[r, 0]
+        for i, xi in enumerate(xis):
+            c = cmap(i / (len(xis) - 1))
+            ax.plot(poles[i].real, poles[i].imag, ".", color=c, ms=3)
+            a, b, cc = 1 - kd * xi, kd - kp * xi, kp
+            if abs(a) > 1e-12:
+                taylor = np.roots([a, b, cc])
+                ax.plot(taylor.real, taylor.imag, "x", color=c, ms=3, alpha=0.5)
+        ax.axvline(0, color="k", lw=0.8)
+        wn = math.sqrt(kp)
+        ax.set_xlim(-1.6 * wn, 1.0 * wn)
+        ax.set_ylim(-2.5 * wn, 2.5 * wn)
+        ax.set_title(f"{lp.name}: s-plane (dots exact, x Eq. 8.16)", fontsize=9)
+        ax.set_xlabel("Re s [1/s]")
+        ax.set_ylabel("Im s [rad/s]")
+        plant, ctrl = computed_torque_sampled_loop(kp, kd, lp.Ts)
+        xs = np.linspace(0.0, top, 131)
+        zs = sampled_poles(plant, ctrl, xs)
+        ax = axes[r, 1]
+        th = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(np.cos(th), np.sin(th), "k", lw=0.8)
+        for i in range(len(xs)):
+            z = zs[i][np.isfinite(zs[i])]
+            ax.plot(z.real, z.imag, ".", color=cmap(i / (len(xs) - 1)), ms=2)
+        ax.set_aspect("equal")
+        ax.set_title(f"{lp.name}: z-plane, sampled-data (Ts = {lp.Ts * 1e3:g} ms)", fontsize=9)
+        ax = axes[r, 2]
+        rho = np.nanmax(np.abs(zs), axis=1)
+        ax.plot(xs * 1e3, rho, "C0")
+        ax.axhline(1.0, color="k", lw=0.8)
+        for val, lab, col in ((figs["first_order"].value, "Eq. 8.17", "C1"), (cont, "exact continuous", "C2"),
+                              (samp, "exact sampled-data", "C3")):
+            if math.isfinite(val) and val <= xs[-1]:
+                ax.axvline(val * 1e3, color=col, ls="--", lw=1, label=f"{lab} {val * 1e3:.3g} ms")
+        ax.set_xlabel("xi [ms]")
+        ax.set_ylabel("spectral radius")
+        ax.legend(fontsize=7)
+        ax.set_title(f"{lp.name}: sampled-data spectral radius", fontsize=9)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _num(v) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _mean_metric(rows, metric):
+    vals = [r.get(metric) for r in rows]
+    if any(r["status"] != "ok" for r in rows) or any(v is None for v in vals):
+        return float("nan")
+    return float(np.mean(vals))
+
+
+def _cost_section(doc, spec, margins, ex, jit, folder, files, say) -> list:
+    from .sweep import sweep
+
+    c = spec.cost
+    points, tags = [], []
+    for lp in spec.loops:
+        m = margins[lp.name]["sampled"].value
+        xs = delay_grid(c["delays"], m, lp.Ts, [o.delay for o in lp.observations])
+        if "samples" not in spec.delay:
+            xs = [x for x in xs if x < spec.delay["Ts"] * (1 - 1e-9)]
+        for v in c["variants"]:
+            for xi in xs:
+                points.append({**lp.set, **v.set, **delay_overrides(xi, spec.delay)})
+                tags.append((lp.name, v.label, xi))
+    total = len(points) * len(c["seeds"] or [1])
+    res = sweep(spec.path, points, seeds=c["seeds"], executor=ex, jit=jit,
+                progress=lambda done, n, row: say(f"cost versus delay: {done}/{n}") if done % 10 == 0 or done == n else None)
+    res.write_csv(folder / "cost_sweep.csv")
+    files["cost_csv"] = folder / "cost_sweep.csv"
+    metric = c["metric"]
+    by_index: dict[int, list] = {}
+    for r in res.rows:
+        by_index.setdefault(r["index"], []).append(r)
+    rows = []
+    for i, (loop, label, xi) in enumerate(tags):
+        rs = by_index.get(i, [])
+        status = ",".join(sorted({r["status"] for r in rs})) or "missing"
+        rows.append({"loop": loop, "variant": label, "delay": xi, "J": _mean_metric(rs, metric), "status": status,
+                     "message": next((r["message"] for r in rs if r["message"]), "")})
+    files["cost_plot"] = _cost_plot(spec, margins, rows, metric, folder / "cost_vs_delay.png")
+    doc.h("Cost versus delay")
+    doc.p(f"The cost {metric} (the diagram's metric; the seed's Eq. 8.24 form, mean over its window) from "
+          f"{total} simulations of the diagram, one per loop, variant and delay (seed Figs. 8.2-8.7). "
+          f"A run that diverged has no cost; it is marked at the top of its panel. Vertical lines: "
+          f"the first-order bound Eq. 8.17 and the exact sampled-data margin.")
+    doc.img("cost_vs_delay.png", f"{metric} versus computing delay")
+    header = ["loop", "delay", "delay / Ts"] + [f"{metric}: {v.label}" for v in c["variants"]]
+    table = []
+    for lp in spec.loops:
+        for xi in sorted({r["delay"] for r in rows if r["loop"] == lp.name}):
+            line = [lp.name, _ms(xi), f"{xi / lp.Ts:.3g}"]
+            for v in c["variants"]:
+                hit = [r for r in rows if r["loop"] == lp.name and r["variant"] == v.label
+                       and abs(r["delay"] - xi) < 1e-12]
+                line.append("" if not hit else _g(hit[0]["J"]) if hit[0]["status"] == "ok" else hit[0]["status"])
+            table.append(line)
+    doc.table(header, table)
+    errors = [r for r in rows if "error" in r["status"]]
+    if errors:
+        doc.p("Runs that failed: " + "; ".join(f"{r['loop']} {r['variant']} xi = {_ms(r['delay'])}: {r['message']}"
+                                               for r in errors[:5]))
+    return rows
+
+
+def _cost_plot(spec, margins, rows, metric, path: Path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    loops = spec.loops
+    fig, axes = plt.subplots(1, len(loops), figsize=(4.6 * len(loops), 3.8), squeeze=False)
+    for k, lp in enumerate(loops):
+        ax = axes[0, k]
+        mine = [r for r in rows if r["loop"] == lp.name]
+        finite = [r["J"] for r in mine if r["status"] == "ok" and np.isfinite(r["J"]) and r["J"] > 0]
+        top = max(finite) * 10 if finite else 1.0
+        for j, v in enumerate(spec.cost["variants"]):
+            rs = sorted((r for r in mine if r["variant"] == v.label), key=lambda r: r["delay"])
+            ok = [r for r in rs if r["status"] == "ok" and np.isfinite(r["J"]) and r["J"] > 0]
+            bad = [r for r in rs if r not in ok]
+            ax.semilogy([r["delay"] * 1e3 for r in ok], [r["J"] for r in ok], "o-", color=f"C{j}", ms=4, label=v.label)
+            if bad:
+                ax.semilogy([r["delay"] * 1e3 for r in bad], [top] * len(bad), "x", color=f"C{j}", ms=7,
+                            label=f"{v.label}: diverged")
+        for val, lab, col in ((margins[lp.name]["first_order"].value, "Eq. 8.17", "C1"),
+                              (margins[lp.name]["sampled"].value, "exact sampled-data margin", "C3")):
+            if math.isfinite(val):
+                ax.axvline(val * 1e3, color=col, ls="--", lw=1, label=f"{lab} {val * 1e3:.3g} ms")
+        ax.set_xlabel("computing delay xi [ms]")
+        ax.set_ylabel(metric)
+        ax.set_title(lp.name, fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _loss_section(doc, spec, ex, jit, folder, files) -> list:
+    from .sweep import sweep
+
+    L = spec.losses
+    loop_set = next((lp.set for lp in spec.loops if lp.name == L["loop"]), {}) if L["loop"] else {}
+    points, tags = [], []
+    for ci, case in enumerate(L["cases"]):
+        for vi, v in enumerate(L["variants"]):
+            points.append({**loop_set, **v.set, **case.set})
+            tags.append((ci, vi))
+    res = sweep(spec.path, points, seeds=L["seeds"], executor=ex, jit=jit)
+    res.write_csv(folder / "losses.csv")
+    files["losses_csv"] = folder / "losses.csv"
+    by_index: dict[int, list] = {}
+    for r in res.rows:
+        by_index.setdefault(r["index"], []).append(r)
+    J = {}
+    status = {}
+    for i, tag in enumerate(tags):
+        rs = by_index.get(i, [])
+        J[tag] = _mean_metric(rs, L["metric"])
+        status[tag] = ",".join(sorted({r["status"] for r in rs}))
+    doc.h("Lost outputs")
+    doc.p(f"The cost {L['metric']} with runs of lost outputs (a lost output is not updated: the previous "
+          f"value is held), like the seed's Tables 8.2 and 8.4. Change: relative to the first row. "
+          f"The seed's figures, where given, are references printed in the dissertation.")
+    header = ["case"]
+    for v in L["variants"]:
+        header += [f"{v.label}", "change"]
+        if any(c.seed for c in L["cases"]):
+            header += ["seed", "seed change"]
+    rows_out, table = [], []
+    for ci, case in enumerate(L["cases"]):
+        line = [case.label]
+        for vi, v in enumerate(L["variants"]):
+            ours = J[(ci, vi)]
+            base = J[(0, vi)]
+            ch = (ours / base - 1) * 100 if np.isfinite(ours) and np.isfinite(base) and base != 0 else float("nan")
+            shown = _g(ours, 6) if status[(ci, vi)] == "ok" else status[(ci, vi)]
+            line += [shown, "" if ci == 0 else f"{ch:+.3g} %"]
+            seed_v = case.seed[vi] if case.seed else None
+            if any(c.seed for c in L["cases"]):
+                s0 = L["cases"][0].seed[vi] if L["cases"][0].seed else None
+                sch = (seed_v / s0 - 1) * 100 if seed_v is not None and s0 else None
+                line += [_g(seed_v, 6), "" if ci == 0 or sch is None else f"{sch:+.3g} %"]
+            rows_out.append({"case": case.label, "variant": v.label, "J": ours, "change_percent": ch,
+                             "seed": seed_v, "status": status[(ci, vi)]})
+        table.append(line)
+    doc.table(header, table)
+    return rows_out
+
+
+def _check_section(doc, spec, margins, ex, jit, folder, files) -> list:
+    from .analysis import computed_torque_sampled_loop, sampled_spectral_radius
+    from .sweep import sweep
+
+    X = spec.cross_check
+    checks: list[CheckResult] = []
+    csv_rows = []
+    skipped = []
+    for lp in spec.loops:
+        figs = margins[lp.name]
+        m = figs["sampled"].value
+        if not math.isfinite(m) or m <= 0:
+            skipped.append(lp.name)
+            continue
+        wc = float(figs["sampled"].detail.get("critical_frequency", 0.0))
+        window = X["window"] or max(5 * lp.Ts, (2 * math.pi / wc) if wc > 0 else 10 * lp.Ts)
+        cases = [("below margin", X["below"] * m, None, ""), ("above margin", X["above"] * m, None, "")]
+        cases += [("observation", o.delay, o.stable, o.source) for o in lp.observations]
+        if "samples" not in spec.delay:
+            cases = [c for c in cases if c[1] < spec.delay["Ts"] * (1 - 1e-9)]
+        points = [{**lp.set, **X["set"], **delay_overrides(c[1], spec.delay)} for c in cases]
+        probe = functools.partial(growth_probe, signal=X["signal"], reference=X["reference"], Ts=lp.Ts,
+                                  window=window)
+        res = sweep(spec.path, points, executor=ex, jit=jit, probe=probe)
+        for r in res.rows:
+            csv_rows.append({"loop": lp.name, **r})
+        rows = {r["index"]: r for r in res.rows}
+        # the analysis of every joint: the loop is stable iff all joints are
+        loops_an = [computed_torque_sampled_loop(a, b, lp.Ts) for a, b in zip(lp.kp, lp.kd)]
+        for i, (kind, xi, seed_stable, source) in enumerate(cases):
+            r = rows[i]
+            rho_an = max(sampled_spectral_radius(p, c, xi) for p, c in loops_an)
+            checks.append(CheckResult(lp.name, kind, xi, rho_an, bool(rho_an < 1.0), r.get("rho_sim"),
+                                      sim_verdict(r), r["status"], seed_stable, source))
+    _write_rows(folder / "cross_check.csv", csv_rows)
+    files["cross_check_csv"] = folder / "cross_check.csv"
+    doc.h("Cross-check: simulation against analysis")
+    doc.p(f"The diagram is simulated with {_overrides_text(X['set'])} at delays {X['below']:g} and "
+          f"{X['above']:g} times each loop's exact sampled-data margin, and at the delays of the seed's "
+          f"observations. The simulated growth factor per sample is fitted to the envelope of "
+          f"|{X['signal']} - {X['reference']}| in its linear range; the analysis gives the spectral radius "
+          f"of the exact sampled-data model at the same delay. A loop is stable when the factor is below 1.")
+    table = []
+    for c in checks:
+        table.append([c.loop, c.kind + (f" ({c.source})" if c.source else ""), _ms(c.delay),
+                      f"{c.rho_analysis:.5f}", "stable" if c.predicted_stable else "unstable",
+                      _g(c.rho_sim, 5) if c.rho_sim is not None else ("diverged" if c.status == "diverged" else "—"),
+                      {True: "stable", False: "unstable", None: "undecided"}[c.sim_stable],
+                      "" if c.seed_stable is None else ("stable" if c.seed_stable else "unstable"),
+                      "yes" if c.agree else "NO"])
+    doc.table(["loop", "check", "delay", "rho analysis", "analysis says", "rho simulation", "simulation says",
+               "seed says", "agree"], table)
+    n_ok = sum(c.agree for c in checks)
+    seed_ok = [c for c in checks if c.seed_stable is not None]
+    verdict = (f"Simulation and analysis agree on {n_ok} of {len(checks)} checks"
+               + ("." if n_ok == len(checks) else ": they DISAGREE on " + "; ".join(
+                   f"{c.loop} at {_ms(c.delay)}" for c in checks if not c.agree) + "."))
+    if seed_ok:
+        hits = sum(c.seed_stable == c.predicted_stable for c in seed_ok)
+        verdict += (f" The exact sampled-data margins predict {hits} of {len(seed_ok)} of the seed's "
+                    f"observations" + ("." if hits == len(seed_ok) else ", not: " + "; ".join(
+                        f"{c.loop} at {_ms(c.delay)}" for c in seed_ok if c.seed_stable != c.predicted_stable) + "."))
+    if skipped:
+        verdict += " No finite margin, not checked: " + ", ".join(skipped) + "."
+    doc.p(verdict)
+    return checks
+
+
+def _overrides_text(ov: Mapping) -> str:
+    if not ov:
+        return "no extra overrides"
+    return "overrides " + ", ".join(f"{k} = {v}" for k, v in ov.items())
+
+
+def _write_rows(path: Path, rows: list[dict]) -> None:
+    import csv
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
