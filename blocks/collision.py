@@ -536,14 +536,15 @@ class MasterSlaveCoordinator(Block):
     [robot 1 master, robot 2 master]) and otherwise returns towards 1 at ``resume_slope``
     (1/s; with the default, at once). Role switch (Sec. 6.2: "IF the trajectory of the slave
     robot cannot be changed ... THEN switch the designation of master and slave robots"): the
-    slave cannot be delayed further once its delay reaches ``max_delay`` or it has been held
-    for ``max_hold`` consecutive seconds with a collision still predicted; then, if the
-    master's own delay is below ``max_delay``, the roles switch at the next sample.
+    slave cannot be delayed further once its delay reaches ``max_delay``; then, if the master's
+    own delay is below ``max_delay``, the roles switch at the first sample where neither
+    assignment predicts a collision (``detect`` = [0, 0]) -- switching inside an encounter
+    would leave the new slave held in the new master's way.
     ``enabled: false`` gives both robots rate 1 (no coordinator).
 
     Ports: in ``detect`` (2, 0/1), ``delay`` (2, s: each plan's t - s); out ``rate`` (2: plan
     rates of robots 1 and 2), ``master`` (1: 1 or 2), ``hold`` (1: 1 while the slave is held).
-    State: [master, rate1, rate2, held time]. Discrete; Ts = sample time.
+    State: [master, rate1, rate2]. Discrete; Ts = sample time.
     """
 
     TYPE = "master_slave_coordinator"
@@ -553,18 +554,16 @@ class MasterSlaveCoordinator(Block):
         Param("master", "int", 1, doc="initial master robot", choices=(1, 2)),
         Param("resume_slope", "float", math.inf, doc="rate recovery slope", unit="1/s", minimum=0.0),
         Param("max_delay", "float", math.inf, doc="largest delay a slave may take", unit="s", minimum=0.0),
-        Param("max_hold", "float", math.inf, doc="longest hold with a collision still predicted", unit="s",
-              minimum=0.0),
     )
 
     def setup(self):
-        self.n_dstate = 4
+        self.n_dstate = 3
 
     def initial_dstate(self):
-        return np.array([float(self.p["master"]), 1.0, 1.0, 0.0])
+        return np.array([float(self.p["master"]), 1.0, 1.0])
 
     def state_names(self):
-        return ["master", "rate1", "rate2", "held"]
+        return ["master", "rate1", "rate2"]
 
     def input_ports(self):
         return (Port("detect", 2), Port("delay", 2, "s"))
@@ -592,18 +591,16 @@ class MasterSlaveCoordinator(Block):
 
     def update(self, ctx):
         master, one_master, det, r1, r2 = self._compute(ctx)
-        held = ca.if_else(det, ctx.z[3] + ctx.dt, 0)
         delay = ctx.u["delay"]
         d_slave = ca.if_else(one_master, delay[1], delay[0])
         d_master = ca.if_else(one_master, delay[0], delay[1])
         tol = 1e-9 * max(1.0, ctx.dt)
-        stuck = ca.logic_or(d_slave >= self.p["max_delay"] - tol, held >= self.p["max_hold"] - tol)
-        switch = ca.logic_and(stuck, d_master < self.p["max_delay"] - tol)
+        limit = self.p["max_delay"]
+        clear = ca.logic_and(ctx.u["detect"][0] < 0.5, ctx.u["detect"][1] < 0.5)
+        switch = ca.logic_and(ca.logic_and(d_slave >= limit - tol, d_master < limit - tol), clear)
         if not self.p["enabled"]:
             switch = ca.DM(0)
-        new_master = ca.if_else(switch, 3 - master, master)
-        held = ca.if_else(switch, 0, held)
-        return ca.vertcat(new_master, r1, r2, held)
+        return ca.vertcat(ca.if_else(switch, 3 - master, master), r1, r2)
 
 
 @register

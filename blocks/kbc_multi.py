@@ -449,8 +449,35 @@ class MultiSystemKBC(Block):
                 "status": ca.if_else(on, ca.vertcat(*status), ca.DM(np.full(4, float(INACTIVE)))),
                 "searches": searches}
 
+    _RESULTS = ("c", "exc", "F0", "F", "iterations", "iterations_max", "status")
+
+    def _search_function(self) -> ca.Function:
+        """:meth:`search` as one CasADi function of (t, k, z, w, inputs), built on first use.
+
+        It depends on the parameters only (a derived constant, like the matrices of setup());
+        calling it on the engine's symbols inlines it, so outputs and update share one graph
+        instead of rebuilding the unrolled search in Python for every call.
+        """
+        fn = self.__dict__.get("_search_fn")
+        if fn is None:
+            t, k = ca.SX.sym("t"), ca.SX.sym("k")
+            z, w = ca.SX.sym("z", self.n_dstate), ca.SX.sym("w", self.n_noise)
+            u = {p.name: ca.SX.sym(p.name, p.size) for p in self.input_ports()}
+            s = self.search(Context(t, k, ca.SX(0, 1), z, u, w, self.sample_time))
+            fn = ca.Function(f"{self.name}_search", [t, k, z, w, *u.values()], [s[key] for key in self._RESULTS],
+                             ["t", "k", "z", "w", *u], list(self._RESULTS), {"cse": True})
+            self.__dict__["_search_fn"] = fn
+        return fn
+
+    def _run_search(self, ctx) -> dict:
+        fn = self._search_function()
+        z = ctx.z if self.n_dstate else ca.DM.zeros(0, 1)
+        w = ctx.w if self.n_noise else ca.DM.zeros(0, 1)
+        out = fn(ctx.t, ctx.k, z, w, *[ctx.u[p.name] for p in self.input_ports()])
+        return dict(zip(self._RESULTS, out))
+
     def outputs(self, ctx):
-        s = self.search(ctx)
+        s = self._run_search(ctx)
         c, exc = s["c"], s["exc"]
         return {"a1_dm": ctx.u["a1_d"] + c[0:2] + exc[0:2], "a2_dm": ctx.u["a2_d"] + c[2:4] + exc[2:4],
                 "c": c, "excitation": exc, "f_int_hat0": self._internal(s["F0"]), "f_int_hat": self._internal(s["F"]),
@@ -460,7 +487,7 @@ class MultiSystemKBC(Block):
     def update(self, ctx):
         parts = []
         if self.mode == "nn":
-            s = self.search(ctx)
+            s = self._run_search(ctx)
             u = ctx.u
             applied = ca.vertcat(u["p1_d"], u["p2_d"], u["a1_d"], u["a2_d"]) + ca.vertcat(ca.DM.zeros(4, 1),
                                                                                           s["c"] + s["exc"])

@@ -11,8 +11,9 @@ description: >
   Not given by the seed and chosen here: the desired trajectory, a square wave in joint space
   (joint 1 between 0.5 and 1.5 rad, joint 2 between 1.2 and 0.4 rad, switching together every
   1 s, so q_d' = q_d'' = 0; the seed's Sec. 3.3 discusses step trajectories). With a smooth
-  trajectory that the arm starts on, computed torque tracks to ~1e-5 rad and there is nothing
-  for the KBC to correct; steps make the servo error of the seed's order (0.1-0.3 rad RMS).
+  trajectory that the arm starts on (ch3_robot_computed_torque.yaml), computed torque tracks
+  to 1e-5 rad (exact H) or 1e-4 rad (H~) and there is nothing for the KBC to correct; steps
+  make the servo error of the seed's order (0.1-0.3 rad RMS).
   Also chosen: 10 s of motion, the arm starting at rest at q = 0 (off the path: the transient
   excites the self-tuning predictors before the KBC starts at 0.5 s), H~ = 0.6 H (the seed
   says only "inaccurate values of the inertia matrix"; with exact C and G this makes the loop

@@ -12,7 +12,10 @@ description: >
   100 e / (y_max - y_min), over samples 0-500, 3500-4000 (before the switch), 4000-4500,
   5000-6000 and 7000-8000 (after it), for q1 and q2 and d = 1 and 5; for scale, hold_* give the
   same measure for the trivial prediction q^(k+d|k) = q(k-1), the newest angle the network
-  sees. The update rule of Eq. 4.8-4.11 read literally (gradient: literal) is a reproduce case.
+  sees. With these settings the updating network follows the swing largely by its continual
+  weight changes rather than by a learned map: frozen at the switch, its output is nearly
+  constant, hence the jump of the error. The update rule of Eq. 4.8-4.11 read literally
+  (gradient: literal) is a reproduce case.
   Not given by the seed and chosen here: the initial configuration ("as shown in Fig. 3.6",
   which shows no angles): q = (-1.0, 0.0) rad at rest, i.e. link 1 0.57 rad from hanging
   straight down, a swing that stays in q1 in (-2.2, -0.9), q2 in (-0.5, 0.5) (these are the

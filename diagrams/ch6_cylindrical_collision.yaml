@@ -5,20 +5,23 @@ description: >
   tau3 = 192.2 e_P + 74.7 e_P' - 63.5; here the discrete `pid` form, the derivative a backward
   difference of the error, Ts = 10 ms), sharing a planar workspace. Robot 1 (master) is based at
   the origin, robot 2 (slave) at (d12, 0); angles are world angles (the seed's phi01 = 0,
-  phi02 = pi). Each robot has a neural predictor (6 inputs P_d, phi_d at k, k-1, k-2; 8 hidden;
-  6 outputs, the 1..3-step predictions; learning on line, updating mode) and a perfect
+  phi02 = pi). Each robot has a neural predictor (6 inputs phi_d, P_d at k, k-1, k-2; 8 hidden;
+  6 outputs, the 1..3-step predictions; on-line learning, updating mode) and a perfect
   model-based one (closed_loop_predictor); `pick1`/`pick2` choose which one the rules read
-  (indices [2, 3]: perfect 2-step, [8, 9]: neural 2-step). The rules R3-1/R3-2 (safety
-  margins P_s = 0.2 m, phi_s = 0.25 rad, Sec. 6.3.4) detect a predicted collision; the
-  coordinator then holds the slave's planned trajectory (time scaling, plan rate 0) until no
-  collision is predicted. Not given by the seed and chosen here: d12 = 1.2 m (the seed gives
-  1.3 m only for its noise run); the plans (below); link half-thickness 0.05 m for the
-  geometric collision metric; NN ranges, gains (0.5) and initial weights (seed 0); process
-  noise on both torques (variance 4 (N m)^2 on tau1, 100 N^2 on tau3) in the noise cases only.
-  Plans (channels [phi, P], cycloidal moves): 4 s of warm-up motion near the start pose (phi
-  90 deg +- 20 deg, P 0.6 -> 0.9 m) so that the predictors have seen the servos, then both robots
-  sweep the shared region downwards in 5 s, robot 1 from 90 deg to -90 deg, robot 2 mirrored from
-  90 deg to 270 deg, P = 0.9 m; unslowed, both point at each other at t = 6.5 s and collide.
+  (indices [2, 3]: perfect 2-step, [8, 9]: neural 2-step). The rules R3-1/R3-2 (safety margins
+  P_s = 0.2 m, phi_s = 0.25 rad, Sec. 6.3.4) detect a predicted collision; the coordinator then
+  holds the slave's planned trajectory (time scaling, plan rate 0) until none is predicted.
+  Not given by the seed and chosen here: d12 = 1.2 m (the seed gives 1.3 m only for its noise
+  run); the plans (below); link half-thickness 0.05 m for the geometric collision metric; NN
+  ranges, learning gains 1.5 (0.5 leaves 2-step errors of ~0.05 rad, larger than the 2-step
+  motion) and initial weights (seeds 0, 1); process noise on both joint inputs of both robots
+  (variance 4 (N m)^2 on tau1, 100 N^2 on tau3: ~6 mrad / 6 mm RMS of jitter) in the noise
+  cases only. Plans (channels [phi, P], cycloidal moves): P 0.6 -> 0.9 -> 0.7 -> 0.8 m in the
+  first 3.5 s; warm-up for the predictors: robot 1 sweeps 90 -> -90 -> 90 deg (3.5-13.5 s) while
+  robot 2 points up, then robot 2 sweeps 90 -> 270 -> 90 deg (13.5-23.5 s) while robot 1 points
+  up; then both sweep the shared region downwards in 5 s from t = 24 s, robot 1 from 90 to -90
+  deg, robot 2 mirrored from 90 to 270 deg, P = 0.8 m. Unslowed, both point at each other at
+  t = 26.5 s and collide.
 simulation:
   duration: 33.0
   max_step: 0.005
@@ -84,6 +87,10 @@ blocks:
     u_max: [2.2, 1.1]
     y_min: [-2.0, 0.4]
     y_max: [2.2, 1.1]
+    eta: 1.5
+    eta1: 1.5
+    eta_theta: 1.5
+    eta1_theta: 1.5
     seed: 0
   nn2:
     type: nn_predictor
@@ -98,6 +105,10 @@ blocks:
     u_max: [5.14, 1.1]
     y_min: [0.94, 0.4]
     y_max: [5.14, 1.1]
+    eta: 1.5
+    eta1: 1.5
+    eta_theta: 1.5
+    eta1_theta: 1.5
     seed: 1
   both1: {type: mux, sizes: [6, 6]}
   both2: {type: mux, sizes: [6, 6]}
@@ -171,3 +182,90 @@ metrics:
   - {name: slave_delay, kind: final, signal: plan2.delay}
   - {name: master_delay, kind: final, signal: plan1.delay}
   - {name: nn2_err_2step_rms, kind: rmse, signal: "nn2.e[2]", unit: samples, windows: [[2400, 3300]]}
+  - {name: final_master, kind: final, signal: coord.master}
+reproduce:
+  experiment: "Ch. 6.3 two cylindrical robots, collision avoidance (seed Figs. 6.4-6.6)"
+  cases:
+    - label: "no coordinator"
+      set: {coord.enabled: false}
+      figures:
+        - {metric: min_distance, note: "m, links 0.1 m thick; <= 0 is a collision"}
+        - {metric: samples_in_collision}
+    - label: "printed R3-1/R3-2, NN predictor (seed's set-up)"
+      set: {rules.rules: printed}
+      figures:
+        - {metric: min_distance, note: "seed: avoided (Fig. 6.5), no figure"}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay, note: "s"}
+    - label: "printed R3-1/R3-2, perfect predictor"
+      set: {rules.rules: printed, pick1.indices: [2, 3], pick2.indices: [2, 3]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "corrected rules, NN predictor"
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+        - {metric: nn2_err_2step_rms, note: "rad, robot 2's 2-step phi error over the joint sweep (seed: Fig. 6.4)"}
+    - label: "corrected rules, perfect predictor"
+      set: {pick1.indices: [2, 3], pick2.indices: [2, 3]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "printed R3-3/R3-4 (refined D of Eq. 6.4), NN predictor"
+      set: {rules.rules: printed, rules.length_test: refined}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "corrected rules, refined D, NN predictor"
+      set: {rules.length_test: refined}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: no coordinator"
+      set: {coord.enabled: false, rules.d12: 1.3, robot2.base: [1.3, 0.0], dist.base2: [1.3, 0.0],
+            rules.P_s: 0.3, rules.phi_s: 0.3, noise1.variance: [4.0, 100.0], noise2.variance: [4.0, 100.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+    - label: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: printed rules, NN predictor"
+      set: {rules.rules: printed, rules.d12: 1.3, robot2.base: [1.3, 0.0], dist.base2: [1.3, 0.0],
+            rules.P_s: 0.3, rules.phi_s: 0.3, noise1.variance: [4.0, 100.0], noise2.variance: [4.0, 100.0]}
+      figures:
+        - {metric: min_distance, note: "seed: avoided (Fig. 6.6), no figure"}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: corrected rules, NN predictor"
+      set: {rules.d12: 1.3, robot2.base: [1.3, 0.0], dist.base2: [1.3, 0.0],
+            rules.P_s: 0.3, rules.phi_s: 0.3, noise1.variance: [4.0, 100.0], noise2.variance: [4.0, 100.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: corrected rules, perfect predictor"
+      set: {pick1.indices: [2, 3], pick2.indices: [2, 3], rules.d12: 1.3, robot2.base: [1.3, 0.0],
+            dist.base2: [1.3, 0.0], rules.P_s: 0.3, rules.phi_s: 0.3, noise1.variance: [4.0, 100.0],
+            noise2.variance: [4.0, 100.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "noise, d12 = 1.2 m, margins of the nominal run: corrected rules, NN predictor"
+      set: {noise1.variance: [4.0, 100.0], noise2.variance: [4.0, 100.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "corrected rules, NN predictor, slave's max_delay 0.5 s (role switch rule)"
+      set: {coord.max_delay: 0.5}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+        - {metric: master_delay}
+        - {metric: final_master, note: "robot that is master at the end (1 or 2)"}

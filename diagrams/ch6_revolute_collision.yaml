@@ -17,10 +17,11 @@ description: >
   alone while the other points straight up (20 s of warm-up for the predictors); then both start
   the Table 6.1 motion at t = 21 s and, unslowed, meet with both arms on (1, 0)-(1, 1) at
   t = 23.5 s. Link half-thickness 0.05 m for the geometric metric; process noise (noise cases
-  only) on both joint torques of both arms.
+  only) on both joint torques of both arms, variances 400 and 25 (N m)^2 (~2 and 4 mrad RMS of
+  jitter). PD tracking error ~0.01 / 0.02 rad RMS (q1 / q2) in the warm-up.
 simulation:
   duration: 30.0
-  max_step: 0.0025
+  max_step: 0.005
   seed: 1
 blocks:
   plan1:
@@ -69,7 +70,7 @@ blocks:
     kp: [1500.0, 250.0]
     kd: [300.0, 40.0]
     horizon: 3
-    substeps: 4
+    substeps: 2
   perfect2: *perfect
   nn1:
     type: nn_predictor
@@ -171,3 +172,80 @@ metrics:
   - {name: master_delay, kind: final, signal: plan1.delay}
   - {name: track_err_q1_rms, kind: rmse, signal: robot1.q, reference: plan1.y, unit: samples, windows: [[0, 1000]]}
   - {name: nn2_err_2step_rms, kind: rmse, signal: "nn2.e[2]", unit: samples, windows: [[2100, 2700]]}
+  - {name: final_master, kind: final, signal: coord.master}
+reproduce:
+  experiment: "Ch. 6.4 two revolute robots, collision avoidance (seed Figs. 6.10-6.11)"
+  cases:
+    - label: "no coordinator"
+      set: {coord.enabled: false}
+      figures:
+        - {metric: min_distance, note: "m, links 0.1 m thick; <= 0 is a collision"}
+        - {metric: samples_in_collision}
+    - label: "printed R4-7/R4-8, NN predictor (seed's set-up)"
+      set: {rules.rules: printed}
+      figures:
+        - {metric: min_distance, note: "seed: avoided (Figs. 6.10-6.11), no figure"}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay, note: "s"}
+    - label: "printed R4-7/R4-8, perfect predictor"
+      set: {rules.rules: printed, pick1.indices: [2, 3], pick2.indices: [2, 3]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "corrected R4-7/R4-8, NN predictor"
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+        - {metric: nn2_err_2step_rms, note: "rad, robot 2's 2-step q21 error over the joint motion"}
+    - label: "corrected R4-7/R4-8, perfect predictor"
+      set: {pick1.indices: [2, 3], pick2.indices: [2, 3]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "printed general rules R4-1..R4-6, NN predictor"
+      set: {rules.rules: printed, rules.rule_set: general}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "corrected general rules, NN predictor"
+      set: {rules.rule_set: general}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "noise: no coordinator"
+      set: {coord.enabled: false, noise1.variance: [400.0, 25.0], noise2.variance: [400.0, 25.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+    - label: "noise: printed R4-7/R4-8, NN predictor"
+      set: {rules.rules: printed, noise1.variance: [400.0, 25.0], noise2.variance: [400.0, 25.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "noise: corrected R4-7/R4-8, NN predictor"
+      set: {noise1.variance: [400.0, 25.0], noise2.variance: [400.0, 25.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "noise: corrected R4-7/R4-8, perfect predictor"
+      set: {pick1.indices: [2, 3], pick2.indices: [2, 3], noise1.variance: [400.0, 25.0],
+            noise2.variance: [400.0, 25.0]}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "corrected R4-7/R4-8, NN predictor, slave's max_delay 0.5 s (role switch rule)"
+      set: {coord.max_delay: 0.5}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+        - {metric: master_delay}
+        - {metric: final_master, note: "robot that is master at the end (1 or 2)"}

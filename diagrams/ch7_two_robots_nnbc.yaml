@@ -23,8 +23,12 @@ description: >
   at mid-stroke (1.0, 1.0) m computed by CasADi from the plant's A X = B; the printed D of
   Sec. 7.7 repeats rows 1-2 in rows 3-4, so its training signal D^T e sees only the external
   force error and it cannot lower the internal force; rows 3-4 negated is a possible print slip
-  (then only the internal-force error trains). The reproduction cases run 30 s (3,000 samples)
-  with the seed's windows of samples 0-1000, 1001-2000, 2001-3000; the RMS figures are of the
+  (then only the internal-force error trains). The force errors cannot see the net push of the
+  two arms (the servos absorb it by deflecting), so where it settles depends on D: the derived
+  D's columns carry a vertical net push and the object sags more; rows 3-4 negated ends up
+  carrying the object, as in the seed. Every run (the default too) is 30 s, 3,000 samples,
+  because the metrics use the seed's windows of samples 0-1000, 1001-2000, 2001-3000 (the
+  compiled run takes well under a second; compilation dominates); the RMS figures are of the
   errors f_I - f_Id (f_Id = 0 here), f - f_d (f_d = m (P_d'' + g)) and P - P_d. The seed's
   reductions (Sec. 7.7 text) are 94.6 % for 5 kg, = 1 - with/without of window 2 of Table 7.1,
   and 89.8 % for 10 kg, which Table 7.2 does not give (its windows 2 and 3 give 88.2 % and 88.5 %).
@@ -136,7 +140,6 @@ reproduce:
         - {metric: pos_y, index: 0, seed: 0.00692, source: "Table 7.1"}
         - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1", note: "the derived D leaves the net push unobserved: the sag grows"}
         - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
-        - {metric: tau_c_max, note: "largest coordinating torque (N m)"}
     - label: "5 kg, NNBC 15 hidden, D as printed"
       set: {nnbc.direction: printed}
       figures:
@@ -194,7 +197,6 @@ reproduce:
         - {metric: pos_y, index: 0, seed: 0.01390, source: "Table 7.2"}
         - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
         - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
-        - {metric: tau_c_max, note: "largest coordinating torque (N m)"}
     - label: "10 kg, NNBC 20 hidden, D as printed"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed}
       figures:

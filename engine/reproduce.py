@@ -11,6 +11,7 @@ A diagram may carry a ``reproduce`` section::
           figures:
             - {metric: rmse_q1, seed: 0.29228, source: "Sec. 3.5 text", note: "..."}
             - {metric: rmse_q1, index: 1}      # one window of a windowed metric (0-based)
+            - {metric: rmse_q, index: 1, element: 0}   # ... and one element of a vector signal
 
 ``seed`` is the figure printed in the seed (a reference to compare with, never used in a
 computation); leave it out where the seed gives only a plot. :func:`reproduce` runs every case
@@ -105,11 +106,10 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> list
             for fig in case.figures:
                 name = fig["metric"]
                 value = metrics.get(name)
-                if isinstance(value, list):
-                    if "index" in fig:
-                        value = value[int(fig["index"])]
-                    elif "element" in fig:
-                        value = value[int(fig["element"])]
+                if isinstance(value, list) and "index" in fig:  # a window of a windowed metric
+                    value = value[int(fig["index"])]
+                if isinstance(value, list) and "element" in fig:  # an element of a vector signal
+                    value = value[int(fig["element"])]
                 label = name + (f"[{fig['index']}]" if "index" in fig else "")
                 if value is not None and not isinstance(value, (int, float)):
                     value = None

@@ -43,16 +43,24 @@ def _make_loader(file: str):
         pass
 
     def construct_mapping(loader, node, deep=False):
-        loader.flatten_mapping(node)
+        explicit = sum(1 for k, _ in node.value if k.tag != "tag:yaml.org,2002:merge")
+        loader.flatten_mapping(node)  # merge keys (<<: *anchor) come first, explicit keys override them
+        merged = len(node.value) - explicit
         out = MarkedDict()
         out.loc = _location(file, node)
         out.key_locs, out.value_locs = {}, {}
-        for key_node, value_node in node.value:
+        from_merge = set()
+        for i, (key_node, value_node) in enumerate(node.value):
             key = loader.construct_object(key_node, deep=True)
             try:
                 hash(key)
             except TypeError:
                 raise DiagramError(Problem(_location(file, key_node), "mapping keys must be scalars")) from None
+            if i < merged:
+                from_merge.add(key)
+            elif key in from_merge:
+                from_merge.discard(key)
+                del out[key]
             if key in out:
                 raise DiagramError(Problem(_location(file, key_node), f"duplicate key '{key}'"))
             out[key] = loader.construct_object(value_node, deep=True)

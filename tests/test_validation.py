@@ -134,3 +134,26 @@ def test_override_value_is_type_checked(tmp_path):
     with pytest.raises(DiagramError) as info:
         build_system(load_diagram(path, {"ctrl.kp": "abc"}))
     assert "--set" in str(info.value) and "kp" in str(info.value)
+
+
+def test_yaml_merge_keys_and_overrides(tmp_path):
+    text = textwrap.dedent("""\
+        simulation: {duration: 1.0}
+        blocks:
+          ref: {type: step, step_time: 0.1, final: 1.0}
+          ctrl1: &pi {type: pid, sample_time: 0.1, kp: 2.0, ki: 0.5}
+          ctrl2: {<<: *pi, kp: 3.0}
+          plant: {type: discrete_tf, sample_time: 0.1, num: [0, 0.5], den: [1, -0.5]}
+        connections:
+          - ref.y -> ctrl1.r, ctrl2.r
+          - plant.y -> ctrl1.y, ctrl2.y
+          - ctrl2.u -> plant.u
+        """)
+    path = tmp_path / "merge.yaml"
+    path.write_text(text)
+    d = load_diagram(path)
+    assert d.block("ctrl2").params == {"kp": 3.0, "ki": 0.5}
+    assert d.block("ctrl1").params == {"kp": 2.0, "ki": 0.5}
+    path.write_text(text.replace("ctrl2: {<<: *pi, kp: 3.0}", "ctrl2: {<<: *pi, kp: 3.0, kp: 4.0}"))
+    with pytest.raises(DiagramError, match="duplicate key 'kp'"):
+        load_diagram(path)
