@@ -45,12 +45,12 @@ class ComputingDelay(Block):
     SPLIT_HOLD = True
     PARAMS = (
         Param("size", "int", 1, minimum=1, doc="size of u and y"),
-        Param("delay", "float", 0.0, unit="s", minimum=0.0, doc="constant computing delay xi"),
+        Param("delay", "float", 0.0, unit="s", minimum=0.0, tunable=True, doc="constant computing delay xi"),
         Param("distribution", "str", "constant", choices=DISTRIBUTIONS, doc="how xi is drawn at each sample"),
-        Param("low", "float", 0.0, unit="s", doc="uniform: lower end"),
-        Param("high", "float", 0.0, unit="s", doc="uniform: upper end"),
-        Param("mean", "float", 0.0, unit="s", doc="normal: mean"),
-        Param("std", "float", 0.0, unit="s", minimum=0.0, doc="normal: standard deviation (truncated at 0)"),
+        Param("low", "float", 0.0, unit="s", tunable=True, doc="uniform: lower end"),
+        Param("high", "float", 0.0, unit="s", tunable=True, doc="uniform: upper end"),
+        Param("mean", "float", 0.0, unit="s", tunable=True, doc="normal: mean"),
+        Param("std", "float", 0.0, unit="s", minimum=0.0, tunable=True, doc="normal: standard deviation (truncated at 0)"),
         Param("edges", "vector", None, unit="s", doc="histogram: bin edges (increasing)"),
         Param("weights", "vector", None, doc="histogram: bin weights (one per bin)"),
         Param("loss_start", "float", None, unit="s", doc="start time of a run of loss_count lost outputs"),

@@ -98,14 +98,16 @@ class NNBC(Block):
     ``direction``: ``derived`` (default) = sign(dF/dtau_c) of the ``two_arm_object`` chain at rest
     with the object at ``operating_point``, computed by CasADi from the plant parameters
     ``base_distance``, ``mass``, ``g``, ``arm1``, ``arm2``, ``elbow1``, ``elbow2`` (set them as
-    the plant's); ``printed`` = Sec. 7.7 as printed (rows 3-4 repeat rows 1-2: D^T e only sees
+    the plant's; entries below 1e-9 of the largest are zeros, as four are at the L pose of
+    mid-stroke); ``printed`` = Sec. 7.7 as printed (rows 3-4 repeat rows 1-2: D^T e only sees
     the external-force error e_1 + e_2, never the internal force); ``printed_rows34_negated``
     (rows 3-4 with the opposite sign, a possible print slip); ``matrix`` = ``direction_matrix``.
 
     ``enabled: false`` gives tau_c = 0 and no state (the uncoordinated servo level).
     Discrete state: weights [vec W, Theta_1, vec W_1, Theta_2] (ThreeLayerNet layout), then
     the stored activations (input 16, hidden N1 m, output 4). Initial weights Uniform(-spread,
-    spread) from ``numpy.random.default_rng(seed)``; initial stored output 0.5 (tau_c = 0).
+    spread) from ``numpy.random.default_rng(seed)`` (``init_output_layer: zero`` zeroes the
+    HIDDEN -> OUTPUT weights and OUTPUT thresholds); initial stored output 0.5 (tau_c = 0).
     The seed gives no gains, ranges, initial weights or hidden node size; ours are parameters.
     """
 

@@ -55,6 +55,8 @@ class Param:
     ``matrix`` (2-D float array), ``any`` (a YAML value passed through), ``expr`` (a string
     or list of strings holding arithmetic expressions). ``shape`` optionally fixes the
     shape of vectors/matrices (``None`` entries are free). ``choices`` restricts ``str``.
+    ``tunable`` promises that the block reads the value from ``self.p`` in its equations only
+    (not in ``setup``), so batched runs may replace it by a symbol without recompiling.
     """
 
     name: str
@@ -65,6 +67,7 @@ class Param:
     shape: tuple | None = None
     choices: tuple | None = None
     minimum: float | None = None
+    tunable: bool = False  # the block reads it only in its equations: batched runs may make it a symbol
 
     @property
     def required(self) -> bool:

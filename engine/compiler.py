@@ -240,8 +240,11 @@ def _block_functions(block: Block):
 class TickBuilder:
     """Evaluates one tick of a system with a given algebra (see the module docstring)."""
 
-    def __init__(self, system: System, lay: Layout, alg: _Algebra, solver: str, max_step: float | None):
+    def __init__(self, system: System, lay: Layout, alg: _Algebra, solver: str, max_step: float | None,
+                 params: ca.SX | None = None):
         self.sys, self.lay, self.alg = system, lay, alg
+        # tunable parameters: symbols inside the blocks, an input P of the tick (empty if none)
+        self.P = params if params is not None else ca.SX(0, 1)
         self.solver = solver
         self.substeps = max(1, int(math.ceil(lay.h / max_step - 1e-9))) if max_step else 1
         self.continuous = [n for n, b in system.blocks.items() if b.sample_time is None]
@@ -322,8 +325,9 @@ class TickBuilder:
         return ca.vertcat(*parts)
 
     def _flow_function(self) -> ca.Function:
-        """flow(t_k, S_after_update) -> x(t_{k+1}): integrate continuous states over one tick."""
+        """flow(t_k, S_after_update, P) -> x(t_{k+1}): integrate continuous states over one tick."""
         lay = self.lay
+        P = self.P
         S = ca.SX.sym("S", lay.n_state)
         tk = ca.SX.sym("tk")
         x0 = S[:lay.n_x]
@@ -331,7 +335,7 @@ class TickBuilder:
         if self.solver == "rk4":
             xs = ca.SX.sym("xs", lay.n_x)
             ts = ca.SX.sym("ts")
-            f = ca.Function("rhs", [ts, xs, S], [self._continuous_rhs(ts, xs, ca.vertcat(xs, rest))])
+            f = ca.Function("rhs", [ts, xs, S, P], [self._continuous_rhs(ts, xs, ca.vertcat(xs, rest))])
             if self.split is None:
                 segments = [(tk, ca.SX(lay.h), S)]
             else:  # two exact segments: [t_k, t_k + s] holding the old value, then the new one
@@ -345,12 +349,14 @@ class TickBuilder:
                 dt = length / self.substeps
                 for i in range(self.substeps):
                     t = t_start + i * dt
-                    k1 = f(t, x, S_seg)
-                    k2 = f(t + dt / 2, x + dt / 2 * k1, S_seg)
-                    k3 = f(t + dt / 2, x + dt / 2 * k2, S_seg)
-                    k4 = f(t + dt, x + dt * k3, S_seg)
+                    k1 = f(t, x, S_seg, P)
+                    k2 = f(t + dt / 2, x + dt / 2 * k1, S_seg, P)
+                    k3 = f(t + dt / 2, x + dt / 2 * k2, S_seg, P)
+                    k4 = f(t + dt, x + dt * k3, S_seg, P)
                     x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            return ca.Function("flow", [tk, S], [x], {"cse": True})
+            return ca.Function("flow", [tk, S, P], [x], {"cse": True})
+        if P.numel():
+            raise SimulationError(f"tunable parameters need simulation.solver: rk4, not {self.solver}")
         tau = ca.SX.sym("tau")
         xs = ca.SX.sym("xs", lay.n_x)
         p = ca.vertcat(tk, rest)
@@ -361,7 +367,7 @@ class TickBuilder:
         Sm = ca.MX.sym("S", lay.n_state)
         tkm = ca.MX.sym("tk")
         xf = integ(x0=Sm[:lay.n_x], p=ca.vertcat(tkm, Sm[lay.n_x:]))["xf"]
-        return ca.Function("flow", [tkm, Sm], [xf])
+        return ca.Function("flow", [tkm, Sm, ca.MX.sym("P", 0, 1)], [xf])
 
     # -- one tick ------------------------------------------------------------------
     def outputs_at(self, S, k, W):
@@ -419,8 +425,9 @@ class TickBuilder:
         return z_parts, held
 
     def symbolic_tick(self) -> ca.Function:
-        """tick(S, k, W) -> (S_next, log(t_k)) as one CasADi function."""
+        """tick(S, k, W, P) -> (S_next, log(t_k)) as one CasADi function (P: tunable parameters)."""
         lay = self.lay
+        P = self.P
         S = ca.SX.sym("S", lay.n_state)
         k = ca.SX.sym("k")
         W = ca.SX.sym("W", lay.n_w)
@@ -429,15 +436,16 @@ class TickBuilder:
         z_parts, held = self.updates(S, k, W, vals, hits)
         disc = ca.vertcat(*z_parts, *held) if (z_parts or held) else ca.SX.zeros(0, 1)
         if not lay.n_x:
-            return ca.Function("tick", [S, k, W], [disc, log], {"cse": True})
+            return ca.Function("tick", [S, k, W, P], [disc, log], {"cse": True})
         if self.solver == "rk4":
-            x_next = self.flow(k * lay.h, ca.vertcat(S[:lay.n_x], disc))
-            return ca.Function("tick", [S, k, W], [ca.vertcat(x_next, disc), log], {"cse": True})
-        pre = ca.Function("pre", [S, k, W], [disc, log], {"cse": True})
+            x_next = self.flow(k * lay.h, ca.vertcat(S[:lay.n_x], disc), P)
+            return ca.Function("tick", [S, k, W, P], [ca.vertcat(x_next, disc), log], {"cse": True})
+        pre = ca.Function("pre", [S, k, W, P], [disc, log], {"cse": True})
         Sm, km, Wm = ca.MX.sym("S", lay.n_state), ca.MX.sym("k"), ca.MX.sym("W", lay.n_w)
-        d, lg = pre(Sm, km, Wm)
-        x_next = self.flow(km * lay.h, ca.vertcat(Sm[:lay.n_x], d))
-        return ca.Function("tick", [Sm, km, Wm], [ca.vertcat(x_next, d), lg])
+        Pm = ca.MX.sym("P", 0, 1)
+        d, lg = pre(Sm, km, Wm, Pm)
+        x_next = self.flow(km * lay.h, ca.vertcat(Sm[:lay.n_x], d), Pm)
+        return ca.Function("tick", [Sm, km, Wm, Pm], [ca.vertcat(x_next, d), lg])
 
     def numeric_tick(self, S: np.ndarray, k: int, W: np.ndarray):
         """The same tick evaluated numerically (interpreted path); returns (S_next, log)."""
@@ -446,7 +454,7 @@ class TickBuilder:
         z_parts, held = self.updates(S, k, W, vals, hits)
         disc = self.alg.concat(z_parts + held)
         if self.lay.n_x:
-            x_next = np.asarray(self.flow(k * self.lay.h, np.concatenate([S[:self.lay.n_x], disc])),
-                                dtype=float).ravel()
+            x_next = np.asarray(self.flow(k * self.lay.h, np.concatenate([S[:self.lay.n_x], disc]),
+                                          np.zeros(0)), dtype=float).ravel()
             return np.concatenate([x_next, disc]), log
         return disc, log

@@ -22,25 +22,26 @@ _DRIVER = r"""
 #include <stdlib.h>
 #include <string.h>
 
-/* Run n ticks from state S (updated in place). k0: first tick index; W: noise, column-major
-   (nW x n); logs: (nL x n) column-major; states: (nS x n) or NULL. Returns 0, or the 1-based
-   tick at which the tick function failed. */
-CASADI_SYMBOL_EXPORT int coordsim_run(casadi_real* S, casadi_int nS, double k0, casadi_int n,
-                 const casadi_real* W, casadi_int nW, casadi_real* logs, casadi_int nL,
-                 casadi_real* states) {
+/* Run n ticks from state S (updated in place) with tunable parameters P. k0: first tick index;
+   W: noise, column-major (nW x n); logs: (nL x n) column-major; states: (nS x n) or NULL.
+   Returns 0, or the 1-based tick at which the tick function failed (or -1: out of memory). */
+static int run_one(casadi_real* S, casadi_int nS, double k0, casadi_int n, const casadi_real* W,
+                   casadi_int nW, const casadi_real* P, casadi_real* logs, casadi_int nL,
+                   casadi_real* states) {
   casadi_int sz_arg, sz_res, sz_iw, sz_w, i;
   const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w; casadi_real* Snext;
   casadi_real k;
   int flag = 0;
   tick_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  arg = (const casadi_real**) malloc(sizeof(casadi_real*) * (sz_arg > 3 ? sz_arg : 3));
+  arg = (const casadi_real**) malloc(sizeof(casadi_real*) * (sz_arg > 4 ? sz_arg : 4));
   res = (casadi_real**) malloc(sizeof(casadi_real*) * (sz_res > 2 ? sz_res : 2));
   iw = (casadi_int*) malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
   w = (casadi_real*) malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
   Snext = (casadi_real*) malloc(sizeof(casadi_real) * (nS > 0 ? nS : 1));
-  for (i = 0; i < n; ++i) {
+  if (!arg || !res || !iw || !w || !Snext) flag = -1;
+  for (i = 0; i < n && !flag; ++i) {
     k = (casadi_real) (k0 + (double) i);
-    arg[0] = S; arg[1] = &k; arg[2] = nW ? W + i * nW : 0;
+    arg[0] = S; arg[1] = &k; arg[2] = nW ? W + i * nW : 0; arg[3] = P;
     res[0] = Snext; res[1] = logs + i * nL;
     if (tick(arg, res, iw, w, 0)) { flag = (int) (i + 1); break; }
     memcpy(S, Snext, sizeof(casadi_real) * nS);
@@ -48,6 +49,26 @@ CASADI_SYMBOL_EXPORT int coordsim_run(casadi_real* S, casadi_int nS, double k0, 
   }
   free(arg); free(res); free(iw); free(w); free(Snext);
   return flag;
+}
+
+CASADI_SYMBOL_EXPORT int coordsim_run(casadi_real* S, casadi_int nS, double k0, casadi_int n,
+                 const casadi_real* W, casadi_int nW, const casadi_real* P, casadi_real* logs,
+                 casadi_int nL, casadi_real* states) {
+  return run_one(S, nS, k0, n, W, nW, P, logs, nL, states);
+}
+
+/* N independent runs of n ticks from t = 0, in parallel when compiled with OpenMP.
+   S: (nS x N) initial states, final states on return; P: (nP x N); W: (nW x n x N);
+   logs: (nL x n x N); flags: N results of run_one. */
+CASADI_SYMBOL_EXPORT void coordsim_batch(casadi_int N, casadi_real* S, casadi_int nS, casadi_int n,
+                 const casadi_real* W, casadi_int nW, const casadi_real* P, casadi_int nP,
+                 casadi_real* logs, casadi_int nL, int* flags) {
+  long long r;
+  #pragma omp parallel for schedule(dynamic)
+  for (r = 0; r < (long long) N; ++r) {
+    flags[r] = run_one(S + r * nS, nS, 0.0, n, nW ? W + r * nW * n : 0, nW, P + r * nP,
+                       logs + r * nL * n, nL, 0);
+  }
 }
 """
 
@@ -64,33 +85,69 @@ def compiler() -> str | None:
 class NativeTick:
     """A compiled tick loop: ``run(S, k0, n, W) -> (S_final, logs, states)``."""
 
-    def __init__(self, lib_path: Path, n_state: int, n_w: int, n_log: int):
+    def __init__(self, lib_path: Path, n_state: int, n_w: int, n_log: int, n_param: int = 0):
         self._lib = ctypes.CDLL(str(lib_path))
         self._path = lib_path
         fn = self._lib.coordsim_run
         dp = ctypes.POINTER(ctypes.c_double)
         ll = ctypes.c_longlong
-        fn.argtypes = [dp, ll, ctypes.c_double, ll, dp, ll, dp, ll, dp]
+        fn.argtypes = [dp, ll, ctypes.c_double, ll, dp, ll, dp, dp, ll, dp]
         fn.restype = ctypes.c_int
         self._fn = fn
-        self.n_state, self.n_w, self.n_log = n_state, n_w, n_log
+        batch = self._lib.coordsim_batch
+        batch.argtypes = [ll, dp, ll, ll, dp, ll, dp, ll, dp, ll, ctypes.POINTER(ctypes.c_int)]
+        batch.restype = None
+        self._batch = batch
+        self.n_state, self.n_w, self.n_log, self.n_param = n_state, n_w, n_log, n_param
 
-    def run(self, S: np.ndarray, k0: int, n: int, W: np.ndarray, keep_states: bool = True):
+    def run(self, S: np.ndarray, k0: int, n: int, W: np.ndarray, keep_states: bool = True,
+            P: np.ndarray | None = None):
         dp = ctypes.POINTER(ctypes.c_double)
         S = np.ascontiguousarray(S, dtype=float).copy()
         Wf = np.asfortranarray(W[:, :n], dtype=float) if self.n_w else np.zeros(1)
+        Pc = np.ascontiguousarray(P if P is not None else np.zeros(self.n_param), dtype=float)
+        if Pc.size != self.n_param:
+            raise ValueError(f"expected {self.n_param} tunable parameter values, got {Pc.size}")
+        Pc = Pc if Pc.size else np.zeros(1)
         logs = np.zeros((self.n_log, n), order="F")
         states = np.zeros((self.n_state, n), order="F") if keep_states else None
         flag = self._fn(S.ctypes.data_as(dp), self.n_state, float(k0), n, Wf.ctypes.data_as(dp), self.n_w,
-                        logs.ctypes.data_as(dp) if self.n_log else np.zeros(1).ctypes.data_as(dp), self.n_log,
-                        states.ctypes.data_as(dp) if keep_states else None)
+                        Pc.ctypes.data_as(dp), logs.ctypes.data_as(dp) if self.n_log else np.zeros(1).ctypes.data_as(dp),
+                        self.n_log, states.ctypes.data_as(dp) if keep_states else None)
         if flag:
             raise RuntimeError(f"tick function failed at tick {k0 + flag - 1}")
         return S, logs, states
 
+    def run_batch(self, S0: np.ndarray, P: np.ndarray, W: np.ndarray, n: int):
+        """N runs from t = 0: S0 (N, nS), P (N, nP), W (N, nW, n) -> (final S (N, nS), logs (N, nL, n), flags)."""
+        dp = ctypes.POINTER(ctypes.c_double)
+        N = S0.shape[0]
+        S = np.ascontiguousarray(S0, dtype=float).copy()
+        Pc = np.ascontiguousarray(P, dtype=float).reshape(N, self.n_param)
+        Pp = Pc if Pc.size else np.zeros(1)
+        # W[r] is (nW, n) column-major = C-order (n, nW)
+        Wc = np.ascontiguousarray(np.transpose(W, (0, 2, 1)), dtype=float) if self.n_w else np.zeros(1)
+        logs = np.zeros((N, n, self.n_log))
+        flags = np.zeros(N, dtype=np.intc)
+        self._batch(N, S.ctypes.data_as(dp), self.n_state, n, Wc.ctypes.data_as(dp), self.n_w,
+                    Pp.ctypes.data_as(dp), self.n_param, logs.ctypes.data_as(dp) if self.n_log else np.zeros(1).ctypes.data_as(dp),
+                    self.n_log, flags.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+        return S, np.transpose(logs, (0, 2, 1)), flags
+
+
+def _openmp_flags(cc: str) -> tuple[str, ...]:
+    """``-fopenmp`` when the compiler accepts it (the batch driver then runs in parallel)."""
+    if not hasattr(_openmp_flags, "cache"):
+        with tempfile.TemporaryDirectory() as d:
+            src = Path(d) / "t.c"
+            src.write_text("int main(void){return 0;}\n")
+            ok = subprocess.run([cc, "-fopenmp", "-o", str(Path(d) / "t"), str(src)], capture_output=True).returncode == 0
+        _openmp_flags.cache = ("-fopenmp",) if ok else ()
+    return _openmp_flags.cache
+
 
 def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> NativeTick:
-    """Generate, compile (or reuse) and load the native loop for ``tick(S, k, W) -> (S_next, log)``."""
+    """Generate, compile (or reuse) and load the native loop for ``tick(S, k, W, P) -> (S_next, log)``."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler (gcc/cc) found")
@@ -101,6 +158,7 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> Native
                            tick.call(tick.sx_in() if tick.is_a("SXFunction") else tick.mx_in())))
         cg.generate(str(tmp) + os.sep)
         source = (tmp / "tick_gen.c").read_text() + _DRIVER
+        flags = tuple(flags) + _openmp_flags(cc)
         digest = hashlib.sha256((source + " ".join(flags)).encode()).hexdigest()[:20]
         if digest in _CACHE:
             return _CACHE[digest]
@@ -120,7 +178,7 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> Native
         n_state = tick.size1_in(0)
         n_w = tick.size1_in(2)
         n_log = tick.size1_out(1)
-        native = NativeTick(lib, n_state, n_w, n_log)
+        native = NativeTick(lib, n_state, n_w, n_log, tick.size1_in(3))
         _CACHE[digest] = native
         return native
     finally:

@@ -102,7 +102,7 @@ class CompiledSystem:
                     ks = np.arange(done, done + m, dtype=float)
                     w = np.zeros((lay.n_w, m))
                     w[:, :count] = W[:, done:done + count]
-                    out_S, out_log = self._chunk_fn(m)(S, ks.reshape(1, -1), w)
+                    out_S, out_log = self._chunk_fn(m)(S, ks.reshape(1, -1), w, np.zeros((0, m)))
                     states = np.asarray(out_S, dtype=float).reshape(lay.n_state, m)[:, :count]
                     chunk_logs = np.asarray(out_log, dtype=float).reshape(lay.n_log, m)[:, :count]
                     logs[:, done:done + count] = chunk_logs

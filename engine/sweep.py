@@ -238,7 +238,7 @@ def check_names(diagram_path: str | Path, keys: Iterable[str]) -> None:
             continue  # reported by the build of the first configuration
         names = [p.name for p in cls.PARAMS]
         if pname not in names:
-            hint = difflib.get_close_matches(pname, names, n=1)
+            hint = difflib.get_close_matches(pname, names, n=1, cutoff=0.5)
             problems.append(Problem(_WHERE, f"parameter '{key}': block '{bname}' ({blocks[bname].type}) "
                                             f"has no parameter '{pname}'"
                                     + (f" (did you mean '{bname}.{hint[0]}'?)" if hint else
@@ -592,10 +592,6 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     :class:`~.errors.SimulationError`). Afterwards a run's failure is a row with status
     ``diverged`` or ``error`` and the sweep goes on.
     """
-    from .build import build_system
-    from .diagram import load_diagram
-    from .simulate import compile_system
-
     t_start = time.perf_counter()
     if jit not in ("auto", "on", "off"):
         raise DiagramError(Problem(_WHERE, f"jit must be auto, on or off, got {jit!r}"))
@@ -610,9 +606,9 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
             raise DiagramError(Problem(_WHERE, "seeds is empty"))
     params = list(dict.fromkeys(k for p in pts for k in p if k != SEED_KEY))
     check_names(path, [k for p in pts for k in p])
-    # build and compile the first configuration here: a diagram that fails stops the sweep
-    first = {k: v for k, v in pts[0].items() if k != SEED_KEY}
-    compile_system(build_system(load_diagram(path, first)), "off")
+    # build and compile the first configuration here: a diagram that fails stops the sweep (the
+    # compiled system stays in this process's cache for an inline executor)
+    _compiled(path, {k: v for k, v in pts[0].items() if k != SEED_KEY}, "off")
 
     runs: "OrderedDict[str, list]" = OrderedDict()
     overrides_of: dict[str, dict] = {}
@@ -651,7 +647,11 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     flat = [r for b in sorted(rows_by_batch) for r in rows_by_batch[b]]
     flat.sort(key=lambda r: (r["index"], -1 if r["seed"] is None else r["seed"]))
     values = list(dict.fromkeys(k for r in flat for k in r["values"]))
-    out = SweepResult(path, [_public_row(r, pts) for r in flat], params, values,
+    table = [_public_row(r, pts) for r in flat]
+    for r in table:  # every row has every column (None where a run has no value)
+        for v in values:
+            r.setdefault(v, None)
+    out = SweepResult(path, table, params, values,
                       time.perf_counter() - t_start,
                       {"workers": ex.workers, "executor": type(ex).__name__, "batches": len(batches),
                        "configurations": len(runs), "runs": total})
