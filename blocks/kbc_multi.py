@@ -81,7 +81,7 @@ def accel_to_torque(arm: ArmParams, q, qd):
     """dtau/dc of a computed-torque servo (Eq. 5.6) for a change c of the desired end-effector
     acceleration: H^(q) J(q_d)^-1, 2x2."""
     H = inertia(arm, q)
-    J = jacobian(arm, qd)
+    J = jacobian(arm, q)
     return ca.solve(J.T, H.T).T
 
 
@@ -435,7 +435,7 @@ class MultiSystemKBC(Block):
                 res = tree_search(predict, target[j], a0=float(self.a0[e]), b0=float(self.b0[e]),
                                   c0=0.0 if r == 0 else c[e], K=p["K"], epsilon=p["epsilon"], delta=p["delta"],
                                   n_unroll=self.n_unroll[r][e], max_iter=p["max_iter"],
-                                  direction=-float(self.signs[e]))
+                                  direction=float(self.signs[e]))
                 c[e] = res["c"]
                 status[e] = res["status"]
                 total = total + res["iterations"]

@@ -251,7 +251,7 @@ class BatchSystem:
                 ref = next(ref for ref, sl in lay.log if sl.start <= row < sl.stop)
                 out.status = "diverged"
                 out.message = (f"diverged at t = {j * lay.h:.6g} s: block '{ref.block}', signal '{ref.port}' "
-                               f"= {lg[row, j]!r}")
+                               f"= {float(lg[row, j])!r}")
                 n_ok = j
             res = Results.from_logs(self.numeric, lay, lg[:, :n_ok], {"base_tick_s": lay.h, "seed": out.seed})
             try:

@@ -63,4 +63,4 @@ def test_diverging_run_is_marked_and_others_go_on(write_text):
     assert "diverged" in statuses or "ok" in statuses
     stable = simulate(load_diagram(d.path, {"delay.low": 0.0, "delay.high": 0.0}))
     assert outs[0].status == "ok" and outs[0].metrics["rmse"] == pytest.approx(stable.metrics["rmse"])
-    assert outs[1].status == "diverged" and "diverged at t =" in outs[1].message and "'plant'" in outs[1].message
+    assert outs[1].status == "diverged" and "diverged at t =" in outs[1].message and "'ctrl'" in outs[1].message
