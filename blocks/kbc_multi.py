@@ -81,7 +81,7 @@ def accel_to_torque(arm: ArmParams, q, qd):
     """dtau/dc of a computed-torque servo (Eq. 5.6) for a change c of the desired end-effector
     acceleration: H^(q) J(q_d)^-1, 2x2."""
     H = inertia(arm, q)
-    J = jacobian(arm, q)
+    J = jacobian(arm, qd)
     return ca.solve(J.T, H.T).T
 
 
@@ -117,8 +117,12 @@ class MultiSystemKBC(Block):
     bound-hit and resolution rules take the best c; ``max_iter`` is the search-time limit)
     whose candidates are evaluated by the predictor with the other corrections held at their
     current values; the direction of element (i, j) is the sign of d f_I,j / d c_i,j (module
-    docstring). A search whose root already meets epsilon makes no iteration, so later rounds
-    cost nothing once the prediction reaches its desired value (step 9).
+    docstring). Each element is searched once per round (X then Y of one arm: steps 2-4, then
+    the other arm: steps 6-8); a round ends early for nothing, but a search whose root already
+    meets epsilon makes no iteration, so later rounds (step 9) cost nothing once the prediction
+    reaches its desired value. Unrolled lengths: Eq. 8.23 for a first-round search from
+    c0 = 0 (``iteration_bound`` adds one for a later round's off-centre root).
+    No K adaptation and no bound expansion (the bounds are the subsystems' constraints).
 
     Predictors (``predictor``) of the end forces F = [f1; f2] that the KBC queries per candidate
     (the predicted force at step d = ``use_horizon`` enters the rules; the seed uses d = 1):
@@ -428,7 +432,7 @@ class MultiSystemKBC(Block):
             for e in self.order:
                 j = e % 2
 
-                def predict(cv, i, e=e, j=j, base=list(c)):
+                def predict(cv, i, e=e, j=j, base=tuple(c)):
                     cc = list(base)
                     cc[e] = cv
                     return self._internal(predict_F(ca.vertcat(*cc)))[j]

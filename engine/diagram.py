@@ -4,6 +4,7 @@ A diagram file::
 
     name: ch7_thermal_pi
     description: free text
+    parameters: {mass: 5.0}            # diagram parameters, used as "$mass"; --set parameters.mass=10
     simulation: {duration: 16000, dt: 8, solver: rk4, max_step: 0.001, seed: 0,
                  divergence_bound: 1.0e+12, jit: auto}
     blocks:
@@ -34,8 +35,10 @@ import yaml
 from .errors import DiagramError, Problem, SourceLocation
 from .yamlsrc import MarkedDict, MarkedList, load_marked
 
-TOP_KEYS = ("coordsim", "name", "description", "simulation", "blocks", "connections",
+TOP_KEYS = ("coordsim", "name", "description", "parameters", "simulation", "blocks", "connections",
             "inputs", "outputs", "log", "metrics", "analysis", "reproduce")
+RESERVED_BLOCK_NAMES = ("simulation", "parameters")
+_REF_RE = re.compile(r"^\$([A-Za-z_]\w*)$")
 SIM_KEYS = ("duration", "dt", "solver", "max_step", "seed", "divergence_bound", "jit", "chunk")
 BLOCK_RESERVED = ("type", "sample_time", "doc")
 SUBDIAGRAM_KEYS = ("type", "file", "set", "doc")
@@ -121,6 +124,7 @@ class Diagram:
     exposed_inputs: dict = field(default_factory=dict)
     exposed_outputs: dict = field(default_factory=dict)
     extras: dict = field(default_factory=dict)  # 'analysis', 'reproduce' sections, passed through
+    parameters: dict = field(default_factory=dict)  # diagram parameters, referenced as "$name"
 
     def block(self, name: str) -> BlockSpec:
         for b in self.blocks:
@@ -254,6 +258,8 @@ def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None) -> D
     diagram = _read(Path(path), problems, stack=())
     if diagram is not None and overrides:
         diagram = _apply_overrides(diagram, overrides, problems)
+    if diagram is not None:
+        diagram = _resolve_parameters(diagram, problems)
     if problems:
         raise DiagramError(problems)
     assert diagram is not None
@@ -264,8 +270,18 @@ def _apply_overrides(d: Diagram, overrides: dict, problems: list) -> Diagram:
     blocks = {b.name: b for b in d.blocks}
     sim = d.sim
     cli = SourceLocation("--set")
+    parameters = dict(d.parameters)
     for key, value in overrides.items():
         bname, _, pname = key.rpartition(".")
+        if bname == "parameters":
+            if pname not in parameters:
+                hint = difflib.get_close_matches(pname, list(parameters), n=1)
+                problems.append(Problem(cli, f"--set {key}: the diagram has no parameter '{pname}'"
+                                             + (f" (did you mean '{hint[0]}'?)" if hint else
+                                                f"; its parameters: {', '.join(parameters) or 'none'}")))
+                continue
+            parameters[pname] = value
+            continue
         if bname == "simulation":
             if pname not in SIM_KEYS:
                 problems.append(_unknown_key(pname, SIM_KEYS, cli, "simulation"))
@@ -294,7 +310,36 @@ def _apply_overrides(d: Diagram, overrides: dict, problems: list) -> Diagram:
             locs = dict(b.param_locs)
             locs[pname] = cli
             blocks[bname] = replace(b, params=params, param_locs=locs)
-    return replace(d, blocks=tuple(blocks[b.name] for b in d.blocks), sim=sim)
+    return replace(d, blocks=tuple(blocks[b.name] for b in d.blocks), sim=sim, parameters=parameters)
+
+
+def _resolve_value(value, params: dict, loc, problems: list, block: str | None):
+    if isinstance(value, str):
+        m = _REF_RE.match(value)
+        if not m:
+            return value
+        name = m.group(1)
+        if name not in params:
+            hint = difflib.get_close_matches(name, list(params), n=1)
+            problems.append(Problem(loc, f"'{value}' refers to no diagram parameter" + (
+                f" (did you mean '${hint[0]}'?)" if hint else f"; declared: {', '.join(params) or 'none'}"), block))
+            return value
+        return params[name]
+    if isinstance(value, list):
+        return [_resolve_value(v, params, loc, problems, block) for v in value]
+    if isinstance(value, dict):
+        return {k: _resolve_value(v, params, loc, problems, block) for k, v in value.items()}
+    return value
+
+
+def _resolve_parameters(d: Diagram, problems: list) -> Diagram:
+    """Replace every "$name" in block parameters by the diagram parameter's value."""
+    blocks = []
+    for b in d.blocks:
+        params = {k: _resolve_value(v, d.parameters, b.param_locs.get(k, b.loc), problems, b.name)
+                  for k, v in b.params.items()}
+        blocks.append(replace(b, params=params) if params != b.params else b)
+    return replace(d, blocks=tuple(blocks))
 
 
 def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
@@ -311,6 +356,16 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
         if key not in TOP_KEYS:
             problems.append(_unknown_key(key, TOP_KEYS, raw.loc_of(key), "the diagram"))
     sim = _read_sim(raw.get("simulation"), problems)
+    parameters = {}
+    if "parameters" in raw:
+        if not isinstance(raw["parameters"], MarkedDict):
+            problems.append(Problem(raw.value_loc("parameters"), "'parameters' must map names to values"))
+        else:
+            for pname, value in raw["parameters"].items():
+                if not isinstance(pname, str) or not _NAME_RE.match(pname):
+                    problems.append(Problem(raw["parameters"].loc_of(pname), f"parameter name {pname!r} must be an identifier"))
+                    continue
+                parameters[pname] = value
 
     blocks: list[BlockSpec] = []
     connections: list[Connection] = []
@@ -326,6 +381,9 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
         bloc = raw_blocks.loc_of(bname)
         if not isinstance(bname, str) or not _NAME_RE.match(bname):
             problems.append(Problem(bloc, f"block name {bname!r} must be an identifier (letters, digits, _)"))
+            continue
+        if bname in RESERVED_BLOCK_NAMES:
+            problems.append(Problem(bloc, f"'{bname}' is reserved (it addresses --set {bname}.KEY); rename the block"))
             continue
         if not isinstance(body, MarkedDict):
             problems.append(Problem(bloc, "a block is a mapping with at least 'type'", bname))
@@ -432,7 +490,7 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
     extras = {k: raw[k] for k in ("analysis", "reproduce") if k in raw}
     name = raw.get("name", path.stem)
     return Diagram(fname, str(name), str(raw.get("description", "")), sim, tuple(blocks), tuple(flat),
-                   log, tuple(metrics), inner_subs_in, exposed_out, extras)
+                   log, tuple(metrics), inner_subs_in, exposed_out, extras, parameters)
 
 
 def _read_exposed(raw: MarkedDict, problems: list):
@@ -481,8 +539,14 @@ def _read_subdiagram(path: Path, bname: str, body: MarkedDict, problems: list, s
             problems.append(Problem(body.value_loc("set"), "'set' must map 'inner_block.param' to values", bname))
         else:
             blocks = {b.name: b for b in sub.blocks}
+            sub_params = dict(sub.parameters)
             for key, value in overrides.items():
                 inner, _, pname = str(key).rpartition(".")
+                if inner == "parameters":
+                    if pname not in sub_params:
+                        problems.append(Problem(overrides.loc_of(key), f"'set': sub-diagram has no parameter '{pname}'", bname))
+                    sub_params[pname] = value
+                    continue
                 if inner not in blocks:
                     problems.append(Problem(overrides.loc_of(key), f"'set': sub-diagram has no block '{inner}'", bname))
                     continue
@@ -492,8 +556,8 @@ def _read_subdiagram(path: Path, bname: str, body: MarkedDict, problems: list, s
                 else:
                     blocks[inner] = replace(b, params={**b.params, pname: value},
                                             param_locs={**b.param_locs, pname: overrides.loc_of(key)})
-            sub = replace(sub, blocks=tuple(blocks[b.name] for b in sub.blocks))
-    return sub
+            sub = replace(sub, blocks=tuple(blocks[b.name] for b in sub.blocks), parameters=sub_params)
+    return _resolve_parameters(sub, problems)
 
 
 def _read_metric(m, problems) -> MetricSpec | None:

@@ -12,6 +12,7 @@ A diagram may carry a ``reproduce`` section::
             - {metric: rmse_q1, seed: 0.29228, source: "Sec. 3.5 text", note: "..."}
             - {metric: rmse_q1, index: 1}      # one window of a windowed metric (0-based)
             - {metric: rmse_q, index: 1, element: 0}   # ... and one element of a vector signal
+            - {metric: rmse_q1, relative_to: "inexact H, no KBC", seed: 67.0}  # reduction in %
 
 ``seed`` is the figure printed in the seed (a reference to compare with, never used in a
 computation); leave it out where the seed gives only a plot. :func:`reproduce` runs every case
@@ -89,6 +90,8 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> list
     rows: list[Row] = []
     for path in paths:
         experiment, cases = _cases(Path(path))
+        values: dict[tuple[str, str], float | None] = {}  # (case label, figure key) -> our value
+        relative: list[tuple[Row, str, str]] = []
         for case in cases:
             if only and only not in experiment and only not in case.label and only not in Path(path).stem:
                 continue
@@ -100,7 +103,8 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> list
                 res = simulate(case.diagram, case.overrides)
                 metrics = res.metrics
             except CoordsimError as exc:
-                status = f"failed: {str(exc).splitlines()[0]}"
+                problems = getattr(exc, "problems", None)
+                status = "failed: " + ("; ".join(str(p) for p in problems) if problems else str(exc).splitlines()[0])
                 metrics = getattr(getattr(exc, "results", None), "metrics", {}) or {}
             dt = time.perf_counter() - t0
             for fig in case.figures:
@@ -113,10 +117,24 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> list
                 label = name + (f"[{fig['index']}]" if "index" in fig else "")
                 if value is not None and not isinstance(value, (int, float)):
                     value = None
+                key = label + (f"[{fig['element']}]" if "element" in fig else "")
+                values[(case.label, key)] = value
                 row_status = status if value is not None or status != "ok" else f"metric '{name}' not computed"
-                rows.append(Row(experiment, case.label, fig.get("label", label), value, fig.get("seed"),
-                                str(fig.get("source", "")), str(fig.get("note", "")), row_status,
-                                str(case.diagram.name), dt))
+                row = Row(experiment, case.label, fig.get("label", key), value, fig.get("seed"),
+                          str(fig.get("source", "")), str(fig.get("note", "")), row_status,
+                          str(case.diagram.name), dt)
+                if "relative_to" in fig:  # a reduction against another case, in percent
+                    relative.append((row, str(fig["relative_to"]), key))
+                    row.figure = fig.get("label", f"reduction of {key} vs '{fig['relative_to']}' [%]")
+                rows.append(row)
+        for row, other, key in relative:
+            if (other, key) not in values:
+                row.status = f"relative_to: no case '{other}' with figure '{key}'"
+                row.ours = None
+            elif row.ours is not None and values[(other, key)]:
+                row.ours = 100.0 * (1.0 - row.ours / values[(other, key)])
+            else:
+                row.ours = None
     return rows
 
 

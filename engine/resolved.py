@@ -8,6 +8,8 @@ from .results import to_plain as _plain
 
 def diagram_dict(d) -> dict:
     out = {"name": d.name}
+    if d.parameters:
+        out["parameters"] = _plain(d.parameters)
     if d.description:
         out["description"] = d.description
     if d.sim is not None:

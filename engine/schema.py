@@ -67,6 +67,8 @@ def diagram_schema() -> dict:
             "coordsim": {"type": "integer"},
             "name": {"type": "string"},
             "description": {"type": "string"},
+            "parameters": {"type": "object", "propertyNames": {"pattern": r"^[A-Za-z_]\w*$"},
+                           "description": "diagram parameters, referenced in block parameters as \"$name\""},
             "simulation": {"type": "object", "properties": {
                 "duration": {"type": "number", "exclusiveMinimum": 0, "description": "simulated time [s]"},
                 "dt": {"type": "number", "exclusiveMinimum": 0, "description": "base tick [s]"},

@@ -238,3 +238,18 @@ def test_metrics_windows(run_text):
     assert res.metrics["ms"][0] == pytest.approx(np.mean(t[:100] ** 2))
     assert res.metrics["ms"][1] == pytest.approx(np.mean(t[100:] ** 2))
     assert res.metrics["rmse_s"] == pytest.approx(np.sqrt(np.mean(t[100:] ** 2)))
+
+
+def test_diagram_parameters_and_their_overrides(run_text, write_text):
+    text = LOOP.replace("simulation:", "parameters: {gain: 5.0, ref: 2.0}\nsimulation:").replace(
+        "kp: 3.0", "kp: $gain").replace("final: 1.0", "final: $ref")
+    a = run_text(text)
+    assert a["ctrl.u"][0, 0] == pytest.approx(2.0 * (5.0 + 0.1))
+    b = run_text(text, {"parameters.gain": 1.0})
+    assert b["ctrl.u"][0, 0] == pytest.approx(2.0 * (1.0 + 0.1))
+    from coordsim.engine.diagram import load_diagram
+    from coordsim.engine.errors import DiagramError
+    with pytest.raises(DiagramError, match=r"refers to no diagram parameter \(did you mean '\$gain'"):
+        load_diagram(write_text(text.replace("kp: $gain", "kp: $gian")))
+    with pytest.raises(DiagramError, match="no parameter 'gian'"):
+        load_diagram(write_text(text), {"parameters.gian": 1.0})

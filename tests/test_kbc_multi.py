@@ -199,9 +199,9 @@ def test_every_search_respects_the_eq_8_23_bound(mode, a0, b0, delta):
     n823 = eq_8_23(a0, b0, delta)
     assert b.iteration_bound == n823 + 1          # a later round's root may sit anywhere in (a0, b0)
     worst_first, worst = 0, 0
-    for trial in range(6):
+    for _ in range(6):
         px = rng.uniform(0.55, 1.45)
-        chain, x = random_state(rng, px)
+        _, x = random_state(rng, px)
         p, v, a = np.array([px, 1.0]), np.zeros(2), np.array([rng.uniform(-0.3, 0.3), 0.0])
         if mode == "perfect":
             u = perfect_inputs(x, p, v, a)
@@ -231,7 +231,7 @@ def test_steps_1_to_9_arm_1_first_then_arm_2_then_repeat():
     # root and the second round (step 9) has nothing left to do.
     bx = make(predictor="perfect", max_rounds=2, axes="x")
     rng = np.random.default_rng(0)
-    chain, x = random_state(rng, 0.8)
+    _, x = random_state(rng, 0.8)
     u = perfect_inputs(x, np.array([0.8, 1.0]), np.zeros(2), np.zeros(2))
     s = bx.search(ctx_for(bx, **u))
     its = {(r["round"], r["element"]): int(num(r["iterations"])[0]) for r in s["searches"]}
