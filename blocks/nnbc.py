@@ -71,8 +71,8 @@ class NNBC(Block):
 
     Inputs (2 each): ``q1``, ``q2`` (rad) joint positions; ``f1``, ``f2`` (N) measured end forces;
     ``f1d``, ``f2d`` (N) desired end forces (Eq. 7.26, from ``force_sharing``); ``tau1``,
-    ``tau2`` (N*m) the torques actually applied to the joints (tau_ip + tau_ic).
-    Outputs: ``tau_c`` (4, N*m) = [tau_11c, tau_12c, tau_21c, tau_22c] and its halves
+    ``tau2`` (N m) the torques actually applied to the joints (tau_ip + tau_ic).
+    Outputs: ``tau_c`` (4, N m) = [tau_11c, tau_12c, tau_21c, tau_22c] and its halves
     ``tau_c1``, ``tau_c2`` (2 each), to be added to the servo torques.
 
     Network (Sec. 7.7): four INPUT nodes of size 4, X_1 = q, X_2 = F = [f1; f2], X_3 = F_d,
@@ -130,12 +130,12 @@ class NNBC(Block):
         Param("elbow1", "int", -1, "elbow branch of arm 1 for the derived D", choices=(-1, 1)),
         Param("elbow2", "int", 1, "elbow branch of arm 2 for the derived D", choices=(-1, 1)),
         Param("tau_max", "vector", (50.0,), "output range: tau_c in (-tau_max, tau_max), 1 or 4 values",
-              unit="N*m"),
+              unit="N m"),
         Param("q_range", "matrix", ((-math.pi, math.pi),), "input scaling rows [lo, hi] of q (1 or 4 rows)",
               unit="rad", shape=(None, 2)),
         Param("force_range", "matrix", ((-200.0, 200.0),), "input scaling of F and F_d (1 or 4 rows)",
               unit="N", shape=(None, 2)),
-        Param("tau_range", "matrix", ((-400.0, 400.0),), "input scaling of tau (1 or 4 rows)", unit="N*m",
+        Param("tau_range", "matrix", ((-400.0, 400.0),), "input scaling of tau (1 or 4 rows)", unit="N m",
               shape=(None, 2)),
         Param("eta", "float", 0.001, "gain eta of step D (INPUT -> HIDDEN weights), per N of force error",
               minimum=0.0),
@@ -206,12 +206,12 @@ class NNBC(Block):
         return (Port("q1", 2, "rad"), Port("q2", 2, "rad"),
                 Port("f1", 2, "N", "force of arm 1 on the object"), Port("f2", 2, "N", "force of arm 2 on the object"),
                 Port("f1d", 2, "N", "desired f1"), Port("f2d", 2, "N", "desired f2"),
-                Port("tau1", 2, "N*m", "torques applied to arm 1"), Port("tau2", 2, "N*m", "torques applied to arm 2"))
+                Port("tau1", 2, "N m", "torques applied to arm 1"), Port("tau2", 2, "N m", "torques applied to arm 2"))
 
     def output_ports(self):
-        return (Port("tau_c", 4, "N*m", "coordinating torques [tau_1c; tau_2c]"),
-                Port("tau_c1", 2, "N*m", "coordinating torques of arm 1"),
-                Port("tau_c2", 2, "N*m", "coordinating torques of arm 2"))
+        return (Port("tau_c", 4, "N m", "coordinating torques [tau_1c; tau_2c]"),
+                Port("tau_c1", 2, "N m", "coordinating torques of arm 1"),
+                Port("tau_c2", 2, "N m", "coordinating torques of arm 2"))
 
     def initial_dstate(self):
         z = np.zeros(self.n_dstate)

@@ -403,7 +403,7 @@ class TwoLinkArm(Block):
     """Planar 2-link arm, Eq. (3.19) / (A.1):  H(q) q'' + C(q, q') q' + G(q) + J^T f = tau.
 
     Continuous state x = [q1, q2, q1', q2'] (rad, rad/s), initial ``q0``, ``dq0``.
-    Inputs: ``tau`` (2, N*m) joint torques; ``f`` (2, N) force the end-effector exerts on
+    Inputs: ``tau`` (2, N m) joint torques; ``f`` (2, N) force the end-effector exerts on
     its environment, present only with ``external_force: true``.
     Outputs: ``q`` (2, rad), ``dq`` (2, rad/s), ``p`` (2, m) end-effector position
     (L1 c1 + L2 c12, L1 s1 + L2 s12), ``v`` (2, m/s) end-effector velocity J q'.
@@ -426,7 +426,7 @@ class TwoLinkArm(Block):
         self.n_cstate = 4
 
     def input_ports(self):
-        ports = (Port("tau", 2, "N*m", "joint torques"),)
+        ports = (Port("tau", 2, "N m", "joint torques"),)
         if self.p["external_force"]:
             ports += (Port("f", 2, "N", "force exerted by the end-effector on its environment"),)
         return ports
@@ -485,7 +485,7 @@ class ComputedTorque(Block):
         u   = q_d'' - KD (q' - q_d') - Kp (q - q_d).
 
     Inputs (each 2): ``q`` (rad), ``dq`` (rad/s) measured; ``qd`` (rad), ``dqd`` (rad/s),
-    ``ddqd`` (rad/s^2) desired. Output: ``tau`` (2, N*m). No state: discrete only, the
+    ``ddqd`` (rad/s^2) desired. Output: ``tau`` (2, N m). No state: discrete only, the
     torque computed at each sample hit is held until the next (ZOH).
 
     Gains: ``kp`` and ``kd`` (a number, 2 numbers for diagonal gains, or a 2x2 matrix; 1/s^2
@@ -562,7 +562,7 @@ class ComputedTorque(Block):
         )
 
     def output_ports(self):
-        return (Port("tau", 2, "N*m", "joint torques"),)
+        return (Port("tau", 2, "N m", "joint torques"),)
 
     def model_inertia(self, q):
         """H used by the controller: H^(q), or inertia_scale * H^(q) (``inertia_model: scaled``)."""

@@ -758,7 +758,7 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
         cont = figs["continuous"].value
         samp = figs["sampled"].value
         top = 1.3 * max(v for v in (cont, samp, lp.Ts) if math.isfinite(v))
-        xis = np.linspace(0.0, 1.3 * cont if math.isfinite(cont) else top, 61)
+        xis = np.linspace(0.0, 1.3 * cont if math.isfinite(cont) else top, 41)
         poles = continuous_poles(computed_torque_loop(kp, kd), xis, order=12, refine=True, count=4)
         ax = axes[r, 0]
         for i, xi in enumerate(xis):
@@ -776,7 +776,7 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
         ax.set_xlabel("Re s [1/s]")
         ax.set_ylabel("Im s [rad/s]")
         plant, ctrl = computed_torque_sampled_loop(kp, kd, lp.Ts)
-        xs = np.linspace(0.0, top, 131)
+        xs = np.linspace(0.0, top, 91)
         zs = sampled_poles(plant, ctrl, xs)
         ax = axes[r, 1]
         th = np.linspace(0, 2 * np.pi, 200)

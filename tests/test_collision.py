@@ -126,7 +126,7 @@ def test_printed_rules_have_a_blind_band_the_corrected_do_not(phi1):
     phi_s = 0.25
     y1 = dm(phi1, 0.9)
     phic = f(col.colliding_robot_cylindrical(0.9, phi1, 1.2)[1])
-    for dphi in np.linspace(-abs(phic) - 0.5, abs(phic) + 0.5, 161):
+    for dphi in np.linspace(-abs(phic) - 0.5, abs(phic) + 0.5, 161) + 1.234e-4:  # off the boundaries
         y2 = _robot2_at(dphi, phic)
         # Hand sets: printed R3-1 (phi_c >= 0) detects [max(0, phi_s - phi_c), phi_s] and
         # [-phi_c - phi_s, -phi_s]; R3-2 (phi_c < 0) detects (phi_s, phi_s + |phi_c|] and
@@ -188,13 +188,18 @@ def test_revolute_simplified_rules_blind_band():
     assert s > 0          # R4-7 needs dphi_s <= 0: not detected as printed
 
 
-def test_revolute_general_corrected_overlaps_elevation_intervals():
-    # Robot 1 at the middle point, robot 2 folded so its link 1 is high but its tip low (inside).
-    q1 = dm(0.0, PI / 2)
-    q2 = dm(PI - 1.2, -1.6)
-    d = f(col.robots_distance("revolute", q1, q2, (0, 0), (2, 0)))
-    g = f(col.revolute_rules(q1, q2, 2.0, 1, 1, 1, 1, 0.05, 0.2, "corrected", "general")["detect"])
-    assert d < 0.3 and g == 1.0
+def test_revolute_general_rules_robot_2_folded_into_the_way():
+    # Robot 1 at the middle point ((0, 0)-(1, 0)-(1, 1)); robot 2's link 1 high (elevation 1.2
+    # from base 2), its link 2 folded down across robot 1's link 2 (they cross at x = 1).
+    q1, q2 = dm(0.0, PI / 2), dm(PI - 1.2, 1.54)
+    assert f(col.robots_distance("revolute", q1, q2, (0, 0), (2, 0))) == 0.0
+    args = (2.0, 1, 1, 1, 1, 0.05, 0.2)
+    assert f(col.revolute_rules(q1, q2, *args, "corrected", "general")["detect"]) == 1.0
+    assert f(col.revolute_rules(q1, q2, *args, "corrected", "simplified")["detect"]) == 1.0
+    # Printed: phi20 = arcsin(y/P20) ~ 0.43 is compared with q21 = 1.94 as if both were angles,
+    # max() picks q21, i.e. the link at elevation 1.2 above the colliding robot: missed.
+    assert f(col.revolute_rules(q1, q2, *args, "printed", "general")["detect"]) == 0.0
+    assert f(col.revolute_rules(q1, q2, *args, "printed", "simplified")["detect"]) == 0.0
 
 
 # ------------------------------------------------------------------------------ blocks

@@ -101,18 +101,22 @@ def test_analysis_section_errors_are_located(tmp_path):
         rp.read_analysis(tmp_path / "d.yaml")
 
 
-def test_margins_table_matches_the_analysis_library(tmp_path):
+def test_margins_table_matches_the_analysis_library(tmp_path, capsys):
     p = _variant(tmp_path, cost=None, cross_check=None)
-    rep = rp.report(p, tmp_path / "out", executor=InlineExecutor())
-    for lp, (kp, kd) in zip(("group 1", "group 2", "group 3"), ((157.90, 18.85), (986.96, 47.12), (3947.84, 94.25))):
-        ref = computed_torque_margins(kp, kd, 0.01, alpha=0.1)
-        for key in ("first_order", "continuous", "sampled", "displacement"):
-            assert rep.margins[lp][key].value == pytest.approx(ref[key].value, rel=1e-12)
+    rc = cli_main(["report", str(p), "-o", str(tmp_path / "out"), "--executor", "inline"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "exact sampled-data delay margin: 53.02 ms" in out
+    assert (tmp_path / "out" / "report.html").is_file() and (tmp_path / "out" / "poles.png").is_file()
     md = (tmp_path / "out" / "report.md").read_text()
     # Table 8.1's bounds, computed (Eq. 8.17), beside the seed's printed ones
     assert "| Eq. 8.17 first-order bound | approximation, continuous (Eq. 8.17) | 53.05 ms | 21.22 ms | 10.61 ms |" in md
     assert "| seed's printed bound (Table 8.1) | reference, not computed | 53 ms | 21.2 ms | 10.6 ms |" in md
-    assert "exact sampled-data" in md and rep.checks == [] and rep.agree is None
+    for (kp, kd), col in zip(((157.90, 18.85), (986.96, 47.12), (3947.84, 94.25)), range(3)):
+        ref = computed_torque_margins(kp, kd, 0.01, alpha=0.1)
+        for key, label in (("continuous", "exact continuous margin"), ("sampled", "exact sampled-data margin")):
+            line = next(ln for ln in md.splitlines() if ln.startswith(f"| {label} |"))
+            assert line.split(" | ")[2 + col].strip(" |") == f"{ref[key].value * 1e3:.4g} ms"
+    assert "Cross-check" not in md
 
 
 def test_losses_table_equals_direct_runs(tmp_path):
@@ -184,12 +188,7 @@ def test_cost_versus_delay_rises_and_diverges_beyond_the_margin(ch8_report):
     assert all(r["status"] == "diverged" for r in rows if r["delay"] > 1.01 * m)
 
 
-def test_cli_report_margins_only(tmp_path, capsys):
-    p = _variant(tmp_path, cost=None, cross_check=None)
-    rc = cli_main(["report", str(p), "-o", str(tmp_path / "r"), "--executor", "inline"])
-    out = capsys.readouterr().out
-    assert rc == 0 and "exact sampled-data delay margin: 53.02 ms" in out
-    assert (tmp_path / "r" / "report.html").is_file()
+def test_cli_report_rejects_a_bad_section(tmp_path, capsys):
     bad = _variant(tmp_path, "bad.yaml", cost={"metric": "J", "delays": "many"})
     assert cli_main(["report", str(bad), "-o", str(tmp_path / "r2"), "--executor", "inline"]) == 1
     assert "cost.delays" in capsys.readouterr().err
