@@ -201,7 +201,7 @@ def arm_rhs(block, with_force=False):
 
 def test_arm_ports_state_and_outputs():
     b = REGISTRY["two_link_arm"].from_params("arm", {"q0": [0.1, -0.2], "dq0": [0.3, 0.4]})
-    assert [(p.name, p.size, p.unit) for p in b.input_ports()] == [("tau", 2, "N*m")]
+    assert [(p.name, p.size, p.unit) for p in b.input_ports()] == [("tau", 2, "N m")]
     assert [p.name for p in b.output_ports()] == ["q", "dq", "p", "v"]
     assert b.n_cstate == 4 and b.state_names() == ["q1", "q2", "dq1", "dq2"]
     np.testing.assert_array_equal(b.initial_cstate(), [0.1, -0.2, 0.3, 0.4])
