@@ -350,8 +350,8 @@ class MultiSystemKBC(Block):
         elif self.mode == "perfect":
             for i in (1, 2):
                 ports += [Port(f"q{i}", 2, "rad"), Port(f"dq{i}", 2, "rad/s"), Port(f"qd{i}", 2, "rad")]
-            ports += [Port("tau0_1", 2, "N*m", "servo 1 torque for c = 0"),
-                      Port("tau0_2", 2, "N*m", "servo 2 torque for c = 0")]
+            ports += [Port("tau0_1", 2, "N m", "servo 1 torque for c = 0"),
+                      Port("tau0_2", 2, "N m", "servo 2 torque for c = 0")]
         else:
             ports.append(Port("f_hat", 4 * self.D, "N", "root predictions [f1; f2](k+d|k), d = 1..D"))
         return tuple(ports)

@@ -28,7 +28,7 @@ simulation:
   max_step: 0.001      # RK4 substeps of the arm
   jit: "off"           # a short run: the CasADi VM is faster than compiling C
 blocks:
-  tau: {type: sine, amplitude: [2.0, 0.1], frequency: 10.0, sample_time: 0.01, unit: "N*m"}
+  tau: {type: sine, amplitude: [2.0, 0.1], frequency: 10.0, sample_time: 0.01, unit: "N m"}
   arm: {type: two_link_arm, q0: [-1.0, 0.0], dq0: [0.0, 0.0]}
   nn_updating:
     type: nn_predictor

@@ -15,50 +15,39 @@ description: >
   apart, the object at height 1 m moving in X from 0.5 to 1.5 m in 5 s and back in the next 5 s
   (cycloidal profile, repeated; both arms form an L at mid-stroke), elbow branches q12 < 0 and
   q22 > 0 (Sec. 7.7), g = 9.81 m/s^2, the arms starting at rest on the plan, RK4 with 1 ms
-  substeps. The desired joint trajectories are the inverse kinematics of the object plan, written
-  out in `plan` (its parameters x0, D, T, h, b, L1, L2 must match `object`), with their rates and
-  accelerations differentiated symbolically. The loss instants are the plan's: maximum velocity
-  (+0.4 m/s) at t = 12.5 s and minimum velocity (-0.4 m/s) at t = 17.5 s, the middles of the
-  forward and return strokes of the second cycle; the other reading of "minimum velocity" (rest,
-  at the end of the stroke, t = 15 s) is a further case. The mass (5 kg) appears in `object` and
-  in `f_ext_d`, g in `object` and `gravity`: change them together. `simulation.jit: off`: the
-  symbolic inverse kinematics make C compilation slow (about 40 s) against a 1.5 s VM run.
-simulation: {duration: 20.0, max_step: 0.001, jit: "off"}
+  substeps. The servo level is the one of parts/two_arm_servo.yaml (inverse kinematics of the
+  object plan, two computed-torque servos, the closed chain), written out here because the
+  lost outputs sit between the servos and the arms. The loss instants are the plan's: maximum
+  velocity (+0.4 m/s) at t = 12.5 s and minimum velocity (-0.4 m/s) at t = 17.5 s, the middles
+  of the forward and return strokes of the second cycle; the other reading of "minimum
+  velocity" (rest, at the end of the stroke, t = 15 s) is a further case. The mass (5 kg) is
+  set in `object` and `forces`: change them together.
+simulation: {duration: 20.0, max_step: 0.001}
 blocks:
-  plan:
-    type: expression
-    derivatives: 2
-    parameters: {x0: 0.5, D: 1.0, T: 5.0, h: 1.0, b: 2.0, L1: 1.0, L2: 1.0}
-    units: {p: m, q1: rad, q2: rad}
-    outputs:
-      p: ["x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi))", "h"]
-      q1:
-        - "atan2(h, x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi))) - atan2(L2*sin(-acos(((x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi)))**2 + h**2 - L1**2 - L2**2)/(2*L1*L2))), L1 + L2*cos(-acos(((x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi)))**2 + h**2 - L1**2 - L2**2)/(2*L1*L2))))"
-        - "-acos(((x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi)))**2 + h**2 - L1**2 - L2**2)/(2*L1*L2))"
-      q2:
-        - "atan2(h, x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi)) - b) - atan2(L2*sin(acos(((x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi)) - b)**2 + h**2 - L1**2 - L2**2)/(2*L1*L2))), L1 + L2*cos(acos(((x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi)) - b)**2 + h**2 - L1**2 - L2**2)/(2*L1*L2))))"
-        - "acos(((x0 + D*if_else(fmod(t, 2*T) < T, fmod(t, 2*T)/T - sin(2*pi*fmod(t, 2*T)/T)/(2*pi), 2 - fmod(t, 2*T)/T + sin(2*pi*fmod(t, 2*T)/T)/(2*pi)) - b)**2 + h**2 - L1**2 - L2**2)/(2*L1*L2))"
-
+  trajectory: {type: move, start: [0.5, 1.0], end: [1.5, 1.0], t1: 5.0, repeat_period: 10.0,
+               profile: cycloidal, unit: m, sample_time: 0.01}
+  ik: {type: object_trajectory_ik, sample_time: 0.01, base_distance: 2.0, elbow1: -1, elbow2: 1}
   servo1: {type: computed_torque, sample_time: 0.01, kp: 157.90, kd: 18.85}
   servo2: {type: computed_torque, sample_time: 0.01, kp: 157.90, kd: 18.85}
   torques: {type: mux, sizes: [2, 2]}
   cdelay: {type: computing_delay, sample_time: 0.01, size: 4, delay: 0.0}
   split: {type: demux, sizes: [2, 2]}
-  object: {type: two_arm_object, base_distance: 2.0, mass: 5.0, g: 9.81, p0: [0.5, 1.0]}
-  gravity: {type: constant, value: [0.0, 9.81]}
-  accel: {type: sum, signs: "++", size: 2}
-  f_ext_d: {type: gain, k: 5.0, size: 2}
+  object: {type: two_arm_object, base_distance: 2.0, mass: 5.0, p0: [0.5, 1.0], elbow1: -1, elbow2: 1}
+  forces: {type: force_sharing, mass: 5.0, sample_time: 0.01}
   e_ext: {type: sum, signs: "+-", size: 2}
   errors: {type: mux, sizes: [2, 2]}
   err_sq: {type: product, ops: "**", size: 4}
   cost: {type: gain, k: [[1.0, 1.0, 1.0, 1.0]]}
 connections:
-  - plan.q1 -> servo1.qd
-  - plan.q1_dot -> servo1.dqd
-  - plan.q1_ddot -> servo1.ddqd
-  - plan.q2 -> servo2.qd
-  - plan.q2_dot -> servo2.dqd
-  - plan.q2_ddot -> servo2.ddqd
+  - trajectory.y -> ik.p
+  - trajectory.dy -> ik.v
+  - trajectory.ddy -> ik.a, forces.a
+  - ik.qd1 -> servo1.qd
+  - ik.dqd1 -> servo1.dqd
+  - ik.ddqd1 -> servo1.ddqd
+  - ik.qd2 -> servo2.qd
+  - ik.dqd2 -> servo2.dqd
+  - ik.ddqd2 -> servo2.ddqd
   - object.q1 -> servo1.q
   - object.dq1 -> servo1.dq
   - object.q2 -> servo2.q
@@ -69,21 +58,18 @@ connections:
   - cdelay.y -> split.u
   - split.y1 -> object.tau1
   - split.y2 -> object.tau2
-  - plan.p_ddot -> accel.u1
-  - gravity.y -> accel.u2
-  - accel.y -> f_ext_d.u
-  - f_ext_d.y -> e_ext.u1
+  - forces.f_d -> e_ext.u1
   - object.f_ext -> e_ext.u2
   - object.f_int -> errors.u1
   - e_ext.y -> errors.u2
   - errors.y -> err_sq.u1, err_sq.u2
   - err_sq.y -> cost.u
-log: [plan.p, plan.p_dot, object.p, object.f_int, e_ext.y, cdelay.lost, cost.y]
+log: [trajectory.y, trajectory.dy, object.p, object.f_int, e_ext.y, cdelay.lost, cost.y]
 metrics:
   - {name: J, kind: mean, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
   - {name: rms_f_int, kind: rmse, signal: object.f_int, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
   - {name: rms_e_ext, kind: rmse, signal: e_ext.y, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
-  - {name: rms_position, kind: rmse, signal: object.p, reference: plan.p, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
+  - {name: rms_position, kind: rmse, signal: object.p, reference: trajectory.y, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
 analysis:
   loops:
     - {name: "group 1 (both arms)", block: servo1, alpha: 0.1, seed_bound: 0.0530}

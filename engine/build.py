@@ -193,6 +193,7 @@ def build_system(diagram: Diagram) -> System:
 
     source: dict[tuple[str, str], tuple[str, str]] = {}
     source_loc: dict[tuple[str, str], SourceLocation] = {}
+    rejected: set[tuple[str, str]] = set()  # inputs whose connection was reported already
     for c in diagram.connections:
         bad = False
         for ref, is_in in ((c.src, False), (c.dst, True)):
@@ -203,6 +204,7 @@ def build_system(diagram: Diagram) -> System:
                 problems.append(Problem(c.loc, msg, ref.block if ref.block in specs else None))
                 bad = True
         if bad:
+            rejected.add((c.dst.block, c.dst.port))
             continue
         key = (c.dst.block, c.dst.port)
         if key in source:
@@ -215,18 +217,20 @@ def build_system(diagram: Diagram) -> System:
         if s_size != d_size:
             problems.append(Problem(c.loc, f"size mismatch in '{c}': output has size {s_size}, input expects {d_size}",
                                     c.dst.block))
+            rejected.add(key)
             continue
         su = blocks[c.src.block].port(c.src.port, inputs=False).unit
         du = blocks[c.dst.block].port(c.dst.port, inputs=True).unit
         if su and du and su != du:
             problems.append(Problem(c.loc, f"unit mismatch in '{c}': output is in {su}, input expects {du}", c.dst.block))
+            rejected.add(key)
             continue
         source[key] = (c.src.block, c.src.port)
         source_loc[key] = c.loc
 
     for name, b in blocks.items():
         for p in b.input_ports():
-            if (name, p.name) not in source:
+            if (name, p.name) not in source and (name, p.name) not in rejected:
                 problems.append(Problem(specs[name].loc, f"input '{name}.{p.name}' is not connected", name))
 
     log: list[SignalRef] = []

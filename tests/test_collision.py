@@ -355,3 +355,27 @@ def test_revolute_corrected_rules_avoid_the_collision_printed_rules_do_not():
     p = _run("ch6_revolute_collision.yaml", **{"rules.rules": "printed", "pick1.indices": [2, 3],
                                                "pick2.indices": [2, 3]})
     assert p["min_distance"] <= 0 and p["samples_in_collision"] > 0
+
+
+def test_segment_distance_against_dense_sampling():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    coord = st.floats(-2, 2, allow_nan=False, allow_infinity=False)
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.tuples(*[coord] * 8))
+    def check(v):
+        p1, p2, q1, q2 = (np.array(v[i:i + 2]) for i in range(0, 8, 2))
+        s = np.linspace(0, 1, 401)[:, None]
+        a = p1 + s * (p2 - p1)
+        b = q1 + s * (q2 - q1)
+        brute = np.min(np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2))
+        d = f(col.segment_distance(*(ca.DM(x) for x in (p1, p2, q1, q2))))
+        d_sym = f(col.segment_distance(*(ca.DM(x) for x in (q1, q2, p1, p2))))
+        assert d == pytest.approx(d_sym, abs=1e-12)
+        # brute force on a grid overestimates by at most half a grid step of either segment
+        tol = 0.5 * (np.linalg.norm(p2 - p1) + np.linalg.norm(q2 - q1)) / 400 + 1e-12
+        assert d <= brute + 1e-12 and brute - d <= tol
+
+    check()
