@@ -5,9 +5,9 @@ description: >
   velocity, on two 2-link arms (Table 3.1) rigidly holding a 5 kg object (Appendix A,
   Eq. 5.5), each arm under its own computed-torque servo with gain group 1 of Table 8.1
   (Kp 157.90, KD 18.85, Ts = 10 ms) and the exact single-arm model (the servos know nothing of
-  the object). The coordinators (KBC of Ch. 5, NNBC of Ch. 7) for two arms are not diagrams yet,
-  so only the tables' "without the KBC / NNBC" column is reproduced here; with no coordinator the
-  lost outputs are those of the servos: `cdelay` holds both arms' torques. The cost is Eq. 8.24,
+  the object). Only the tables' "without the KBC / NNBC" column is reproduced here: with no
+  coordinator the lost outputs are those of the servos, and `cdelay` holds both arms' torques
+  (the coordinated columns need the coordinators' diagrams with a loss element on their output). The cost is Eq. 8.24,
   J = (1/N) sum_k (E_I^T E_I + E_e^T E_e) over samples 1000-1999, with E_I = (f1 - f2)/2 the
   internal force and E_e = f_ext,d - (f1 + f2) the external-force error, f_ext,d = m (a_d + [0, g])
   the force that moves the object along its plan (the seed's J equals the sum of the squared
@@ -21,8 +21,10 @@ description: >
   velocity (+0.4 m/s) at t = 12.5 s and minimum velocity (-0.4 m/s) at t = 17.5 s, the middles
   of the forward and return strokes of the second cycle; the other reading of "minimum
   velocity" (rest, at the end of the stroke, t = 15 s) is a further case. The mass (5 kg) is
-  set in `object` and `forces`: change them together.
-simulation: {duration: 20.0, max_step: 0.001}
+  set in `object` and `forces`: change them together. `simulation.jit: off`: a first C
+  compilation of the closed chain takes about 18 s against a 1 s run on the CasADi VM, and
+  every loss pattern is its own configuration.
+simulation: {duration: 20.0, max_step: 0.001, jit: "off"}
 blocks:
   trajectory: {type: move, start: [0.5, 1.0], end: [1.5, 1.0], t1: 5.0, repeat_period: 10.0,
                profile: cycloidal, unit: m, sample_time: 0.01}

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -96,11 +97,13 @@ def _symbolic_block(system: System, name: str, names: list[str], offset: int):
             sym_block = copy.copy(block)
             sym_block.p = {**block.p, **{n: raw[n] for n in names}}
         else:
-            sym_block = cls(name, raw, block.sample_time)
+            with warnings.catch_warnings():  # casadi warns when numpy code meets a symbol: treat as failure
+                warnings.simplefilter("error", FutureWarning)
+                sym_block = cls(name, raw, block.sample_time)
     except Exception as exc:
         raise DiagramError(Problem(system.diagram.block(name).loc,
                                    f"parameter(s) {', '.join(names)} cannot be tunable: the block's setup needs "
-                                   f"their numeric value ({type(exc).__name__}: {exc}); sweep them by recompiling",
+                                   f"their numeric value ({type(exc).__name__}: {str(exc).strip().splitlines()[0]}); sweep them by recompiling",
                                    name)) from None
     same = ([(p.name, p.size) for p in sym_block.input_ports()] == [(p.name, p.size) for p in block.input_ports()]
             and [(p.name, p.size) for p in sym_block.output_ports()] == [(p.name, p.size) for p in block.output_ports()]

@@ -280,8 +280,10 @@ _CACHE: "OrderedDict[tuple, Any]" = OrderedDict()
 _CACHE_SIZE = 8
 
 
-def _compiled(diagram: str, overrides: Mapping, jit: str):
-    """Load, build and compile a configuration, reusing this process's recent ones."""
+def _compiled(diagram: str, overrides: Mapping, jit: str, auto: str = "off"):
+    """Load, build and compile a configuration, reusing this process's recent ones.
+
+    ``jit="auto"`` takes the diagram's own ``simulation.jit`` when it says on or off, else ``auto``."""
     from .build import build_system
     from .diagram import load_diagram
     from .simulate import compile_system
@@ -291,12 +293,17 @@ def _compiled(diagram: str, overrides: Mapping, jit: str):
         stamp = path.stat().st_mtime_ns
     except OSError:
         stamp = 0
-    key = (str(path.resolve()), stamp, config_key(overrides), jit)
-    if key in _CACHE:
-        _CACHE.move_to_end(key)
-        return _CACHE[key], 0.0
+    base = (str(path.resolve()), stamp, config_key(overrides))
+    for j in ((jit,) if jit != "auto" else ("on", "off")):
+        if base + (j,) in _CACHE:  # any compiled form of this configuration will do under auto
+            _CACHE.move_to_end(base + (j,))
+            if jit != "auto" or _CACHE[base + (j,)][0].sim.jit in ("auto", j):
+                return _CACHE[base + (j,)], 0.0
     t0 = time.perf_counter()
     d = load_diagram(path, dict(overrides))
+    if jit == "auto":
+        jit = d.sim.jit if d.sim is not None and d.sim.jit in ("on", "off") else auto
+    key = base + (jit,)
     compiled = compile_system(build_system(d), jit)
     dt = time.perf_counter() - t0
     _CACHE[key] = (d, compiled)
@@ -324,20 +331,19 @@ def _first_line(exc: BaseException) -> str:
 def run_batch(batch: Batch) -> list[dict]:
     """Run every run of ``batch`` (in this process) and return one row each, never raising.
 
-    The configuration is compiled once per process (cached). ``jit="auto"`` compiles to C
-    when the batch has at least :data:`NATIVE_MIN_RUNS` runs and uses the CasADi VM
-    otherwise (a C compilation costs about as much as ten VM runs of a small diagram).
+    The configuration is compiled once per process (cached). ``jit="auto"`` follows the
+    diagram's ``simulation.jit`` when that is on or off; otherwise it compiles to C when the
+    batch has at least :data:`NATIVE_MIN_RUNS` runs and uses the CasADi VM for fewer (a C
+    compilation costs about as much as ten VM runs of a small diagram).
     A ``probe(results, status) -> dict`` adds its values to each row; it also sees the
     partial results of a diverged run.
     """
     from .metrics import compute_metrics
 
     rows = []
-    jit = batch.jit
-    if jit == "auto":
-        jit = "on" if len(batch.runs) >= NATIVE_MIN_RUNS else "off"
+    auto = "on" if len(batch.runs) >= NATIVE_MIN_RUNS else "off"
     try:
-        (d, compiled), compile_time = _compiled(batch.diagram, batch.overrides, jit)
+        (d, compiled), compile_time = _compiled(batch.diagram, batch.overrides, batch.jit, auto)
     except Exception as exc:  # a configuration that does not build: every run of it fails
         msg = _first_line(exc)
         return [_row(i, seed, {}, "error", msg, 0.0, 0.0, None) for i, seed in batch.runs]
@@ -608,7 +614,7 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     check_names(path, [k for p in pts for k in p])
     # build and compile the first configuration here: a diagram that fails stops the sweep (the
     # compiled system stays in this process's cache for an inline executor)
-    _compiled(path, {k: v for k, v in pts[0].items() if k != SEED_KEY}, "off")
+    _compiled(path, {k: v for k, v in pts[0].items() if k != SEED_KEY}, "off" if jit == "auto" else jit)
 
     runs: "OrderedDict[str, list]" = OrderedDict()
     overrides_of: dict[str, dict] = {}
