@@ -182,8 +182,16 @@ def _parse_seeds(text: str | None) -> list[int] | None:
 
 def cmd_sweep(args) -> int:
     from coordsim.engine.diagram import parse_overrides
-    from coordsim.engine.sweep import (combine, grid, make_executor, parse_assignment, parse_distribution,
-                                       parse_values, random_points, sweep)
+    from coordsim.engine.sweep import (
+        combine,
+        grid,
+        make_executor,
+        parse_assignment,
+        parse_distribution,
+        parse_values,
+        random_points,
+        sweep,
+    )
 
     axes = dict(parse_assignment(a) for a in args.grid or [])
     dists = dict(parse_assignment(a) for a in args.random or [])

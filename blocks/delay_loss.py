@@ -106,6 +106,11 @@ class ComputingDelay(Block):
         return np.concatenate([self._init, self._init, [0.0, 0.0, 0.0]])
 
     # -- the engine's split-hold interface ---------------------------------------------
+    def needs_split(self) -> bool:
+        """False when every switch falls on a sample instant (a constant, numeric zero delay)."""
+        d = self.p["delay"]
+        return not (self.p["distribution"] == "constant" and isinstance(d, (int, float)) and d == 0)
+
     def held_values(self, z):
         """(port, value before the switch, value after, absolute switch time) from the state."""
         n = self.n

@@ -9,6 +9,12 @@ description: >
   (the exact chain model; root torques from the servos 'root1'/'root2' fed with the uncorrected
   accelerations). The KBC changes only the desired end-effector accelerations, one arm at a time
   (steps 1-9 of Sec. 5.3, two rounds), principal output the internal force (f1 - f2)/2, desired 0.
+  The neural KBC corrects the X accelerations only, as the seed's text says ("the internal force
+  error in [Y] is small enough not to require the KBC"); its Table 5.1 still shows the Y internal
+  force falling (0.92 -> 0.50 N) and the Y external-force error barely moving, which is what an
+  X-only KBC does here (the arms' Cartesian inertias couple X and Y); correcting Y as well with
+  the neural predictor disturbs the Y external force (reproduce case "X and Y"). The perfect
+  predictor corrects both.
   Not given by the seed and chosen here: bases 2 m apart; the object at height 1 m moving
   x 0.5 -> 1.5 m in 5 s and back (cycloidal), the 10 s cycle three times (the tables' equal
   windows 2-3 imply repetition); the arms start at rest on the path (elbow branches -1/+1 of
@@ -21,7 +27,10 @@ description: >
   (Ch. 4's 'updating' mode, stored-activation gradient, gains 1.0, initial weights
   Uniform(-0.5, 0.5) seed 0, input ranges P 0..2 m and P'' -5..5 m/s^2, force ranges
   X -40..40 N, Y -10..60 N), 5 hidden nodes of size 2, horizon 3, the KBC using d = 1.
-  The force the plant reports at a sample is the one just after that sample's torque is
+  The warm-up excitation turns out unnecessary here (reproduce case "no warm-up excitation"):
+  the updating network learns the force's dependence on the corrections from the KBC's own
+  corrections; either way the KBC's first decisions hit the search bounds for ~0.5 s, so window 1
+  is worse than without the KBC. The force the plant reports at a sample is the one just after that sample's torque is
   applied; the predictor's node 1 predicts exactly that force (the seed's f(k+1|k) is the force
   at the end of the same hold interval). Window 1 contains the warm-up and the KBC's start-up
   transient. The default run is the whole 30 s experiment on the CasADi VM (jit off: a C
@@ -43,6 +52,7 @@ blocks:
     type: kbc_multi
     sample_time: 0.01
     predictor: nn
+    axes: x
     mass: 5.0
     a0: -5.0
     b0: 5.0
@@ -200,11 +210,13 @@ reproduce:
       figures:
         - {metric: fint_x_kbc, index: 0, label: "f_I,x RMS 0-1000 (N)", seed: 3.85020, source: "Table 5.1"}
         - {metric: fint_x_kbc, index: 2, label: "f_I,x RMS 2001-3000 (N)", seed: 3.53688, source: "Table 5.1"}
-    - label: "KBC (NN), X only (the seed: Y needs no KBC)"
-      set: {kbc.axes: x}
+    - label: "KBC (NN), X and Y corrected"
+      set: {kbc.axes: xy}
       figures:
         - {metric: fint_x_kbc, index: 2, label: "f_I,x RMS 2001-3000 (N)", seed: 3.53688, source: "Table 5.1"}
         - {metric: fint_y_kbc, index: 2, label: "f_I,y RMS 2001-3000 (N)", seed: 0.49956, source: "Table 5.1"}
+        - {metric: fext_y_kbc, index: 2, label: "f_ext,y error RMS 2001-3000 (N)", seed: 0.03355, source: "Table 5.1"}
+        - {metric: pos_y_kbc, index: 2, label: "y error RMS 2001-3000 (m)", seed: 0.05813, source: "Table 5.1"}
     - label: "KBC (NN), arm 2 modified first"
       set: {kbc.arm_order: "21"}
       figures:

@@ -15,7 +15,8 @@ description: >
   until 5 s, back by 10 s, repeated: the 10 s cycle of the seed's object motion), the arm
   starting at rest on it, RK4 with 1 ms substeps, and the single-arm cost
   J = (1/N) sum_k e(k)^T e(k), e = q - q_d [rad^2], over samples 1000-1999 (the window of the
-  seed's J, Eq. 8.24, which there sums internal-force and external-force errors of two arms).
+  seed's J, Eq. 8.24, which there sums internal-force and external-force errors of two arms);
+  e2_max_late is the largest e^T e of the last 5 s (a run that diverges has neither).
   For the report's cross-check the arm regulates at q = (0, 0) from a 1e-4 rad offset with
   gravity off (in the arm and in the servo's model): the delayed outputs start at zero torque,
   which is then the equilibrium, and with C(q, 0) = 0 the linearised loop is exactly the
@@ -55,7 +56,7 @@ connections:
 log: [trajectory.y, arm.q, servo.tau, cdelay.y, cdelay.lost, error.y, cost.y]
 metrics:
   - {name: J, kind: mean, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
-  - {name: e_max_late, kind: max_abs, signal: error.y, unit: samples, sample_time: 0.01, windows: [[1500, 2001]]}
+  - {name: e2_max_late, kind: max_abs, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[1500, 2001]]}
 analysis:
   loops:
     - {name: "group 1", block: servo, set: {servo.kp: 157.90, servo.kd: 18.85}, alpha: 0.1,
@@ -88,29 +89,29 @@ reproduce:
       set: {servo.kp: 157.90, servo.kd: 18.85, hold.n: 5}
       figures:
         - {metric: J, note: "seed: stable with 5 Ts (Sec. 8.4)"}
-        - {metric: e_max_late}
+        - {metric: e2_max_late}
     - label: "group 1, xi = 6 Ts"
       set: {servo.kp: 157.90, servo.kd: 18.85, hold.n: 6}
       figures:
         - {metric: J, note: "seed: unstable with 6 Ts (Sec. 8.4)"}
-        - {metric: e_max_late}
+        - {metric: e2_max_late}
     - label: "group 2, xi = 1 Ts"
       set: {servo.kp: 986.96, servo.kd: 47.12, hold.n: 1}
       figures:
         - {metric: J}
-        - {metric: e_max_late}
+        - {metric: e2_max_late}
     - label: "group 2, xi = 2 Ts"
       set: {servo.kp: 986.96, servo.kd: 47.12, hold.n: 2}
       figures:
         - {metric: J, note: "seed: unstable with 2 Ts (Sec. 8.4)"}
-        - {metric: e_max_late}
+        - {metric: e2_max_late}
     - label: "group 3, xi = 6 ms"
       set: {servo.kp: 3947.84, servo.kd: 94.25, cdelay.delay: 0.006}
       figures:
         - {metric: J}
-        - {metric: e_max_late}
+        - {metric: e2_max_late}
     - label: "group 3, xi = 7 ms"
       set: {servo.kp: 3947.84, servo.kd: 94.25, cdelay.delay: 0.007}
       figures:
         - {metric: J, note: "seed: unstable at 7 ms (Sec. 8.4)"}
-        - {metric: e_max_late}
+        - {metric: e2_max_late}

@@ -253,7 +253,8 @@ class TickBuilder:
 
     def _split_block(self):
         """The block whose held output switches inside a tick (a computing delay), if any."""
-        names = [n for n, b in self.sys.blocks.items() if getattr(b, "SPLIT_HOLD", False)]
+        names = [n for n, b in self.sys.blocks.items()
+                 if getattr(b, "SPLIT_HOLD", False) and b.needs_split()]
         if not names:
             return None
         locs = [self.sys.diagram.block(n).loc for n in names]

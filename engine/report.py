@@ -59,9 +59,9 @@ import functools
 import html
 import math
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -114,7 +114,8 @@ class _Checker:
         v = node[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
             loc = node.value_loc(key) if hasattr(node, "value_loc") else _loc(node, fallback)
-            self.problems.append(Problem(loc, f"{where}: '{key}' must be a {'positive ' if positive else ''}number, got {v!r}"))
+            kind = "positive number" if positive else "number"
+            self.problems.append(Problem(loc, f"{where}: '{key}' must be a {kind}, got {v!r}"))
             return None
         return float(v)
 
@@ -377,7 +378,8 @@ def _check_delays(spec, ck: _Checker, loc):
             ok = isinstance(spec["up_to_margin"], (int, float)) and spec["up_to_margin"] > 0 and \
                 isinstance(spec.get("points", 11), int) and spec.get("points", 11) >= 2
         elif set(spec) == {"from", "to", "step"}:
-            ok = all(isinstance(spec[k], (int, float)) for k in spec) and spec["step"] > 0 and spec["to"] >= spec["from"] >= 0
+            ok = (all(isinstance(spec[k], (int, float)) for k in spec) and spec["step"] > 0
+                  and spec["to"] >= spec["from"] >= 0)
         else:
             ok = False
         if ok:
@@ -397,7 +399,7 @@ def delay_grid(spec, margin: float, Ts: float, extra: Sequence[float] = ()) -> l
         top = spec["up_to_margin"] * (margin if math.isfinite(margin) else 2 * Ts)
         xs = np.linspace(0.0, top, int(spec.get("points", 11))).tolist()
     else:
-        n = int(math.floor((spec["to"] - spec["from"]) / spec["step"] + 1e-9))
+        n = math.floor((spec["to"] - spec["from"]) / spec["step"] + 1e-9)
         xs = [spec["from"] + i * spec["step"] for i in range(n + 1)]
     xs += [float(x) for x in extra]
     out = []
@@ -412,7 +414,7 @@ def delay_overrides(xi: float, delay: Mapping) -> dict:
     ``delay`` block's n) and the rest to ``delay['fraction']`` (a computing_delay block's delay).
     Without a samples block, xi must stay below Ts (a computing delay >= Ts is a lost output)."""
     Ts = float(delay["Ts"])
-    n = int(math.floor(xi / Ts + 1e-9))
+    n = math.floor(xi / Ts + 1e-9)
     frac = xi - n * Ts
     if frac < 1e-12 * Ts:
         frac = 0.0
@@ -440,7 +442,7 @@ def estimate_growth(t: np.ndarray, e: np.ndarray, Ts: float, window: float,
     t = np.asarray(t, float)
     a = np.max(np.abs(np.asarray(e, float).reshape(t.size, -1)), axis=1) if t.size else np.zeros(0)
     h = float(t[1] - t[0]) if t.size > 1 else Ts
-    W = max(1, int(round(window / h)))
+    W = max(1, round(window / h))
     n = a.size // W
     if n == 0:
         return {"rho": None, "windows": 0, "first": float("nan"), "last": float("nan")}
@@ -489,8 +491,12 @@ def sim_verdict(row: Mapping) -> bool | None:
 
 def loop_margins(loop: LoopSpec) -> dict:
     """Every delay figure of a loop (AnalysisFigure values; see the module docstring)."""
-    from .analysis import computed_torque_loop, computed_torque_margins, pade_delay_margin
-    from .analysis import _min_over_joints
+    from .analysis import (
+        _min_over_joints,
+        computed_torque_loop,
+        computed_torque_margins,
+        pade_delay_margin,
+    )
 
     # joints with equal gains have equal figures: analyse each distinct pair once
     pairs = list(dict.fromkeys(zip(loop.kp.tolist(), loop.kd.tolist())))
@@ -508,6 +514,12 @@ def _critical_gains(loop: LoopSpec, figs) -> tuple[float, float]:
 
 
 # --------------------------------------------------------------------------- document
+
+
+_STYLE = ("<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+          "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;"
+          "text-align:left;vertical-align:top}th{background:#eee}img{max-width:100%}"
+          "figcaption{font-style:italic}pre{background:#f6f6f6;padding:8px}</style>")
 
 
 class _Doc:
@@ -554,10 +566,7 @@ class _Doc:
     def html(self) -> str:
         e = html.escape
         out = ["<!DOCTYPE html>", "<html><head><meta charset=\"utf-8\">", f"<title>{e(self.title)}</title>",
-               "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
-               "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;"
-               "text-align:left;vertical-align:top}th{background:#eee}img{max-width:100%}"
-               "figcaption{font-style:italic}pre{background:#f6f6f6;padding:8px}</style>",
+               _STYLE,
                "</head><body>", f"<h1>{e(self.title)}</h1>"]
         for it in self.items:
             if it[0] == "h":
@@ -732,11 +741,11 @@ def _margins_section(doc: _Doc, spec: AnalysisSpec, margins: dict) -> None:
     notes = []
     for lp in loops:
         s = margins[lp.name]["sampled"]
-        if math.isfinite(s.value):
+        if math.isfinite(s.value) and s.value > 0:
+            z = complex(s.detail["critical_eigenvalue"])
             notes.append(f"{lp.name}: the sampled-data loop loses stability at xi = {_ms(s.value)} "
-                         f"({s.value / lp.Ts:.3g} Ts) with its critical eigenvalue at "
-                         f"{abs(complex(s.detail['critical_eigenvalue'])):.4f} "
-                         f"∠{math.degrees(math.atan2(complex(s.detail['critical_eigenvalue']).imag, complex(s.detail['critical_eigenvalue']).real)):.1f}°, "
+                         f"({s.value / lp.Ts:.3g} Ts) with its critical eigenvalue at {abs(z):.4f} "
+                         f"∠{math.degrees(math.atan2(z.imag, z.real)):.1f}°, "
                          f"{s.detail['critical_frequency'] / (2 * math.pi):.3g} Hz.")
     if notes:
         doc.p(" ".join(notes))
@@ -747,7 +756,13 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .analysis import computed_torque_loop, computed_torque_sampled_loop, continuous_poles, sampled_poles
+
+    from .analysis import (
+        computed_torque_loop,
+        computed_torque_sampled_loop,
+        continuous_poles,
+        sampled_poles,
+    )
 
     loops = spec.loops
     fig, axes = plt.subplots(len(loops), 3, figsize=(13, 3.6 * len(loops)), squeeze=False)
@@ -831,8 +846,11 @@ def _cost_section(doc, spec, margins, ex, jit, folder, files, say) -> list:
                 points.append({**lp.set, **v.set, **delay_overrides(xi, spec.delay)})
                 tags.append((lp.name, v.label, xi))
     total = len(points) * len(c["seeds"] or [1])
-    res = sweep(spec.path, points, seeds=c["seeds"], executor=ex, jit=jit,
-                progress=lambda done, n, row: say(f"cost versus delay: {done}/{n}") if done % 10 == 0 or done == n else None)
+    def tick(done, n, row):
+        if done % 10 == 0 or done == n:
+            say(f"cost versus delay: {done}/{n}")
+
+    res = sweep(spec.path, points, seeds=c["seeds"], executor=ex, jit=jit, progress=tick)
     res.write_csv(folder / "cost_sweep.csv")
     files["cost_csv"] = folder / "cost_sweep.csv"
     metric = c["metric"]

@@ -39,13 +39,20 @@ import re
 import time
 import traceback
 from collections import OrderedDict
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
-from .errors import CoordsimError, DiagramError, DivergenceError, Problem, SourceLocation
+from .errors import (
+    CoordsimError,
+    DiagramError,
+    DivergenceError,
+    Problem,
+    SourceLocation,
+)
 
 SEED_KEY = "simulation.seed"
 STATUSES = ("ok", "diverged", "error")
@@ -135,7 +142,7 @@ def combine(*point_lists: Sequence[Mapping]) -> list[dict]:
     return out
 
 
-_CALL = re.compile(r"^\s*([A-Za-z_]\w*)\s*\((.*)\)\s*$", re.S)
+_CALL = re.compile(r"^\s*([A-Za-z_]\w*)\s*\((.*)\)\s*$", re.DOTALL)
 
 
 def _yaml_value(text: str):
@@ -276,7 +283,7 @@ class Batch:
     probe: Callable | None = None
 
 
-_CACHE: "OrderedDict[tuple, Any]" = OrderedDict()
+_CACHE: OrderedDict[tuple, Any] = OrderedDict()
 _CACHE_SIZE = 8
 
 
@@ -344,7 +351,7 @@ def run_batch(batch: Batch) -> list[dict]:
     auto = "on" if len(batch.runs) >= NATIVE_MIN_RUNS else "off"
     try:
         (d, compiled), compile_time = _compiled(batch.diagram, batch.overrides, batch.jit, auto)
-    except Exception as exc:  # a configuration that does not build: every run of it fails
+    except Exception as exc:  # noqa: BLE001 - a configuration that does not build: each run of it fails
         msg = _first_line(exc)
         return [_row(i, seed, {}, "error", msg, 0.0, 0.0, None) for i, seed in batch.runs]
     for i, seed in batch.runs:
@@ -358,14 +365,14 @@ def run_batch(batch: Batch) -> list[dict]:
         except DivergenceError as exc:
             status, message, at = "diverged", str(exc), exc.time
             res = exc.results
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a failed run becomes a row; the sweep goes on
             status, message = "error", _first_line(exc)
             if not isinstance(exc, CoordsimError):
                 message += " | " + traceback.format_exc(limit=3).strip().splitlines()[-1]
         if batch.probe is not None and res is not None:
             try:
                 extra = dict(batch.probe(res, status))
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - a failed run becomes a row; the sweep goes on
                 extra = {}
                 if status == "ok":
                     status, message = "error", f"probe failed: {_first_line(exc)}"
@@ -433,7 +440,7 @@ class InlineExecutor(Executor):
         for i, item in enumerate(items):
             try:
                 yield Completed(i, fn(item))
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - a failed run becomes a row; the sweep goes on
                 yield Completed(i, error=exc)
 
 
@@ -474,7 +481,7 @@ class ProcessExecutor(Executor):
             except BrokenProcessPool as exc:
                 self._pool = None  # a worker died: the pool is unusable; the next map starts a new one
                 yield Completed(i, error=exc)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - a failed run becomes a row; the sweep goes on
                 yield Completed(i, error=exc)
 
     def close(self):
@@ -616,7 +623,7 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     # compiled system stays in this process's cache for an inline executor)
     _compiled(path, {k: v for k, v in pts[0].items() if k != SEED_KEY}, "off" if jit == "auto" else jit)
 
-    runs: "OrderedDict[str, list]" = OrderedDict()
+    runs: OrderedDict[str, list] = OrderedDict()
     overrides_of: dict[str, dict] = {}
     for i, p in enumerate(pts):
         key = config_key(p)

@@ -184,12 +184,8 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
     except Exception as exc:
         raise FmuArchiveError(f"{file}: cannot read modelDescription.xml ({type(exc).__name__}: {exc})", file) from exc
     major = 3 if version.startswith("3.") else 2
-    if md.coSimulation is None:
-        if md.modelExchange is not None:
-            raise FmuArchiveError(
-                f"{file}: model-exchange FMUs are not supported yet (this FMU has no CoSimulation interface)", file)
-        raise FmuArchiveError(f"{file}: no CoSimulation interface in modelDescription.xml", file)
-    mid = md.coSimulation.modelIdentifier or ""
+    kind = _choose_interface(md, interface, file)
+    mid = (md.coSimulation if kind == CO_SIMULATION else md.modelExchange).modelIdentifier or ""
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", mid):
         raise FmuArchiveError(f"{file}: modelIdentifier {mid!r} is not a valid identifier", file)
     plat = _platform(major)

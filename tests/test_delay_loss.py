@@ -115,6 +115,6 @@ def test_switch_inside_a_multi_tick_period(run_text):
 def test_two_delay_blocks_are_rejected(write_text):
     from coordsim.engine.simulate import simulate
     text = LOOP.format(duration=1.0, kp=4.0, delay="delay: 0.01").replace(
-        "  plant:", "  delay2: {type: computing_delay, sample_time: 0.1}\n  plant:") + "  - ctrl.u -> delay2.u\n"
+        "  plant:", "  delay2: {type: computing_delay, sample_time: 0.1, delay: 0.02}\n  plant:") + "  - ctrl.u -> delay2.u\n"
     with pytest.raises(DiagramError, match="at most one computing-delay block"):
         simulate(write_text(text))

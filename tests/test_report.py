@@ -1,13 +1,11 @@
 """`coordsim report`: the analysis section, growth estimates, and the report on the ch8 arm."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-
 from coordsim.cli import main as cli_main
 from coordsim.engine import report as rp
 from coordsim.engine.analysis import computed_torque_margins
@@ -122,14 +120,19 @@ def test_margins_table_matches_the_analysis_library(tmp_path, capsys):
 def test_losses_table_equals_direct_runs(tmp_path):
     cases = [{"label": "no loss"},
              {"label": "10 lost at 12.5 s", "set": {"cdelay.loss_start": 12.5, "cdelay.loss_count": 10}}]
+    variants = [{"label": "group 1"}, {"label": "group 2", "set": {"servo.kp": 986.96, "servo.kd": 47.12}}]
     p = _variant(tmp_path, loops=[], cost=None, cross_check=None, delay=None,
-                 losses={"metric": "J", "variants": [{"label": "servo"}], "cases": cases})
+                 losses={"metric": "J", "variants": variants, "cases": cases})
     rep = rp.report(p, tmp_path / "out", executor=InlineExecutor())
-    j0 = simulate(p).metrics["J"]
-    j1 = simulate(p, {"cdelay.loss_start": 12.5, "cdelay.loss_count": 10}).metrics["J"]
-    assert [r["J"] for r in rep.losses] == [j0, j1] and j1 != j0
-    assert rep.losses[1]["change_percent"] == pytest.approx((j1 / j0 - 1) * 100)
-    assert "## Lost outputs" in (tmp_path / "out" / "report.md").read_text()
+    lost = {"cdelay.loss_start": 12.5, "cdelay.loss_count": 10}
+    g2 = {"servo.kp": 986.96, "servo.kd": 47.12}
+    direct = [simulate(p).metrics["J"], simulate(p, g2).metrics["J"],
+              simulate(p, lost).metrics["J"], simulate(p, {**g2, **lost}).metrics["J"]]
+    assert [r["J"] for r in rep.losses] == direct and direct[2] != direct[0]
+    assert [(r["case"], r["variant"]) for r in rep.losses][1:3] == [("no loss", "group 2"), ("10 lost at 12.5 s", "group 1")]
+    assert rep.losses[3]["change_percent"] == pytest.approx((direct[3] / direct[1] - 1) * 100)
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## Lost outputs" in md and "| case | group 1 | change | group 2 | change |" in md
 
 
 # --------------------------------------------------------------------------- the whole report

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from coordsim.cli import main as cli_main
 from coordsim.engine import simulate as simulate_mod
 from coordsim.engine import sweep as sw
