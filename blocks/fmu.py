@@ -1,4 +1,4 @@
-"""Import an FMU (FMI 2.0 / 3.0 co-simulation) as a block."""
+"""Import an FMU (FMI 2.0 / 3.0, co-simulation or model exchange) as a block."""
 from __future__ import annotations
 
 import math
@@ -10,12 +10,12 @@ from ..engine.block import Block, Param, Port, register
 from ..engine.errors import ParameterError
 from ..fmus.archive import MIB, ArchiveLimits
 from ..fmus.errors import FmuError
-from ..fmus.importer import FmuRunner, inspect_fmu
+from ..fmus.importer import INTERFACES, SOLVERS, FmuRunner, inspect_fmu
 
 
 @register
 class FmuBlock(Block):
-    """A co-simulation FMU (FMI 2.0 or 3.0) run through fmpy as a sampled block.
+    """An FMU (FMI 2.0 or 3.0, co-simulation or model exchange) run through fmpy as a sampled block.
 
     Ports: from the model description. Numeric and Boolean inputs/outputs become ports (String,
     Binary and Clock variables do not; such inputs keep their start values);
@@ -38,13 +38,31 @@ class FmuBlock(Block):
     dependencies does not wait for the inputs of its instant, so a loop through it needs no
     added delay; one with dependencies is ordered after its sources.
 
+    Model exchange (``interface: model-exchange``, or ``auto`` for an FMU without a
+    co-simulation interface): the block integrates the FMU itself, with the same sampled
+    semantics. ``update`` at t_k integrates from t_k to t_k + Ts in intervals of h, the inputs
+    held at their values of t_k (ZOH); inside, time events (the FMU's next event time), state
+    events (sign changes of the event indicators, located by CVode's root finding or by
+    bisection for RK4) and step events (``completedIntegratorStep``) stop the integration
+    there, run the FMI event iteration (event mode, new discrete states until none are
+    needed, continuous-time mode) and restart the integrator. An input whose value changes at
+    a sample instant is an input event: it is set in event mode at t_k, followed by the event
+    iteration. ``outputs`` at t_k reads the outputs at t_k after the events that fall on t_k
+    and after the inputs of t_k are set, so y_k = y(t_k+) for u_k (an event at a sample shows
+    its post-event values, as fmpy's ``simulate_fmu`` records them). ``solver``: ``cvode``
+    (fmpy's CVode, BDF, relative tolerance ``rel_tol``, absolute tolerances ``rel_tol`` times
+    the states' nominal values, internal steps at most ``max_step``, 0 = unbounded) or ``rk4``
+    (fixed step ``max_step``, 0 = one step per interval up to the next event; indicator sign
+    changes located to 1e-12 relative). These three parameters do nothing for co-simulation.
+
     Parameters: ``path`` (the .fmu, relative to the diagram), ``instance_name`` (default: the
     block name), ``start_values`` (variable name -> value set before initialisation: parameters,
     inputs, variables with initial exact/approx; a vector for ``y`` sets ``y[1]`` ... ``y[n]``),
-    ``step`` [s] (0: the default above), ``max_member_mb`` (largest uncompressed archive member).
+    ``step`` [s] (0: the default above), ``max_member_mb`` (largest uncompressed archive member),
+    ``interface`` (auto: co-simulation when offered), ``solver``, ``rel_tol``, ``max_step``.
 
     The archive is checked when the block is built and extracted, at ``start``, into a private
-    temporary folder that ``stop`` removes. Model-exchange-only FMUs are not supported yet.
+    temporary folder that ``stop`` removes.
     """
 
     TYPE = "fmu"
@@ -58,11 +76,20 @@ class FmuBlock(Block):
               "sample time, else the sample time)", unit="s", minimum=0.0),
         Param("max_member_mb", "float", 256.0, doc="largest uncompressed archive member accepted",
               unit="MiB", minimum=0.0),
+        Param("interface", "str", "auto", choices=INTERFACES,
+              doc="FMI interface used (auto: co-simulation when the FMU offers it, else model exchange)"),
+        Param("solver", "str", "cvode", choices=SOLVERS,
+              doc="model exchange: cvode (fmpy's CVode, BDF, root finding) or rk4 (fixed step, bisection)"),
+        Param("rel_tol", "float", 1e-6, doc="model exchange, cvode: relative tolerance", minimum=0.0),
+        Param("max_step", "float", 0.0, doc="model exchange: cvode's largest internal step / rk4's fixed step "
+              "(0: unbounded / one step per interval)", unit="s", minimum=0.0),
     )
 
     def setup(self):
         self.limits = ArchiveLimits(max_member_bytes=int(self.p["max_member_mb"] * MIB))
-        self.info = inspect_fmu(self.p["path"], self.limits)
+        self.info = inspect_fmu(self.p["path"], self.limits, self.p["interface"])
+        if self.p["rel_tol"] <= 0:
+            raise ParameterError(f"parameter 'rel_tol' must be > 0, got {self.p['rel_tol']}", "rel_tol")
         step = self.p["step"] or None
         ts = self.sample_time or step or self.info.default_step
         if not ts or not math.isfinite(ts) or ts <= 0:
@@ -110,7 +137,8 @@ class FmuBlock(Block):
     # -- run lifecycle --------------------------------------------------------------------
     def start(self, t0: float) -> None:
         self.stop()
-        runner = FmuRunner(self.info, self.p["instance_name"] or self.name, self.limits)
+        runner = FmuRunner(self.info, self.p["instance_name"] or self.name, self.limits,
+                           solver=self.p["solver"], rel_tol=self.p["rel_tol"], max_step=self.p["max_step"] or None)
         runner.start(float(t0), self.start_values)
         self.runner = runner
         self._partial_at = None  # instant whose outputs() lacked inputs, until update() runs

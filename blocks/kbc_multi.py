@@ -118,7 +118,7 @@ class MultiSystemKBC(Block):
     whose candidates are evaluated by the predictor with the other corrections held at their
     current values; the direction of element (i, j) is the sign of d f_I,j / d c_i,j (module
     docstring). Each element is searched once per round (X then Y of one arm: steps 2-4, then
-    the other arm: steps 6-8); a round ends early for nothing, but a search whose root already
+    the other arm: steps 6-8); a round never stops early, but a search whose root already
     meets epsilon makes no iteration, so later rounds (step 9) cost nothing once the prediction
     reaches its desired value. Unrolled lengths: Eq. 8.23 for a first-round search from
     c0 = 0 (``iteration_bound`` adds one for a later round's off-centre root).

@@ -225,4 +225,4 @@ reproduce:
     - label: "KBC (NN), search directions reversed (not the chain's signs)"
       set: {kbc.signs: [-1, -1, 1, 1]}
       figures:
-        - {metric: fint_x_kbc, index: 2, label: "f_I,x RMS 2001-3000 (N)", note: "the rules push the wrong way"}
+        - {metric: fint_x_kbc, index: 2, label: "f_I,x RMS 2001-3000 (N)", note: "the rules push the wrong way; the best-c rule keeps c = 0, as without KBC"}

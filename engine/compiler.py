@@ -297,7 +297,13 @@ class TickBuilder:
         u = self._inputs(name, vals)
         complete = len(u) == len(b.input_ports())
         if not complete and b.SYMBOLIC:
-            u = {p.name: u.get(p.name, self.alg.zeros(p.size)) for p in b.input_ports()}
+            # zeros stand for inputs not known yet (this port does not depend on them); evaluate
+            # once per set of known inputs, not once per port
+            key = (name, frozenset(u))
+            if key not in cache:
+                full = {p.name: u.get(p.name, self.alg.zeros(p.size)) for p in b.input_ports()}
+                cache[key] = self.alg.outputs(b, self._ctx(name, t, k, S, W, full))
+            return cache[key][port]
         outs = self.alg.outputs(b, self._ctx(name, t, k, S, W, u))
         if complete or not b.SYMBOLIC:
             cache[name] = outs

@@ -1,4 +1,5 @@
-"""Run an FMU (FMI 2.0 / 3.0 co-simulation) through fmpy: the machinery of the ``fmu`` block.
+"""Run an FMU (FMI 2.0 / 3.0, co-simulation or model exchange) through fmpy: the machinery of
+the ``fmu`` block.
 
 :func:`inspect_fmu` checks the archive (:mod:`coordsim.fmus.archive`) and its model
 description and derives the ports: scalar variables ``y[1]`` ... ``y[n]`` form a vector port
@@ -9,10 +10,20 @@ FMU, sets and reads all values of a step with one call per variable type, and tu
 failed FMI call into an :class:`~coordsim.fmus.errors.FmuError` naming the file, the FMI
 function, its status and the FMU's last log messages.
 
-Model-exchange FMUs are not supported yet (rejected with a clear message).
+A model-exchange FMU is integrated by the runner itself (:meth:`FmuRunner.do_step` has the
+same meaning for both interfaces: advance from t to t + h with the inputs held). The loop is
+fmpy's own ``simulateME`` loop, restricted to one communication step: integrate to the next
+stop (the step's end or the FMU's next time event), with fmpy's CVode (``fmpy.sundials``,
+BDF, root finding on the event indicators) or a fixed-step RK4 that locates sign changes of
+the event indicators by bisection; call ``completedIntegratorStep`` when the FMU needs it; at
+a time, state or step event enter event mode, iterate ``newDiscreteStates`` /
+``updateDiscreteStates`` until no new discrete states are needed, return to continuous-time
+mode and restart the integrator. A change of any input value is an input event: the inputs
+are set in event mode, followed by the same event iteration.
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -28,6 +39,9 @@ from .archive import ArchiveLimits
 from .errors import FmuArchiveError, FmuError, status_name
 
 _NUMERIC_2 = {"Real", "Integer", "Enumeration", "Boolean"}
+CO_SIMULATION, MODEL_EXCHANGE = "co-simulation", "model-exchange"
+INTERFACES = ("auto", CO_SIMULATION, MODEL_EXCHANGE)
+SOLVERS = ("cvode", "rk4")
 _NUMERIC_3 = {"Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
               "UInt64", "Boolean", "Enumeration"}
 
@@ -59,6 +73,10 @@ class FmuInfo:
     default_step: float | None
     settable: Mapping[str, tuple[str, int, int]] = field(repr=False)  # name -> (type, vr, count)
     model_description: Any = field(repr=False, compare=False, default=None)
+    interface: str = CO_SIMULATION  # the interface used: co-simulation | model-exchange
+    n_states: int = 0  # model exchange: continuous states
+    n_event_indicators: int = 0  # model exchange: event indicators
+    needs_completed_integrator_step: bool = False  # model exchange
 
     @property
     def major(self) -> int:
@@ -154,12 +172,31 @@ def _check_xml(data: bytes, file: str) -> None:
         raise FmuArchiveError(f"{file}: modelDescription.xml declares a DOCTYPE/ENTITY; refusing to parse it", file)
 
 
-def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()) -> FmuInfo:
+def _choose_interface(md, interface: str, file: str) -> str:
+    offered = [name for name, there in ((CO_SIMULATION, md.coSimulation), (MODEL_EXCHANGE, md.modelExchange))
+               if there is not None]
+    if interface not in INTERFACES:
+        raise FmuArchiveError(f"{file}: interface must be one of {', '.join(INTERFACES)}, got {interface!r}",
+                              file, param="interface")
+    if not offered:
+        raise FmuArchiveError(f"{file}: no CoSimulation or ModelExchange interface in modelDescription.xml", file)
+    if interface == "auto":
+        return offered[0]  # co-simulation when offered
+    if interface not in offered:
+        xml = {CO_SIMULATION: "CoSimulation", MODEL_EXCHANGE: "ModelExchange"}
+        raise FmuArchiveError(f"{file}: the FMU has no {xml[interface]} interface (it offers "
+                              f"{', '.join(xml[o] for o in offered)})", file, param="interface")
+    return interface
+
+
+def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits(),
+                interface: str = "auto") -> FmuInfo:
     """Check an FMU archive and its model description; return its :class:`FmuInfo`.
 
-    Raises :class:`FmuArchiveError` for unsafe members, a missing or unparsable model
-    description, unsupported FMI versions or interface types, and missing or wrong-platform
-    binaries.
+    ``interface``: ``"auto"`` (co-simulation when the FMU offers it, else model exchange),
+    ``"co-simulation"`` or ``"model-exchange"``. Raises :class:`FmuArchiveError` for unsafe
+    members, a missing or unparsable model description, unsupported FMI versions, a missing
+    interface, and missing or wrong-platform binaries.
     """
     from fmpy import read_model_description
 
@@ -242,7 +279,10 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
         file=file, fmi_version=version, model_name=md.modelName or mid, guid=md.guid or "",
         model_identifier=mid, binary=binary, inputs=tuple(inputs), outputs=tuple(outputs),
         feedthrough=frozenset(feed), default_step=float(step) if step else None,
-        settable=settable, model_description=md,
+        settable=settable, model_description=md, interface=kind,
+        n_states=int(md.numberOfContinuousStates or 0) if kind == MODEL_EXCHANGE else 0,
+        n_event_indicators=int(md.numberOfEventIndicators or 0) if kind == MODEL_EXCHANGE else 0,
+        needs_completed_integrator_step=bool(kind == MODEL_EXCHANGE and md.modelExchange.needsCompletedIntegratorStep),
     )
 
 
@@ -275,10 +315,24 @@ class _IO:
 
 
 class FmuRunner:
-    """One instance of an FMU during a run (extracted, instantiated, stepped, freed)."""
+    """One instance of an FMU during a run (extracted, instantiated, stepped, freed).
+
+    Model exchange only: ``solver`` (``"cvode"`` or ``"rk4"``), ``rel_tol`` (CVode's relative
+    tolerance; absolute tolerances are the states' nominal values times it) and ``max_step``
+    [s] (CVode: largest internal step, None = unbounded; RK4: the fixed step, None = each
+    integration interval in one step).
+    """
 
     def __init__(self, info: FmuInfo, instance_name: str, limits: ArchiveLimits = ArchiveLimits(),
-                 log_lines: int = 20):
+                 log_lines: int = 20, *, solver: str = "cvode", rel_tol: float = 1e-6,
+                 max_step: float | None = None):
+        if solver not in SOLVERS:
+            raise FmuError(f"{info.file}: solver must be one of {', '.join(SOLVERS)}, got {solver!r}", file=info.file)
+        self.solver_name, self.rel_tol, self.max_step = solver, float(rel_tol), max_step
+        self.me = info.interface == MODEL_EXCHANGE
+        self.integrator = None
+        self.next_event_time: float | None = None
+        self._pending_error: BaseException | None = None  # raised by an accessor the solver called
         self.info = info
         self.instance_name = instance_name or info.model_identifier
         self.limits = limits
@@ -331,15 +385,15 @@ class FmuRunner:
             archive.extract(info.file, self.dir, self.limits)
             try:
                 if info.major == 2:
-                    from fmpy.fmi2 import FMU2Slave
+                    from fmpy.fmi2 import FMU2Model, FMU2Slave
 
-                    self.slave = FMU2Slave(guid=info.guid, unzipDirectory=str(self.dir),
-                                           modelIdentifier=info.model_identifier, instanceName=self.instance_name)
+                    cls = FMU2Model if self.me else FMU2Slave
                 else:
-                    from fmpy.fmi3 import FMU3Slave
+                    from fmpy.fmi3 import FMU3Model, FMU3Slave
 
-                    self.slave = FMU3Slave(guid=info.guid, unzipDirectory=str(self.dir),
-                                           modelIdentifier=info.model_identifier, instanceName=self.instance_name)
+                    cls = FMU3Model if self.me else FMU3Slave
+                self.slave = cls(guid=info.guid, unzipDirectory=str(self.dir),
+                                 modelIdentifier=info.model_identifier, instanceName=self.instance_name)
             except Exception as exc:
                 raise FmuError(f"{info.file}: cannot load {info.binary} ({exc})", file=info.file) from exc
             self._instantiate()
@@ -351,8 +405,12 @@ class FmuRunner:
             else:
                 self._call("enterInitializationMode", startTime=float(t0))
             self._call("exitInitializationMode")
-            self.initialized = True
             self.time = float(t0)
+            if self.me:  # the model is in event mode now
+                self._event_iteration(self.time)
+                self._call("enterContinuousTimeMode")
+                self.integrator = self._make_integrator(self.time)
+            self.initialized = True
         except BaseException:
             self.stop()
             raise
@@ -395,7 +453,8 @@ class FmuRunner:
                 self.slave.instantiate(logMessage=log_message)
             except Exception:
                 self.slave.component = None
-                raise self._fail("fmi3InstantiateCoSimulation", None, "it returned NULL") from None
+                function = "fmi3InstantiateModelExchange" if self.me else "fmi3InstantiateCoSimulation"
+                raise self._fail(function, None, "it returned NULL") from None
 
     def _apply_start_values(self, values: Mapping[str, Any]) -> None:
         by_kind: dict[str, tuple[list[int], list]] = {}
@@ -429,12 +488,17 @@ class FmuRunner:
             for kind, off, n in self._in.slices[sig.name]:
                 buffers[kind][off:off + n] = vals[pos:pos + n].tolist()
                 pos += n
+        changed = []
         for kind, (vrs, _) in self._in.groups.items():
             values = _convert(kind, buffers[kind])
-            if self._last_inputs.get(kind) == values:
-                continue
-            self._call("set" + kind, vrs, values)
-            self._last_inputs[kind] = values
+            if self._last_inputs.get(kind) != values:
+                changed.append((kind, vrs, values))
+        if not changed:
+            return
+        with self._input_event():
+            for kind, vrs, values in changed:
+                self._call("set" + kind, vrs, values)
+                self._last_inputs[kind] = values
 
     def _set_some_inputs(self, u: Mapping[str, Any]) -> None:
         """Set the inputs present in ``u`` only (the others keep their values)."""
@@ -453,8 +517,11 @@ class FmuRunner:
                 vrs.append(vr)
                 vs.extend(vals[pos:pos + n].tolist())
                 pos += n
-        for kind, (vrs, vs) in per_kind.items():
-            self._call("set" + kind, vrs, _convert(kind, vs))
+        if not per_kind:
+            return
+        with self._input_event():
+            for kind, (vrs, vs) in per_kind.items():
+                self._call("set" + kind, vrs, _convert(kind, vs))
         self._last_inputs.clear()
 
     def get_outputs(self) -> dict[str, np.ndarray]:
@@ -471,11 +538,160 @@ class FmuRunner:
         return out
 
     def do_step(self, t: float, h: float) -> None:
-        self._call("doStep", float(t), float(h))
+        """Advance the FMU from ``t`` to ``t + h`` with the inputs held (``doStep``, or the
+        model-exchange integration with its events)."""
+        if self.me:
+            self._integrate(float(t), float(t) + float(h))
+        else:
+            self._call("doStep", float(t), float(h))
         self.time = float(t) + float(h)
+
+    # -- model exchange -----------------------------------------------------------------------
+    def _input_event(self):
+        """Context for setting inputs: in continuous-time mode of a model-exchange FMU, an input
+        change is an event (event mode, then the event iteration and an integrator restart)."""
+        runner = self
+
+        class _Event:
+            def __enter__(self):
+                self.active = runner.me and runner.initialized and runner.integrator is not None
+                if self.active:
+                    runner._call("enterEventMode")
+
+            def __exit__(self, exc_type, exc, tb):
+                if self.active and exc_type is None:
+                    runner._event_iteration(runner.time)
+                    runner._call("enterContinuousTimeMode")
+                    runner._reset_integrator(runner.time)
+                return False
+
+        return _Event()
+
+    def _event_iteration(self, t: float, max_iterations: int = 1000) -> None:
+        """In event mode: new discrete states until converged; records the next time event."""
+        update, function = (("newDiscreteStates", "fmi2NewDiscreteStates") if self.info.major == 2
+                            else ("updateDiscreteStates", "fmi3UpdateDiscreteStates"))
+        for _ in range(max_iterations):
+            needed, terminate, _, _, defined, next_time = self._call(update)
+            if terminate:
+                raise self._fail(function, None, f"the FMU requested termination at t = {t:.17g} s")
+            if not needed:
+                self.next_event_time = float(next_time) if defined else None
+                return
+        raise self._fail(function, None, f"the event iteration at t = {t:.17g} s did not converge in "
+                                         f"{max_iterations} iterations")
+
+    def _fmu_functions(self):
+        """The model's state/derivative/indicator accessors, failures recorded for the solver."""
+        s = self.slave
+        get_dx = s.getDerivatives if self.info.major == 2 else s.getContinuousStateDerivatives
+        runner = self
+
+        def guard(fn, fill=False):
+            def call(*args):
+                if runner._pending_error is not None:
+                    if fill:
+                        _fill_nan(args)
+                    return None
+                try:
+                    return fn(*args)
+                except Exception as exc:  # the solver calls from C: keep the error, make it stop
+                    runner._pending_error = exc
+                    if fill:
+                        _fill_nan(args)
+                    return None
+            return call
+
+        return dict(get_x=guard(s.getContinuousStates), set_x=guard(s.setContinuousStates),
+                    get_dx=guard(get_dx, True), get_z=guard(s.getEventIndicators, True),
+                    get_nominals=guard(s.getNominalsOfContinuousStates), set_time=guard(s.setTime))
+
+    def _make_integrator(self, t0: float):
+        self._pending_error = None
+        fns = self._fmu_functions()
+        nx, nz = self.info.n_states, self.info.n_event_indicators
+        if self.solver_name == "rk4":
+            integ = _RK4(nx, nz, max_step=self.max_step, **fns)
+        else:
+            from fmpy.sundials import CVodeSolver
+
+            integ = CVodeSolver(nx=nx, nz=nz, input=_HeldInputs(), startTime=t0,
+                                maxStep=float(self.max_step) if self.max_step else float("inf"),
+                                relativeTolerance=self.rel_tol, maxNumSteps=100000, **fns)
+        self._raise_pending("creating the integrator", t0)
+        return integ
+
+    def _reset_integrator(self, t: float) -> None:
+        self.integrator.reset(t)
+        self._raise_pending("restarting the integrator", t)
+
+    def _raise_pending(self, what: str, t: float) -> None:
+        exc, self._pending_error = self._pending_error, None
+        if exc is None:
+            return
+        from fmpy.fmi1 import FMICallException
+
+        if isinstance(exc, FMICallException):
+            raise self._fail(exc.function, exc.status, f"while {what} at t = {t:.17g} s") from None
+        raise FmuError(f"{self.info.file}: {what} at t = {t:.17g} s failed ({type(exc).__name__}: {exc})",
+                       file=self.info.file) from exc
+
+    def _integrate(self, t_start: float, t_end: float, max_events: int = 100000) -> None:
+        """fmpy's model-exchange loop over [t_start, t_end], inputs held."""
+        if self.integrator is None:
+            raise FmuError(f"{self.info.file}: FMU instance '{self.instance_name}' is not running",
+                           file=self.info.file)
+        scale = max(abs(t_start), abs(t_end), t_end - t_start)
+
+        def close(a, b):
+            return abs(a - b) <= 1e-9 * scale
+
+        time = t_start
+        events = 0
+        while time < t_end and not close(time, t_end):
+            t_next = t_end
+            nxt = self.next_event_time
+            time_event = False
+            if nxt is not None and (nxt < t_next or close(nxt, t_next)):
+                t_next, time_event = max(nxt, time), True
+            state_event = False
+            if t_next > time and not close(t_next, time):
+                try:
+                    state_event, _, reached = self.integrator.step(time, t_next)
+                except Exception as exc:
+                    self._raise_pending("integrating", time)
+                    raise FmuError(f"{self.info.file}: the {self.solver_name} integration from t = {time:.17g} s "
+                                   f"failed ({exc})", file=self.info.file) from exc
+                self._raise_pending("integrating", time)
+                if state_event and reached < t_next and not close(reached, t_next):
+                    time_event = False  # the state event comes first
+                    time = reached
+                else:
+                    time = t_next
+            else:
+                time = t_next
+            self._call("setTime", time)
+            step_event = False
+            if self.info.needs_completed_integrator_step:
+                step_event, terminate = self._call("completedIntegratorStep")
+                if terminate:
+                    raise self._fail("fmi%dCompletedIntegratorStep" % self.info.major, None,
+                                     f"the FMU requested termination at t = {time:.17g} s")
+            if time_event or state_event or step_event:
+                events += 1
+                if events > max_events:
+                    raise FmuError(f"{self.info.file}: more than {max_events} events in one communication step "
+                                   f"from t = {t_start:.17g} s (chattering?)", file=self.info.file)
+                self._call("enterEventMode")
+                self._event_iteration(time)
+                self._call("enterContinuousTimeMode")
+                self._reset_integrator(time)
+        if time != t_end:
+            self._call("setTime", t_end)
 
     def stop(self) -> None:
         """Terminate (if running cleanly) and free the instance; remove the temporary folder."""
+        self.integrator = None  # CVode's memory is freed by its finaliser
         slave, self.slave = self.slave, None
         try:
             if slave is not None and getattr(slave, "component", None):
@@ -507,3 +723,110 @@ def _convert(kind: str, values) -> list:
     if kind == "String":
         return [str(v) for v in values]
     return [int(round(float(v))) for v in values]
+
+
+def _fill_nan(args) -> None:
+    """Fill the output buffer (pointer, n) given to a failed accessor with NaN."""
+    if len(args) == 2 and hasattr(args[0], "__getitem__"):
+        try:
+            for i in range(int(args[1])):
+                args[0][i] = math.nan
+        except Exception:
+            pass
+
+
+class _HeldInputs:
+    """fmpy's solvers re-apply interpolated inputs; ours are held (set at the samples)."""
+
+    def apply(self, *args, **kw) -> None:
+        return None
+
+
+class _RK4:
+    """Fixed-step classical Runge-Kutta over an FMU's continuous states, with the event
+    indicators checked after every step and a sign change located by bisection (each trial
+    point is one RK4 step of the shortened length from the step's start, to 1e-12 relative).
+
+    Same interface as fmpy's solvers: ``step(t, t_next) -> (state_event, roots, t_reached)``,
+    ``reset(t)`` after an event. A root is a sign change from < 0 to >= 0 or from > 0 to <= 0
+    (fmpy's rule).
+    """
+
+    def __init__(self, nx, nz, get_x, set_x, get_dx, get_z, get_nominals, set_time, max_step=None):
+        from ctypes import POINTER, c_double
+
+        self.nx, self.nz, self.max_step = nx, nz, max_step
+        self.get_x, self.set_x, self.get_dx, self.get_z, self.set_time = get_x, set_x, get_dx, get_z, set_time
+        self.x = np.zeros(nx)
+        self.dx = np.zeros(nx)
+        self.zbuf = np.zeros(nz)
+        self._px = self.x.ctypes.data_as(POINTER(c_double))
+        self._pdx = self.dx.ctypes.data_as(POINTER(c_double))
+        self._pz = self.zbuf.ctypes.data_as(POINTER(c_double))
+        self.z = self._indicators()
+
+    def _indicators(self) -> np.ndarray:
+        if self.nz:
+            self.get_z(self._pz, self.nz)
+        return self.zbuf.copy()
+
+    def _put(self, t: float, x: np.ndarray) -> None:
+        self.set_time(t)
+        if self.nx:
+            self.x[:] = x
+            self.set_x(self._px, self.nx)
+
+    def _f(self, t: float, x: np.ndarray) -> np.ndarray:
+        self._put(t, x)
+        self.get_dx(self._pdx, self.nx)
+        return self.dx.copy()
+
+    def _advance(self, t: float, x: np.ndarray, h: float) -> np.ndarray:
+        if not self.nx:
+            return x
+        k1 = self._f(t, x)
+        k2 = self._f(t + h / 2, x + h / 2 * k1)
+        k3 = self._f(t + h / 2, x + h / 2 * k2)
+        k4 = self._f(t + h, x + h * k3)
+        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    @staticmethod
+    def _roots(z0: np.ndarray, z1: np.ndarray) -> np.ndarray:
+        up = (z0 < 0) & (z1 >= 0)
+        down = (z0 > 0) & (z1 <= 0)
+        return np.where(up, -1, np.where(down, 1, 0)).astype(np.int32)
+
+    def step(self, t: float, t_next: float):
+        if self.nx:
+            self.get_x(self._px, self.nx)
+        x = self.x.copy()
+        span = t_next - t
+        n = 1 if not self.max_step else max(1, int(math.ceil(span / self.max_step - 1e-9)))
+        z_prev = self.z
+        for i in range(n):
+            ts = t + span * i / n
+            te = t_next if i == n - 1 else t + span * (i + 1) / n
+            x1 = self._advance(ts, x, te - ts)
+            self._put(te, x1)
+            z1 = self._indicators()
+            if self.nz and self._roots(z_prev, z1).any():
+                lo, hi, x_hi, z_hi = 0.0, te - ts, x1, z1
+                tol = 1e-12 * max(1.0, abs(te))
+                while hi - lo > tol:
+                    mid = 0.5 * (lo + hi)
+                    xm = self._advance(ts, x, mid)
+                    self._put(ts + mid, xm)
+                    zm = self._indicators()
+                    if self._roots(z_prev, zm).any():
+                        hi, x_hi, z_hi = mid, xm, zm
+                    else:
+                        lo = mid
+                self._put(ts + hi, x_hi)
+                self.z = z_hi
+                return True, self._roots(z_prev, z_hi), ts + hi
+            x, z_prev = x1, z1
+        self.z = z_prev
+        return False, np.zeros(self.nz, dtype=np.int32), t_next
+
+    def reset(self, t: float) -> None:
+        self.z = self._indicators()
