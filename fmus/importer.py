@@ -268,9 +268,13 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
                 feed |= {(s.name, sig.name) for s in inputs}
 
     settable = {}
+    # continuous states (model exchange) may be outputs too; their initial values are settable
+    states = {d.derivative.name for d in md.modelVariables if getattr(d, "derivative", None) is not None}
     for v in variables:
-        if v.causality in ("output", "independent", "calculatedParameter"):
+        if v.causality in ("independent", "calculatedParameter"):
             continue  # never set by the importer
+        if v.causality == "output" and not (kind == MODEL_EXCHANGE and v.name in states):
+            continue
         if v.causality in ("parameter", "structuralParameter", "input") or v.initial in ("exact", "approx"):
             if v.variability != "constant" and v.type in (_NUMERIC_2 | _NUMERIC_3 | {"String"}):
                 settable[v.name] = (v.type, int(v.valueReference), _count(v))

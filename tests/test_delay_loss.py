@@ -118,3 +118,21 @@ def test_two_delay_blocks_are_rejected(write_text):
         "  plant:", "  delay2: {type: computing_delay, sample_time: 0.1, delay: 0.02}\n  plant:") + "  - ctrl.u -> delay2.u\n"
     with pytest.raises(DiagramError, match="at most one computing-delay block"):
         simulate(write_text(text))
+
+
+@pytest.mark.parametrize("xi", [0.0123, 0.0371, 0.0999, 0.05])
+def test_delayed_step_into_integrator_is_the_analytic_ramp(run_text, xi):
+    """xi is not a multiple of the 1 ms substep: the switch must still fall exactly at t = 0.2 + xi."""
+    res = run_text(f"""
+        simulation: {{duration: 1.0, max_step: 0.001}}
+        blocks:
+          s: {{type: step, step_time: 0.2, final: 1.0, sample_time: 0.1}}
+          delay: {{type: computing_delay, sample_time: 0.1, delay: {xi}}}
+          integ: {{type: ode, states: [x], inputs: [u], rhs: ["u"], x0: [0.0]}}
+        connections:
+          - s.y -> delay.u
+          - delay.y -> integ.u
+        """)
+    t = res.t
+    expected = np.maximum(t - (0.2 + xi), 0.0)
+    np.testing.assert_allclose(res["integ.x"][:, 0], expected, rtol=0, atol=1e-12)

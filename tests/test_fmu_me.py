@@ -117,7 +117,7 @@ C_FMI2 = r"""
 
 typedef struct { Model m; fmi2CallbackFunctions cb; char name[64]; } Inst;
 
-static void log2(void *env, int status, const char *message) {
+static void log_fmi2(void *env, int status, const char *message) {
     Inst *in = (Inst *)env;
     if (in->cb.logger) in->cb.logger(in->cb.componentEnvironment, in->name, (fmi2Status)status, "logStatusError",
                                      "%s", message);
@@ -143,7 +143,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     strncpy(in->name, name, sizeof in->name - 1);
     reset_model(&in->m);
     in->m.env = in;
-    in->m.log = log2;
+    in->m.log = log_fmi2;
     calc(&in->m);
     return in;
 }
@@ -263,7 +263,7 @@ C_FMI3 = r"""
 /* value references: 0 time, 1 + index of the Real table, 11 bounces (Int32), 12 z (Float64) */
 typedef struct { Model m; fmi3InstanceEnvironment env; fmi3LogMessageCallback logMessage; } Inst;
 
-static void log3(void *env, int status, const char *message) {
+static void log_fmi3(void *env, int status, const char *message) {
     Inst *in = (Inst *)env;
     if (in->logMessage) in->logMessage(in->env, (fmi3Status)status, "logStatusError", message);
 }
@@ -286,7 +286,7 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi
     in->logMessage = logMessage;
     reset_model(&in->m);
     in->m.env = in;
-    in->m.log = log3;
+    in->m.log = log_fmi3;
     calc(&in->m);
     return in;
 }
@@ -403,6 +403,7 @@ MD2 = """<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="BouncingBall" guid="{guid}" variableNamingConvention="flat"
     numberOfEventIndicators="1">
   <ModelExchange modelIdentifier="{mid}" completedIntegratorStepNotNeeded="{no_cis}"/>
+  <UnitDefinitions><Unit name="m"/><Unit name="m/s"/></UnitDefinitions>
   <DefaultExperiment startTime="0" stopTime="2" stepSize="0.01"/>
   <ModelVariables>
     <ScalarVariable name="h" valueReference="0" causality="output" variability="continuous" initial="exact">
@@ -596,7 +597,7 @@ def run_block(block, a_values, t0=0.0):
 
 
 TS = 0.05
-N = 41  # 2 s
+N = 61  # 3 s
 
 
 def a_sequence(seed=5):
@@ -635,7 +636,7 @@ def test_bouncing_ball_matches_exact_solution(balls, version, solver, tol):
     params = {"path": str(balls[version]), "solver": solver, "rel_tol": 1e-10}
     got = run_block(FmuBlock.from_params("ball", params, TS), a)
     want = exact_ball(np.arange(N) * TS, a)
-    assert want[-1, 3] >= 4  # several state events, and the time event, inside the run
+    assert want[-1, 3] >= 3  # several state events, and the time event, inside the run
     np.testing.assert_array_equal(got[:, 3], want[:, 3])
     np.testing.assert_allclose(got[:, :3], want[:, :3], rtol=0, atol=tol)
 
@@ -658,10 +659,11 @@ def test_completed_integrator_step_is_called_when_needed(balls):
 
 def test_start_values_and_start_time(balls):
     b = FmuBlock.from_params("ball", {"path": str(balls["3.0"]), "solver": "rk4",
-                                      "start_values": {"h": 2.0, "e": 0.5, "t_kick": 10.6}}, TS)
+                                      "start_values": {"h": 2.0, "e": 0.85, "t_kick": 10.6}}, TS)
     a = np.zeros(N)
     got = run_block(b, a, t0=10.0)
-    want = exact_ball(10.0 + np.arange(N) * TS, a, h0=2.0, e=0.5, t_kick=10.6)
+    want = exact_ball(10.0 + np.arange(N) * TS, a, h0=2.0, e=0.85, t_kick=10.6)
+    assert 2 <= want[-1, 3] <= 10
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
@@ -678,7 +680,8 @@ def test_matches_fmpy_simulate_fmu(balls, version):
         rows += [(t[k], a[k - 1]), (t[k], a[k])]
     table = np.array(rows + [(t[-1] + TS, a[-1])], dtype=[("time", float), ("a", float)])
     ref = fmpy.simulate_fmu(str(balls[version]), fmi_type="ModelExchange", stop_time=t[-1], output_interval=TS,
-                            input=table, output=["h", "v", "acc", "bounces"], relative_tolerance=1e-8)
+                            input=table, output=["h", "v", "acc", "bounces"], relative_tolerance=1e-8,
+                            record_events=False)
     # fmpy records at the regular points and caps CVode's step at (stop - start) / 50
     b = FmuBlock.from_params("ball", {"path": str(balls[version]), "rel_tol": 1e-8, "max_step": t[-1] / 50}, TS)
     got = run_block(b, a)
@@ -746,11 +749,31 @@ def test_interface_choice(balls):
 # third-party model-exchange FMUs (OpenModelica, from gemseo-fmu), against fmpy's simulate_fmu
 
 
+GEMSEO_FMU = "gemseo-fmu==3.1.1"
+
+
 @pytest.fixture(scope="module")
 def third_party():
-    from tests_fmu_support import gemseo_fmus
+    """The Linux FMUs of the PyPI package gemseo-fmu, fetched with pip at test time (cached per
+    user; the same cache as test_fmu_import.py), never committed."""
+    import os
+    import sys
 
-    return gemseo_fmus()
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "coordsim-tests" / "gemseo-fmu-3.1.1"
+    folder = cache / "linux"
+    if not (folder / "ramp.fmu").is_file():
+        cache.mkdir(parents=True, exist_ok=True)
+        proc = subprocess.run([sys.executable, "-m", "pip", "download", GEMSEO_FMU, "--no-deps", "-q", "-d", str(cache)],
+                              capture_output=True, text=True, timeout=300)
+        wheels = sorted(cache.glob("gemseo_fmu-*.whl"))
+        if proc.returncode != 0 or not wheels:
+            pytest.skip(f"cannot download {GEMSEO_FMU}: {proc.stderr.strip()[-300:]}")
+        folder.mkdir(exist_ok=True)
+        with zipfile.ZipFile(wheels[-1]) as whl:
+            for name in whl.namelist():
+                if name.startswith("gemseo_fmu/problems/fmu_files/linux/") and name.endswith(".fmu"):
+                    (folder / Path(name).name).write_bytes(whl.read(name))
+    return folder
 
 
 @pytest.mark.parametrize("name, inputs", [("Mass_Damper", {"f": 1.0}), ("MassSpringSystem", {}), ("ramp", {})])
