@@ -9,31 +9,12 @@ compile time < 5 s.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
-import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-# Measure the one-off compile time honestly: no compiled library from an earlier run.
-os.environ["COORDSIM_CACHE_DIR"] = tempfile.mkdtemp(prefix="coordsim-bench-")
-
-from coordsim.engine.build import build_system  # noqa: E402
-from coordsim.engine.diagram import load_diagram  # noqa: E402
-from coordsim.engine.simulate import compile_system  # noqa: E402
-
-
-def best_of(fn, repeat):
-    times = []
-    out = None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
+# Importing _common gives a fresh compile cache, so the one-off compile time is honest.
+from _common import ROOT, best_of, compile_diagram, time_engine
 
 
 def numpy_thermal(n: int) -> np.ndarray:
@@ -104,14 +85,10 @@ def numpy_robot(duration: float, Ts: float = 0.01, h: float = 0.001) -> np.ndarr
 
 def bench_w1(repeat: int) -> dict:
     n = 20000
-    d = load_diagram(ROOT / "diagrams" / "ch7_thermal_pi.yaml", {
+    compiled, compile_s = compile_diagram(ROOT / "diagrams" / "ch7_thermal_pi.yaml", {
         "simulation.duration": 8.0 * (n - 1),  # W1: set-point +-10, period 400 samples
         "setpoint.amplitude": 10.0, "setpoint.period": 3200.0})
-    t0 = time.perf_counter()
-    compiled = compile_system(build_system(d))
-    compile_s = time.perf_counter() - t0
-    compiled.run()  # warm-up (first call loads the library)
-    run_s, res = best_of(compiled.run, repeat)
+    run_s, res = time_engine(compiled, repeat)
     np_s, y_np = best_of(lambda: numpy_thermal(n), max(1, repeat // 2))
     err = float(np.max(np.abs(res["boiler.y"][:, 0] - y_np)))
     return {"name": "W1 thermal PI (20,000 samples)", "path": compiled.path, "compile_s": compile_s,
@@ -120,13 +97,9 @@ def bench_w1(repeat: int) -> dict:
 
 
 def bench_w2(repeat: int) -> dict:
-    d = load_diagram(ROOT / "bench" / "w2_robot.yaml")
-    t0 = time.perf_counter()
-    compiled = compile_system(build_system(d))
-    compile_s = time.perf_counter() - t0
-    compiled.run()
-    run_s, res = best_of(compiled.run, repeat)
-    dur = d.sim.duration
+    compiled, compile_s = compile_diagram(ROOT / "bench" / "w2_robot.yaml")
+    run_s, res = time_engine(compiled, repeat)
+    dur = compiled.system.diagram.sim.duration
     np_s, q_np = best_of(lambda: numpy_robot(dur), 1)
     err = float(np.max(np.abs(res["arm.q"] - q_np)))
     return {"name": "W2 computed-torque arm (30 s, RK4 1 ms)", "path": compiled.path, "compile_s": compile_s,

@@ -94,7 +94,12 @@ class CompiledSystem:
                     chunk_logs = logs[:, done:done + count]
                 elif self.path == "native":
                     count = min(m, n - done)
-                    S_new, chunk_logs, states = self.native.run(S, done, count, W[:, done:done + count])
+                    S_new, chunk_logs, _ = self.native.run(S, done, count, W[:, done:done + count],
+                                                           keep_states=False)
+                    states = S_new[:, None]
+                    if not _all_within(S_new, sim.divergence_bound):
+                        # locate the first bad tick: run the chunk again, keeping every state
+                        _, _, states = self.native.run(S, done, count, W[:, done:done + count])
                     logs[:, done:done + count] = chunk_logs
                     S = S_new
                 else:
@@ -158,6 +163,10 @@ class CompiledSystem:
                 block, what = lay.names[row]
                 best = (k0 + j + 1, block, f"state {what}", float(states[row, j]))
         return best
+
+
+def _all_within(values: np.ndarray, bound: float) -> bool:
+    return bool(np.all(np.isfinite(values)) and np.all(np.abs(values) <= bound))
 
 
 def _progress(n: int, progress: bool | None, name: str):
