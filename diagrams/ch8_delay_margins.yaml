@@ -78,6 +78,9 @@ analysis:
     reference: trajectory.y
     below: 0.95
     above: 1.05
+  # Eq. 8.6/8.7, Eq. 8.23 and Table 8.3 of the seed's worked examples; this diagram has no
+  # coordinator block, so there are no per-block counts or execution times (ch8_kbc_delay.yaml has)
+  realtime: {examples: true, blocks: true, timing: true}
 reproduce:
   experiment: "Ch. 8.4 computed-torque loop under computing delay, single arm (seed Table 8.1, Sec. 8.4)"
   cases:

@@ -50,8 +50,42 @@ loop is called stable in simulation when that factor is below 1 (or, when too fe
 lie in the linear range, when the envelope shrank; a diverged run is unstable). Simulation and
 analysis *agree* when the verdicts match the prediction xi < margin.
 
+The real-time section (seed Sec. 8.2.3, 8.4, 8.5; on by default, ``realtime: false`` turns it
+off) gives, each figure computed by the analysis library and labelled what it is:
+
+* Eq. 8.6 and 8.7: the exact ZOH pulse transfer function of G(s) = e^{-1.5 s}/(1 + s) at
+  Ts = 1 s with a computing delay xi = 0.6 and 0.3 s (:func:`~.delay_margins.fractional_delay_c2d`
+  with the delay 1.5 + xi), as gain, zeros and poles beside the seed's printed ones;
+* Eq. 8.23: the KBC's worst-case iteration count of the seed's example, and for every ``kbc``
+  and ``kbc_multi`` block of the diagram that of its own search (as printed, the general form
+  for any K and root, and the block's unrolled bound per sample);
+* Table 8.3: the perceptron operation count of the seed's example, and for every
+  ``nn_predictor``, ``nn_controller`` and ``nnbc`` block (and a ``kbc_multi``'s network) its
+  own (nodes as scalars, vector nodes, the equivalent scalar network);
+* the measured execution time per step (outputs and update) of each of these coordinator
+  blocks on this machine -- in native C (CasADi code generation and the engine's gcc
+  helper, :func:`~.native.build_native`) and on the CasADi VM -- set against the hard
+  deadlines: each loop's exact sampled-data margin and Eq. 8.17 bound, and the block's Ts
+  (a later output is lost).
+
+The seed's printed values of the worked examples are references only, kept in
+:data:`SEED_WORKED_EXAMPLES` with their inputs; ours are computed from the inputs. Options::
+
+    analysis:
+      realtime:                     # or `realtime: false`; absent: everything on
+        examples: true              # the seed's worked examples (Eq. 8.6/8.7, 8.23, Table 8.3)
+        blocks: true                # Eq. 8.23 / Table 8.3 of the diagram's coordinator blocks
+        timing: true                # measure the coordinator blocks' execution time
+        jit: auto                   # auto: native C when a C compiler exists, and the VM;
+                                    # on: native C required; off: CasADi VM only
+        repeat: 200                 # timed calls per figure
+        batch: 50                   # steps per call of the batched figures
+        operating_point: 0.0        # inputs of the timed blocks: the diagram's signals at this
+                                    # time [s] (a short simulation); null: all inputs 0
+
 Outputs in the report folder: ``report.md``, ``report.html``, ``poles.png``,
-``cost_vs_delay.png``, ``cost_sweep.csv``, ``cross_check.csv`` and ``losses.csv``.
+``cost_vs_delay.png``, ``cost_sweep.csv``, ``cross_check.csv``, ``losses.csv`` and
+``execution_time.csv``.
 """
 from __future__ import annotations
 
@@ -60,7 +94,7 @@ import html
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -68,11 +102,12 @@ import numpy as np
 from .errors import DiagramError, Problem, SourceLocation
 
 LOOP_KEYS = ("name", "block", "kp", "kd", "Ts", "set", "alpha", "seed_bound", "observations", "doc")
-SECTION_KEYS = ("loops", "delay", "cost", "losses", "cross_check", "doc")
+SECTION_KEYS = ("loops", "delay", "cost", "losses", "cross_check", "realtime", "doc")
 DELAY_KEYS = ("fraction", "samples")
 COST_KEYS = ("metric", "delays", "variants", "seeds")
 LOSS_KEYS = ("metric", "loop", "variants", "cases", "seeds")
 CHECK_KEYS = ("set", "signal", "reference", "below", "above", "window")
+REALTIME_KEYS = ("examples", "blocks", "timing", "jit", "repeat", "batch", "operating_point", "doc")
 
 
 # --------------------------------------------------------------------------- the section
@@ -178,6 +213,7 @@ class AnalysisSpec:
     cost: dict | None = None
     losses: dict | None = None
     cross_check: dict | None = None
+    realtime: dict | None = None       # None: the section is off
 
 
 def read_analysis(path: str | Path) -> AnalysisSpec:
@@ -360,10 +396,50 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
             check = {"set": ck.overrides(xnode, "set", "analysis 'cross_check'", top),
                      "signal": str(xnode.get("signal", "")), "reference": str(xnode.get("reference", "")),
                      "below": below, "above": above, "window": window}
+    realtime = _read_realtime(sec, ck, top)
     if (cost or check) and not loops:
         ck.problems.append(Problem(top, "analysis 'cost' and 'cross_check' need at least one loop"))
     ck.fail()
-    return AnalysisSpec(path, loops, delay, cost, losses, check)
+    return AnalysisSpec(path, loops, delay, cost, losses, check, realtime)
+
+
+def _read_realtime(sec, ck: _Checker, top) -> dict | None:
+    """The ``realtime`` option: None when off, else the settings (defaults filled in)."""
+    out = {"examples": True, "blocks": True, "timing": True, "jit": None, "repeat": 200, "batch": 50,
+           "operating_point": 0.0}
+    if "realtime" not in sec:
+        return out
+    node = sec["realtime"]
+    where = "analysis 'realtime'"
+    if isinstance(node, bool):
+        return out if node else None
+    node = ck.mapping(node, REALTIME_KEYS, where, top)
+    for k in ("examples", "blocks", "timing"):
+        if k in node:
+            if not isinstance(node[k], bool):
+                ck.problems.append(Problem(_loc(node, top), f"{where}: '{k}' must be true or false, got {node[k]!r}"))
+            else:
+                out[k] = node[k]
+    if "jit" in node:
+        if node["jit"] not in ("auto", "on", "off"):
+            ck.problems.append(Problem(_loc(node, top), f"{where}: 'jit' must be auto, on or off, got {node['jit']!r}"))
+        else:
+            out["jit"] = str(node["jit"])
+    if "operating_point" in node:
+        v = node["operating_point"]
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
+            ck.problems.append(Problem(_loc(node, top), f"{where}: 'operating_point' must be a time >= 0 [s] or "
+                                                        f"null, got {v!r}"))
+        else:
+            out["operating_point"] = None if v is None else float(v)
+    for k in ("repeat", "batch"):
+        if k in node:
+            v = node[k]
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                ck.problems.append(Problem(_loc(node, top), f"{where}: '{k}' must be an integer >= 1, got {v!r}"))
+            else:
+                out[k] = int(v)
+    return out
 
 
 def _check_delays(spec, ck: _Checker, loc):
@@ -635,6 +711,7 @@ class Report:
     cost: list                    # rows of the cost sweep (loop, variant, delay, J, status)
     losses: list                  # rows of the loss table
     seconds: float = 0.0
+    realtime: dict = field(default_factory=dict)   # the real-time section's figures (empty when off)
 
     @property
     def agree(self) -> bool | None:
@@ -678,6 +755,11 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
               "versus xi; the loop is stable below 1.")
         doc.img("poles.png", "Poles versus computing delay xi (colour: xi)")
 
+    realtime = {}
+    if spec.realtime is not None:
+        say("real-time requirements")
+        realtime = _realtime_section(doc, spec, margins, folder, files, jit, say)
+
     ex = executor
     own = False
     needs_sim = spec.cost or spec.losses or spec.cross_check
@@ -703,7 +785,7 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
     files["html"] = folder / "report.html"
     files["markdown"].write_text(doc.markdown())
     files["html"].write_text(doc.html())
-    return Report(path, folder, files, margins, checks, cost_rows, loss_rows, seconds)
+    return Report(path, folder, files, margins, checks, cost_rows, loss_rows, seconds, realtime)
 
 
 def _margins_section(doc: _Doc, spec: AnalysisSpec, margins: dict) -> None:
@@ -1057,3 +1139,564 @@ def _write_rows(path: Path, rows: list[dict]) -> None:
         w.writerow(cols)
         for r in rows:
             w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
+
+
+# --------------------------------------------------------------------------- real time (Sec. 8.2.3, 8.4, 8.5)
+
+
+#: The seed's worked examples of Ch. 8: the inputs it states and the figures it prints.
+#: The printed figures are references shown beside ours (never used to compute anything);
+#: ours are computed from the inputs by the analysis library.
+SEED_WORKED_EXAMPLES = {
+    "fractional_delay": {
+        "source": "Sec. 8.2.3, Eq. 8.6 and 8.7",
+        "plant": "G(s) = e^{-1.5 s}/(1 + s)",
+        "num": (1.0,), "den": (1.0, 1.0), "system_delay": 1.5, "Ts": 1.0,
+        "cases": (
+            {"equation": "Eq. 8.6", "xi": 0.6,
+             "printed": {"gain": 0.5934, "zeros": (-0.0652,), "poles": (0.0, 0.0, 0.0, 0.3679)}},
+            {"equation": "Eq. 8.7", "xi": 0.3,
+             "printed": {"gain": 0.1813, "zeros": (-2.4872,), "poles": (0.0, 0.0, 0.3679)}},
+        ),
+    },
+    "kbc_iterations": {
+        "source": "Sec. 8.4, Eq. 8.23", "a0": -5.0, "b0": 5.0, "c0": 0.0, "K": 0.5, "delta": 0.001,
+        "printed": 13,
+    },
+    "perceptron": {
+        "source": "Sec. 8.5, Table 8.3", "N": 4, "N1": 15, "N2": 1, "vector_dim": 4,
+        "printed": (451, 272, 16, 16),
+    },
+}
+
+KBC_TYPES = ("kbc", "kbc_multi")
+NN_TYPES = ("nn_predictor", "nn_controller", "nnbc")
+COORDINATOR_TYPES = KBC_TYPES + NN_TYPES
+
+
+def pulse_transfer_function(model) -> dict:
+    """Gain, zeros and poles of the SISO pulse transfer function of a
+    :class:`~.delay_margins.FractionalDelayModel` (or a discrete StateSpace): G(z) =
+    gain prod(z - zeros) / prod(z - poles), poles the eigenvalues of the augmented model,
+    zeros the roots of its numerator. Values within 1e-9 of 0 are set to 0."""
+    import scipy.signal as ssig
+
+    sysd = getattr(model, "system", model)
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sysd.A, sysd.B, sysd.C, sysd.D))
+    num, den = ssig.ss2tf(A, B, C, D)
+    num = np.atleast_1d(np.asarray(num, float)[0])
+    scale = np.max(np.abs(num)) if num.size else 0.0
+    nz = np.flatnonzero(np.abs(num) > 1e-12 * scale) if scale > 0 else np.zeros(0, int)
+    num = num[nz[0]:] if nz.size else np.zeros(1)
+
+    def clean(v):
+        v = np.asarray(v, complex)
+        v = np.where(np.abs(v.imag) < 1e-9 * np.maximum(1.0, np.abs(v)), v.real, v)
+        v = np.where(np.abs(v) < 1e-9, 0.0, v)
+        return sorted(v.tolist(), key=lambda c: (abs(c), complex(c).real))
+
+    poles = clean(np.linalg.eigvals(A)) if A.size else []
+    zeros = clean(np.roots(num)) if num.size > 1 else []
+    return {"gain": float(num[0] / den[0]), "zeros": zeros, "poles": poles}
+
+
+def _root_factor(r, digits: int) -> str:
+    r = complex(r)
+    if r == 0:
+        return "z"
+    if r.imag == 0:
+        return f"(z {'-' if r.real > 0 else '+'} {abs(r.real):.{digits}f})"
+    return f"(z - ({r.real:.{digits}f}{r.imag:+.{digits}f}j))"
+
+
+def zpk_text(gain: float, zeros, poles, digits: int = 4) -> str:
+    """``gain (z - z1)... / (z^m (z - p1)...)``, roots at the origin written as powers of z."""
+    def side(roots):
+        n0 = sum(1 for r in roots if complex(r) == 0)
+        parts = ([f"z^{n0}" if n0 > 1 else "z"] if n0 else []) + [_root_factor(r, digits) for r in roots
+                                                                   if complex(r) != 0]
+        return " ".join(parts) if parts else "1"
+    return f"{gain:.{digits}f} {side(zeros)} / ({side(poles)})"
+
+
+def _roots_text(roots, digits: int = 4) -> str:
+    if not roots:
+        return "none"
+    out = []
+    for r in roots:
+        r = complex(r)
+        out.append(f"{r.real:.{digits}f}" if r.imag == 0 else f"{r.real:.{digits}f}{r.imag:+.{digits}f}j")
+    return ", ".join("0" if s.strip("-0.") == "" else s for s in out)
+
+
+def fractional_delay_examples() -> list[dict]:
+    """The seed's Eq. 8.6/8.7 example computed with :func:`~.delay_margins.fractional_delay_c2d`:
+    one dict per case with the inputs, the split of the total delay into m Ts + tau, ours
+    (gain, zeros, poles) and the printed reference."""
+    import control
+
+    from .delay_margins import fractional_delay_c2d
+
+    ex = SEED_WORKED_EXAMPLES["fractional_delay"]
+    plant = control.tf(list(ex["num"]), list(ex["den"]))
+    out = []
+    for case in ex["cases"]:
+        total = ex["system_delay"] + case["xi"]
+        model = fractional_delay_c2d(plant, ex["Ts"], delay=total)
+        ours = pulse_transfer_function(model)
+        out.append({"equation": case["equation"], "xi": case["xi"], "delay": total, "Ts": ex["Ts"],
+                    "whole": model.whole, "frac": model.frac, "ours": ours, "printed": case["printed"],
+                    "match": _matches(ours, case["printed"], 4)})
+    return out
+
+
+def _matches(ours: dict, printed: dict, digits: int) -> bool:
+    """Ours rounded to ``digits`` decimals equal the printed values (the seed prints 4)."""
+    def rnd(vals):
+        return sorted(round(complex(v).real, digits) + 0.0 for v in vals)
+    return (round(ours["gain"], digits) == round(printed["gain"], digits)
+            and rnd(ours["zeros"]) == rnd(printed["zeros"]) and rnd(ours["poles"]) == rnd(printed["poles"]))
+
+
+@dataclass(frozen=True)
+class KbcIterations:
+    """Eq. 8.23 figures of one KBC block (see :func:`kbc_block_iterations`)."""
+
+    block: str
+    type: str
+    searches: tuple          # (label, a0, b0, c0, K, delta, seed form or None, general form, note)
+    unrolled_per_search: int
+    per_sample: int
+    max_iter: int
+
+
+def kbc_block_iterations(block) -> KbcIterations:
+    """Worst-case search iterations of a ``kbc`` or ``kbc_multi`` block from its parameters:
+    Eq. 8.23 as printed (K = 0.5 only) and the general form of
+    :func:`~.analysis.kbc_worst_case_iterations` for each distinct search, and the block's own
+    unrolled worst case per sample (its symbolic search runs exactly that many iterations)."""
+    from .analysis import kbc_worst_case_iterations
+
+    p = block.p
+    K, delta = float(p["K"]), float(p["delta"])
+
+    def figures(label, a0, b0, c0, note=""):
+        seed = kbc_worst_case_iterations(a0, b0, delta, 0.5, form="seed") if K == 0.5 else None
+        if seed is not None and abs(c0 - 0.5 * (a0 + b0)) > 1e-12 * (b0 - a0):
+            note = (note + "; " if note else "") + "root off the middle: Eq. 8.23 assumes c0 = (a0 + b0)/2"
+        if K != 0.5:
+            note = (note + "; " if note else "") + "Eq. 8.23 holds for K = 0.5 only"
+        gen = kbc_worst_case_iterations(a0, b0, delta, K, c0=c0, form="general")
+        return (label, a0, b0, c0, K, delta, seed, gen, note)
+
+    if block.TYPE == "kbc":
+        note = ""
+        if getattr(block, "max_exp", 0):
+            note = f"plus {block.max_exp} bound expansion(s) in the block's bound"
+        if p.get("k_adapt", 0.0):
+            note = (note + "; " if note else "") + "K adaptation: the block bounds every K it may reach"
+        searches = (figures("each channel", float(p["a0"]), float(p["b0"]), float(p["c0"]), note),)
+        n_unroll = int(block.n_unroll)
+        per_sample = n_unroll * int(p["size"])
+    else:
+        a0s, b0s = list(map(float, block.a0)), list(map(float, block.b0))
+        names = ("c1x", "c1y", "c2x", "c2y")
+        seen, searches = {}, []
+        for e in block.order:
+            key = (a0s[e], b0s[e])
+            seen.setdefault(key, []).append(names[e])
+        for (a0, b0), els in seen.items():
+            searches.append(figures(f"{', '.join(els)}: first round (root 0)", a0, b0, 0.0))
+            if p["max_rounds"] > 1:
+                searches.append(figures(f"{', '.join(els)}: later rounds (root anywhere)", a0, b0, a0,
+                                        "worst root at a bound"))
+        n_unroll = int(block.iteration_bound)
+        per_sample = int(block.iteration_bound_total)
+    return KbcIterations(block.name, block.TYPE, tuple(searches), n_unroll, per_sample, int(p["max_iter"]))
+
+
+@dataclass(frozen=True)
+class NetworkCount:
+    """Table 8.3 figures of one neural network in a block (see :func:`nn_block_counts`)."""
+
+    block: str
+    type: str
+    nodes: tuple             # (N, N1, N2) nodes
+    sizes: tuple             # (input node sizes, hidden node size, output node size)
+    coupling: str
+    counts: tuple            # (label, what it is, OperationCount)
+
+
+def _network_structure(block):
+    """(label, N, N1, N2, in_sizes, hidden size, out size, coupling) of a block's network."""
+    t = block.TYPE
+    if t == "nn_predictor":
+        n = block.net
+        return (block.name, len(n.in_sizes), n.n_hidden, n.n_out, tuple(n.in_sizes), n.hidden_size, n.out_size,
+                n.coupling)
+    if t == "nn_controller":
+        n = block.net
+        return (block.name, n.n_in, n.n_hidden, n.n_out, (1,) * n.n_in, 1, 1, "full")
+    if t == "nnbc":
+        p = block.p
+        return (block.name, 4, int(p["hidden"]), 1, (4, 4, 4, 4), int(p["hidden_size"]), 4, "full")
+    if t == "kbc_multi" and getattr(block, "nnp", None) is not None:
+        n = block.nnp.net
+        return (f"{block.name} (its force predictor)", len(n.in_sizes), n.n_hidden, n.n_out, tuple(n.in_sizes),
+                n.hidden_size, n.out_size, n.coupling)
+    return None
+
+
+def nn_block_counts(block) -> NetworkCount | None:
+    """Table 8.3 for the network of an NN block (or a kbc_multi's predictor network), None if
+    it has none: nodes counted as scalar nodes (the table as printed); vector nodes of a common
+    dimension d with uncoupled weights (d times that; exact for diagonal coupling, the seed's
+    lower bound "at least d times" for full coupling); and the equivalent scalar network of a
+    fully coupled vector-node network (exact for the table's algorithm)."""
+    from .analysis import perceptron_operation_count
+
+    st = _network_structure(block)
+    if st is None:
+        return None
+    label, N, N1, N2, ins, m, q, coupling = st
+    sizes = set(ins) | {m, q}
+    scalar = sizes == {1}
+    counts = [("nodes as scalar nodes (Table 8.3 as printed)",
+               "exact" if scalar else "approximation: ignores the node sizes",
+               perceptron_operation_count(N, N1, N2))]
+    if not scalar and len(sizes) == 1:
+        d = sizes.pop()
+        counts.append((f"vector nodes of dimension {d}, uncoupled weights",
+                       "exact (diagonal coupling)" if coupling == "diagonal" else
+                       "lower bound for full coupling (Sec. 8.5: 'at least d times')",
+                       perceptron_operation_count(N, N1, N2, vector_dim=d)))
+    if not scalar and coupling == "full":
+        counts.append((f"equivalent scalar network {sum(ins)}-{N1 * m}-{N2 * q} (full weight matrices)",
+                       "exact count of the table's algorithm for this network",
+                       perceptron_operation_count(sum(ins), N1 * m, N2 * q)))
+    return NetworkCount(label, block.TYPE, (N, N1, N2), (ins, m, q), coupling, tuple(counts))
+
+
+@dataclass(frozen=True)
+class BlockTiming:
+    """One measured execution-time figure of a coordinator block (see :func:`time_block`)."""
+
+    block: str
+    type: str
+    path: str                # "native C" or "CasADi VM"
+    how: str                 # what one sample is
+    time: object             # analysis.ExecutionTime, seconds per step
+    instructions: int
+    build_seconds: float
+    note: str = ""
+
+
+def block_step_function(block):
+    """One sample of a discrete symbolic block as a CasADi Function
+    ``step(z, k, w, u) -> (z_next, y)``: outputs then update at t = k Ts (the engine's order);
+    ``u`` all input ports stacked, ``y`` all output ports stacked."""
+    import casadi as ca
+
+    from .block import Context
+
+    Ts = block.sample_time
+    k = ca.SX.sym("k")
+    z = ca.SX.sym("z", block.n_dstate)
+    w = ca.SX.sym("w", block.n_noise)
+    u = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
+    ctx = Context(k * Ts, k, ca.SX(0, 1), z, u, w, Ts)
+    outs = block.outputs(ctx)
+    ys = [ca.SX(outs[p.name]) for p in block.output_ports()]
+    y = ca.vertcat(*ys) if ys else ca.SX(0, 1)
+    zn = ca.SX(block.update(ctx)) if block.n_dstate else ca.SX(0, 1)
+    U = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
+    return ca.Function(f"{block.name.replace('/', '_')}_step", [z, k, w, U], [zn, y], ["z", "k", "w", "u"],
+                       ["z_next", "y"])
+
+
+def time_block(block, *, jit: str = "auto", repeat: int = 200, batch: int = 50,
+               inputs: np.ndarray | None = None) -> list[BlockTiming]:
+    """Measure the time per sample (outputs and update) of a discrete symbolic block with
+    :func:`~.analysis.measure_execution_time`. Inputs are held at ``inputs`` (all ports
+    stacked; default 0), the state starts at ``initial_dstate()`` and evolves by the block's
+    update, noise is 0; the symbolic
+    equations evaluate every branch (a KBC search always runs its unrolled worst case), so the
+    time does not depend on the data. Figures: native C (``jit`` auto/on, when a C compiler
+    exists: CasADi's C code compiled by :func:`~.native.build_native`, ``batch`` steps per call
+    in its C loop, and one step per call including the ctypes call) and the CasADi VM
+    (``batch`` steps per call through ``mapaccum``, and one step per Function call)."""
+    import casadi as ca
+
+    from .analysis import ExecutionTime, measure_execution_time
+    from .native import build_native, compiler
+
+    if block.sample_time is None or block.n_cstate or not block.SYMBOLIC:
+        raise ValueError(f"block '{block.name}' is not a discrete symbolic block")
+    t0 = time.perf_counter()
+    f = block_step_function(block)
+    t_sym = time.perf_counter() - t0
+    nw, nu = f.size1_in(2), f.size1_in(3)
+    z0 = np.asarray(block.initial_dstate(), dtype=float).reshape(-1)
+    U = np.zeros(nu) if inputs is None else np.asarray(inputs, dtype=float).reshape(-1)
+    if U.size != nu:
+        raise ValueError(f"block '{block.name}' has {nu} input elements, got {U.size} input values")
+    n_ins = f.n_instructions()
+    out = []
+    per = lambda et, n, name: ExecutionTime(name, np.asarray(et.samples) / n)
+    if jit != "off" and compiler() is not None:
+        t1 = time.perf_counter()
+        nat = build_native(f)
+        t_cc = time.perf_counter() - t1
+        W = np.zeros((nw, batch))
+        run_b = lambda: nat.run(z0, 0, batch, W, False, U)
+        run_1 = lambda: nat.run(z0, 0, 1, W, False, U)
+        _, logs, _ = run_b()
+        note = "" if np.all(np.isfinite(logs)) else "outputs not finite at the test point"
+        et = measure_execution_time(run_b, repeat=repeat, name=block.name)
+        out.append(BlockTiming(block.name, block.TYPE, "native C",
+                               f"mean per step of {batch} steps in one C call", per(et, batch, block.name),
+                               n_ins, t_sym + t_cc, note))
+        et = measure_execution_time(run_1, repeat=repeat, name=block.name)
+        out.append(BlockTiming(block.name, block.TYPE, "native C",
+                               "one step per call, with the Python-to-C call", et, n_ins, t_sym + t_cc, note))
+    elif jit == "on":
+        raise RuntimeError("realtime 'jit: on' but no C compiler (gcc/cc) was found")
+    t1 = time.perf_counter()
+    F = f.mapaccum(f"{f.name()}_acc", batch)
+    t_map = time.perf_counter() - t1
+    Zc = ca.DM(z0)
+    Kb = ca.DM(np.arange(batch, dtype=float)).T
+    Wb = ca.DM.zeros(nw, batch)
+    Ub = ca.DM(np.tile(U.reshape(-1, 1), (1, batch)))
+    zeros_w, Udm, k0 = ca.DM.zeros(nw, 1), ca.DM(U), ca.DM(0.0)
+    ys = np.asarray(F(Zc, Kb, Wb, Ub)[1], dtype=float)
+    note = "" if np.all(np.isfinite(ys)) else "outputs not finite at the test point"
+    et = measure_execution_time(lambda: F(Zc, Kb, Wb, Ub), repeat=repeat, name=block.name)
+    out.append(BlockTiming(block.name, block.TYPE, "CasADi VM", f"mean per step of {batch} steps in one call",
+                           per(et, batch, block.name), n_ins, t_sym + t_map, note))
+    et = measure_execution_time(lambda: f(Zc, k0, zeros_w, Udm), repeat=repeat, name=block.name)
+    out.append(BlockTiming(block.name, block.TYPE, "CasADi VM", "one step per Function call, with the Python call",
+                           et, n_ins, t_sym, note))
+    return out
+
+
+def hard_deadlines(spec: AnalysisSpec, margins: Mapping) -> list[tuple[str, str, float]]:
+    """(figure, what it is, value [s]) of every loop: the exact sampled-data margin and the
+    Eq. 8.17 first-order bound (the hard deadline of Eq. 8.1 for stability)."""
+    out = []
+    for lp in spec.loops:
+        s, f = margins[lp.name]["sampled"], margins[lp.name]["first_order"]
+        out.append((f"{lp.name}: exact sampled-data margin", s.kind, s.value))
+        out.append((f"{lp.name}: Eq. 8.17 first-order bound", f.kind, f.value))
+    return out
+
+
+def _realtime_section(doc, spec, margins, folder, files, jit_default, say) -> dict:
+    from .analysis import kbc_worst_case_iterations, perceptron_operation_count
+    from .build import build_system
+    from .diagram import load_diagram
+
+    R = spec.realtime
+    result: dict = {"examples": {}, "kbc": [], "nn": [], "timing": [], "deadlines": [], "errors": []}
+    doc.h("Real-time requirements (Sec. 8.2.3, 8.4, 8.5)")
+    if R["examples"]:
+        doc.h("Eq. 8.6 and 8.7: ZOH discretisation with a fractional delay", 3)
+        fx = SEED_WORKED_EXAMPLES["fractional_delay"]
+        cases = fractional_delay_examples()
+        result["examples"]["fractional_delay"] = cases
+        doc.p(f"{fx['plant']} at Ts = {fx['Ts']:g} s with a computing delay xi: the plant's input is delayed "
+              f"by {fx['system_delay']:g} + xi = m Ts + tau, discretised exactly with a zero-order hold "
+              f"(fractional_delay_c2d: matrix exponentials, exact, sampled-data). Gain, zeros and poles of the "
+              f"pulse transfer function G(z), ours (computed) beside the seed's printed ones "
+              f"({fx['source']}; references, not computed).")
+        rows = []
+        for c in cases:
+            o, pr = c["ours"], c["printed"]
+            rows.append([c["equation"], f"{c['xi']:g}", f"{c['delay']:g} = {c['whole']} Ts + {c['frac']:.4g}",
+                         f"{o['gain']:.4f}", f"{pr['gain']:.4f}", _roots_text(o["zeros"]), _roots_text(pr["zeros"]),
+                         _roots_text(o["poles"]), _roots_text(pr["poles"]), "yes" if c["match"] else "NO"])
+        doc.table(["equation", "xi [s]", "delay [s]", "gain (ours)", "gain (seed)", "zeros (ours)", "zeros (seed)",
+                   "poles (ours)", "poles (seed)", "equal to 4 digits"], rows)
+        doc.p(" ".join(f"{c['equation']}: G(z) = {zpk_text(c['ours']['gain'], c['ours']['zeros'], c['ours']['poles'])} "
+                       f"(seed: {zpk_text(c['printed']['gain'], c['printed']['zeros'], c['printed']['poles'])})."
+                       for c in cases))
+        kx = SEED_WORKED_EXAMPLES["kbc_iterations"]
+        n_seed = kbc_worst_case_iterations(kx["a0"], kx["b0"], kx["delta"], kx["K"], form="seed")
+        n_gen = kbc_worst_case_iterations(kx["a0"], kx["b0"], kx["delta"], kx["K"], c0=kx["c0"], form="general")
+        result["examples"]["kbc_iterations"] = {"seed_form": n_seed, "general": n_gen, "printed": kx["printed"]}
+        doc.h("Eq. 8.23: worst-case KBC iterations", 3)
+        doc.table(["a0", "b0", "c0", "K", "delta", "Eq. 8.23 as printed (ours)", "general form (ours)",
+                   f"seed ({kx['source']}; reference)"],
+                  [[f"{kx['a0']:g}", f"{kx['b0']:g}", f"{kx['c0']:g}", f"{kx['K']:g}", f"{kx['delta']:g}",
+                    str(n_seed), str(n_gen), str(kx["printed"])]])
+        px = SEED_WORKED_EXAMPLES["perceptron"]
+        oc = perceptron_operation_count(px["N"], px["N1"], px["N2"])
+        ocv = perceptron_operation_count(px["N"], px["N1"], px["N2"], vector_dim=px["vector_dim"])
+        result["examples"]["perceptron"] = {"count": oc, "vector": ocv, "printed": px["printed"]}
+        doc.h("Table 8.3: operations of a three-layer perceptron per step", 3)
+        doc.p(f"Forward pass and one back-propagation update, N = {px['N']} INPUT, N1 = {px['N1']} HIDDEN and "
+              f"N2 = {px['N2']} OUTPUT scalar nodes (a formula, exact count of the table's algorithm). The seed's "
+              f"printed totals ({px['source']}) are references.")
+        rows = [[name, *map(str, r)] for name, r in oc.rows.items()]
+        rows.append(["total (ours)", str(oc.multiplications), str(oc.additions), str(oc.divisions),
+                     str(oc.exponentials)])
+        rows.append(["total (seed; reference)", *map(str, px["printed"])])
+        rows.append([f"vector nodes of dimension {px['vector_dim']} (Sec. 8.5: 'at least four times'; ours)",
+                     str(ocv.multiplications), str(ocv.additions), str(ocv.divisions), str(ocv.exponentials)])
+        doc.table(["computation", "multiplications (M)", "additions (A)", "divisions (D)", "exponentials (E)"], rows)
+
+    system = None
+    if R["blocks"] or R["timing"]:
+        try:
+            system = build_system(load_diagram(spec.path))
+        except DiagramError as exc:
+            result["errors"].append(str(exc))
+    coords = [b for b in (system.blocks.values() if system else []) if b.TYPE in COORDINATOR_TYPES]
+    if system is not None and not coords:
+        doc.p(f"The diagram has no coordinator block (types {', '.join(COORDINATOR_TYPES)}): no per-block "
+              f"iteration or operation counts and no execution times to measure.")
+    if R["blocks"] and coords:
+        kbcs = [kbc_block_iterations(b) for b in coords if b.TYPE in KBC_TYPES]
+        result["kbc"] = kbcs
+        if kbcs:
+            doc.h("Eq. 8.23 for the diagram's KBC blocks", 3)
+            doc.p("Worst-case iterations of one search from the block's parameters: Eq. 8.23 as printed "
+                  "(K = 0.5), the general form (any K and root c0: slowest path of the decision tree) and the "
+                  "block's unrolled worst case, which its symbolic search always runs (min(max_iter, bound), "
+                  "with bound expansions and K adaptation), per search and per sample (all channels, elements "
+                  "and rounds).")
+            rows = []
+            for r in kbcs:
+                for (label, a0, b0, c0, K, delta, seed, gen, note) in r.searches:
+                    rows.append([r.block, r.type, label, f"[{a0:g}, {b0:g}], c0 = {c0:g}", f"{K:g}", f"{delta:g}",
+                                 "—" if seed is None else str(seed), str(gen), str(r.max_iter),
+                                 str(r.unrolled_per_search), str(r.per_sample), note])
+            doc.table(["block", "type", "search", "interval, root", "K", "delta", "Eq. 8.23 as printed",
+                       "general form", "max_iter", "block: per search", "block: per sample", "note"], rows)
+        nns = [c for c in (nn_block_counts(b) for b in coords) if c is not None]
+        result["nn"] = nns
+        if nns:
+            doc.h("Table 8.3 for the diagram's neural networks", 3)
+            rows = []
+            for c in nns:
+                ins, m, q = c.sizes
+                shape = (f"{c.nodes[0]}-{c.nodes[1]}-{c.nodes[2]} nodes (sizes: inputs "
+                         f"{_sizes_text(ins)}, hidden {m}, outputs {q}; {c.coupling} coupling)")
+                for label, what, oc in c.counts:
+                    rows.append([c.block, c.type, shape, label, what, str(oc.multiplications), str(oc.additions),
+                                 str(oc.divisions), str(oc.exponentials)])
+            doc.table(["network", "type", "structure", "count", "what it is", "M", "A", "D", "E"], rows)
+
+    if R["timing"] and coords:
+        jit = R["jit"] or jit_default
+        deadlines = hard_deadlines(spec, margins)
+        result["deadlines"] = deadlines
+        timings = []
+        op_inputs, op_text = {}, "all inputs 0"
+        if R["operating_point"] is not None:
+            say("operating point of the coordinator blocks")
+            try:
+                op_inputs, op_text = operating_inputs(spec.path, system, coords, R["operating_point"])
+            except Exception as exc:  # noqa: BLE001 - keep the zero inputs, and say why
+                result["errors"].append(f"operating point: {exc}; inputs held at 0")
+        result["operating_point"] = op_text
+        for b in coords:
+            say(f"execution time of {b.name}")
+            try:
+                timings += time_block(b, jit=jit, repeat=R["repeat"], batch=R["batch"], inputs=op_inputs.get(b.name))
+            except Exception as exc:  # noqa: BLE001 - report it, go on with the other blocks
+                result["errors"].append(f"{b.name}: {exc}")
+        result["timing"] = timings
+        _timing_tables(doc, timings, deadlines, system, R, result["errors"], op_text)
+        _write_rows(folder / "execution_time.csv",
+                    [{"block": t.block, "type": t.type, "path": t.path, "how": t.how, "median_s": t.time.median,
+                      "worst_s": t.time.worst, "q99_s": t.time.quantile(0.99), "repeat": len(t.time.samples),
+                      "instructions": t.instructions, "build_s": t.build_seconds, "note": t.note} for t in timings])
+        files["timing_csv"] = folder / "execution_time.csv"
+    elif result["errors"]:
+        doc.p("Not analysed: " + "; ".join(result["errors"]))
+    return result
+
+
+def _sizes_text(ins) -> str:
+    ins = tuple(ins)
+    if len(set(ins)) == 1:
+        return f"{len(ins)} x {ins[0]}"
+    return ", ".join(map(str, ins))
+
+
+def _us(x: float) -> str:
+    return f"{x * 1e6:.3g} us"
+
+
+def operating_inputs(path: str, system, blocks, t_op: float) -> tuple[dict, str]:
+    """The input values of ``blocks`` at time ``t_op`` [s] from a short simulation of the
+    diagram (CasADi VM, its metrics dropped): {block name: all input ports stacked}, and a
+    description of the point."""
+    from dataclasses import replace
+
+    from .diagram import SignalRef, load_diagram
+    from .simulate import simulate
+
+    srcs = {}
+    for b in blocks:
+        for p in b.input_ports():
+            srcs[(b.name, p.name)] = system.source[(b.name, p.name)]
+    Ts = min(b.sample_time for b in blocks)
+    duration = t_op if t_op > 0 else Ts
+    d = load_diagram(path, {"simulation.duration": duration, "simulation.jit": "off"})
+    refs = tuple(SignalRef(blk, port) for blk, port in dict.fromkeys(srcs.values()))
+    res = simulate(replace(d, log=refs, metrics=()))
+    i = int(np.argmin(np.abs(np.asarray(res.t) - t_op)))
+    out = {}
+    for b in blocks:
+        vals = [np.asarray(res[f"{blk}.{port}"][i], dtype=float).reshape(-1)
+                for blk, port in (srcs[(b.name, p.name)] for p in b.input_ports())]
+        out[b.name] = np.concatenate(vals) if vals else np.zeros(0)
+    return out, f"inputs: the diagram's own signals at t = {float(res.t[i]):g} s (a short simulation)"
+
+
+def _timing_tables(doc, timings, deadlines, system, R, errors, op_text="all inputs 0") -> None:
+    doc.h("Measured execution time of the coordinator blocks", 3)
+    import platform
+    doc.p(f"Time per sample of each coordinator block (its outputs and its state update) on this machine "
+          f"({platform.machine()}, {platform.python_implementation()} {platform.python_version()}), {R['repeat']} "
+          f"timed calls per figure. Test point: {op_text}; the block's initial state, evolved by its update; "
+          f"noise 0. These are measurements, not bounds: other processes share the machine, so the worst "
+          f"figures include their interference. The symbolic equations evaluate every branch, so a KBC always "
+          f"runs its unrolled worst-case search and the time hardly depends on the data. Native C: the block's "
+          f"step function generated as C by CasADi and compiled with gcc by the engine's JIT helper, as the "
+          f"simulations run (build time: code generation and compilation, near 0 when a cached library is "
+          f"reused); CasADi VM: the same function interpreted by CasADi's virtual machine. Batched figures: the "
+          f"time of one call running {R['batch']} steps, divided by {R['batch']}; one-step figures include the "
+          f"call from Python.")
+    rows = [[t.block, t.type, t.path, t.how, _us(t.time.median), _us(t.time.quantile(0.99)), _us(t.time.worst),
+             str(t.instructions), f"{t.build_seconds:.2g} s", t.note] for t in timings]
+    doc.table(["block", "type", "implementation", "what one sample is", "median", "99 %", "worst", "instructions",
+               "build time", "note"], rows)
+    if errors:
+        doc.p("Not measured: " + "; ".join(errors))
+    # the figure set against the deadlines: the batched native time if any, else the batched VM time
+    best = {}
+    for t in timings:
+        if "mean per step" in t.how and (t.block not in best or t.path == "native C"):
+            best[t.block] = t
+    rows = []
+    for name, t in best.items():
+        Ts = system.blocks[name].sample_time
+        dls = list(deadlines) + [(f"sample time Ts of {name}", "an output later than Ts is lost (Sec. 8.2.4)", Ts)]
+        for label, what, value in dls:
+            if not (math.isfinite(value) and value > 0):
+                rows.append([name, t.path, label, what, _ms(value), "—", "—", "no finite deadline"])
+                continue
+            r = t.time.against(value)
+            rows.append([name, t.path, label, what, _ms(value), f"{100 * r['median_fraction']:.3g} %",
+                         f"{100 * r['worst_fraction']:.3g} %", "met" if r["meets_deadline"] else "MISSED"])
+    if rows:
+        doc.p("Hard deadlines (Eq. 8.1: the largest computing delay the loop tolerates) against the measured "
+              "time per step (the batched figure, native C where compiled). The deadline bounds the delay of "
+              "the whole controller's output; the coordinator block's share is shown. "
+              + ("The loops' deadlines are those of the diagram's analysis loops." if deadlines else
+                 "The diagram declares no analysis loop: only the sample time bounds the delay."))
+        doc.table(["block", "implementation", "hard deadline", "what it is", "deadline", "median / deadline",
+                   "worst / deadline", "worst < deadline"], rows)

@@ -195,3 +195,178 @@ def test_cli_report_rejects_a_bad_section(tmp_path, capsys):
     bad = _variant(tmp_path, "bad.yaml", cost={"metric": "J", "delays": "many"})
     assert cli_main(["report", str(bad), "-o", str(tmp_path / "r2"), "--executor", "inline"]) == 1
     assert "cost.delays" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- real-time section
+
+
+def _md_rows(md: str, first_cell: str) -> list[list[str]]:
+    return [[c.strip() for c in ln.strip().strip("|").split(" | ")] for ln in md.splitlines()
+            if ln.startswith(f"| {first_cell} |")]
+
+
+@pytest.fixture(scope="module")
+def margins_only_report(tmp_path_factory):
+    """The ch8 report with one loop, no simulations: margins, poles and the real-time section."""
+    tmp = tmp_path_factory.mktemp("rt")
+    data = yaml.safe_load(CH8.read_text())
+    p = _variant(tmp, loops=[data["analysis"]["loops"][0]], cost=None, cross_check=None)
+    return rp.report(p, tmp / "out", executor=InlineExecutor())
+
+
+def _analytic_fractional(xi, system_delay=1.5, Ts=1.0):
+    """ZOH of 1/(1 + s) with input delay m Ts + tau, from the definition (independent of
+    delay_margins): G(z) = (g0 z + g1) / (z^(m+1) (z - e^-Ts)), g0 = 1 - e^-(Ts - tau),
+    g1 = e^-(Ts - tau) - e^-Ts; with tau = 0 G(z) = (1 - e^-Ts) / (z^m (z - e^-Ts))."""
+    total = system_delay + xi
+    m = int(np.floor(total / Ts + 1e-12))
+    tau = total - m * Ts
+    a = np.exp(-Ts)
+    if tau < 1e-12:
+        return 1 - a, [], [0.0] * m + [a]
+    g0, g1 = 1 - np.exp(-(Ts - tau)), np.exp(-(Ts - tau)) - a
+    return g0, [-g1 / g0], [0.0] * (m + 1) + [a]
+
+
+def test_report_shows_eq_8_6_and_8_7_computed_beside_the_seed(margins_only_report):
+    md = Path(margins_only_report.files["markdown"]).read_text()
+    assert "## Real-time requirements (Sec. 8.2.3, 8.4, 8.5)" in md
+    # the seed's printed pulse transfer functions (Sec. 8.2.3), typed here as the expected values
+    seed = {"Eq. 8.6": ("0.5934", "-0.0652", "0, 0, 0, 0.3679"), "Eq. 8.7": ("0.1813", "-2.4872", "0, 0, 0.3679")}
+    for eq, (gain, zero, poles) in seed.items():
+        (row,) = _md_rows(md, eq)
+        # columns: equation, xi, delay, gain ours, gain seed, zeros ours, zeros seed, poles ours, poles seed, match
+        assert (row[3], row[5], row[7]) == (gain, zero, poles), row
+        assert (row[4], row[6], row[8]) == (gain, zero, poles), row
+        assert row[9] == "yes"
+    assert "Eq. 8.6: G(z) = 0.5934 (z + 0.0652) / (z^3 (z - 0.3679))" in md
+    assert "Eq. 8.7: G(z) = 0.1813 (z + 2.4872) / (z^2 (z - 0.3679))" in md
+    # the figures behind the table are the analysis library's, equal to the analytic ZOH
+    for case in margins_only_report.realtime["examples"]["fractional_delay"]:
+        g, zs, ps = _analytic_fractional(case["xi"])
+        ours = case["ours"]
+        assert ours["gain"] == pytest.approx(g, abs=1e-12)
+        assert np.allclose(np.sort(np.real(ours["zeros"])), np.sort(zs), atol=1e-9)
+        assert np.allclose(np.sort(np.real(ours["poles"])), np.sort(ps), atol=1e-9)
+
+
+def test_report_shows_eq_8_23_and_table_8_3(margins_only_report):
+    md = Path(margins_only_report.files["markdown"]).read_text()
+    assert "| -5 | 5 | 0 | 0.5 | 0.001 | 13 | 13 | 13 |" in md
+    assert "| total (ours) | 451 | 272 | 16 | 16 |" in md
+    assert "| total (seed; reference) | 451 | 272 | 16 | 16 |" in md
+    ex = margins_only_report.realtime["examples"]
+    assert ex["kbc_iterations"]["seed_form"] == 13 and ex["kbc_iterations"]["general"] == 13
+    c = ex["perceptron"]["count"]
+    assert (c.multiplications, c.additions, c.divisions, c.exponentials) == (451, 272, 16, 16)
+    # the ch8 arm has no coordinator: said so, nothing timed
+    assert "The diagram has no coordinator block" in md
+    assert margins_only_report.realtime["timing"] == []
+
+
+@pytest.mark.parametrize("xi", [0.0, 0.25, 0.5, 0.6, 0.3, 0.999, 1.0, 1.7])
+def test_pulse_transfer_function_of_the_fractional_delay_model(xi):
+    import control
+    from coordsim.engine.delay_margins import fractional_delay_c2d
+    got = rp.pulse_transfer_function(fractional_delay_c2d(control.tf([1.0], [1.0, 1.0]), 1.0, delay=1.5 + xi))
+    g, zs, ps = _analytic_fractional(xi)
+    assert got["gain"] == pytest.approx(g, rel=1e-10)
+    assert np.allclose(np.sort(np.real(got["zeros"])), np.sort(zs), atol=1e-9) and len(got["zeros"]) == len(zs)
+    assert np.allclose(np.sort(np.real(got["poles"])), np.sort(ps), atol=1e-9) and len(got["poles"]) == len(ps)
+
+
+def test_zpk_text():
+    assert rp.zpk_text(0.5, [-0.25], [0, 0, 0.5]) == "0.5000 (z + 0.2500) / (z^2 (z - 0.5000))"
+    assert rp.zpk_text(2.0, [], [0, 1.0]) == "2.0000 1 / (z (z - 1.0000))"
+
+
+def _formula_8_3(N, N1, N2):
+    """Table 8.3's closed-form totals (M, A, D, E), independent of analysis.py."""
+    return (5 * N * N1 + 5 * N1 * N2 + N * N1 * N2 + N1 + N2, 2 * N * N1 + 2 * N1 + 2 * N2 + 4 * N1 * N2 + N * N1 * N2,
+            N1 + N2, N1 + N2)
+
+
+def test_nn_block_counts_of_an_nnbc_and_an_nn_controller():
+    import coordsim.blocks  # noqa: F401  (registers the block types)
+    from coordsim.engine.block import REGISTRY
+    nnbc = REGISTRY["nnbc"].from_params("nnbc", {"hidden": 15, "hidden_size": 4}, 0.01)
+    c = rp.nn_block_counts(nnbc)
+    assert c.nodes == (4, 15, 1)
+    tot = [(oc.multiplications, oc.additions, oc.divisions, oc.exponentials) for _, _, oc in c.counts]
+    # nodes as scalars: the seed's example; vector nodes of dimension 4: four times it; scalar network 16-60-4
+    assert tot == [_formula_8_3(4, 15, 1), tuple(4 * x for x in _formula_8_3(4, 15, 1)), _formula_8_3(16, 60, 4)]
+    nc = REGISTRY["nn_controller"].from_params("nc", {"u_min": 0.0, "u_max": 1.0, "hidden": 3, "taps_yd": 3,
+                                                      "taps_e": 3}, 8.0)
+    c = rp.nn_block_counts(nc)
+    assert c.nodes == (6, 3, 1) and len(c.counts) == 1 and c.counts[0][1] == "exact"
+    oc = c.counts[0][2]
+    assert (oc.multiplications, oc.additions, oc.divisions, oc.exponentials) == _formula_8_3(6, 3, 1)
+    assert rp.nn_block_counts(REGISTRY["gain"].from_params("g", {"k": 1.0})) is None
+
+
+def test_kbc_block_iterations():
+    import coordsim.blocks  # noqa: F401
+    from coordsim.engine.block import REGISTRY
+    kbc = REGISTRY["kbc"].from_params("k", {"a0": -5.0, "b0": 5.0, "epsilon": 0.01, "delta": 0.001, "size": 2}, 1.0)
+    r = rp.kbc_block_iterations(kbc)
+    (s,) = r.searches
+    # Eq. 8.23 by hand: ceil((ln 10 - ln 0.001)/ln 2 - 1) = ceil(12.29) = 13
+    assert s[6] == 13 and s[7] == 13 and r.unrolled_per_search == 13 and r.per_sample == 26
+    skew = REGISTRY["kbc"].from_params("k", {"a0": -5.0, "b0": 5.0, "K": 0.3, "epsilon": 0.01, "delta": 0.001}, 1.0)
+    (s,) = rp.kbc_block_iterations(skew).searches
+    # K = 0.3: steps 5 * 0.7 * 0.7^(n-1) <= 0.001 first at n = 1 + ceil(ln(3500)/ln(1/0.7)) = 24
+    assert s[6] is None and s[7] == 24 and "K = 0.5 only" in s[8]
+
+
+def test_block_step_function_is_the_blocks_outputs_then_update():
+    import casadi as ca
+    import coordsim.blocks  # noqa: F401
+    from coordsim.engine.block import REGISTRY, Context
+    nc = REGISTRY["nn_controller"].from_params("nc", {"u_min": 0.0, "u_max": 1.0}, 8.0)
+    f = rp.block_step_function(nc)
+    z0 = np.asarray(nc.initial_dstate(), float)
+    u = {"yd": ca.DM([0.7]), "y": ca.DM([0.2])}
+    ctx = Context(ca.DM(16.0), ca.DM(2.0), ca.DM.zeros(0, 1), ca.DM(z0), u, ca.DM.zeros(0, 1), 8.0)
+    want_y = np.asarray(nc.outputs(ctx)["u"], float).ravel()
+    want_z = np.asarray(nc.update(ctx), float).ravel()
+    zn, y = f(z0, 2.0, ca.DM.zeros(0, 1), [0.7, 0.2])
+    assert np.allclose(np.asarray(y).ravel(), want_y, atol=1e-14)
+    assert np.allclose(np.asarray(zn).ravel(), want_z, atol=1e-14)
+
+
+def test_realtime_section_for_the_kbc_blocks_of_a_diagram(tmp_path):
+    data = yaml.safe_load((ROOT / "diagrams" / "ch3_linear_kbc.yaml").read_text())
+    data.pop("reproduce", None)
+    data["analysis"] = {"realtime": {"examples": False, "repeat": 20, "batch": 10}}
+    p = tmp_path / "kbc.yaml"
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    rep = rp.report(p, tmp_path / "out")
+    md = Path(rep.files["markdown"]).read_text()
+    assert "Eq. 8.6" not in md and "### Eq. 8.23 for the diagram's KBC blocks" in md
+    for name in ("kbc_ratio", "kbc_affine"):
+        (row,) = _md_rows(md, name + " | kbc | each channel")
+        assert row[6:11] == ["13", "13", "50", "13", "13"], row
+    rt = rep.realtime
+    assert rt["operating_point"].startswith("inputs: the diagram's own signals at t = 0 s")
+    paths = {(t.block, t.path, t.how.split(",")[0]) for t in rt["timing"]}
+    from coordsim.engine.native import compiler
+    impl = ["CasADi VM"] + (["native C"] if compiler() else [])
+    for name in ("kbc_ratio", "kbc_affine"):
+        assert {x[1] for x in paths if x[0] == name} == set(impl)
+    for t in rt["timing"]:
+        assert len(t.time.samples) == 20 and 0 < t.time.median <= t.time.worst < 1.0
+    lines = [ln for ln in md.splitlines() if ln.startswith("| kbc_ratio |") and "sample time Ts of kbc_ratio" in ln]
+    assert len(lines) == 1 and lines[0].endswith("| met |") and "| 1000 ms |" in lines[0]
+    assert Path(rep.files["timing_csv"]).read_text().count("\n") == len(rt["timing"]) + 1
+
+
+def test_realtime_option(tmp_path):
+    p = _variant(tmp_path, "off.yaml", loops=[], cost=None, cross_check=None, delay=None, realtime=False)
+    rep = rp.report(p, tmp_path / "out")
+    assert "Real-time" not in Path(rep.files["markdown"]).read_text() and rep.realtime == {}
+    p = _variant(tmp_path, "bad.yaml", realtime={"jit": "maybe", "repeat": 0, "extra": 1})
+    with pytest.raises(DiagramError) as exc:
+        rp.read_analysis(p)
+    text = str(exc.value)
+    assert "'jit' must be auto, on or off" in text and "'repeat' must be an integer >= 1" in text
+    assert "unknown key 'extra' in analysis 'realtime'" in text
