@@ -69,7 +69,8 @@ def cmd_run(args) -> int:
     _print_metrics(res.metrics, sys.stdout)
     print(f"results: {out_dir}/")
     if args.json:
-        print(json.dumps(res.metrics))
+        from coordsim.engine.results import to_plain
+        print(json.dumps(to_plain(res.metrics, json_safe=True)))
     return EXIT_OK
 
 
@@ -77,15 +78,18 @@ def cmd_validate(args) -> int:
     from coordsim.engine.build import build_system
     from coordsim.engine.diagram import load_diagram, parse_overrides
 
+    from coordsim.engine.compiler import make_layout
+    from coordsim.engine.errors import CoordsimError
+    from coordsim.engine.reproduce import check_section
+
     ok = True
     for path in args.diagrams:
         try:
             system = build_system(load_diagram(path, parse_overrides(args.set or [])))
-        except Exception as exc:  # report every file, then fail
-            from coordsim.engine.errors import DiagramError
-            if not isinstance(exc, DiagramError):
-                raise
-            print(str(exc), file=sys.stderr)
+            make_layout(system)  # base tick, sample-time multiples, initial-state sizes
+            check_section(Path(path))
+        except CoordsimError as exc:  # report every file, then fail
+            print(f"{path}: {exc}", file=sys.stderr)
             ok = False
             continue
         kind = "compiled" if system.symbolic else "interpreted"
@@ -120,6 +124,12 @@ def cmd_schema(args) -> int:
 def cmd_blocks(args) -> int:
     from coordsim.engine.build import REGISTRY
 
+    if args.type and args.type not in REGISTRY:
+        import difflib
+        from coordsim.engine.errors import DiagramError, Problem
+        hint = difflib.get_close_matches(args.type, list(REGISTRY), n=1)
+        raise DiagramError(Problem(None, f"unknown block type '{args.type}'" + (
+            f" (did you mean '{hint[0]}'?)" if hint else "; `coordsim blocks` lists them")))
     for name in sorted(REGISTRY):
         cls = REGISTRY[name]
         if args.type and name != args.type:
@@ -145,6 +155,11 @@ def cmd_reproduce(args) -> int:
     paths = [Path(p) for p in args.diagrams] or seed_diagrams(root)
     rows = reproduce(paths, only=args.only,
                      progress=(lambda msg: print(f"running {msg}", file=sys.stderr)) if not args.quiet else None)
+    if not rows:
+        from coordsim.engine.errors import DiagramError, Problem
+        why = f" matching '{args.only}'" if args.only else ""
+        raise DiagramError(Problem(None, f"no reproduce case{why} in {', '.join(map(str, paths))} "
+                                         f"(a diagram needs a 'reproduce:' section)"))
     print(format_table(rows))
     out = Path(args.output)
     write_markdown(rows, out)
@@ -154,11 +169,17 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_export_fmu(args) -> int:
-    from coordsim.fmus.export import export_block
+    from coordsim.fmus.export import export_block, export_subsystem
 
-    out = Path(args.output or f"{args.block}.fmu")
-    export_block(args.diagram, args.block, out, args.fmi)
-    print(f"wrote {out} (FMI {args.fmi} co-simulation, block '{args.block}')")
+    name = args.block or args.subsystem
+    out = Path(args.output or f"{name.replace('/', '_')}.fmu")
+    if args.block:
+        export_block(args.diagram, args.block, out, args.fmi)
+        what = f"block '{name}'"
+    else:
+        export_subsystem(args.diagram, args.subsystem, out, args.fmi)
+        what = f"sub-diagram '{name}'"
+    print(f"wrote {out} (FMI {args.fmi} co-simulation, {what})")
     return EXIT_OK
 
 
@@ -242,14 +263,14 @@ def cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="coordsim", description="Block-diagram co-simulation for coordinated systems.")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="coordsim", description="Block-diagram co-simulation for coordinated systems.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("run", help="simulate a diagram, print its metrics and write a results folder")
     p.add_argument("diagram")
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help="override a parameter (repeatable)")
     p.add_argument("-o", "--output", help="results folder (default results/<diagram>)")
-    p.add_argument("--seed", type=int, help="noise seed (default simulation.seed)")
+    p.add_argument("--seed", type=_non_negative_int, help="noise seed (default simulation.seed)")
     p.add_argument("--jit", choices=("auto", "on", "off"), help="compile the step function to C")
     p.add_argument("--progress", action="store_true", help="always show a progress bar")
     p.add_argument("--no-plot", action="store_true", help="do not write signals.png")
@@ -277,10 +298,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("export-fmu", help="export a discrete block as a native FMI co-simulation FMU")
+    p = sub.add_parser("export-fmu", help="export a discrete block or sub-diagram as a native FMI co-simulation FMU",
+                       description="Write a discrete symbolic block (--block) or a discrete sub-diagram (--subsystem: "
+                                   "a block of type 'diagram'; its exposed inputs and outputs become the FMU's ports, "
+                                   "its base tick the FMU's sample time) as an FMI co-simulation FMU with a native "
+                                   "binary. Continuous blocks and sub-diagrams are rejected.")
     p.add_argument("diagram")
-    p.add_argument("--block", required=True, help="name of the block to export")
-    p.add_argument("-o", "--output", help="output .fmu (default <block>.fmu)")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--block", help="name of the block to export")
+    what.add_argument("--subsystem", metavar="NAME", help="name of the sub-diagram block to export")
+    p.add_argument("-o", "--output", help="output .fmu (default <NAME>.fmu)")
     p.add_argument("--fmi", choices=("2.0", "3.0"), default="2.0", help="FMI version (default %(default)s)")
     p.set_defaults(func=cmd_export_fmu)
 
@@ -324,6 +351,24 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors exit with 1 (invalid arguments), like invalid diagrams."""
+
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_INVALID, f"{self.prog}: error: {message}\n")
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got '{text}'") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     from coordsim.engine.errors import CoordsimError, DiagramError
 
@@ -342,6 +387,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # an output that cannot be written, a folder where a file was expected
+        target = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""
+        print(f"error: cannot access{target}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_RUNTIME
+    except MemoryError:
+        print("error: out of memory (a very long run or very large blocks?)", file=sys.stderr)
+        return EXIT_RUNTIME
+    except Exception as exc:  # a bug of ours: say so plainly, keep the details for a report
+        import traceback
+        print(f"internal error: {type(exc).__name__}: {exc}\n(please report this with the diagram; "
+              f"details follow)", file=sys.stderr)
+        traceback.print_exc(limit=-3, file=sys.stderr)
+        return EXIT_RUNTIME
 
 
 if __name__ == "__main__":

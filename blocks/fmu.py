@@ -36,7 +36,12 @@ class FmuBlock(Block):
     ``outputs`` first advances the FMU with the inputs of that instant (the same hold) — or
     raises :class:`FmuError` when those inputs were incomplete. An output declared without
     dependencies does not wait for the inputs of its instant, so a loop through it needs no
-    added delay; one with dependencies is ordered after its sources.
+    added delay; one with dependencies is ordered after its sources. The engine evaluates a
+    Python block's outputs once per instant, when the first of them is needed: if that happens
+    before all inputs are known (a loop through an output without dependencies), the outputs
+    with dependencies are read with the inputs not yet set, i.e. those of the previous sample.
+    ``outputs`` may safely be called again at the same instant with more inputs
+    (``OUTPUTS_REEVALUABLE``), for an engine that re-evaluates such blocks.
 
     Model exchange (``interface: model-exchange``, or ``auto`` for an FMU without a
     co-simulation interface): the block integrates the FMU itself, with the same sampled
@@ -52,12 +57,14 @@ class FmuBlock(Block):
     its post-event values, as fmpy's ``simulate_fmu`` records them). ``solver``: ``cvode``
     (fmpy's CVode, BDF, relative tolerance ``rel_tol``, absolute tolerances ``rel_tol`` times
     the states' nominal values, internal steps at most ``max_step``, 0 = unbounded) or ``rk4``
-    (fixed step ``max_step``, 0 = one step per interval up to the next event; indicator sign
-    changes located to 1e-12 relative). These three parameters do nothing for co-simulation.
+    (classical Runge-Kutta, each interval up to the next stop split into equal steps of at most
+    ``max_step``, 0 = one step; a sign change of an event indicator is located by bisection to
+    1e-12 relative). These three parameters do nothing for co-simulation.
 
     Parameters: ``path`` (the .fmu, relative to the diagram), ``instance_name`` (default: the
     block name), ``start_values`` (variable name -> value set before initialisation: parameters,
-    inputs, variables with initial exact/approx; a vector for ``y`` sets ``y[1]`` ... ``y[n]``),
+    inputs, variables with initial exact/approx, and for model exchange the continuous states;
+    a vector for ``y`` sets ``y[1]`` ... ``y[n]``),
     ``step`` [s] (0: the default above), ``max_member_mb`` (largest uncompressed archive member),
     ``interface`` (auto: co-simulation when offered), ``solver``, ``rel_tol``, ``max_step``.
 
@@ -68,6 +75,7 @@ class FmuBlock(Block):
     TYPE = "fmu"
     TIME_DOMAIN = "discrete"
     SYMBOLIC = False
+    OUTPUTS_REEVALUABLE = True  # outputs() only sets inputs and reads outputs: repeatable at an instant
     PARAMS = (
         Param("path", "path", doc="FMU file (.fmu); relative to the diagram file"),
         Param("instance_name", "str", "", doc="instance name passed to the FMU (default: block name)"),
@@ -81,7 +89,7 @@ class FmuBlock(Block):
         Param("solver", "str", "cvode", choices=SOLVERS,
               doc="model exchange: cvode (fmpy's CVode, BDF, root finding) or rk4 (fixed step, bisection)"),
         Param("rel_tol", "float", 1e-6, doc="model exchange, cvode: relative tolerance", minimum=0.0),
-        Param("max_step", "float", 0.0, doc="model exchange: cvode's largest internal step / rk4's fixed step "
+        Param("max_step", "float", 0.0, doc="model exchange: cvode's largest internal step / rk4's largest step "
               "(0: unbounded / one step per interval)", unit="s", minimum=0.0),
     )
 
@@ -118,15 +126,17 @@ class FmuBlock(Block):
                 f"parameter 'start_values': FMU '{self.p['path']}' has no settable variable "
                 f"'{unknown[0]}' (settable: {', '.join(sorted(self.info.settable)) or 'none'})", "start_values")
         self.start_values = dict(values)
+        self._in_ports = tuple(Port(s.name, s.size, s.unit) for s in self.info.inputs)
+        self._out_ports = tuple(Port(s.name, s.size, s.unit) for s in self.info.outputs)
         self.n_dstate = 0
         self.runner: FmuRunner | None = None
         self._partial_at: float | None = None
 
     def input_ports(self):
-        return tuple(Port(s.name, s.size, s.unit) for s in self.info.inputs)
+        return self._in_ports
 
     def output_ports(self):
-        return tuple(Port(s.name, s.size, s.unit) for s in self.info.outputs)
+        return self._out_ports
 
     def feedthrough(self):
         return set(self.info.feedthrough)

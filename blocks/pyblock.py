@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.block import Block, Context, Param, Port, register
-from ..engine.errors import ParameterError
+from ..engine.errors import ParameterError, SimulationError
 
 
 def load_callable(module: str, attr: str, param: str):
@@ -22,7 +22,7 @@ def load_callable(module: str, attr: str, param: str):
         if mod_name.endswith(".py"):
             path = Path(mod_name).resolve()
             if not path.is_file():
-                raise ParameterError(f"parameter '{param}': file '{mod_name}' not found", param)
+                raise ParameterError(f"parameter 'module': file '{mod_name}' not found", "module")
             key = f"coordsim_user_{abs(hash(str(path)))}"
             module = sys.modules.get(key)
             if module is None:
@@ -38,7 +38,7 @@ def load_callable(module: str, attr: str, param: str):
         raise ParameterError(f"parameter 'module': cannot import '{mod_name}': {exc}", "module") from None
     fn = getattr(module, attr, None)
     if not callable(fn):
-        raise ParameterError(f"parameter '{param}': '{mod_name}' has no function '{attr}'", param)
+        raise ParameterError(f"parameter '{param}': module '{mod_name}' has no function '{attr}'", param)
     return fn
 
 
@@ -104,23 +104,38 @@ class PythonBlock(Block):
     def initial_dstate(self):
         return self._z0.copy()
 
+    def _fail(self, fn: str, t, what: str):
+        return SimulationError(f"block '{self.name}' ({self.p['module']}:{self.p[fn]}) at t = {float(t):.6g} s: {what}")
+
     def outputs(self, ctx: Context):
         u = ctx.u if self.p["feedthrough"] else {}
-        out = self._out_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(u))
+        try:
+            out = self._out_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(u))
+        except Exception as exc:
+            raise self._fail("outputs_fn", ctx.t, f"raised {type(exc).__name__}: {exc}") from exc
+        if not isinstance(out, dict):
+            raise self._fail("outputs_fn", ctx.t, f"must return a dict port -> values, got {type(out).__name__}")
         res = {}
         for p in self._outs:
             if p.name not in out:
-                raise ParameterError(f"outputs_fn returned no value for output '{p.name}'", "outputs_fn")
-            v = np.atleast_1d(np.asarray(out[p.name], dtype=float)).ravel()
+                raise self._fail("outputs_fn", ctx.t, f"returned no value for output '{p.name}'")
+            try:
+                v = np.atleast_1d(np.asarray(out[p.name], dtype=float)).ravel()
+            except (TypeError, ValueError):
+                raise self._fail("outputs_fn", ctx.t, f"output '{p.name}' is not numeric: {out[p.name]!r}") from None
             if v.size != p.size:
-                raise ParameterError(f"outputs_fn returned {v.size} values for '{p.name}', declared {p.size}",
-                                     "outputs_fn")
+                raise self._fail("outputs_fn", ctx.t, f"returned {v.size} values for '{p.name}', declared {p.size}")
             res[p.name] = v
         return res
 
     def update(self, ctx: Context):
-        z = np.atleast_1d(np.asarray(self._upd_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(ctx.u)),
-                                     dtype=float)).ravel()
+        if self._upd_fn is None:
+            return np.zeros(0)
+        try:
+            raw = self._upd_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(ctx.u))
+            z = np.atleast_1d(np.asarray(raw, dtype=float)).ravel()
+        except Exception as exc:
+            raise self._fail("update_fn", ctx.t, f"raised {type(exc).__name__}: {exc}") from exc
         if z.size != self.n_dstate:
-            raise ParameterError(f"update_fn returned {z.size} values, the state has {self.n_dstate}", "update_fn")
+            raise self._fail("update_fn", ctx.t, f"returned {z.size} values, the state has {self.n_dstate}")
         return z

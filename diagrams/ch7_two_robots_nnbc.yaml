@@ -19,14 +19,25 @@ description: >
   tau_c in (-50, 50) N m; all four learning gains 0.001 per N of force error; initial weights
   Uniform(-0.1, 0.1) (seed 0); the coordinator's output at hit k is its forward pass of hit
   k - 1 (it cannot feed through: the forces depend on its own torques at the same instant).
-  Direction matrix: the default is derived, the signs of dF/dtau_c of the closed chain at rest
-  at mid-stroke (1.0, 1.0) m computed by CasADi from the plant's A X = B; the printed D of
-  Sec. 7.7 repeats rows 1-2 in rows 3-4, so its training signal D^T e sees only the external
-  force error and it cannot lower the internal force; rows 3-4 negated is a possible print slip
-  (then only the internal-force error trains). The force errors cannot see the net push of the
-  two arms (the servos absorb it by deflecting), so where it settles depends on D: the derived
-  D's columns carry a vertical net push and the object sags more; rows 3-4 negated ends up
-  carrying the object, as in the seed. Every run (the default too) is 30 s, 3,000 samples,
+  Direction matrix and training signal: the default direction is internal, D = [[J1, -J2],
+  [-J1, J2]] / l at the current joint angles (l = 1 m, the mean link length): the torques
+  [J1^T; -J2^T] g change f1 by +g and f2 by -g and move nothing (the chain's A X = B at any
+  configuration and mass), so D^T (F_d - F) is the Newton step for the internal-force error
+  within the torques that act on the internal force alone. The force errors cannot see a
+  torque that pushes the object (the servos absorb it by deflecting; f1 + f2 = m (P'' + g)
+  whatever the sag), so whatever push the initial weights or the network's generalisation
+  over the stroke put into tau_c is never unlearned and the object's Y error moves with it
+  (with the weight seed, and drifting over long runs: the cases with push_penalty 0); the training signal
+  therefore also drives the coordinator's own push (I - P_I) tau_c (P_I the orthogonal
+  projector on the columns of [J1^T; -J2^T]) to zero, with weight push_penalty = 0.1 N per
+  N m (0 is the seed's step C alone). The seed's printed D repeats rows 1-2 in rows 3-4, so
+  its training signal sees only the external-force error and it cannot lower the internal
+  force; rows 3-4 negated is a possible print slip (then only the internal-force error
+  trains; it ends up carrying the object through a push that also lowers the internal force
+  near the stroke ends). derived_fixed (signs of dF/dtau_c at mid-stroke, the previous
+  default), derived_current (those signs at the current configuration) and sensitivity (the
+  values of dF/dtau_c there) are reproduce cases: without the push term their pushes make the
+  object sag further.
   because the metrics use the seed's windows of samples 0-1000, 1001-2000, 2001-3000 (the
   compiled run takes well under a second; compilation dominates); the RMS figures are of the
   errors f_I - f_Id (f_Id = 0 here), f - f_d (f_d = m (P_d'' + g)) and P - P_d. The seed's
@@ -48,7 +59,8 @@ blocks:
     enabled: true
     hidden: 15
     hidden_size: 4
-    direction: derived
+    direction: internal
+    push_penalty: 0.1
     operating_point: [1.0, 1.0]
     base_distance: 2.0
     mass: 5.0
@@ -120,8 +132,11 @@ reproduce:
         - {metric: pos_y, index: 1, seed: 0.05759, source: "Table 7.1"}
         - {metric: pos_y, index: 2, seed: 0.05759, source: "Table 7.1"}
         - {metric: residual_x_max, note: "closed-chain constraint residual over the run (m)"}
-    - label: "5 kg, NNBC 15 hidden, derived D"
+    - label: "5 kg, NNBC 15 hidden, internal D (default)"
       figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", seed: 94.6, source: "Sec. 7.7 text", note: "bar: >= 85 %"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_y, index: 1, relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 0, seed: 2.01236, source: "Table 7.1"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1", note: "seed: -94.6 % vs without"}
         - {metric: f_int_x, index: 2, seed: 0.51248, source: "Table 7.1"}
@@ -138,22 +153,109 @@ reproduce:
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
         - {metric: pos_x, index: 2, seed: 0.03773, source: "Table 7.1"}
         - {metric: pos_y, index: 0, seed: 0.00692, source: "Table 7.1"}
-        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1", note: "the derived D leaves the net push unobserved: the sag grows"}
-        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
-    - label: "5 kg, NNBC 15 hidden, D as printed"
-      set: {nnbc.direction: printed}
-      figures:
-        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1", note: "printed D: training never sees the internal force"}
-        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
-        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
         - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
-    - label: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
-      set: {nnbc.direction: printed_rows34_negated}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+        - {metric: tau_c_max, note: "largest |tau_c| per joint (N m)"}
+    - label: "5 kg, NNBC internal D, 5 hidden nodes"
+      set: {nnbc.hidden: 5}
       figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
-        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1", note: "it learns to carry the object, like the seed"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, internal D, weight seed 2"
+      set: {nnbc.seed: 2}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, internal D, no push penalty"
+      set: {nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "the seed's step C: the initial push stays"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, internal D, no push penalty, weight seed 2"
+      set: {nnbc.push_penalty: 0.0, nnbc.seed: 2}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, D derived at mid-stroke, no push penalty"
+      set: {nnbc.direction: derived_fixed, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "the previous default"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, D derived at mid-stroke"
+      set: {nnbc.direction: derived_fixed}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, D derived at the current configuration, no push penalty"
+      set: {nnbc.direction: derived_current, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, D = dF/dtau_c at the current configuration, no push penalty"
+      set: {nnbc.direction: sensitivity, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, D as printed"
+      set: {nnbc.direction: printed, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "printed D: training never sees the internal force"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
+    - label: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
+      set: {nnbc.direction: printed_rows34_negated, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "it learns to carry the object"}
+        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
+        - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
+        - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
+        - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
+        - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
     - label: "10 kg, without the NNBC"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.enabled: false}
       figures:
@@ -176,9 +278,12 @@ reproduce:
         - {metric: pos_y, index: 1, seed: 0.11669, source: "Table 7.2"}
         - {metric: pos_y, index: 2, seed: 0.11669, source: "Table 7.2"}
         - {metric: residual_x_max, note: "closed-chain constraint residual over the run (m)"}
-    - label: "10 kg, NNBC 20 hidden, derived D"
+    - label: "10 kg, NNBC 20 hidden, internal D (default)"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20}
       figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", seed: 89.8, source: "Sec. 7.7 text", note: "bar: >= 85 %; the table gives -88.2 % (window 2), -88.5 % (window 3)"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_y, index: 1, relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 0, seed: 3.75179, source: "Table 7.2"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2", note: "text: -89.8 %; the table gives -88.2 % (window 2), -88.5 % (window 3)"}
         - {metric: f_int_x, index: 2, seed: 1.84620, source: "Table 7.2"}
@@ -197,17 +302,84 @@ reproduce:
         - {metric: pos_y, index: 0, seed: 0.01390, source: "Table 7.2"}
         - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
         - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
-    - label: "10 kg, NNBC 20 hidden, D as printed"
-      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed}
+        - {metric: tau_c_max, note: "largest |tau_c| per joint (N m)"}
+    - label: "10 kg, NNBC internal D, 5 hidden nodes"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 5}
       figures:
-        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2", note: "printed D: training never sees the internal force"}
-        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
-        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
-        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
-    - label: "10 kg, NNBC 20 hidden, D printed with rows 3-4 negated"
-      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed_rows34_negated}
-      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
         - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, internal D, no push penalty"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "the seed's step C: the initial push stays"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, internal D, no push penalty, weight seed 2"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.push_penalty: 0.0, nnbc.seed: 2}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, D derived at mid-stroke, no push penalty"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: derived_fixed, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "the previous default"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, D derived at mid-stroke"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: derived_fixed}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, D derived at the current configuration, no push penalty"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: derived_current, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, D as printed"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "printed D: training never sees the internal force"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+    - label: "10 kg, NNBC 20 hidden, D printed with rows 3-4 negated"
+      set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed_rows34_negated, nnbc.push_penalty: 0.0}
+      figures:
+        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "it learns to carry the object"}
+        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
+        - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
+        - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
+        - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
+        - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}

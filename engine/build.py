@@ -20,6 +20,7 @@ from .. import blocks as _blocks  # noqa: F401  (registers the built-in block ty
 from .block import REGISTRY, Block, Context
 from .diagram import Diagram, SignalRef
 from .errors import DiagramError, ParameterError, Problem, SourceLocation
+from .timebase import common_tick
 
 
 @dataclass
@@ -81,6 +82,10 @@ def _check_block_outputs(block: Block) -> str | None:
     return None
 
 
+MAX_PORT_SIZE = 10_000
+MAX_STATE_SIZE = 1_000_000
+
+
 def _resolve_path(value: str, spec) -> str:
     """A relative path in a diagram is relative to the file that wrote it (not the cwd)."""
     path = Path(value).expanduser()
@@ -138,6 +143,12 @@ def instantiate(spec, problems: list) -> Block | None:
     except ParameterError as exc:
         loc = spec.param_locs.get(exc.param, spec.loc) if exc.param else spec.loc
         problems.append(Problem(loc, str(exc), spec.name))
+        return None
+    sizes = [p.size for p in tuple(block.input_ports()) + tuple(block.output_ports())]
+    if max(sizes + [0]) > MAX_PORT_SIZE or max(block.n_cstate, block.n_dstate, block.n_noise) > MAX_STATE_SIZE:
+        problems.append(Problem(spec.loc, f"block is too large (port sizes up to {max(sizes + [0])}, "
+                                          f"{block.n_cstate} continuous / {block.n_dstate} discrete states; limits "
+                                          f"{MAX_PORT_SIZE} and {MAX_STATE_SIZE}): check its parameters", spec.name))
         return None
     if block.SYMBOLIC:
         try:
@@ -249,6 +260,8 @@ def build_system(diagram: Diagram) -> System:
             if msg and msg != "skip":
                 problems.append(Problem(ref.loc or m.loc, msg))
 
+    _check_metrics(diagram, blocks, problems)
+
     feedthrough: dict[str, set[tuple[str, str]]] = {}
     for name, b in blocks.items():
         declared = b.feedthrough()
@@ -291,6 +304,35 @@ def build_system(diagram: Diagram) -> System:
                     log.append(SignalRef(ref.block, ref.port, None, ref.loc))
                     have.add((ref.block, ref.port, None))
     return System(diagram, blocks, source, order, feedthrough, graph, log)
+
+
+def _check_metrics(diagram: Diagram, blocks: dict, problems: list) -> None:
+    """Metric signal/reference sizes agree; a metric's sample time is a multiple of the base tick."""
+    sim = diagram.sim
+
+    def size(ref):
+        if ref is None or ref.block not in blocks:
+            return None
+        port = blocks[ref.block].port(ref.port, inputs=False)
+        if port is None:
+            return None
+        return 1 if ref.index is not None else port.size
+
+    for m in diagram.metrics:
+        s, r = size(m.signal), size(m.reference)
+        if s is not None and r is not None and s != r and 1 not in (s, r):
+            problems.append(Problem(m.loc, f"metric '{m.name}': signal '{m.signal}' has size {s} but reference "
+                                           f"'{m.reference}' has size {r}"))
+        if sim is None or m.sample_time is None:
+            continue
+        try:
+            h = common_tick(blocks, sim)
+        except DiagramError:
+            continue  # reported where the base tick is computed
+        n = m.sample_time / h
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            problems.append(Problem(m.loc, f"metric '{m.name}': sample_time {m.sample_time:g} s is not a multiple "
+                                           f"of the base tick {h:g} s"))
 
 
 def _some_cycles(graph: nx.DiGraph) -> list[list]:

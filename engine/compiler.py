@@ -22,37 +22,22 @@ generator (one stream per block, keyed by the block name).
 from __future__ import annotations
 
 import math
+import re
 import zlib
 from dataclasses import dataclass, field
-from fractions import Fraction
 
 import casadi as ca
 import numpy as np
 
 from .block import Block, Context
 from .build import System, check_initial_state
+from .timebase import common_tick
 from .errors import DiagramError, ParameterError, Problem, SimulationError
-
-
-def _fraction(x: float) -> Fraction:
-    return Fraction(x).limit_denominator(10**9)
 
 
 def base_tick(system: System) -> float:
     """Greatest common divisor of the sample times (and ``simulation.dt``), in seconds."""
-    sim = system.diagram.sim
-    times = [b.sample_time for b in system.blocks.values() if b.sample_time is not None]
-    if sim.dt is not None:
-        times.append(sim.dt)
-    if not times:
-        raise DiagramError(Problem(sim.loc, "the diagram has no discrete block: give 'simulation.dt' (s), "
-                                            "the interval at which outputs are logged"))
-    fr = [_fraction(t) for t in times]
-    g = fr[0]
-    for f in fr[1:]:
-        g = Fraction(math.gcd(g.numerator * f.denominator, f.numerator * g.denominator),
-                     g.denominator * f.denominator)
-    return float(g)
+    return common_tick(system.blocks, system.diagram.sim)
 
 
 @dataclass
@@ -232,8 +217,9 @@ def _block_functions(block: Block):
     ctx = Context(t, k, x, z, u, w, block.sample_time)
     args = [t, k, x, z, w, *u.values()]
     outs = block.outputs(ctx)
-    fo = ca.Function(f"{block.name}_out", args, [ca.SX(outs[p.name]) for p in block.output_ports()])
-    fu = ca.Function(f"{block.name}_upd", args, [ca.SX(block.update(ctx))]) if block.n_dstate else None
+    ident = "b_" + re.sub(r"_+", "_", re.sub(r"\W", "_", block.name)).strip("_")  # 'sub/inner' is no C name
+    fo = ca.Function(f"{ident}_out", args, [ca.SX(outs[p.name]) for p in block.output_ports()])
+    fu = ca.Function(f"{ident}_upd", args, [ca.SX(block.update(ctx))]) if block.n_dstate else None
     return fo, fu, None
 
 
@@ -305,7 +291,9 @@ class TickBuilder:
                 cache[key] = self.alg.outputs(b, self._ctx(name, t, k, S, W, full))
             return cache[key][port]
         outs = self.alg.outputs(b, self._ctx(name, t, k, S, W, u))
-        if complete or not b.SYMBOLIC:
+        # a Python block is evaluated once per instant, unless it says its outputs may be read again
+        # as more of its inputs become known (an FMU with per-output dependencies)
+        if complete or (not b.SYMBOLIC and not getattr(b, "OUTPUTS_REEVALUABLE", False)):
             cache[name] = outs
         return outs[port]
 

@@ -25,6 +25,7 @@ Reading resolves sub-diagrams (blocks of type ``diagram``) by flattening them: a
 from __future__ import annotations
 
 import difflib
+import math
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -33,7 +34,7 @@ from typing import Any
 import yaml
 
 from .errors import DiagramError, Problem, SourceLocation
-from .yamlsrc import MarkedDict, MarkedList, load_marked
+from .yamlsrc import MarkedDict, MarkedList, load_marked, load_value
 
 TOP_KEYS = ("coordsim", "name", "description", "parameters", "simulation", "blocks", "connections",
             "inputs", "outputs", "log", "metrics", "analysis", "reproduce")
@@ -156,6 +157,9 @@ def _number(value, loc, problems, what, positive=False, allow_none=False):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         problems.append(Problem(loc, f"{what} must be a number, got {value!r}"))
         return None
+    if not math.isfinite(value):
+        problems.append(Problem(loc, f"{what} must be a finite number, got {value!r}"))
+        return None
     if positive and not value > 0:
         problems.append(Problem(loc, f"{what} must be > 0, got {value!r}"))
         return None
@@ -229,9 +233,19 @@ def _parse_connection(item, loc, problems) -> list[Connection]:
 
 def _coerce_override(text: str) -> Any:
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError:
+        value = load_value(text)
+    except (yaml.YAMLError, DiagramError):
         return text
+    return _plain(value)
+
+
+def _plain(value):
+    """MarkedDict/MarkedList -> dict/list (overrides carry no source locations)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
@@ -446,9 +460,13 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
 
     def resolve_out(ref: SignalRef) -> SignalRef:
         if ref.block in subs:
-            inner = subs[ref.block][0].exposed_outputs.get(ref.port)
+            exposed = subs[ref.block][0].exposed_outputs
+            inner = exposed.get(ref.port)
             if inner is not None:
                 return replace(inner, block=f"{ref.block}/{inner.block}", index=ref.index, loc=ref.loc)
+            problems.append(Problem(ref.loc, f"'{ref}': sub-diagram '{ref.block}' exposes no output '{ref.port}' "
+                                             f"(it has: {', '.join(exposed) or 'none'}; inner signals are "
+                                             f"'{ref.block}/<block>.<port>')"))
         return ref
 
     log = None

@@ -23,6 +23,10 @@ def draw_system(system, path: str | Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".svg", ".png", ".pdf"):
+        from .errors import DiagramError, Problem
+        raise DiagramError(Problem(None, f"graph output '{path}': use a .svg, .png or .pdf file name"))
     g = block_graph(system)
     try:
         layers = {}

@@ -66,6 +66,10 @@ def compute_metrics(diagram, results) -> dict:
         values = []
         for start, stop in m.windows:
             mask = window_mask(results.t, h, start, stop, m.unit, m.sample_time)
+            if not mask.any():
+                where = "" if start is None else f" window [{start:g}, {stop:g}) {m.unit}"
+                results.info.setdefault("notes", []).append(
+                    f"metric '{m.name}'{where} holds no sample of this run: its value is nan")
             values.append(metric_value(m.kind, e[mask]))
         out[m.name] = values[0] if len(values) == 1 else values
     return out

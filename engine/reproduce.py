@@ -78,9 +78,22 @@ def _cases(path: Path) -> tuple[str, list[CaseSpec]]:
         target = path.parent / case["diagram"] if "diagram" in case else path
         if not target.is_file():
             raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': diagram '{case['diagram']}' not found"))
+        if "set" in case and not isinstance(case["set"], dict):
+            raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'set' must map block.param to values"))
+        if "diagram" in case and not isinstance(case["diagram"], str):
+            raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'diagram' must be a file name"))
         for fig in case["figures"]:
+            floc = getattr(fig, "loc", cloc)
             if not isinstance(fig, dict) or "metric" not in fig:
-                raise DiagramError(Problem(getattr(fig, "loc", cloc), "a figure needs 'metric' (and optionally seed, index, source, note)"))
+                raise DiagramError(Problem(floc, "a figure needs 'metric' (and optionally seed, index, element, "
+                                                 "relative_to, source, note)"))
+            for key in ("index", "element"):
+                if key in fig and (isinstance(fig[key], bool) or not isinstance(fig[key], int) or fig[key] < 0):
+                    raise DiagramError(Problem(floc, f"figure '{fig['metric']}': '{key}' must be a non-negative integer"))
+            if "seed" in fig and fig["seed"] is not None and (
+                    isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
+                raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'seed' (the seed's printed figure) must "
+                                                 f"be a number, got {fig['seed']!r}"))
         out.append(CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"])))
     return str(section.get("experiment", d.name)), out
 
@@ -110,10 +123,9 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> list
             for fig in case.figures:
                 name = fig["metric"]
                 value = metrics.get(name)
-                if isinstance(value, list) and "index" in fig:  # a window of a windowed metric
-                    value = value[int(fig["index"])]
-                if isinstance(value, list) and "element" in fig:  # an element of a vector signal
-                    value = value[int(fig["element"])]
+                for key in ("index", "element"):  # a window of a windowed metric, then an element
+                    if isinstance(value, list) and key in fig:
+                        value = value[fig[key]] if fig[key] < len(value) else None
                 label = name + (f"[{fig['index']}]" if "index" in fig else "")
                 if value is not None and not isinstance(value, (int, float)):
                     value = None
@@ -190,6 +202,11 @@ def write_markdown(rows: list[Row], path: Path) -> None:
         lines.append(f"| {r.case} | {r.figure} | {_num(r.ours)} | {_num(r.seed)} | {_num(r.ratio)} | {note} |")
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text("\n".join(lines) + "\n")
+
+
+def check_section(path: Path) -> int:
+    """Validate the reproduce section of ``path`` (DiagramError if bad); the number of cases."""
+    return len(_cases(Path(path))[1])
 
 
 def seed_diagrams(root: Path) -> list[Path]:

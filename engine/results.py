@@ -86,6 +86,8 @@ class Results:
             (folder / "diagram.resolved.yaml").write_text(resolved_yaml(self.diagram, run["versions"]))
         if plot and self.signals:
             self.plot(folder / "signals.png")
+        elif (folder / "signals.png").exists():  # never leave a picture of another run
+            (folder / "signals.png").unlink()
         return folder
 
     def plot(self, path: str | Path, max_panels: int = 8) -> None:

@@ -130,7 +130,7 @@ class CompiledSystem:
                 "substeps": self.builder.substeps, "solver": sim.solver}
         if failure is not None:
             k_bad, block, signal, value = failure
-            res = Results.from_logs(sys_, lay, logs[:, :k_bad], info, final_state=None)
+            res = Results.from_logs(sys_, lay, logs[:, :k_bad], {**info, "ticks": k_bad}, final_state=None)
             res.info["status"] = "diverged"
             err = DivergenceError(k_bad * lay.h, block, signal, value, results=res)
             res.info["error"] = str(err)

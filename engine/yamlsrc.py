@@ -6,6 +6,7 @@ which carry the :class:`~coordsim.engine.errors.SourceLocation` of themselves an
 """
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import yaml
@@ -36,6 +37,10 @@ class MarkedList(list):
 
 def _location(file: str, node: yaml.Node) -> SourceLocation:
     return SourceLocation(file, node.start_mark.line + 1, node.start_mark.column + 1)
+
+
+_FLOAT_12 = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+
+    |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$""", re.X)
 
 
 def _make_loader(file: str):
@@ -74,6 +79,8 @@ def _make_loader(file: str):
         out.item_locs = [_location(file, child) for child in node.value]
         return out
 
+    # YAML 1.2 floats: 1e-3, 1E6 and 2.5e+3 are numbers (YAML 1.1 would read strings)
+    _Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
     _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
     _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, construct_sequence)
     return _Loader
@@ -100,3 +107,8 @@ def load_marked(path: str | Path, text: str | None = None):
         raise DiagramError(Problem(loc, f"YAML syntax error: {exc.problem or exc}")) from None
     except yaml.YAMLError as exc:
         raise DiagramError(Problem(SourceLocation(name), f"YAML error: {exc}")) from None
+
+
+def load_value(text: str, name: str = "--set"):
+    """One YAML value from a command-line string (same number rules as diagram files)."""
+    return yaml.load(text, Loader=_make_loader(name))  # noqa: S506 - SafeLoader subclass

@@ -2,8 +2,11 @@
 
 * :func:`coordsim.fmus.export.export_block` / :func:`~coordsim.fmus.export.export_fmu`:
   a discrete symbolic block -> a native FMI 2.0 (or 3.0) co-simulation ``.fmu``;
+* :func:`coordsim.fmus.export.export_subsystem` (:mod:`coordsim.fmus.subsystem`): a discrete
+  sub-diagram -> one such FMU, its exposed ports the FMU's ports;
 * :mod:`coordsim.fmus.archive`: checks and extracts untrusted FMU archives;
-* :mod:`coordsim.fmus.importer`: runs an FMU through fmpy (used by the ``fmu`` block).
+* :mod:`coordsim.fmus.importer`: runs an FMU through fmpy, co-simulation or model exchange
+  (integrated with its events), for the ``fmu`` block.
 """
 from .errors import FmuArchiveError, FmuError
 

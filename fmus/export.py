@@ -314,7 +314,7 @@ def block_tick_function(block: Block, parameters=None, input_start: Mapping[str,
     meta = TickMetadata(
         block_name=block.name,
         block_type=block.TYPE,
-        description=_first_line(type(block).__doc__),
+        description=getattr(block, "description", "") or _first_line(type(block).__doc__),
         sample_time=ts,
         inputs=ins,
         outputs=outs,
@@ -402,8 +402,9 @@ def _packed_tick(tick: ca.Function, meta: TickMetadata) -> ca.Function:
     res = tick.call(args)
     y = ca.vertcat(*res[1:]) if meta.outputs else ca.SX(0, 1)
     u = ca.vertcat(*u_ports) if u_ports else ca.SX.sym("u", 0)
+    # common subexpressions merged: a sub-diagram's outputs and update share one evaluation
     return ca.Function("csfmu_tick", [z_aug, u, t, p], [ca.densify(res[0]), ca.densify(y)],
-                       ["z_aug", "u", "t", "p"], ["z_aug_next", "y"])
+                       ["z_aug", "u", "t", "p"], ["z_aug_next", "y"], {"cse": True})
 
 
 def _c_string(text: str) -> str:
@@ -606,3 +607,17 @@ def export_block(diagram_path_or_block, block_name: str | None, output_path, fmi
             f"{diagram_path_or_block}: no block '{block_name}' (blocks: {', '.join(sorted(system.blocks))})",
             file=str(diagram_path_or_block))
     return export_fmu(system.blocks[block_name], output_path, fmi_version, **options)
+
+
+def export_subsystem(diagram_path, name: str, output_path, fmi_version: str = "2.0",
+                     overrides: Mapping[str, Any] | None = None, **options) -> Path:
+    """Export sub-diagram block ``name`` of a diagram file as one FMU (``export-fmu --subsystem``).
+
+    The sub-diagram becomes a :class:`~coordsim.fmus.subsystem.SubsystemBlock` (its exposed
+    inputs and outputs are the FMU's ports, its sample time the sub-diagram's base tick; see
+    :mod:`coordsim.fmus.subsystem`); ``options`` go to :func:`export_fmu`. Continuous
+    sub-diagrams are rejected with :class:`FmuError`.
+    """
+    from .subsystem import subsystem_block
+
+    return export_fmu(subsystem_block(diagram_path, name, overrides), output_path, fmi_version, **options)

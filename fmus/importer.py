@@ -28,6 +28,8 @@ import os
 import re
 import xml.etree.ElementTree as ET
 from collections import deque
+from contextlib import contextmanager
+from functools import lru_cache
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -290,6 +292,13 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
     )
 
 
+@lru_cache(maxsize=None)
+def _fmi_call_exception():
+    from fmpy.fmi1 import FMICallException
+
+    return FMICallException
+
+
 def _kind_of(fmi_type: str, major: int) -> str:
     """The fmpy getter/setter suffix for a variable type."""
     if fmi_type == "Enumeration":
@@ -316,6 +325,13 @@ class _IO:
                 sl.append((kind, offsets.get(kind, 0), n))
                 offsets[kind] = offsets.get(kind, 0) + n
             self.slices[sig.name] = sl
+        # positions, in the signals' values stacked in order, of each type's values in its call
+        pos, where = 0, {k: np.zeros(total, dtype=int) for k, (_, total) in self.groups.items()}
+        for sig in signals:
+            for kind, off, n in self.slices[sig.name]:
+                where[kind][off:off + n] = np.arange(pos, pos + n)
+                pos += n
+        self.take: dict[str, np.ndarray] = where
 
 
 class FmuRunner:
@@ -323,8 +339,8 @@ class FmuRunner:
 
     Model exchange only: ``solver`` (``"cvode"`` or ``"rk4"``), ``rel_tol`` (CVode's relative
     tolerance; absolute tolerances are the states' nominal values times it) and ``max_step``
-    [s] (CVode: largest internal step, None = unbounded; RK4: the fixed step, None = each
-    integration interval in one step).
+    [s] (CVode: largest internal step, None = unbounded; RK4: largest step, each integration
+    interval split evenly, None = each interval in one step).
     """
 
     def __init__(self, info: FmuInfo, instance_name: str, limits: ArchiveLimits = ArchiveLimits(),
@@ -348,6 +364,8 @@ class FmuRunner:
         self.time = None
         self._in = _IO(info.inputs, info.major)
         self._last_inputs: dict[str, list] = {}  # values last set, per type (skip identical calls)
+        self._last_flat: np.ndarray | None = None  # all input values last set, stacked
+        self._in_names = [sig.name for sig in info.inputs]
         self._out = _IO(info.outputs, info.major)
 
     # -- messages -----------------------------------------------------------------------------
@@ -369,20 +387,16 @@ class FmuRunner:
         return FmuError(head, file=self.info.file, function=function, status=st)
 
     def _call(self, method: str, *args, **kw):
-        from fmpy.fmi1 import FMICallException
-
         if self.slave is None:
             raise FmuError(f"{self.info.file}: FMU instance '{self.instance_name}' is not running", file=self.info.file)
         try:
             return getattr(self.slave, method)(*args, **kw)
-        except FMICallException as exc:
+        except _fmi_call_exception() as exc:
             raise self._fail(exc.function, exc.status) from None
 
     # -- lifecycle ----------------------------------------------------------------------------
     def start(self, t0: float, start_values: Mapping[str, Any] | None = None) -> None:
         """Extract, load, instantiate, apply start values and initialise at ``t0``."""
-        from fmpy.fmi1 import FMICallException
-
         info = self.info
         self.dir = archive.private_tempdir()
         try:
@@ -479,30 +493,31 @@ class FmuRunner:
         """Set every input (port name -> 1-D array) with one call per variable type."""
         if not self._in.groups:
             return
-        if any(sig.name not in u for sig in self.info.inputs):
+        try:
+            parts = [u[name] for name in self._in_names]
+        except KeyError:
             self._set_some_inputs(u)
             return
-        buffers = {k: [0.0] * total for k, (_, total) in self._in.groups.items()}
-        for sig in self.info.inputs:
-            vals = np.asarray(u[sig.name], dtype=float).reshape(-1)
-            if vals.size != sig.size:
-                raise FmuError(f"{self.info.file}: input '{sig.name}' needs {sig.size} value(s), got {vals.size}",
+        flat = np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
+        if self._last_flat is not None and flat.size == self._last_flat.size and np.array_equal(flat, self._last_flat):
+            return  # nothing changed since the last call
+        for sig, p in zip(self.info.inputs, parts):
+            if np.size(p) != sig.size:
+                raise FmuError(f"{self.info.file}: input '{sig.name}' needs {sig.size} value(s), got {np.size(p)}",
                                file=self.info.file)
-            pos = 0
-            for kind, off, n in self._in.slices[sig.name]:
-                buffers[kind][off:off + n] = vals[pos:pos + n].tolist()
-                pos += n
         changed = []
         for kind, (vrs, _) in self._in.groups.items():
-            values = _convert(kind, buffers[kind])
+            values = _convert(kind, flat[self._in.take[kind]].tolist())
             if self._last_inputs.get(kind) != values:
                 changed.append((kind, vrs, values))
         if not changed:
+            self._last_flat = flat
             return
         with self._input_event():
             for kind, vrs, values in changed:
                 self._call("set" + kind, vrs, values)
                 self._last_inputs[kind] = values
+        self._last_flat = flat
 
     def _set_some_inputs(self, u: Mapping[str, Any]) -> None:
         """Set the inputs present in ``u`` only (the others keep their values)."""
@@ -527,6 +542,7 @@ class FmuRunner:
             for kind, (vrs, vs) in per_kind.items():
                 self._call("set" + kind, vrs, _convert(kind, vs))
         self._last_inputs.clear()
+        self._last_flat = None
 
     def get_outputs(self) -> dict[str, np.ndarray]:
         """Read every output with one call per variable type: port name -> 1-D array."""
@@ -545,31 +561,27 @@ class FmuRunner:
         """Advance the FMU from ``t`` to ``t + h`` with the inputs held (``doStep``, or the
         model-exchange integration with its events)."""
         if self.me:
+            if self.time is not None and abs(float(t) - self.time) > 1e-9 * max(abs(self.time), float(h)):
+                raise FmuError(f"{self.info.file}: step from t = {float(t):.17g} s, but the model is at "
+                               f"t = {self.time:.17g} s", file=self.info.file)
             self._integrate(float(t), float(t) + float(h))
         else:
             self._call("doStep", float(t), float(h))
         self.time = float(t) + float(h)
 
     # -- model exchange -----------------------------------------------------------------------
+    @contextmanager
     def _input_event(self):
         """Context for setting inputs: in continuous-time mode of a model-exchange FMU, an input
         change is an event (event mode, then the event iteration and an integrator restart)."""
-        runner = self
-
-        class _Event:
-            def __enter__(self):
-                self.active = runner.me and runner.initialized and runner.integrator is not None
-                if self.active:
-                    runner._call("enterEventMode")
-
-            def __exit__(self, exc_type, exc, tb):
-                if self.active and exc_type is None:
-                    runner._event_iteration(runner.time)
-                    runner._call("enterContinuousTimeMode")
-                    runner._reset_integrator(runner.time)
-                return False
-
-        return _Event()
+        active = self.me and self.initialized and self.integrator is not None
+        if active:
+            self._call("enterEventMode")
+        yield
+        if active:
+            self._event_iteration(self.time)
+            self._call("enterContinuousTimeMode")
+            self._reset_integrator(self.time)
 
     def _event_iteration(self, t: float, max_iterations: int = 1000) -> None:
         """In event mode: new discrete states until converged; records the next time event."""

@@ -111,3 +111,73 @@ def test_entry_points(tmp_path, entry):
     cmd = [sys.executable, str(ROOT / "cli.py"), *args] if entry == "cli" else [sys.executable, "-m", "coordsim.cli", *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+
+
+PI_LOOP = """\
+simulation: {duration: 1.0, max_step: 1e-2}
+blocks:
+  ref: {type: step, step_time: 0.2, final: 1.0}
+  ctrl: {type: pid, sample_time: 0.1, kp: 2e0, ki: 1.0}
+  plant: {type: transfer_function, num: [1.0], den: [0.5, 1.0]}
+connections:
+  - ref.y -> ctrl.r
+  - plant.y -> ctrl.y
+  - ctrl.u -> plant.u
+"""
+
+USER_FNS = """\
+import numpy as np
+def ok(t, z, u):
+    return {"y": np.array([2.0 * u["u"][0]])}
+def boom(t, z, u):
+    raise RuntimeError("sensor offline")
+def wrong(t, z, u):
+    return [1.0]
+"""
+
+
+def _python_diagram(tmp_path, fn):
+    (tmp_path / "fns.py").write_text(USER_FNS)
+    return PI_LOOP.replace("  plant:", f"  p: {{type: python, sample_time: 0.1, module: fns.py, outputs_fn: {fn}, "
+                                       "inputs: {u: 1}, outputs: {y: 1}}\n  plant:") + "  - ctrl.u -> p.u\n"
+
+
+@pytest.mark.parametrize("name,text,argv,code,phrases", [
+    ("scientific notation is a number", PI_LOOP, [], 0, ["metrics:" if False else "results:"]),
+    ("incommensurate sample times", PI_LOOP.replace("sample_time: 0.1, kp", "sample_time: 0.0314159265, kp").replace(
+        "  plant:", "  watch: {type: gain, k: 1.0, sample_time: 0.1}\n  plant:") + "  - plant.y -> watch.u\n",
+     [], 1, ["no common base tick"]),
+    ("infinite duration", PI_LOOP, ["--set", "simulation.duration=.inf"], 1, ["finite number"]),
+    ("negative seed", PI_LOOP, ["--seed", "-5"], 1, ["non-negative integer"]),
+    ("unwritable output", PI_LOOP, ["-o", "/dev/null/x"], 2, ["cannot access"]),
+])
+def test_bad_runs_are_clear(tmp_path, name, text, argv, code, phrases):
+    path = tmp_path / "d.yaml"
+    path.write_text(text)
+    args = ["run", path, *argv] if "-o" in argv else ["run", path, "-o", tmp_path / "out", *argv]
+    proc = cli(*args)
+    assert proc.returncode == code, proc.stderr
+    for phrase in phrases:
+        assert phrase in proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("fn,code,phrase", [
+    ("ok", 0, "interpreted path"),
+    ("boom", 2, "fns.py:boom) at t = 0 s: raised RuntimeError: sensor offline"),
+    ("wrong", 2, "must return a dict"),
+])
+def test_python_block_without_update_and_user_errors(tmp_path, fn, code, phrase):
+    path = tmp_path / "d.yaml"
+    path.write_text(_python_diagram(tmp_path, fn))
+    proc = cli("run", path, "-o", tmp_path / "out", "--no-plot")
+    assert proc.returncode == code, proc.stderr
+    assert phrase in proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_usage_errors_and_unknown_block_type_exit_1():
+    assert cli("run").returncode == 1
+    assert cli("run", "x.yaml", "--jit", "maybe").returncode == 1
+    proc = cli("blocks", "gian")
+    assert proc.returncode == 1 and "did you mean 'gain'" in proc.stderr

@@ -687,3 +687,190 @@ def test_held_outputs_between_samples(fmus, tmp_path):
     assert s.get(["u"]) == [2.0]
     s.step(0.1, 0.15)  # t = 0.25 is a sample: u = kp e + z(1), z(1) = ki Ts e(0)
     assert s.get(["u"]) == pytest.approx([2.0 * 100.0 + 0.5 * TS * 1.0], abs=1e-15)
+
+
+# --------------------------------------------------------------------------------------------
+# the seed's coordinators and sub-diagrams, exported from their diagrams and driven in the
+# isolated interpreter with the inputs they see in the engine's own run of the diagram
+
+
+def _diagram(name):
+    import coordsim
+
+    return Path(coordsim.__file__).parent / "diagrams" / name
+
+
+def engine_io(path, name, duration, subsystem=False):
+    """(input ports, output ports, U, Y): block ``name``'s inputs and outputs at each of its
+    samples in the engine's run of diagram ``path`` (for a sub-diagram: its exposed ports)."""
+    import yaml
+    from dataclasses import replace
+
+    from coordsim.engine.build import build_system
+    from coordsim.engine.diagram import SignalRef, load_diagram
+    from coordsim.engine.simulate import simulate
+
+    d = load_diagram(path, {"simulation.duration": duration})
+    system = build_system(d)
+    if subsystem:
+        raw = yaml.safe_load(Path(path).read_text())["blocks"][name]
+        sub = load_diagram((Path(path).parent / raw["file"]).resolve())
+        ins, outs = [], []
+        for port, targets in sub.exposed_inputs.items():
+            inner = (f"{name}/{targets[0].block}", targets[0].port)
+            ins.append((Port(port, system.blocks[inner[0]].port(inner[1]).size), system.source[inner]))
+        for port, ref in sub.exposed_outputs.items():
+            inner = (f"{name}/{ref.block}", ref.port)
+            outs.append((Port(port, system.out_size(*inner)), inner))
+        ts = min(system.blocks[n].sample_time for n in system.blocks if n.startswith(name + "/")
+                 and system.blocks[n].sample_time)
+    else:
+        b = system.blocks[name]
+        ins = [(p, system.source[(name, p.name)]) for p in b.input_ports()]
+        outs = [(p, (name, p.name)) for p in b.output_ports()]
+        ts = b.sample_time
+    signals = list(dict.fromkeys([src for _, src in ins] + [o for _, o in outs]))
+    res = simulate(replace(d, log=tuple(SignalRef(b, p) for b, p in signals)), jit="off")
+    every = int(round(ts / res.info["base_tick_s"]))
+    U = np.hstack([res[f"{b}.{p}"] for _, (b, p) in ins])[::every]
+    Y = np.hstack([res[f"{b}.{p}"] for _, (b, p) in outs])[::every]
+    return [p for p, _ in ins], [p for p, _ in outs], U, Y, ts
+
+
+def check_isolated_against_engine(fmpy_only_path, tmp_path, fmu, ins, outs, U, Y, ts):
+    out_names = scalar_names(outs)
+    job = {"fmu": str(fmu), "t0": 0.0, "steps": [ts] * (len(U) - 1), "u": U.tolist(),
+           "inputs": scalar_names(ins), "outputs": out_names, "ny": len(out_names),
+           "plain_stop": 2 * ts, "plain_interval": ts, "plain_outputs": out_names[:1]}
+    res = run_isolated(fmpy_only_path, tmp_path, job)
+    assert res["isolated"] == {"casadi": True, "coordsim": True}
+    assert res["validate"] == []
+    np.testing.assert_allclose(np.array(res["y"]), Y, rtol=1e-12, atol=1e-12)
+
+
+def test_kbc_of_ch3_linear_kbc_matches_engine(fmpy_only_path, tmp_path):
+    path = _diagram("ch3_linear_kbc.yaml")
+    fmu = export_block(path, "kbc_ratio", tmp_path / "kbc_ratio.fmu")
+    ins, outs, U, Y, ts = engine_io(path, "kbc_ratio", 999.0)
+    assert np.abs(Y[:, [p.name for p in outs].index("c")]).max() > 0.1  # the KBC corrects
+    check_isolated_against_engine(fmpy_only_path, tmp_path, fmu, ins, outs, U, Y, ts)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_kbc_subsystem_of_ch3_robot_kbc_matches_engine(fmpy_only_path, tmp_path, version):
+    """--subsystem: the two-joint KBC sub-diagram (predictors, KBC, mux/demux) as one FMU."""
+    from coordsim.fmus.export import export_subsystem
+
+    path = _diagram("ch3_robot_kbc.yaml")
+    fmu = export_subsystem(path, "kbc_exact", tmp_path / "kbc_exact.fmu", version)
+    ins, outs, U, Y, ts = engine_io(path, "kbc_exact", 1.5, subsystem=True)
+    assert [p.name for p in ins] == ["q", "qd", "qd_ahead"] and [p.name for p in outs] == ["qr", "c", "status"]
+    assert np.abs(Y[:, 2:4]).max() > 1e-3  # c: the KBC acts after its settling period
+    if version == "3.0":
+        names_in, names_out = [p.name for p in ins], [p.name for p in outs]
+        job = {"fmu": str(fmu), "t0": 0.0, "steps": [ts] * (len(U) - 1), "u": U.tolist(), "inputs": names_in,
+               "outputs": names_out, "ny": Y.shape[1], "plain_stop": 2 * ts, "plain_interval": ts,
+               "plain_outputs": names_out[:1]}
+        res = run_isolated(fmpy_only_path, tmp_path, job)
+        assert res["isolated"] == {"casadi": True, "coordsim": True} and res["validate"] == []
+        np.testing.assert_allclose(np.array(res["y"]), Y, rtol=1e-12, atol=1e-12)
+    else:
+        check_isolated_against_engine(fmpy_only_path, tmp_path, fmu, ins, outs, U, Y, ts)
+    root = model_description(fmu)
+    assert float(root.find("DefaultExperiment").get("stepSize")) == ts
+    assert "ch3_joint_kbc_ratio.yaml" in root.get("description")
+
+
+@pytest.mark.slow
+def test_nnbc_of_ch7_two_robots_matches_engine(fmpy_only_path, tmp_path):
+    """The NNBC (perceptron with online learning, Ch. 7.7): ~20 s of gcc -O2."""
+    path = _diagram("ch7_two_robots_nnbc.yaml")
+    fmu = export_block(path, "nnbc", tmp_path / "nnbc.fmu")
+    ins, outs, U, Y, ts = engine_io(path, "nnbc", 2.0)
+    check_isolated_against_engine(fmpy_only_path, tmp_path, fmu, ins, outs, U, Y, ts)
+
+
+KBC_LOOP = """
+name: kbc_loop
+simulation: {{duration: 1.5, jit: "off"}}
+blocks:
+  traj:
+    type: expression
+    sample_time: 0.01
+    outputs:
+      qd: ["1.0 - 0.5*(1 - 2*fmod(floor(2*t + 1e-9), 2))", "0.8 + 0.4*(1 - 2*fmod(floor(2*t + 1e-9), 2))"]
+      qd_ahead: ["1.0 - 0.5*(1 - 2*fmod(floor(2*(t + 0.03) + 1e-9), 2))",
+                 "0.8 + 0.4*(1 - 2*fmod(floor(2*(t + 0.03) + 1e-9), 2))"]
+  kbc: {{type: diagram, file: {parts}/ch3_joint_kbc_ratio.yaml}}
+  plant: {{type: discrete_ss, sample_time: 0.01, A: [[0.8, 0.05], [-0.05, 0.7]], B: [[0.2, 0.0], [0.0, 0.3]],
+          C: [[1.0, 0.0], [0.0, 1.0]]}}
+connections:
+  - traj.qd -> kbc.qd
+  - traj.qd_ahead -> kbc.qd_ahead
+  - kbc.qr -> plant.u
+  - plant.y -> kbc.q
+log: [traj.qd, plant.y, kbc.qr, kbc.c, kbc.status]
+"""
+
+
+def test_subsystem_round_trip_in_a_loop(tmp_path):
+    """The exported sub-diagram re-imported as an ``fmu`` block in place of the sub-diagram."""
+    from coordsim.engine.simulate import simulate
+    from coordsim.fmus.export import export_subsystem
+
+    src = tmp_path / "loop.yaml"
+    src.write_text(KBC_LOOP.format(parts=_diagram("parts")))
+    export_subsystem(src, "kbc", tmp_path / "kbc.fmu")
+    fmu = tmp_path / "loop_fmu.yaml"
+    fmu.write_text(src.read_text().replace(f"{{type: diagram, file: {_diagram('parts')}/ch3_joint_kbc_ratio.yaml}}",
+                                           "{type: fmu, path: kbc.fmu, sample_time: 0.01}"))
+    native, imported = simulate(src), simulate(fmu)
+    assert imported.info["path"] == "interpreted"
+    for (a, va), (b, vb) in zip(native.signals.items(), imported.signals.items()):
+        assert a.replace("kbc/kbc.y_r", "kbc.qr").replace("kbc/kbc.", "kbc.") == b
+        np.testing.assert_allclose(vb, va, rtol=1e-12, atol=1e-12, err_msg=b)
+    assert np.abs(native.signals["kbc/kbc.c"]).max() > 0.05
+
+
+def test_subsystem_block_ports_state_and_sample_time():
+    from coordsim.fmus.subsystem import subsystem_block
+
+    b = subsystem_block(_diagram("ch3_robot_kbc.yaml"), "kbc_inexact")
+    assert b.sample_time == 0.01 and not b.n_cstate and not b.n_noise
+    assert [(p.name, p.size) for p in b.input_ports()] == [("q", 2), ("qd", 2), ("qd_ahead", 2)]
+    names = b.state_names()
+    assert names[-1] == "tick" and len(names) == b.n_dstate == b.initial_dstate().size
+    assert any(n.startswith("kbc_inexact/stp1.") for n in names)
+    tick, meta = block_tick_function(b)
+    # qr = qd + c: the reference passes straight through; q feeds the estimates only
+    assert ("qd", "qr") in meta.feedthrough and ("q", "qr") in meta.feedthrough
+
+
+def test_subsystem_errors(tmp_path):
+    from coordsim.fmus.export import export_subsystem
+
+    path = _diagram("ch3_robot_kbc.yaml")
+    with pytest.raises(FmuError, match="sub-diagram 'arm_exact' \\(ch3_arm_servo.yaml\\) is continuous: block\\(s\\) "
+                                       "arm_exact/arm have continuous state"):
+        export_subsystem(path, "arm_exact", tmp_path / "x.fmu")
+    with pytest.raises(FmuError, match="block 'traj' is not a sub-diagram .*kbc_exact.*use --block"):
+        export_subsystem(path, "traj", tmp_path / "x.fmu")
+    with pytest.raises(FmuError, match="block 'nope' does not exist"):
+        export_subsystem(path, "nope", tmp_path / "x.fmu")
+    assert not (tmp_path / "x.fmu").exists()
+
+
+def test_cli_export_fmu_block_or_subsystem(tmp_path, capsys):
+    from coordsim.cli import main
+
+    path = _diagram("ch3_robot_kbc.yaml")
+    out = tmp_path / "k.fmu"
+    assert main(["export-fmu", str(path), "--subsystem", "kbc_exact", "-o", str(out)]) == 0
+    assert "sub-diagram 'kbc_exact'" in capsys.readouterr().out and zipfile.is_zipfile(out)
+    assert main(["export-fmu", str(path), "--subsystem", "arm_exact", "-o", str(out)]) == 2
+    assert "is continuous" in capsys.readouterr().err
+    for argv in ([], ["--block", "traj", "--subsystem", "kbc_exact"]):
+        with pytest.raises(SystemExit) as info:
+            main(["export-fmu", str(path), *argv])
+        assert info.value.code == 2
+    assert "one of the arguments --block --subsystem is required" in capsys.readouterr().err

@@ -282,8 +282,10 @@ CASES = {
     "FMI 1.0": ([("modelDescription.xml", md("1.0")), ("binaries/linux64/m.so", ELF_X86_64)],
                 "unsupported FMI version 1.0; supported: 2.0, 3.0"),
     "FMI 4.0": ([("modelDescription.xml", md("4.0"))], "unsupported FMI version 4.0"),
-    "model exchange only": ([("modelDescription.xml", md(interface=ME)), ("binaries/linux64/m.so", ELF_X86_64)],
-                            "model-exchange FMUs are not supported yet"),
+    "no interface": ([("modelDescription.xml", md(interface="")), ("binaries/linux64/m.so", ELF_X86_64)],
+                     "no CoSimulation or ModelExchange interface"),
+    "model exchange without binary": ([("modelDescription.xml", md(interface=ME))],
+                                      "no binary for linux64 \\(binaries/linux64/m.so is missing\\)"),
     "entity expansion": ([("modelDescription.xml", b'<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaa">]>'
                            b'<fmiModelDescription fmiVersion="2.0"/>')], "DOCTYPE/ENTITY"),
     "malformed xml": ([("modelDescription.xml", b"<fmiModelDescription fmiVersion='2.0'")], "not well-formed"),

@@ -680,15 +680,16 @@ def test_matches_fmpy_simulate_fmu(balls, version):
         rows += [(t[k], a[k - 1]), (t[k], a[k])]
     table = np.array(rows + [(t[-1] + TS, a[-1])], dtype=[("time", float), ("a", float)])
     ref = fmpy.simulate_fmu(str(balls[version]), fmi_type="ModelExchange", stop_time=t[-1], output_interval=TS,
-                            input=table, output=["h", "v", "acc", "bounces"], relative_tolerance=1e-8,
+                            input=table, output=["h", "v", "acc", "bounces"], relative_tolerance=1e-10,
                             record_events=False)
     # fmpy records at the regular points and caps CVode's step at (stop - start) / 50
-    b = FmuBlock.from_params("ball", {"path": str(balls[version]), "rel_tol": 1e-8, "max_step": t[-1] / 50}, TS)
+    b = FmuBlock.from_params("ball", {"path": str(balls[version]), "rel_tol": 1e-10, "max_step": t[-1] / 50}, TS)
     got = run_block(b, a)
     want = np.array([[r["h"], r["v"], r["acc"], r["bounces"]] for r in ref])
     assert len(want) == N
     np.testing.assert_array_equal(got[:, 3], want[:, 3])
-    np.testing.assert_allclose(got[:, :3], want[:, :3], rtol=0, atol=1e-6)
+    # both runs restart CVode at every sample (an input event); they differ within the tolerance
+    np.testing.assert_allclose(got[:, :3], want[:, :3], rtol=0, atol=1e-7)
 
 
 def test_validates_with_fmpy(balls):
@@ -709,17 +710,26 @@ def test_in_a_diagram_with_native_blocks(balls, tmp_path):
         "blocks:\n"
         "  push: {type: gain, k: -1.5}\n"
         "  ball: {type: fmu, path: ball.fmu, sample_time: 0.05, solver: rk4}\n"
-        "connections:\n  - ball.v -> push.u\n  - push.y -> ball.a\n"
-        "log: [ball.h, ball.v, ball.acc, ball.bounces, push.y]\n")
+        "  wave: {type: sine, amplitude: 2.0, frequency: 0.7}\n"
+        "  ball2: {type: fmu, path: ball.fmu, sample_time: 0.05, rel_tol: 1.0e-10}\n"
+        "connections:\n  - ball.v -> push.u\n  - push.y -> ball.a\n  - wave.y -> ball2.a\n"
+        "log: [ball.h, ball.v, ball.bounces, push.y, wave.y, ball2.h, ball2.acc]\n")
     res = simulate(path)
     assert res.info["path"] == "interpreted"
-    # a = -1.5 v(t_k), held: replay the loop on the exact solution sample by sample
     t = np.arange(41) * 0.05
+    # a feedback loop through an output without feedthrough (v): a = -1.5 v(t_k), held;
+    # replay the loop on the exact solution sample by sample
     a = -1.5 * res["ball.v"][:, 0]
     want = exact_ball(t, a)
     np.testing.assert_allclose(res["ball.h"][:, 0], want[:, 0], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(res["ball.acc"][:, 0], -G + a, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["ball.v"][:, 0], want[:, 1], rtol=0, atol=1e-9)
     assert res["ball.bounces"][-1, 0] == want[-1, 3] >= 3
+    # an output with feedthrough (acc = -g + a) sees the input of its own instant when the
+    # block's inputs are known before its first output is needed (here: fed by a source)
+    a2 = res["wave.y"][:, 0]
+    np.testing.assert_allclose(a2, 2.0 * np.sin(2 * np.pi * 0.7 * t), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["ball2.acc"][:, 0], -G + a2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["ball2.h"][:, 0], exact_ball(t, a2)[:, 0], rtol=0, atol=1e-6)
 
 
 def test_failed_event_update_names_function_and_time(balls):
@@ -763,8 +773,8 @@ def third_party():
     folder = cache / "linux"
     if not (folder / "ramp.fmu").is_file():
         cache.mkdir(parents=True, exist_ok=True)
-        proc = subprocess.run([sys.executable, "-m", "pip", "download", GEMSEO_FMU, "--no-deps", "-q", "-d", str(cache)],
-                              capture_output=True, text=True, timeout=300)
+        proc = subprocess.run([sys.executable, "-m", "pip", "download", GEMSEO_FMU, "--no-deps", "-q",
+                               "-d", str(cache)], capture_output=True, text=True, timeout=300)
         wheels = sorted(cache.glob("gemseo_fmu-*.whl"))
         if proc.returncode != 0 or not wheels:
             pytest.skip(f"cannot download {GEMSEO_FMU}: {proc.stderr.strip()[-300:]}")
