@@ -4,14 +4,14 @@ loop measured in the same run (issue 4).
     python bench/two_robot_bench.py [--repeat 5] [--numpy-repeat 1]
 
 Workload: diagrams/ch7_two_robots_nnbc.yaml as it stands (5 kg object, NNBC with 15 HIDDEN
-nodes of size 4, derived direction matrix): 30 s at Ts = 10 ms, samples t = 0 .. 30 s, the
+nodes of size 4, direction matrix (internal-force directions at the current configuration, with the push term)): 30 s at Ts = 10 ms, samples t = 0 .. 30 s, the
 closed chain integrated by RK4 with 1 ms substeps. Target: the whole 30 s experiment in under
 1 s of wall time after compilation (compile time printed separately).
 
 The numpy loop is written here from the block documentation (no engine code): the cycloidal
 back-and-forth move, force sharing (Eq. 7.26), inverse kinematics and Jacobians (Appendix A1),
 the two computed-torque servos (Eq. 7.25), the NNBC network, its stored-activation update and
-its derived direction matrix, and the closed chain solved as the 10 x 10 system A X = B of
+its direction matrix (internal-force directions at the current configuration, with the push term), and the closed chain solved as the 10 x 10 system A X = B of
 Appendix A2 (np.linalg.solve) at every RK4 stage; parameter values are read from the diagram
 as built. Scalar trigonometry uses the math module, 2 x 2 solves Cramer's rule. The engine
 time is the best of --repeat compiled runs after one warm-up, the numpy time the best of
@@ -170,13 +170,12 @@ def config(compiled) -> dict:
     if ik.p["acceleration_inputs"] != "per_arm" or not np_["enabled"] or np_["init_output_layer"] != "random":
         raise SystemExit("two_robot_bench: the numpy loop covers the diagram's NNBC wiring (per-arm accelerations, "
                          "enabled, random output layer)")
-    if nn.D is None or np_.get("external_weight", 1.0) != 1.0:
-        raise SystemExit("two_robot_bench: the numpy loop covers a constant direction matrix and the plain "
-                         "force error F_d - F")
+    if nn.D is None and np_["direction"] != "internal":
+        raise SystemExit("two_robot_bench: the numpy loop covers a constant direction matrix or direction: internal")
     for s in (s1, s2):
         if s.p["inertia_model"] != "exact":
             raise SystemExit("two_robot_bench: the numpy servos use the exact model inertia")
-    if np_["direction"] == "derived" and (np_["arm1"] != cp["arm1"] or np_["arm2"] != cp["arm2"]):
+    if np_["direction"] in ("derived_fixed", "internal") and (np_["arm1"] != cp["arm1"] or np_["arm2"] != cp["arm2"]):
         raise SystemExit("two_robot_bench: the derived D is computed with the plant's arms")
     Ts = nn.sample_time
     return dict(
@@ -193,7 +192,8 @@ def config(compiled) -> dict:
                   profile=tr.p["profile"], P=tr.p["repeat_period"]),
         fs=dict(mass=fs.p["mass"], g=fs.p["g"], sigma=np.broadcast_to(np.asarray(fs.p["sigma"], float), (2,)),
                 f_b=np.broadcast_to(np.asarray(fs.p["f_b"], float), (2,))),
-        nn=dict(direction=np_["direction"], block_D=np.asarray(nn.D, float), op=np.asarray(np_["operating_point"], float),
+        nn=dict(direction=np_["direction"], block_D=None if nn.D is None else np.asarray(nn.D, float),
+                push_penalty=np_["push_penalty"], op=np.asarray(np_["operating_point"], float),
                 mass=np_["mass"], g=np_["g"], base=np_["base_distance"], elbow=(np_["elbow1"], np_["elbow2"]),
                 n_h=np_["hidden"] * np_["hidden_size"],
                 tau_max=np.broadcast_to(np.asarray(np_["tau_max"], float).ravel(), (4,)),
@@ -270,7 +270,9 @@ def numpy_two_robots(c: dict, D: np.ndarray) -> dict:
     W1 = rng.uniform(-s, s, (4, n_h))
     th2 = rng.uniform(-s, s, 4)
     act_x, act_h, act_o = np.zeros(16), np.zeros(n_h), np.full(4, 0.5)
-    Dt = D.T
+    Dt = None if D is None else D.T
+    ell = (arm1.L1 + arm1.L2 + arm2.L1 + arm2.L2) / 4
+    kappa = nn["push_penalty"]
     tm = nn["tau_max"]
     rng_lo = np.concatenate([nn["q_range"][:, 0], nn["f_range"][:, 0], nn["f_range"][:, 0], nn["t_range"][:, 0]])
     rng_sp = np.concatenate([np.diff(nn["q_range"]).ravel(), np.diff(nn["f_range"]).ravel(),
@@ -318,7 +320,14 @@ def numpy_two_robots(c: dict, D: np.ndarray) -> dict:
         log["nnbc.tau_c"][k] = tau_c
         # NNBC update: train with e(k) and the stored pass (not at k = 0), then a new forward pass
         if k > 0:
-            sig = Dt @ (np.concatenate((f1d, f2d)) - X[6:10])
+            # T_I = [J1^T; -J2^T] at q(k): the torques that change the internal force alone
+            T = np.vstack([arm1.terms(x[0], x[1], 0.0, 0.0)[1].T, -arm2.terms(x[2], x[3], 0.0, 0.0)[1].T])
+            if Dt is None:  # direction: internal, D = [[J1, -J2], [-J1, J2]] / l
+                sig = np.hstack([T, -T]) @ (np.concatenate((f1d, f2d)) - X[6:10]) / ell
+            else:
+                sig = Dt @ (np.concatenate((f1d, f2d)) - X[6:10])
+            if kappa:  # push term: - kappa (I - P_I) tau_c, P_I the orthogonal projector on T_I
+                sig = sig - kappa * (tau_c - T @ np.linalg.solve(T.T @ T, T.T @ tau_c))
             d1 = sig * act_o * (1 - act_o)
             W1_new = W1 + eta1 * np.multiply.outer(d1, act_h)
             dh = ((W1_new if nn["bp_updated"] else W1).T @ d1) * act_h * (1 - act_h)
@@ -353,7 +362,10 @@ def main(argv=None) -> int:
     run_s, res = time_engine(compiled, args.repeat)
     loop_s = time_tick_loop(compiled, args.repeat)
     c = config(compiled)
-    if c["nn"]["direction"] == "derived":
+    if c["nn"]["direction"] == "internal":
+        D = None
+        d_note = "internal (J-based, at the current joint angles), push_penalty " + f"{c['nn']['push_penalty']:g}"
+    elif c["nn"]["direction"] == "derived_fixed":
         D = derived_direction(c)
         d_note = "derived by the numpy chain: " + ("equals the block's" if np.array_equal(D, c["nn"]["block_D"])
                                                   else "DIFFERS from the block's")

@@ -124,8 +124,10 @@ class NNBC(Block):
     Delta Theta_1j = eta_theta delta_j^T; W_1j1' is W_1j1(t + dt) as printed
     (``backprop_weights: updated``) or W_1j1(t) (``current``).
 
-    Training signal (N): e_s = D^T (F_d - F) - push_penalty (I - P_I) tau_c, with D, T_I and
-    P_I = T_I (T_I^T T_I)^-1 T_I^T at the current joint angles and tau_c the torque acting now.
+    Training signal (N): e_s = D^T (F_d - F) - push_penalty (I - P_I) tau_c, with D,
+    T_I = [J1^T; -J2^T] (the torques that change the internal force alone: tau_c = T_I g adds
+    g to f1 and -g to f2 and accelerates nothing, see the module docstring) and
+    P_I = T_I (T_I^T T_I)^-1 T_I^T at the current joint angles, tau_c the torque acting now.
     The seed's step C is the first term alone (``push_penalty: 0``). The second treats the
     coordinator's push (I - P_I) tau_c (the part of its torque outside the internal-force
     torques T_I, which moves the object) as one more plant output with desired value 0 and

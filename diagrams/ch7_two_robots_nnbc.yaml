@@ -27,17 +27,18 @@ description: >
   torque that pushes the object (the servos absorb it by deflecting; f1 + f2 = m (P'' + g)
   whatever the sag), so whatever push the initial weights or the network's generalisation
   over the stroke put into tau_c is never unlearned and the object's Y error moves with it
-  (with the weight seed, and drifting over long runs: the cases with push_penalty 0); the training signal
-  therefore also drives the coordinator's own push (I - P_I) tau_c (P_I the orthogonal
-  projector on the columns of [J1^T; -J2^T]) to zero, with weight push_penalty = 0.1 N per
-  N m (0 is the seed's step C alone). The seed's printed D repeats rows 1-2 in rows 3-4, so
-  its training signal sees only the external-force error and it cannot lower the internal
-  force; rows 3-4 negated is a possible print slip (then only the internal-force error
-  trains; it ends up carrying the object through a push that also lowers the internal force
-  near the stroke ends). derived_fixed (signs of dF/dtau_c at mid-stroke, the previous
-  default), derived_current (those signs at the current configuration) and sensitivity (the
-  values of dF/dtau_c there) are reproduce cases: without the push term their pushes make the
-  object sag further.
+  (it differs with the weight seed, see the cases with push_penalty 0, and drifts slowly in
+  longer runs); the training signal therefore also drives the coordinator's own push
+  (I - P_I) tau_c (P_I the orthogonal projector on the columns of [J1^T; -J2^T]) to zero, with
+  weight push_penalty = 0.1 N per N m (0 is the seed's step C alone). The seed's printed D
+  repeats rows 1-2 in rows 3-4, so its training signal sees only the external-force error and
+  it cannot lower the internal force; rows 3-4 negated is a possible print slip (then only the
+  internal-force error trains; it ends up carrying the object, through a push that also lowers
+  the internal force near the stroke ends, where the arms' stiffnesses differ). The reproduce
+  cases also show derived_fixed (signs of dF/dtau_c at mid-stroke, the previous default),
+  derived_current (those signs at the current configuration) and sensitivity (the values of
+  dF/dtau_c there): without the push term their pushes make the object sag further; with it
+  derived_fixed meets the issue's bars too. Every run (the default too) is 30 s, 3,000 samples,
   because the metrics use the seed's windows of samples 0-1000, 1001-2000, 2001-3000 (the
   compiled run takes well under a second; compilation dominates); the RMS figures are of the
   errors f_I - f_Id (f_Id = 0 here), f - f_d (f_d = m (P_d'' + g)) and P - P_d. The seed's
@@ -155,7 +156,6 @@ reproduce:
         - {metric: pos_y, index: 0, seed: 0.00692, source: "Table 7.1"}
         - {metric: pos_y, index: 1, seed: 0.00312, source: "Table 7.1"}
         - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
-        - {metric: tau_c_max, note: "largest |tau_c| per joint (N m)"}
     - label: "5 kg, NNBC internal D, 5 hidden nodes"
       set: {nnbc.hidden: 5}
       figures:
@@ -302,7 +302,6 @@ reproduce:
         - {metric: pos_y, index: 0, seed: 0.01390, source: "Table 7.2"}
         - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
         - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
-        - {metric: tau_c_max, note: "largest |tau_c| per joint (N m)"}
     - label: "10 kg, NNBC internal D, 5 hidden nodes"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 5}
       figures:
