@@ -99,6 +99,7 @@ class NativeTick:
         batch.restype = None
         self._batch = batch
         self.n_state, self.n_w, self.n_log, self.n_param = n_state, n_w, n_log, n_param
+        self._pid = os.getpid()  # OpenMP is not fork-safe: a forked child must not enter the parallel loop
 
     def run(self, S: np.ndarray, k0: int, n: int, W: np.ndarray, keep_states: bool = True,
             P: np.ndarray | None = None):
@@ -122,6 +123,18 @@ class NativeTick:
         """N runs from t = 0: S0 (N, nS), P (N, nP), W (N, nW, n) -> (final S (N, nS), logs (N, nL, n), flags)."""
         dp = ctypes.POINTER(ctypes.c_double)
         N = S0.shape[0]
+        if os.getpid() != self._pid:  # in a forked process: one run after the other, no OpenMP
+            finals, logs, flags = [], [], np.zeros(N, dtype=np.intc)
+            for r in range(N):
+                try:
+                    Sf, lg, _ = self.run(S0[r], 0, n, W[r] if self.n_w else np.zeros((0, n)), keep_states=False,
+                                         P=P[r] if self.n_param else None)
+                except RuntimeError:
+                    Sf, lg = np.full(self.n_state, np.nan), np.full((self.n_log, n), np.nan)
+                    flags[r] = 1
+                finals.append(Sf)
+                logs.append(lg)
+            return (np.array(finals).reshape(N, self.n_state), np.array(logs).reshape(N, self.n_log, n), flags)
         S = np.ascontiguousarray(S0, dtype=float).copy()
         Pc = np.ascontiguousarray(P, dtype=float).reshape(N, self.n_param)
         Pp = Pc if Pc.size else np.zeros(1)

@@ -64,3 +64,20 @@ def test_diverging_run_is_marked_and_others_go_on(write_text):
     stable = simulate(load_diagram(d.path, {"delay.low": 0.0, "delay.high": 0.0}))
     assert outs[0].status == "ok" and outs[0].metrics["rmse"] == pytest.approx(stable.metrics["rmse"])
     assert outs[1].status == "diverged" and "diverged at t =" in outs[1].message and "'ctrl'" in outs[1].message
+
+
+def test_batch_in_a_forked_process_does_not_hang(diagram):
+    """OpenMP is not fork-safe: a process forked after a batch ran must still finish its batches."""
+    import multiprocessing as mp
+
+    batch = BatchSystem(diagram, ["delay.high"])
+    expected = [o.metrics["rmse"] for o in batch.run_many([{}] * 4, [0, 1, 2, 3])]
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        got = pool.apply_async(_forked_batch, (diagram.path,)).get(timeout=120)
+    assert got == expected
+
+
+def _forked_batch(path):
+    batch = BatchSystem(load_diagram(path), ["delay.high"])
+    return [o.metrics["rmse"] for o in batch.run_many([{}] * 4, [0, 1, 2, 3])]
