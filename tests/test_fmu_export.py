@@ -872,5 +872,5 @@ def test_cli_export_fmu_block_or_subsystem(tmp_path, capsys):
     for argv in ([], ["--block", "traj", "--subsystem", "kbc_exact"]):
         with pytest.raises(SystemExit) as info:
             main(["export-fmu", str(path), *argv])
-        assert info.value.code == 2
+        assert info.value.code == 1  # usage errors are invalid arguments
     assert "one of the arguments --block --subsystem is required" in capsys.readouterr().err
