@@ -164,7 +164,9 @@ def cmd_reproduce(args) -> int:
     out = Path(args.output)
     write_markdown(rows, out)
     print(f"\nreport: {out}")
-    failed = [r for r in rows if r.status != "ok"]
+    failed = [r for r in rows if r.failed]
+    if failed:
+        print(f"{len(failed)} figure(s) could not be computed", file=sys.stderr)
     return EXIT_RUNTIME if failed else EXIT_OK
 
 
@@ -203,10 +205,12 @@ def _parse_seeds(text: str | None) -> list[int] | None:
 
 def cmd_sweep(args) -> int:
     from coordsim.engine.diagram import parse_overrides
+    from coordsim.engine.errors import DiagramError, Problem
     from coordsim.engine.sweep import (
         combine,
         grid,
         make_executor,
+        monte_carlo_summary,
         parse_assignment,
         parse_distribution,
         parse_values,
@@ -221,25 +225,60 @@ def cmd_sweep(args) -> int:
                 if dists else [{}])
     points = combine(pts_grid, pts_rand)
     seeds = _parse_seeds(args.seeds)
-    out = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem / "sweep.csv"
-    show = not args.quiet and sys.stderr.isatty()
-
-    def progress(done, total, row):
-        if show:
-            print(f"\r{done}/{total} runs", end="" if done < total else "\n", file=sys.stderr, flush=True)
-
-    with make_executor(args.executor, args.workers) as ex:
+    quantiles = None
+    if args.monte_carlo:
+        if seeds is None or len(seeds) < 2:
+            raise DiagramError(Problem(None, "--monte-carlo needs --seeds with at least two seeds, e.g. --seeds 0:200"))
+        try:
+            quantiles = [float(q) for q in args.quantiles.split(",") if q.strip()]
+        except ValueError:
+            raise DiagramError(Problem(None, f"--quantiles expects numbers in [0, 1], got '{args.quantiles}'")) from None
+        from coordsim.engine.diagram import load_diagram
+        names = [m.name for m in load_diagram(args.diagram).metrics]
+        if args.metric not in names:
+            raise DiagramError(Problem(None, f"--metric: the diagram has no metric '{args.metric}' "
+                                             f"(metrics: {', '.join(names) or 'none'})"))
+    out = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem / "sweep"
+    csv_path = None
+    if out.suffix == ".csv":  # `-o table.csv`: the CSV there, the Parquet parts beside it in table/
+        csv_path, out = out, out.with_suffix("")
+    if args.csv is not None:
+        csv_path = Path(args.csv) if args.csv else out / "sweep.csv"
+    show = not args.quiet and (args.progress or sys.stderr.isatty())
+    ex = None
+    if args.executor or args.scheduler:
+        ex = make_executor(args.executor, args.workers, scheduler=args.scheduler, retries=args.retries)
+    try:
         res = sweep(args.diagram, points, seeds=seeds, base=parse_overrides(args.set or []), executor=ex,
-                    jit=args.jit or "auto", progress=progress, csv_path=out)
+                    workers=args.workers, jit=args.jit or "auto", progress=True if show else None, csv_path=csv_path,
+                    mode=args.path, results_dir=out, resume=args.resume, batch_size=args.batch_size)
+    finally:
+        if ex is not None:
+            ex.close()
     if not args.quiet:
         print(res.format_table(max_rows=args.rows))
     counts = res.counts()
     info = res.info
-    print(f"{info['runs']} runs ({info['configurations']} configurations, {info['workers']} worker(s)) in "
-          f"{res.wall_time_s:.2f} s: {counts['ok']} ok, {counts['diverged']} diverged, {counts['error']} error")
+    resumed = f", {info['resumed']} from an earlier run" if info["resumed"] else ""
+    print(f"{info['runs']} runs ({info['configurations']} configurations, {info['workers']} worker(s), "
+          f"{info['executor']}{resumed}) in {res.wall_time_s:.2f} s: {counts['ok']} ok, {counts['diverged']} diverged, "
+          f"{counts['error']} error")
+    print(f"path: {info['path_detail']}")
     for r in [r for r in res.rows if r["status"] == "error"][:3]:
         print(f"  run {r['index']} (seed {r['seed']}): {r['message']}", file=sys.stderr)
-    print(f"table: {out}")
+    if info["lost"]:
+        print(f"  {info['lost']} run(s) lost with their workers were not stored: --resume runs them again",
+              file=sys.stderr)
+    print(f"table: {out}/ (Parquet parts)" + (f", {csv_path}" if csv_path else ""))
+    if args.monte_carlo:
+        mc = monte_carlo_summary(res, args.metric, quantiles)
+        print(f"\nMonte-Carlo over {len(seeds)} seeds per point: P(unstable) = diverged / (ok + diverged) "
+              f"[95 % Wilson interval]; {args.metric} quantiles over the stable runs")
+        print(mc.format_table())
+        for note in mc.notes:
+            print(f"note: {note}")
+        mc_path = mc.write_csv(out / "monte_carlo.csv")
+        print(f"summary: {mc_path}")
     return EXIT_RUNTIME if counts["error"] else EXIT_OK
 
 
@@ -312,9 +351,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_export_fmu)
 
     p = sub.add_parser("sweep", help="run a diagram over a grid or random sample of parameters; one table",
-                       description="Run a diagram once per parameter point (and seed) in parallel and write "
-                                   "one CSV row per run: parameters, seed, metrics, status "
-                                   "(ok/diverged/error), wall time. Exit 2 when a run ended in error.")
+                       description="Run a diagram once per parameter point (and seed) and write one row per run "
+                                   "(parameters, seed, metrics, status ok/diverged/error, wall time) to a folder "
+                                   "of Parquet parts, one per finished batch, so that --resume continues an "
+                                   "interrupted sweep. When only tunable parameters (e.g. a computing delay's "
+                                   "distribution) and seeds vary, the diagram is compiled once and runs go in "
+                                   "native batches. Exit 2 when a run ended in error.")
     p.add_argument("diagram")
     p.add_argument("--grid", action="append", metavar="BLOCK.PARAM=VALUES",
                    help="grid axis: values '0,0.005,0.01' or 'start:stop:num' (repeatable; Cartesian product)")
@@ -324,11 +366,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sample-seed", type=int, default=0, help="seed of the random sample (default %(default)s)")
     p.add_argument("--seeds", help="noise seeds per point: '0,1,2' or 'start:stop' (default simulation.seed)")
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help="fixed override (repeatable)")
+    p.add_argument("--path", choices=("auto", "batched", "compiled"), default="auto",
+                   help="batched (compile once, native batches of runs), compiled (once per configuration) or "
+                        "auto (batched when only tunable parameters and seeds vary; default)")
     p.add_argument("--workers", type=int, help="parallel workers (default: all cores)")
-    p.add_argument("--executor", choices=("inline", "process"), help="where runs execute (default: process "
-                                                                        "when more than one worker)")
+    p.add_argument("--executor", choices=("inline", "process", "dask"),
+                   help="where runs execute (default: in this process for the batched path, whose native calls "
+                        "are parallel; local processes for the compiled path; dask: a local Dask cluster)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="send the batches to this Dask cluster")
+    p.add_argument("--retries", type=int, default=3, help="Dask: resubmissions of a failed task (default %(default)s)")
+    p.add_argument("--batch-size", type=int, help="most runs per work unit (default 256 batched, 32 compiled)")
     p.add_argument("--jit", choices=("auto", "on", "off"), help="compile to C (auto: for batches of many seeds)")
-    p.add_argument("-o", "--output", help="CSV table (default results/<diagram>/sweep.csv)")
+    p.add_argument("-o", "--output", help="results folder (default results/<diagram>/sweep); a name ending in "
+                                          ".csv writes that CSV and keeps the parts in the folder of its stem")
+    p.add_argument("--csv", nargs="?", const="", metavar="FILE",
+                   help="also write the table as CSV (default FILE: <results folder>/sweep.csv)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the sweep stored in the results folder: runs already there are not run again")
+    p.add_argument("--monte-carlo", action="store_true",
+                   help="summarise per point over the seeds: probability of instability and quantiles of --metric")
+    p.add_argument("--metric", default="J", help="Monte-Carlo: the cost metric (default %(default)s)")
+    p.add_argument("--quantiles", default="0.05,0.25,0.5,0.75,0.95",
+                   help="Monte-Carlo: quantiles of the metric (default %(default)s)")
+    p.add_argument("--progress", action="store_true", help="show the progress bar also when stderr is no terminal")
     p.add_argument("--rows", type=int, default=30, help="rows to print (default %(default)s)")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)

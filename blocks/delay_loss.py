@@ -121,7 +121,10 @@ class ComputingDelay(Block):
         p = self.p
         dist = p["distribution"]
         if dist == "constant":
-            return ca.SX(p["delay"]) if isinstance(w0, ca.SX) else ca.DM(p["delay"])
+            d = p["delay"]
+            if isinstance(d, ca.SX):  # a tunable (batched) delay: keep the symbol
+                return d
+            return ca.SX(d) if isinstance(w0, ca.SX) else ca.DM(d)
         if dist == "uniform":
             return p["low"] + (p["high"] - p["low"]) * _phi(w0)
         if dist == "normal":

@@ -61,6 +61,7 @@ class RunOutcome:
     status: str = "ok"  # ok | diverged | error
     message: str = ""
     wall_time_s: float = 0.0
+    diverged_at_s: float | None = None
 
 
 def _symbolic_block(system: System, name: str, names: list[str], offset: int):
@@ -236,7 +237,7 @@ class BatchSystem:
         S0 = np.stack([self._initial(v) for v in param_sets]) if N else np.zeros((0, lay.n_state))
         P = np.stack([self.param_vector(v) for v in param_sets]) if N else np.zeros((0, self.n_param))
         W = np.stack([draw_noise(self.numeric, lay, n, s) for s in seeds]) if lay.n_w else np.zeros((N, 0, n))
-        _, logs, flags = self.native.run_batch(S0, P, W, n)
+        finals, logs, flags = self.native.run_batch(S0, P, W, n)
         wall = (time.perf_counter() - t0) / max(N, 1)
         bound = self.diagram.sim.divergence_bound
         outcomes = []
@@ -255,7 +256,16 @@ class BatchSystem:
                 out.status = "diverged"
                 out.message = (f"diverged at t = {j * lay.h:.6g} s: block '{ref.block}', signal '{ref.port}' "
                                f"= {float(lg[row, j])!r}")
+                out.diverged_at_s = j * lay.h
                 n_ok = j
+            elif not (np.all(np.isfinite(finals[r])) and np.all(np.abs(finals[r]) <= bound)):
+                # a state left the bound without any logged signal showing it
+                row = int(np.nonzero(~np.isfinite(finals[r]) | (np.abs(finals[r]) > bound))[0][0])
+                block, what = lay.names[row]
+                out.status = "diverged"
+                out.message = (f"diverged by t = {(n - 1) * lay.h:.6g} s: block '{block}', state {what} "
+                               f"= {float(finals[r][row])!r} (not logged: rerun it alone for the exact time)")
+                out.diverged_at_s = (n - 1) * lay.h
             res = Results.from_logs(self.numeric, lay, lg[:, :n_ok], {"base_tick_s": lay.h, "seed": out.seed})
             try:
                 out.metrics = compute_metrics(self.diagram, res)

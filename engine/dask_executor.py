@@ -16,6 +16,7 @@ store, so ``--resume`` runs it again.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import uuid
 
@@ -52,7 +53,8 @@ class DaskExecutor(Executor):
             with dask.config.set({"distributed.scheduler.allowed-failures": int(allowed_failures)}):
                 self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=threads_per_worker,
                                                          processes=True, host="127.0.0.1", scheduler_port=0,
-                                                         dashboard_address=None)
+                                                         dashboard_address="127.0.0.1:0",
+                                                         worker_dashboard_address="127.0.0.1:0")
             self.client = distributed.Client(self._cluster, set_as_default=False)
         self.address = self.client.scheduler.address
 
@@ -76,7 +78,7 @@ class DaskExecutor(Executor):
         futures = self.client.map(fn, items, key=keys, retries=self.retries, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
-            for fut in as_completed(futures):
+            for fut in as_completed(futures, loop=self.client.loop):
                 i = index[fut.key]
                 if fut.status == "finished":
                     try:
@@ -92,10 +94,8 @@ class DaskExecutor(Executor):
         finally:  # an abandoned map (interrupted sweep) leaves nothing running on the cluster
             pending = [f for f in futures if not f.done()]
             if pending:
-                try:
+                with contextlib.suppress(Exception):  # closing down: nothing more to do
                     self.client.cancel(pending)
-                except Exception:  # noqa: BLE001 - closing down: nothing more to do
-                    pass
 
     def close(self) -> None:
         if self._own and getattr(self, "client", None) is not None:

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .diagram import load_diagram
-from .errors import CoordsimError, DiagramError, Problem, SourceLocation
+from .errors import CoordsimError, DiagramError, DivergenceError, Problem, SourceLocation
 from .simulate import simulate
 
 
@@ -39,7 +39,11 @@ class Row:
     seed: float | None
     source: str = ""
     note: str = ""
-    status: str = "ok"
+    status: str = "ok"  # ok | diverged at ... | failed: ... | metric ... not computed
+
+    @property
+    def failed(self) -> bool:
+        return self.status != "ok" and not self.status.startswith("diverged")
     diagram: str = ""
     seconds: float = 0.0
 
@@ -115,6 +119,9 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> list
             try:
                 res = simulate(case.diagram, case.overrides)
                 metrics = res.metrics
+            except DivergenceError as exc:  # a result, not a failure: the seed may say "unstable"
+                status = f"diverged at t = {exc.time:.4g} s ({exc.block}.{exc.signal})"
+                metrics = getattr(exc.results, "metrics", {}) or {}
             except CoordsimError as exc:
                 problems = getattr(exc, "problems", None)
                 status = "failed: " + ("; ".join(str(p) for p in problems) if problems else str(exc).splitlines()[0])

@@ -8,9 +8,12 @@ Layout of a folder::
 Every row has a ``run_id`` (``"<point index>:<seed>"``), stable across runs of the same sweep,
 so a resumed sweep skips the runs already stored and a reader drops any duplicate. A part is
 written to a hidden temporary name and renamed into place (``os.replace`` is atomic), so an
-interrupted sweep leaves only whole parts. Files whose names start with ``_`` or ``.`` are
-ignored by Parquet dataset readers: ``pyarrow.parquet.read_table(folder)`` (or pandas, DuckDB
-``'folder/*.parquet'``) reads the folder as one table as well as :func:`read_table` does.
+interrupted sweep leaves only whole parts. :func:`read_table` combines the parts (a column
+missing from a part, e.g. the metrics in a part of failed runs only, is null there). Files
+whose names start with ``_`` or ``.`` are ignored by Parquet dataset readers, so
+``pyarrow.parquet.read_table(folder)``, pandas or DuckDB (``'folder/*.parquet'``) read the
+folder as one table too when its parts share their columns (DuckDB: ``union_by_name``
+otherwise).
 
 Columns: ``run_id``, ``index``, the parameters (numbers, booleans and text as such; lists and
 mappings as JSON text), ``seed``, the metrics (float64; a non-numeric probe value as text),
@@ -132,42 +135,11 @@ class ResultsStore:
     def write(self, rows: Sequence[Mapping[str, Any]]) -> Path | None:
         """Write ``rows`` (sweep rows: ``run_id``, ``index``, parameters, ``seed``, values, status ...)
         as one part file; nothing for no rows."""
-        import pyarrow as pa
         import pyarrow.parquet as pq
 
         if not rows:
             return None
-        kinds = self.meta.get("param_kinds", {})
-        params = list(self.meta.get("params", []))
-        fixed = set(FIXED_HEAD) | set(FIXED_TAIL) | set(params) | {"seed"}
-        values = list(dict.fromkeys(k for r in rows for k in r if k not in fixed))
-        cols, fields = {}, []
-        cols["run_id"] = [str(r["run_id"]) for r in rows]
-        fields.append(pa.field("run_id", pa.string()))
-        cols["index"] = [int(r["index"]) for r in rows]
-        fields.append(pa.field("index", pa.int64()))
-        for k in params:
-            kind = kinds.get(k, "json")
-            cols[k] = [_encode_param(r.get(k), kind) for r in rows]
-            fields.append(pa.field(k, _arrow_type(kind)))
-        cols["seed"] = [None if r.get("seed") is None else int(r["seed"]) for r in rows]
-        fields.append(pa.field("seed", pa.int64()))
-        for k in values:
-            vs = [r.get(k) for r in rows]
-            if all(_is_number(v) for v in vs):
-                cols[k] = [None if v is None else float(v) for v in vs]
-                fields.append(pa.field(k, pa.float64()))
-            else:
-                cols[k] = [None if v is None else v if isinstance(v, str) else json.dumps(v, default=str) for v in vs]
-                fields.append(pa.field(k, pa.string()))
-        for k in FIXED_TAIL:
-            if k in _FLOAT_TAIL:
-                cols[k] = [None if r.get(k) is None else float(r[k]) for r in rows]
-                fields.append(pa.field(k, pa.float64()))
-            else:
-                cols[k] = [None if r.get(k) is None else str(r[k]) for r in rows]
-                fields.append(pa.field(k, pa.string()))
-        table = pa.Table.from_pydict(cols, schema=pa.schema(fields))
+        table = rows_table(rows, self.meta.get("params", []), self.meta.get("param_kinds", {}))
         name = f"part-{time.time_ns():020d}-{uuid.uuid4().hex[:8]}.parquet"
         tmp = self.folder / f".{name}.tmp"
         pq.write_table(table, tmp)
@@ -184,6 +156,41 @@ class ResultsStore:
 
     def read_rows(self) -> list[dict]:
         return table_rows(self.read_table(), self.meta.get("param_kinds") or _read_meta(self.folder).get("param_kinds", {}))
+
+
+def rows_table(rows: Sequence[Mapping[str, Any]], params: Sequence[str], kinds: Mapping[str, str]):
+    """Sweep rows as a :class:`pyarrow.Table` with the columns of the module docstring."""
+    import pyarrow as pa
+
+    fixed = set(FIXED_HEAD) | set(FIXED_TAIL) | set(params) | {"seed"}
+    values = list(dict.fromkeys(k for r in rows for k in r if k not in fixed))
+    cols, fields = {}, []
+    cols["run_id"] = [str(r["run_id"]) for r in rows]
+    fields.append(pa.field("run_id", pa.string()))
+    cols["index"] = [int(r["index"]) for r in rows]
+    fields.append(pa.field("index", pa.int64()))
+    for k in params:
+        kind = kinds.get(k, "json")
+        cols[k] = [_encode_param(r.get(k), kind) for r in rows]
+        fields.append(pa.field(k, _arrow_type(kind)))
+    cols["seed"] = [None if r.get("seed") is None else int(r["seed"]) for r in rows]
+    fields.append(pa.field("seed", pa.int64()))
+    for k in values:
+        vs = [r.get(k) for r in rows]
+        if all(_is_number(v) for v in vs):
+            cols[k] = [None if v is None else float(v) for v in vs]
+            fields.append(pa.field(k, pa.float64()))
+        else:
+            cols[k] = [None if v is None else v if isinstance(v, str) else json.dumps(v, default=str) for v in vs]
+            fields.append(pa.field(k, pa.string()))
+    for k in FIXED_TAIL:
+        if k in _FLOAT_TAIL:
+            cols[k] = [None if r.get(k) is None else float(r[k]) for r in rows]
+            fields.append(pa.field(k, pa.float64()))
+        else:
+            cols[k] = [None if r.get(k) is None else str(r[k]) for r in rows]
+            fields.append(pa.field(k, pa.string()))
+    return pa.Table.from_pydict(cols, schema=pa.schema(fields))
 
 
 def _read_meta(folder: Path) -> dict:

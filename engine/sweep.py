@@ -15,7 +15,8 @@ stops the sweep with a :class:`~.errors.DiagramError` / :class:`~.errors.Simulat
   (a block can take them as symbols, e.g. ``computing_delay``'s delay, low, high, mean, std)
   and the rest is fixed, the diagram is compiled once and the runs go through native calls
   of up to 256 runs each, parallel over runs (OpenMP). Varying parameters that are not
-  tunable split the runs into one compilation per value set of them.
+  tunable split the runs into one compilation per value set of them (batched when that
+  leaves at least :data:`NATIVE_MIN_RUNS` runs per compilation).
 * **compiled** (per configuration): each configuration (the point without
   ``simulation.seed``) is compiled once (:func:`~.simulate.compile_system`) and run for each
   of its seeds (:meth:`~.simulate.CompiledSystem.run`); used when a varying parameter
@@ -276,13 +277,12 @@ def check_names(diagram_path: str | Path, keys: Iterable[str]) -> None:
 # --------------------------------------------------------------------------- diagram sources
 
 
-def _sha(files: Sequence[tuple[str, str]]) -> str:
+def _sha(files: Sequence[tuple[str, bytes]]) -> str:
     h = hashlib.sha256()
-    for rel, text in files:
+    for rel, data in files:
         h.update(rel.encode())
         h.update(b"\0")
-        h.update(text.encode())
-        h.update(b"\0")
+        h.update(hashlib.sha256(data).digest())
     return h.hexdigest()
 
 
@@ -312,10 +312,10 @@ def _diagram_files(path: Path) -> list[Path]:
 
 @dataclass(frozen=True)
 class DiagramSource:
-    """A diagram's text and the texts of the files it uses, so a worker on another machine can
-    rebuild it. ``path``: where the diagram was when the sweep was planned; ``main``: its
-    name inside ``files`` ((relative path, text), ...); ``digest``: SHA-256 of them all,
-    the key of the workers' compile caches."""
+    """A diagram's file and the files it uses (sub-diagrams, Python modules, FMUs), so a worker
+    on another machine can rebuild it. ``path``: where the diagram was when the sweep was
+    planned; ``main``: its name inside ``files`` ((relative path, bytes), ...); ``digest``:
+    SHA-256 of them all, the key of the workers' compile caches."""
 
     path: str
     main: str
@@ -327,7 +327,7 @@ class DiagramSource:
         path = Path(path)
         files = _diagram_files(path)
         root = Path(os.path.commonpath([str(f.parent) for f in files]))
-        texts = tuple((str(f.relative_to(root)), f.read_text(encoding="utf-8")) for f in files)
+        texts = tuple((str(f.relative_to(root)), f.read_bytes()) for f in files)
         return cls(str(path.resolve()), str(files[0].relative_to(root)), texts, _sha(texts))
 
     def local_path(self) -> str:
@@ -340,19 +340,19 @@ class DiagramSource:
                 root = root.parent
             root = root.parent
             try:
-                same = _sha(tuple((rel, (root / rel).read_text(encoding="utf-8")) for rel, _ in self.files))
-            except (OSError, UnicodeDecodeError):
+                same = _sha(tuple((rel, (root / rel).read_bytes()) for rel, _ in self.files))
+            except OSError:
                 same = None
             if same == self.digest:
                 return str(here)
         base = Path(os.environ.get("COORDSIM_CACHE_DIR") or Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}")
         folder = base / "diagrams" / self.digest[:24]
         if not (folder / self.main).is_file():
-            for rel, text in self.files:
+            for rel, data in self.files:
                 target = folder / rel
                 target.parent.mkdir(parents=True, exist_ok=True)
                 tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex[:8]}.tmp")
-                tmp.write_text(text, encoding="utf-8")
+                tmp.write_bytes(data)
                 os.replace(tmp, target)
         return str(folder / self.main)
 
@@ -578,7 +578,7 @@ def _check_values(system, values: Mapping[str, Any]) -> str | None:
 
 def _run_batched(batch: Batch) -> list[dict]:
     try:
-        (d, bs), compile_time = _batch_system(batch.diagram, batch.overrides, batch.tunable, batch.source)
+        (_, bs), compile_time = _batch_system(batch.diagram, batch.overrides, batch.tunable, batch.source)
     except DiagramError as exc:
         if "cannot be tunable" in str(exc):  # this configuration refuses a symbol: compile per value set
             return _run_values_compiled(batch)
@@ -670,13 +670,16 @@ class Plan:
             what = (f"tunable {', '.join(self.tunable)}" if self.tunable else "only seeds vary")
             comp = ("one compilation" if n == 1 else
                     f"{n} compilations (one per value of {', '.join(self.structural) or 'the fixed parameters'})")
-            return f"batched: {what}; {comp}, runs in native batches"
+            why = f" [not tunable: {self.reason}]" if self.reason else ""
+            return f"batched: {what}; {comp}, runs in native batches{why}"
         return f"per-configuration compilation ({n} configuration{'s' if n != 1 else ''}): {self.reason}"
 
 
 def _tunable_keys(system, keys: Sequence[str]) -> tuple[list[str], dict[str, str]]:
     """Which of ``keys`` (``block.param``) batched runs can take as symbols; reasons for the rest."""
-    from .batch import _symbolic_block  # the check BatchSystem itself applies, without compiling
+    from .batch import (
+        _symbolic_block,  # the check BatchSystem itself applies, without compiling
+    )
 
     by_block: dict[str, list[str]] = {}
     for k in keys:
@@ -722,7 +725,9 @@ def plan_sweep(path: str, pts: Sequence[Mapping], runs: Sequence[tuple[int, int]
     """Choose the batched path when the parameters that vary across ``pts`` are tunable (and
     the diagram can be batched: symbolic blocks, RK4, a C compiler, ``jit`` not off), else
     per-configuration compilation. Parameters that vary but are not tunable split the runs
-    into one batched group per configuration of them. ``runs``: (point index, seed)."""
+    into one batched group per configuration of them; ``auto`` batches when that leaves at
+    least :data:`NATIVE_MIN_RUNS` runs per compilation (fewer run cheaper on the CasADi VM,
+    which needs no C compilation). ``runs``: (point index, seed)."""
     from .build import build_system
     from .diagram import load_diagram
     from .native import compiler
@@ -776,14 +781,15 @@ def plan_sweep(path: str, pts: Sequence[Mapping], runs: Sequence[tuple[int, int]
             g = groups.setdefault(config_key(fixed), (fixed, []))
             g[1].extend((i, s, vals) for s in by_point[i])
         n_runs = sum(len(g[1]) for g in groups.values())
-        if mode == "batched" or n_runs >= 2 * len(groups):
+        if mode == "batched" or n_runs >= NATIVE_MIN_RUNS * len(groups):
             plan = Plan("batched", "", tuple(tunable), groups, tuple(structural))
             if structural:
                 plan.reason = "; ".join(f"{k}: {why.get(k, 'not a block parameter that can be a symbol')}"
                                         for k in structural)
             return plan
         untun = "; ".join(f"{k}: {why[k]}" for k in structural if k in why)
-        reason = ("one run per configuration, nothing to batch" + (f" ({untun})" if untun else ""))
+        reason = (f"fewer than {NATIVE_MIN_RUNS} runs per compilation, too few to batch"
+                  + (f" (not tunable: {untun})" if untun else ""))
     if mode == "batched":
         raise DiagramError(Problem(_WHERE, f"the batched path cannot run this sweep: {reason}"))
     return compiled_plan(reason)
@@ -841,26 +847,44 @@ class InlineExecutor(Executor):
                 yield Completed(i, error=exc)
 
 
+def _openmp_loaded() -> bool:
+    """Whether this process has loaded GNU OpenMP (a native batch library): its thread pool does
+    not survive ``fork``, and a forked child entering a parallel region would hang."""
+    try:
+        with open("/proc/self/maps") as fh:
+            return "libgomp" in fh.read()
+    except OSError:
+        return False
+
+
 class ProcessExecutor(Executor):
     """Runs items in ``workers`` local processes (:class:`concurrent.futures.ProcessPoolExecutor`).
 
     ``start_method``: default ``fork`` where available (workers inherit the loaded modules and
-    need no ``if __name__ == "__main__"`` guard in the calling script), else ``spawn``. The
-    pool starts on the first :meth:`map` and is reused until :meth:`close`."""
+    need no ``if __name__ == "__main__"`` guard in the calling script), else ``spawn``; but
+    ``forkserver`` when this process has loaded OpenMP by then (batched runs in this process
+    before the pool starts), since a forked copy of an OpenMP runtime hangs. The pool starts
+    on the first :meth:`map` and is reused until :meth:`close`."""
 
     def __init__(self, workers: int | None = None, start_method: str | None = None):
-        import multiprocessing
         self.workers = max(1, int(workers or os.cpu_count() or 1))
-        if start_method is None:
-            start_method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         self.start_method = start_method
         self._pool = None
+
+    def _method(self) -> str:
+        import multiprocessing
+        methods = multiprocessing.get_all_start_methods()
+        if self.start_method is not None:
+            return self.start_method
+        if "fork" in methods and not _openmp_loaded():
+            return "fork"
+        return "forkserver" if "forkserver" in methods else "spawn"
 
     def _ensure(self):
         if self._pool is None:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context(self.start_method))
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context(self._method()))
         return self._pool
 
     def map(self, fn, items):
@@ -960,17 +984,11 @@ class SweepResult:
         """The whole table as one Parquet file (the columns of :mod:`.results_store`)."""
         import pyarrow.parquet as pq
 
-        from .results_store import ResultsStore, param_kind
+        from .results_store import param_kind, rows_table
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        store = ResultsStore(path.parent)
-        store.meta = {"params": self.params, "param_kinds": {k: param_kind(self.column(k)) for k in self.params}}
-        part = store.write(self.rows)
-        if part is None:
-            raise DiagramError(Problem(_WHERE, "no rows to write"))
-        table = pq.read_table(part)
-        part.unlink()
-        pq.write_table(table, path)
+        kinds = {k: param_kind(self.column(k)) for k in self.params}
+        pq.write_table(rows_table(self.rows, self.params, kinds), path)
         return path
 
     def format_table(self, max_rows: int = 50) -> str:
@@ -1132,7 +1150,8 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     total = len(all_runs)
     todo = sum(1 for g in plan.groups.values() for i, s, _ in g[1] if run_id(i, s) not in done_ids)
     # slice big groups so that every worker gets work, keeping each slice compiled once
-    target = max(1, 2 * ex.workers)
+    n_workers = ex.workers
+    target = max(1, 2 * n_workers)
     per = max(1, min(per_cap, math.ceil(max(todo, 1) / target)))
     batches = []
     for overrides, rs in plan.groups.values():
@@ -1183,7 +1202,7 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
         for k in params + values:
             r.setdefault(k, None)
     out = SweepResult(path, table, params, values, time.perf_counter() - t_start,
-                      {"workers": ex.workers, "executor": type(ex).__name__, "batches": len(batches),
+                      {"workers": n_workers, "executor": type(ex).__name__, "batches": len(batches),
                        "configurations": len(plan.groups), "runs": total, "path": plan.mode,
                        "path_detail": plan.describe(), "tunable": list(plan.tunable), "resumed": len(stored),
                        "lost": lost, "results_dir": None if results_dir is None else str(results_dir)})
@@ -1215,7 +1234,7 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, mid - half), min(1.0, mid + half)
+    return (0.0 if k == 0 else max(0.0, mid - half)), (1.0 if k == n else min(1.0, mid + half))
 
 
 @dataclass
@@ -1266,7 +1285,7 @@ def monte_carlo_summary(result: SweepResult, metric: str = "J",
     qs = tuple(float(q) for q in quantiles)
     if not all(0 <= q <= 1 for q in qs):
         raise DiagramError(Problem(_WHERE, f"quantiles must lie in [0, 1], got {list(qs)}"))
-    if metric not in result.values:
+    if metric not in result.values and any(r["status"] == "ok" for r in result.rows):
         raise DiagramError(Problem(_WHERE, f"no metric '{metric}' in the sweep's table"
                                            + (f" (metrics: {', '.join(result.values)})" if result.values else "")))
     by_index: OrderedDict[int, list] = OrderedDict()
@@ -1277,7 +1296,7 @@ def monte_carlo_summary(result: SweepResult, metric: str = "J",
         ok = [r for r in rs if r["status"] == "ok"]
         nd = sum(r["status"] == "diverged" for r in rs)
         ne = sum(r["status"] == "error" for r in rs)
-        vals = np.array([r[metric] for r in ok if r.get(metric) is not None], dtype=float)
+        vals = np.array([r[metric] for r in ok if r.get(metric) is not None], dtype=float).ravel()
         lo, hi = wilson_interval(nd, len(ok) + nd)
         row = {k: rs[0].get(k) for k in result.params}
         row.update({"runs": len(rs), "ok": len(ok), "diverged": nd, "error": ne,

@@ -9,7 +9,7 @@ import pytest
 from coordsim.cli import main as cli_main
 from coordsim.engine import simulate as simulate_mod
 from coordsim.engine import sweep as sw
-from coordsim.engine.errors import DiagramError
+from coordsim.engine.errors import DiagramError, DivergenceError
 from coordsim.engine.simulate import simulate
 
 # A sampled P controller on a first-order plant x' = -x + u, with noise on the reference. The
@@ -189,7 +189,7 @@ def test_process_executor_matches_inline(loop):
         par = sw.sweep(loop, pts, seeds=[0, 1], executor=ex)
         again = sw.sweep(loop, pts[:1], executor=ex)  # the pool is reused
     assert par.info["workers"] == 2 and par.info["batches"] >= 4
-    strip = lambda rows: [{k: v for k, v in r.items() if k not in ("wall_time_s", "compile_time_s")} for r in rows]
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in ("wall_time_s", "compile_time_s", "worker")} for r in rows]
     assert strip(par.rows) == strip(inline.rows)
     assert again.rows[0]["rmse"] == inline.rows[0]["rmse"]
 
@@ -216,3 +216,260 @@ def test_cli_sweep(loop, tmp_path, capsys):
     assert rc == 1 and "did you mean 'ctrl.kp'" in capsys.readouterr().err
     rc = cli_main(["sweep", str(loop), "--grid", "noise.variance=0,-1", "--executor", "inline", "-o", str(out)])
     assert rc == 2 and "1 error" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- the batched path
+
+# A sampled PI loop with a random computing delay xi ~ U(low, high) per sample (seed Ch. 8).
+DELAY_LOOP = """
+name: delay_loop
+simulation: {duration: 3.0, max_step: 0.005, divergence_bound: 1.0e+6}
+blocks:
+  ref: {type: constant, value: 1.0}
+  ctrl: {type: pid, sample_time: 0.1, kp: 4.0, ki: 1.0}
+  delay: {type: computing_delay, sample_time: 0.1, distribution: uniform, low: 0.0, high: 0.09}
+  plant: {type: state_space, A: [[0.0, 1.0], [-2.0, -0.5]], B: [[0.0], [1.0]], C: [[1.0, 0.0]]}
+connections:
+  - ref.y -> ctrl.r
+  - plant.y -> ctrl.y
+  - ctrl.u -> delay.u
+  - delay.y -> plant.u
+metrics:
+  - {name: rmse, kind: rmse, signal: plant.y, reference: ref.y}
+  - {name: J, kind: mean_square, signal: plant.y, reference: ref.y, windows: [[1.0, 3.0]]}
+"""
+
+
+@pytest.fixture
+def delay_loop(write_text):
+    return write_text(DELAY_LOOP, "delay_loop.yaml")
+
+
+def _strip(rows, drop=("wall_time_s", "compile_time_s", "worker", "message")):
+    return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+
+
+def test_tunable_parameters_and_seeds_take_the_batched_path_with_the_numbers_of_single_runs(delay_loop):
+    pts = sw.grid({"delay.high": [0.0, 0.03, 0.06, 0.09]})
+    res = sw.sweep(delay_loop, pts, seeds=[0, 1, 2])
+    assert res.info["path"] == "batched" and res.info["tunable"] == ["delay.high"]
+    assert res.info["configurations"] == 1 and res.info["executor"] == "InlineExecutor"
+    assert "batched: tunable delay.high; one compilation" in res.info["path_detail"]
+    ref = sw.sweep(delay_loop, pts, seeds=[0, 1, 2], mode="compiled", executor=sw.InlineExecutor(), jit="on")
+    assert ref.info["path"] == "compiled" and ref.info["configurations"] == 4
+    assert _strip(res.rows) == _strip(ref.rows)
+    for r in res.rows[::5]:  # and the numbers of a plain single run
+        single = simulate(delay_loop, {"delay.high": r["delay.high"]}, seed=r["seed"]).metrics
+        assert r["rmse"] == single["rmse"] and r["J"] == single["J"]
+    assert len({r["rmse"] for r in res.rows if r["delay.high"] == 0.09}) == 3  # seeds change the delays drawn
+
+
+def test_the_batched_path_compiles_once_for_many_units(delay_loop, monkeypatch):
+    from coordsim.engine import batch as batch_mod
+
+    made = []
+
+    class Counting(batch_mod.BatchSystem):
+        def __init__(self, diagram, tunable):
+            made.append(list(tunable))
+            super().__init__(diagram, tunable)
+
+    monkeypatch.setattr(batch_mod, "BatchSystem", Counting)
+    sw._CACHE.clear()
+    res = sw.sweep(delay_loop, sw.grid({"delay.high": [0.02, 0.05]}), seeds=range(12), batch_size=5)
+    assert res.info["batches"] == 5 and len(res.rows) == 24
+    assert made == [["delay.high"]]  # planned and run from one compiled system
+    assert sum(r["compile_time_s"] > 0 for r in res.rows) <= 5  # only the first unit's runs paid for it
+
+
+def test_untunable_parameters_group_the_batches_or_fall_back(delay_loop):
+    # ctrl.kp is not tunable (pid): one compilation per kp, each batched over delay.high and seeds
+    pts = sw.grid({"ctrl.kp": [2.0, 4.0], "delay.high": [0.02, 0.08]})
+    res = sw.sweep(delay_loop, pts, seeds=range(4))
+    assert res.info["path"] == "batched" and res.info["configurations"] == 2
+    assert "2 compilations (one per value of ctrl.kp)" in res.info["path_detail"]
+    assert "ctrl.kp" in res.info["path_detail"] and "cannot be tunable" in res.info["path_detail"]
+    ref = sw.sweep(delay_loop, pts, seeds=range(4), mode="compiled", executor=sw.InlineExecutor())
+    assert [r["rmse"] for r in res.rows] == pytest.approx([r["rmse"] for r in ref.rows], rel=1e-12, abs=0)
+    # one run per configuration: nothing to batch, and the table says why
+    few = sw.sweep(delay_loop, sw.grid({"ctrl.kp": [2.0, 3.0, 4.0]}), executor=sw.InlineExecutor())
+    assert few.info["path"] == "compiled" and "too few to batch" in few.info["path_detail"]
+    # jit off rules the batched path out; asking for it then is an error before any run
+    off = sw.sweep(delay_loop, sw.grid({"delay.high": [0.02, 0.08]}), seeds=range(4), jit="off",
+                   executor=sw.InlineExecutor())
+    assert off.info["path"] == "compiled" and "jit is off" in off.info["path_detail"]
+    with pytest.raises(DiagramError, match="batched path cannot run this sweep: jit is off"):
+        sw.sweep(delay_loop, [{}], seeds=range(4), jit="off", mode="batched")
+
+
+def test_batched_runs_that_diverge_or_have_bad_values_are_rows_and_the_sweep_goes_on(write_text):
+    path = write_text(DELAY_LOOP.replace("kp: 4.0", "kp: 15.0").replace("duration: 3.0", "duration: 20.0"))
+    pts = [{"delay.low": 0.0, "delay.high": 0.0}, {"delay.low": 0.09, "delay.high": 0.09},
+           {"delay.low": 0.05, "delay.high": 0.01}, {"delay.low": 0.0, "delay.high": 0.0}]
+    res = sw.sweep(path, pts, seeds=[0, 1, 2, 3])
+    assert res.info["path"] == "batched"
+    by = {i: [r for r in res.rows if r["index"] == i] for i in range(4)}
+    assert all(r["status"] == "ok" and math.isfinite(r["rmse"]) for r in by[0] + by[3])
+    for r in by[1]:
+        assert r["status"] == "diverged" and r["rmse"] is None and 0 < r["diverged_at_s"] < 20.0
+        assert r["message"].startswith("simulation diverged at t =")
+    for r in by[2]:  # low > high: the block refuses that value; only these runs fail
+        assert r["status"] == "error" and "0 <= low <= high" in r["message"]
+    with pytest.raises(DivergenceError) as err:  # a single run diverges at the same instant
+        simulate(path, pts[1], seed=0)
+    assert by[1][0]["diverged_at_s"] == pytest.approx(err.value.time)
+
+
+def test_a_worker_without_the_diagram_file_rebuilds_it_from_the_batch(tmp_path):
+    src_dir = tmp_path / "proj"
+    (src_dir / "parts").mkdir(parents=True)
+    (src_dir / "parts" / "plant.yaml").write_text(
+        "blocks:\n  p: {type: state_space, A: [[-1.0]], B: [[1.0]], C: [[1.0]]}\n"
+        "connections: []\ninputs: {u: [p.u]}\noutputs: {y: p.y}\n")
+    (src_dir / "top.yaml").write_text(
+        "simulation: {duration: 2.0, max_step: 0.01}\nblocks:\n  ref: {type: constant, value: 1.0}\n"
+        "  noise: {type: white_noise, sample_time: 0.1, variance: 0.01}\n  r: {type: sum, signs: '++'}\n"
+        "  ctrl: {type: pid, sample_time: 0.1, kp: 2.0}\n  plant: {type: diagram, file: parts/plant.yaml}\n"
+        "connections:\n  - ref.y -> r.u1\n  - noise.y -> r.u2\n  - r.y -> ctrl.r\n  - plant.y -> ctrl.y\n"
+        "  - ctrl.u -> plant.u\nmetrics:\n  - {name: final, kind: final, signal: plant.y}\n")
+    source = sw.DiagramSource.of(src_dir / "top.yaml")
+    assert sorted(rel for rel, _ in source.files) == ["parts/plant.yaml", "top.yaml"]
+    here = sw.run_batch(sw.Batch(str(src_dir / "top.yaml"), {}, ((0, 3),), "off", source=source))
+    moved = tmp_path / "elsewhere"
+    (src_dir).rename(moved)  # the planning machine's path no longer exists here
+    sw._CACHE.clear()
+    there = sw.run_batch(sw.Batch(str(src_dir / "top.yaml"), {}, ((0, 3),), "off", source=source))
+    assert there[0]["status"] == "ok" and there[0]["values"] == here[0]["values"]
+    # the content is the identity: a changed sub-diagram is another digest
+    (moved / "parts" / "plant.yaml").write_text((moved / "parts" / "plant.yaml").read_text().replace("-1.0", "-2.0"))
+    assert sw.DiagramSource.of(moved / "top.yaml").digest != source.digest
+
+
+# --------------------------------------------------------------------------- results folder
+
+
+def test_results_folder_holds_one_part_per_batch_and_reads_back_as_the_table(delay_loop, tmp_path):
+    import pyarrow.parquet as pq
+    from coordsim.engine import results_store as rs
+
+    out = tmp_path / "res"
+    res = sw.sweep(delay_loop, sw.grid({"delay.high": [0.0, 0.05], "plant.A": [[[0.0, 1.0], [-2.0, -0.5]]]}),
+                   seeds=range(6), batch_size=4, results_dir=out)
+    parts = sorted(out.glob("part-*.parquet"))
+    assert len(parts) == res.info["batches"] == 3
+    table = pq.read_table(out)  # the folder is one Parquet dataset
+    assert table.num_rows == 12 and sorted(table.column("run_id").to_pylist()) == sorted(r["run_id"] for r in res.rows)
+    rows = rs.read_rows(out)
+    assert [r["run_id"] for r in rows] == [r["run_id"] for r in res.rows]
+    for a, b in zip(rows, res.rows):
+        assert a["plant.A"] == b["plant.A"] == [[0.0, 1.0], [-2.0, -0.5]]  # lists stored as JSON, decoded again
+        assert a["rmse"] == b["rmse"] and a["status"] == b["status"] and a["seed"] == b["seed"]
+    assert rs.folder_status(out) == {"total": 12, "done": 12, "parts": 3}
+    one = pq.read_table(res.write_parquet(tmp_path / "one.parquet"))  # or the whole table as one file
+    assert one.to_pylist() == rs.read_table(out).to_pylist()
+
+
+def test_an_interrupted_sweep_resumes_without_redoing_or_duplicating_runs(delay_loop, tmp_path):
+    from coordsim.engine import results_store as rs
+
+    pts = sw.grid({"delay.high": [0.0, 0.03, 0.06]})
+    full = sw.sweep(delay_loop, pts, seeds=range(8), batch_size=4)
+    out = tmp_path / "res"
+
+    def stop_after(n):
+        def progress(done, total, row):
+            if done >= n:
+                raise KeyboardInterrupt
+        return progress
+
+    with pytest.raises(KeyboardInterrupt):
+        sw.sweep(delay_loop, pts, seeds=range(8), batch_size=4, results_dir=out, progress=stop_after(9))
+    stored = rs.read_rows(out)
+    assert len(stored) == 12  # three whole units: a unit is stored before its runs are reported
+    res = sw.sweep(delay_loop, pts, seeds=range(8), batch_size=4, results_dir=out, resume=True)
+    assert res.info["resumed"] == 12 and res.info["batches"] == 3  # only the 12 missing runs ran
+    assert _strip(res.rows) == _strip(full.rows)
+    again = rs.read_rows(out)
+    assert len(again) == 24 and len({r["run_id"] for r in again}) == 24
+    # resuming a finished sweep runs nothing; another sweep in the same folder is refused
+    done = sw.sweep(delay_loop, pts, seeds=range(8), results_dir=out, resume=True)
+    assert done.info["resumed"] == 24 and done.info["batches"] == 0 and len(done.rows) == 24
+    with pytest.raises(DiagramError, match="holds another sweep"):
+        sw.sweep(delay_loop, pts, seeds=range(9), results_dir=out, resume=True)
+    # without --resume the folder starts over
+    fresh = sw.sweep(delay_loop, pts[:1], seeds=[0], results_dir=out)
+    assert len(rs.read_rows(out)) == 1 and fresh.info["resumed"] == 0
+
+
+def test_progress_bar_shows_rate_and_eta(delay_loop, capsys):
+    sw.sweep(delay_loop, sw.grid({"delay.high": [0.01, 0.02]}), seeds=range(8), progress=True, batch_size=4)
+    err = capsys.readouterr().err
+    assert "16/16" in err and "run/s" in err and "ok=16" in err and "<" in err  # tqdm: elapsed<remaining
+
+
+# --------------------------------------------------------------------------- Monte-Carlo
+
+
+def test_wilson_interval_reference_values():
+    # textbook values (Wilson 1927; e.g. Newcombe 1998, Table I): 0/10, 5/10, 10/10 at 95 %
+    assert sw.wilson_interval(0, 10) == (0.0, pytest.approx(0.2775, abs=1e-4))
+    assert sw.wilson_interval(5, 10) == (pytest.approx(0.2366, abs=1e-4), pytest.approx(0.7634, abs=1e-4))
+    assert sw.wilson_interval(10, 10) == (pytest.approx(0.7225, abs=1e-4), 1.0)
+    assert all(math.isnan(x) for x in sw.wilson_interval(0, 0))
+
+
+def test_monte_carlo_summary_counts_instability_and_quantiles_of_the_cost(write_text):
+    path = write_text(DELAY_LOOP.replace("kp: 4.0", "kp: 12.0").replace("duration: 3.0", "duration: 20.0")
+                      .replace("1.0e+6", "1.0e+3"))
+    pts = sw.grid({"delay.high": [0.0, 0.099]})
+    res, mc = sw.monte_carlo(path, pts, range(24), metric="J", quantiles=(0.1, 0.5, 0.9))
+    assert [r["delay.high"] for r in mc.rows] == [0.0, 0.099]
+    for row, high in zip(mc.rows, [0.0, 0.099]):
+        mine = [r for r in res.rows if r["delay.high"] == high]
+        ok = [r["J"] for r in mine if r["status"] == "ok"]
+        nd = sum(r["status"] == "diverged" for r in mine)
+        assert row["runs"] == 24 and row["ok"] == len(ok) and row["diverged"] == nd
+        assert row["p_unstable"] == nd / 24
+        if ok:
+            assert row["J_q50"] == float(np.quantile(ok, 0.5)) and row["J_q10"] <= row["J_q50"] <= row["J_q90"]
+        assert row["p_unstable_lo"] <= row["p_unstable"] <= row["p_unstable_hi"]
+    p = [r["p_unstable"] for r in mc.rows]
+    assert p == [0.0, 1.0]  # no delay is stable; delays up to nearly Ts destabilise this gain
+    assert mc.rows[1]["J_q50"] is None and mc.rows[1]["p_unstable_lo"] > 0.8
+    assert "p_unstable" in mc.format_table()
+    with pytest.raises(DiagramError, match="no metric 'cost'"):
+        sw.monte_carlo(path, pts, range(4), metric="cost")
+    with pytest.raises(DiagramError, match="at least two seeds"):
+        sw.monte_carlo(path, pts, [0])
+
+
+def test_ch8_monte_carlo_diagram_instability_grows_with_the_delay_range():
+    from pathlib import Path
+
+    import coordsim
+
+    path = Path(coordsim.__file__).parent / "diagrams" / "ch8_monte_carlo.yaml"
+    res, mc = sw.monte_carlo(path, sw.grid({"cdelay.high": [0.006, 0.016]}), range(10), metric="J")
+    assert res.info["path"] == "batched" and res.info["tunable"] == ["cdelay.high"]
+    low, high = mc.rows
+    # delays below the constant-delay margin (6-7 ms) everywhere: stable for every seed; drawn up
+    # to 16 ms (losses included): unstable for every seed
+    assert low["p_unstable"] == 0.0 and low["ok"] == 10 and 0 < low["J_q50"] < 1e-6
+    assert high["p_unstable"] == 1.0
+
+
+def test_cli_monte_carlo_and_csv(delay_loop, tmp_path, capsys):
+    out = tmp_path / "mc"
+    rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--grid", "delay.high=0.0,0.09", "--seeds", "0:6",
+                   "-o", str(out), "--csv", "-q"])
+    text = capsys.readouterr().out
+    assert rc == 0 and "path: batched: tunable delay.high" in text and "p_unstable" in text
+    with open(out / "monte_carlo.csv", newline="") as fh:
+        mc = list(csv.DictReader(fh))
+    assert len(mc) == 2 and mc[0]["runs"] == "6" and "J_q50" in mc[0]
+    with open(out / "sweep.csv", newline="") as fh:
+        assert len(list(csv.DictReader(fh))) == 12
+    rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--grid", "delay.high=0.0", "-q", "-o", str(out)])
+    assert rc == 1 and "--monte-carlo needs --seeds" in capsys.readouterr().err
+    rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--metric", "JJ", "--seeds", "0:3", "-q", "-o", str(out)])
+    assert rc == 1 and "no metric 'JJ'" in capsys.readouterr().err
