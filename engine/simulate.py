@@ -165,6 +165,18 @@ class CompiledSystem:
         return best
 
 
+O2_MAX_INSTRUCTIONS = 20_000  # gcc -O2 halves the run time of mid-sized ticks; on huge ones it compiles too slowly
+
+
+def native_flags(tick: ca.Function) -> tuple[str, ...]:
+    """Optimisation level for a tick: -O2 up to O2_MAX_INSTRUCTIONS instructions, -O1 beyond."""
+    try:
+        n = tick.n_instructions()
+    except Exception:  # not an SX function
+        return ("-O1",)
+    return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-O1",)
+
+
 def _all_within(values: np.ndarray, bound: float) -> bool:
     return bool(np.all(np.isfinite(values)) and np.all(np.abs(values) <= bound))
 
@@ -201,7 +213,7 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
     if jit != "off" and sim.solver == "rk4":
         if compiler() is not None:
             try:
-                native = build_native(tick)
+                native = build_native(tick, native_flags(tick))
                 path = "native"
             except Exception as exc:  # compiler present but failed: fall back, and say so
                 if jit == "on":
