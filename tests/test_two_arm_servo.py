@@ -7,7 +7,6 @@ model of the two servo-controlled arms for the height the object sags to.
 """
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
