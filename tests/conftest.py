@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -20,6 +21,15 @@ def run_text(tmp_path):
         return simulate(path, overrides, **kwargs)
 
     return _run
+
+
+DELAY_LOOP_FILE = Path(__file__).parent / "data" / "delay_loop.yaml"
+
+
+@pytest.fixture
+def delay_loop_text() -> str:
+    """A sampled PI loop with a random computing delay (tests/data/delay_loop.yaml)."""
+    return DELAY_LOOP_FILE.read_text()
 
 
 @pytest.fixture

@@ -9,27 +9,11 @@ from coordsim.engine.diagram import load_diagram
 from coordsim.engine.errors import DiagramError
 from coordsim.engine.simulate import simulate
 
-LOOP = """
-simulation: {duration: 3.0, max_step: 0.005}
-blocks:
-  ref: {type: constant, value: 1.0}
-  ctrl: {type: pid, sample_time: 0.1, kp: 4.0, ki: 1.0}
-  delay: {type: computing_delay, sample_time: 0.1, distribution: uniform, low: 0.0, high: 0.09}
-  plant: {type: state_space, A: [[0.0, 1.0], [-2.0, -0.5]], B: [[0.0], [1.0]], C: [[1.0, 0.0]]}
-connections:
-  - ref.y -> ctrl.r
-  - plant.y -> ctrl.y
-  - ctrl.u -> delay.u
-  - delay.y -> plant.u
-metrics:
-  - {name: rmse, kind: rmse, signal: plant.y, reference: ref.y}
-  - {name: J, kind: mean_square, signal: plant.y, reference: ref.y, windows: [[1.0, 3.0]]}
-"""
 
 
 @pytest.fixture
-def diagram(write_text):
-    return load_diagram(write_text(LOOP))
+def diagram(write_text, delay_loop_text):
+    return load_diagram(write_text(delay_loop_text))
 
 
 def test_batch_equals_single_runs(diagram):
@@ -54,9 +38,8 @@ def test_untunable_parameter_is_refused_clearly(diagram):
         BatchSystem(diagram, ["delay.hi"])
 
 
-def test_diverging_run_is_marked_and_others_go_on(write_text):
-    d = load_diagram(write_text(LOOP.replace("kp: 4.0", "kp: 15.0").replace(
-        "simulation: {duration: 3.0,", "simulation: {duration: 20.0, divergence_bound: 1.0e+6,")))
+def test_diverging_run_is_marked_and_others_go_on(write_text, delay_loop_text):
+    d = load_diagram(write_text(delay_loop_text.replace("kp: 4.0", "kp: 15.0").replace("duration: 3.0", "duration: 20.0")))
     batch = BatchSystem(d, ["delay.high", "delay.low"])
     outs = batch.run_many([{"delay.low": 0.0, "delay.high": 0.0}, {"delay.low": 0.09, "delay.high": 0.09}], [0, 0])
     statuses = [o.status for o in outs]

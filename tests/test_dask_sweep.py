@@ -28,22 +28,6 @@ from coordsim.engine.simulate import simulate
 
 CH8 = Path(coordsim.__file__).parent / "diagrams" / "ch8_delay_margins.yaml"
 
-DELAY_LOOP = """
-name: delay_loop
-simulation: {duration: 3.0, max_step: 0.005}
-blocks:
-  ref: {type: constant, value: 1.0}
-  ctrl: {type: pid, sample_time: 0.1, kp: 4.0, ki: 1.0}
-  delay: {type: computing_delay, sample_time: 0.1, distribution: uniform, low: 0.0, high: 0.09}
-  plant: {type: state_space, A: [[0.0, 1.0], [-2.0, -0.5]], B: [[0.0], [1.0]], C: [[1.0, 0.0]]}
-connections:
-  - ref.y -> ctrl.r
-  - plant.y -> ctrl.y
-  - ctrl.u -> delay.u
-  - delay.y -> plant.u
-metrics:
-  - {name: rmse, kind: rmse, signal: plant.y, reference: ref.y}
-"""
 
 
 def _wait(cond, timeout, what):
@@ -104,8 +88,8 @@ def _pid(row) -> int:
     return int(row["worker"].rsplit(":", 1)[1])
 
 
-def test_a_batched_sweep_on_the_cluster_matches_in_process(scheduler, two_workers, write_text, capsys):
-    path = write_text(DELAY_LOOP, "delay_loop.yaml")
+def test_a_batched_sweep_on_the_cluster_matches_in_process(scheduler, two_workers, write_text, capsys, delay_loop_text):
+    path = write_text(delay_loop_text, "delay_loop.yaml")
     pts = sw.grid({"delay.high": [0.0, 0.03, 0.06, 0.09]})
     inline = sw.sweep(path, pts, seeds=range(6))
     with DaskExecutor(scheduler) as ex:
@@ -170,8 +154,8 @@ def test_killing_a_worker_mid_sweep_loses_no_run_and_duplicates_none(scheduler, 
             single["e2_max_late"], rel=1e-12)
 
 
-def test_local_cluster_when_no_scheduler_is_given(write_text):
-    path = write_text(DELAY_LOOP, "delay_loop.yaml")
+def test_local_cluster_when_no_scheduler_is_given(write_text, delay_loop_text):
+    path = write_text(delay_loop_text, "delay_loop.yaml")
     with sw.make_executor("dask", 2) as ex:
         assert isinstance(ex, DaskExecutor) and ex.address.startswith("tcp://127.0.0.1:")
         res = sw.sweep(path, sw.grid({"delay.high": [0.0, 0.09]}), seeds=range(4), executor=ex)

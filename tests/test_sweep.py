@@ -220,29 +220,11 @@ def test_cli_sweep(loop, tmp_path, capsys):
 
 # --------------------------------------------------------------------------- the batched path
 
-# A sampled PI loop with a random computing delay xi ~ U(low, high) per sample (seed Ch. 8).
-DELAY_LOOP = """
-name: delay_loop
-simulation: {duration: 3.0, max_step: 0.005, divergence_bound: 1.0e+6}
-blocks:
-  ref: {type: constant, value: 1.0}
-  ctrl: {type: pid, sample_time: 0.1, kp: 4.0, ki: 1.0}
-  delay: {type: computing_delay, sample_time: 0.1, distribution: uniform, low: 0.0, high: 0.09}
-  plant: {type: state_space, A: [[0.0, 1.0], [-2.0, -0.5]], B: [[0.0], [1.0]], C: [[1.0, 0.0]]}
-connections:
-  - ref.y -> ctrl.r
-  - plant.y -> ctrl.y
-  - ctrl.u -> delay.u
-  - delay.y -> plant.u
-metrics:
-  - {name: rmse, kind: rmse, signal: plant.y, reference: ref.y}
-  - {name: J, kind: mean_square, signal: plant.y, reference: ref.y, windows: [[1.0, 3.0]]}
-"""
 
 
 @pytest.fixture
-def delay_loop(write_text):
-    return write_text(DELAY_LOOP, "delay_loop.yaml")
+def delay_loop(write_text, delay_loop_text):
+    return write_text(delay_loop_text, "delay_loop.yaml")
 
 
 def _strip(rows, drop=("wall_time_s", "compile_time_s", "worker", "message")):
@@ -302,8 +284,8 @@ def test_untunable_parameters_group_the_batches_or_fall_back(delay_loop):
         sw.sweep(delay_loop, [{}], seeds=range(4), jit="off", mode="batched")
 
 
-def test_batched_runs_that_diverge_or_have_bad_values_are_rows_and_the_sweep_goes_on(write_text):
-    path = write_text(DELAY_LOOP.replace("kp: 4.0", "kp: 15.0").replace("duration: 3.0", "duration: 20.0"))
+def test_batched_runs_that_diverge_or_have_bad_values_are_rows_and_the_sweep_goes_on(write_text, delay_loop_text):
+    path = write_text(delay_loop_text.replace("kp: 4.0", "kp: 15.0").replace("duration: 3.0", "duration: 20.0"))
     pts = [{"delay.low": 0.0, "delay.high": 0.0}, {"delay.low": 0.09, "delay.high": 0.09},
            {"delay.low": 0.05, "delay.high": 0.01}, {"delay.low": 0.0, "delay.high": 0.0}]
     res = sw.sweep(path, pts, seeds=[0, 1, 2, 3])
@@ -418,8 +400,8 @@ def test_wilson_interval_reference_values():
     assert all(math.isnan(x) for x in sw.wilson_interval(0, 0))
 
 
-def test_monte_carlo_summary_counts_instability_and_quantiles_of_the_cost(write_text):
-    path = write_text(DELAY_LOOP.replace("kp: 4.0", "kp: 12.0").replace("duration: 3.0", "duration: 20.0")
+def test_monte_carlo_summary_counts_instability_and_quantiles_of_the_cost(write_text, delay_loop_text):
+    path = write_text(delay_loop_text.replace("kp: 4.0", "kp: 12.0").replace("duration: 3.0", "duration: 20.0")
                       .replace("1.0e+6", "1.0e+3"))
     pts = sw.grid({"delay.high": [0.0, 0.099]})
     res, mc = sw.monte_carlo(path, pts, range(24), metric="J", quantiles=(0.1, 0.5, 0.9))
