@@ -971,14 +971,7 @@ class SweepResult:
 
     def write_csv(self, path: str | Path) -> Path:
         """One line per run; lists as JSON, missing values empty."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.columns)
-            for r in self.rows:
-                w.writerow([_cell(r.get(c)) for c in self.columns])
-        return path
+        return _write_csv(path, self.columns, self.rows)
 
     def write_parquet(self, path: str | Path) -> Path:
         """The whole table as one Parquet file (the columns of :mod:`.results_store`)."""
@@ -1007,6 +1000,17 @@ def _same(a, b) -> bool:
     if isinstance(a, (int, float)) and isinstance(b, (int, float)):
         return a == b or (math.isfinite(a) and abs(a - b) <= 1e-12 * max(1.0, abs(a)))
     return _freeze(a) == _freeze(b)
+
+
+def _write_csv(path: str | Path, columns: list[str], rows: list[dict]) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([_cell(r.get(c)) for c in columns])
+    return path
 
 
 def _cell(v) -> str:
@@ -1264,14 +1268,8 @@ class MonteCarloSummary:
         return "\n".join([line(cols), line(["-" * w for w in widths])] + [line(b) for b in body])
 
     def write_csv(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.columns)
-            for r in self.rows:
-                w.writerow([_cell(r.get(c)) for c in self.columns])
-        return path
+        """One line per point."""
+        return _write_csv(path, self.columns, self.rows)
 
 
 def _qname(metric: str, q: float) -> str:
