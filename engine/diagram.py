@@ -248,16 +248,21 @@ def _plain(value):
     return value
 
 
+def split_assignment(text: str, what: str = "--set expects block.param=value",
+                     loc: SourceLocation | None = None) -> tuple[str, str]:
+    """``"block.param=rest"`` -> ("block.param", "rest"); DiagramError saying ``what`` otherwise."""
+    key, eq, rest = text.partition("=")
+    key = key.strip()
+    if not eq or "." not in key:
+        raise DiagramError(Problem(loc, f"{what}, got '{text}'"))
+    return key, rest
+
+
 def parse_overrides(items: list[str]) -> dict[str, Any]:
     """Turn CLI ``--set block.param=value`` strings into ``{"block.param": value}`` (values as YAML)."""
     out = {}
     for item in items:
-        if "=" not in item:
-            raise DiagramError(Problem(None, f"--set expects block.param=value, got '{item}'"))
-        key, value = item.split("=", 1)
-        key = key.strip()
-        if "." not in key:
-            raise DiagramError(Problem(None, f"--set expects block.param=value, got '{item}'"))
+        key, value = split_assignment(item)
         out[key] = _coerce_override(value)
     return out
 

@@ -66,6 +66,7 @@ from typing import Any
 
 import numpy as np
 
+from .diagram import split_assignment
 from .errors import (
     CoordsimError,
     DiagramError,
@@ -219,13 +220,7 @@ def parse_distribution(text: str) -> Distribution:
 
 def parse_assignment(text: str) -> tuple[str, str]:
     """``"block.param=rest"`` -> (key, rest)."""
-    if "=" not in text:
-        raise DiagramError(Problem(_WHERE, f"expected block.param=values, got '{text}'"))
-    key, rest = text.split("=", 1)
-    key = key.strip()
-    if "." not in key:
-        raise DiagramError(Problem(_WHERE, f"expected block.param=values, got '{text}'"))
-    return key, rest
+    return split_assignment(text, "expected block.param=values", _WHERE)
 
 
 # --------------------------------------------------------------------------- validation
