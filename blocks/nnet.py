@@ -163,10 +163,10 @@ class Perceptron:
         return 0.5 * ca.dot(err, err)
 
     def deltas(self, w, h, o, e):
-        """Eq. 4.29 and 4.37: output deltas (n_o) and hidden deltas (n_h), as columns.
+        """Eq. 4.29 and 4.37: output deltas (n_o x B) and hidden deltas (n_h x B).
 
-        ``e`` is the output error X^d - X (n_o); ``h``/``o`` the activations whose sigmoid
-        slopes enter the deltas.
+        ``e`` is the output error X^d - X (n_o x B); ``h``/``o`` the activations whose sigmoid
+        slopes enter the deltas; each of the B columns is one activation set.
         """
         _, _, W1, _ = self.unpack(w)
         delta1 = _as_casadi(e) * o * (1 - o)
@@ -177,14 +177,19 @@ class Perceptron:
         """Eq. 4.31, 4.39, 4.44, 4.47: the weight-vector increment Delta w.
 
         ``x``, ``h``, ``o``: the input, hidden and output activations the update is based
-        on; ``e``: output error (n_o). Gains: ``eta`` (INPUT->HIDDEN weights), ``eta1``
+        on; ``e``: output error (n_o). Each may hold B columns (n_in x B, n_h x B, n_o x B,
+        n_o x B): the result is then the sum of the B increments, formed as dense products
+        (sum_b delta_b x_b^T = Delta X^T) with the gains applied to the deltas first, which
+        keeps the symbolic tick short. Gains: ``eta`` (INPUT->HIDDEN weights), ``eta1``
         (HIDDEN->OUTPUT weights), ``eta_theta`` (hidden thresholds), ``eta1_theta`` (output
         thresholds). Weights absent under diagonal coupling get no increment.
         """
         delta1, delta = self.deltas(w, h, o, e)
-        dW = eta * ca.mtimes(delta, _as_casadi(x).T)
-        dW1 = eta1 * ca.mtimes(delta1, h.T)
-        dw = self.pack(dW, eta_theta * delta, dW1, eta1_theta * delta1)
+        dW = ca.mtimes(eta * delta, _as_casadi(x).T)
+        dW1 = ca.mtimes(eta1 * delta1, _as_casadi(h).T)
+        dth1 = eta_theta * ca.sum2(delta)
+        dth2 = eta1_theta * ca.sum2(delta1)
+        dw = self.pack(dW, dth1, dW1, dth2)
         if self.coupling != "full":
             dw = dw * ca.DM(self.structure())
         return dw

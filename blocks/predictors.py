@@ -371,8 +371,8 @@ class NNPredictor(Block):
             r = hist[(d - 1) * rec:d * rec]
             o_old = r[rec - net.n_o:rec]
             pred = o_old[(d - 1) * ny:d * ny]
-            valid = count >= d + self.L
-            errs.append(ca.if_else(valid, ys - pred, ca.DM.zeros(ny, 1)))
+            valid = count >= d + self.L   # 0 or 1; a product, not if_else, which CasADi would
+            errs.append(valid * (ys - pred))   # push into every later product of the update
         return errs
 
     def outputs(self, ctx):
@@ -394,14 +394,13 @@ class NNPredictor(Block):
         if p["gradient"] == "literal":
             dw = net.increment(w, x, h, o, ca.vertcat(*errs), *gains)
         else:
-            dw = 0
-            for d in range(1, self.D + 1):
-                r = hist[(d - 1) * rec:d * rec]
-                x_old = r[0:net.n_in]
-                h_old = r[net.n_in:net.n_in + net.n_h]
-                o_old = r[net.n_in + net.n_h:rec]
-                e = ca.vertcat(ca.DM.zeros((d - 1) * ny, 1), errs[d - 1], ca.DM.zeros((self.D - d) * ny, 1))
-                dw = dw + net.increment(w, x_old, h_old, o_old, e, *gains)
+            # The D stored passes as columns: one batched increment (column d-1 = pass at k-d).
+            passes = ca.reshape(hist, rec, self.D)
+            n_in, n_h = net.n_in, net.n_h
+            E = ca.vertcat(*[ca.vertcat(ca.DM.zeros((d - 1) * ny, 1), errs[d - 1],
+                                        ca.DM.zeros((self.D - d) * ny, 1)) for d in range(1, self.D + 1)])
+            E = ca.reshape(E, net.n_o, self.D)
+            dw = net.increment(w, passes[0:n_in, :], passes[n_in:n_in + n_h, :], passes[n_in + n_h:rec, :], E, *gains)
         if p["mode"] == "training_operation":
             dw = ca.if_else(ctx.t < p["switch_time"], dw, ca.DM.zeros(net.n_weights, 1))
         record = ca.vertcat(x, h, o) if p["gradient"] == "stored" else o
