@@ -86,6 +86,24 @@ def test_bp_increment_is_minus_gain_times_autodiff_gradient(coupling, in_sizes, 
         assert np.all(dw[net.structure() == 0] == 0)
 
 
+@settings(max_examples=25, deadline=None)
+@given(batch=st.integers(1, 5), seed=st.integers(0, 2**16), coupling=st.sampled_from(["full", "diagonal"]))
+def test_batched_increment_is_the_sum_of_single_increments(batch, seed, coupling):
+    """B activation sets as columns give the sum of the B one-set increments (the stored-gradient
+    predictor uses this to apply its D increments in one product)."""
+    net = Perceptron((2, 2), 3, 2, 2, 2, coupling)
+    rng = np.random.default_rng(seed)
+    w = ca.DM(net.initial_weights(rng, 1.0))
+    X = rng.uniform(0, 1, (net.n_in, batch))
+    H = rng.uniform(0, 1, (net.n_h, batch))
+    O = rng.uniform(0, 1, (net.n_o, batch))
+    E = rng.uniform(-1, 1, (net.n_o, batch))
+    gains = (0.3, 0.7, 0.11, 0.05)
+    together = np.array(net.increment(w, ca.DM(X), ca.DM(H), ca.DM(O), ca.DM(E), *gains)).ravel()
+    one_by_one = sum(np.array(net.increment(w, ca.DM(X[:, b]), ca.DM(H[:, b]), ca.DM(O[:, b]), ca.DM(E[:, b]),
+                                            *gains)).ravel() for b in range(batch))
+    np.testing.assert_allclose(together, one_by_one, rtol=1e-12, atol=1e-15)
+
 def test_scaling_round_trip_and_relative_error_invariance():
     lo, hi = np.array([-3.0, 10.0]), np.array([5.0, 30.0])
     y = np.array([1.0, 12.0])
