@@ -603,9 +603,15 @@ def export_block(diagram_path_or_block, block_name: str | None, output_path, fmi
 
     system = build_system(load_diagram(diagram_path_or_block))
     if block_name not in system.blocks:
-        raise FmuError(
-            f"{diagram_path_or_block}: no block '{block_name}' (blocks: {', '.join(sorted(system.blocks))})",
-            file=str(diagram_path_or_block))
+        from difflib import get_close_matches
+
+        from ..engine.errors import DiagramError, Problem, SourceLocation
+
+        hint = get_close_matches(str(block_name), list(system.blocks), n=1)
+        raise DiagramError(Problem(
+            SourceLocation(str(diagram_path_or_block)),
+            f"--block: no block '{block_name}'" + (f" (did you mean '{hint[0]}'?)" if hint else "")
+            + f"; blocks: {', '.join(sorted(system.blocks))}"))
     return export_fmu(system.blocks[block_name], output_path, fmi_version, **options)
 
 

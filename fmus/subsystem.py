@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..engine.block import Block, Port
+from ..engine.errors import DiagramError, Problem, SourceLocation
 from .errors import FmuError
 
 
@@ -104,8 +105,9 @@ def _subdiagram_file(diagram_path: Path, name: str) -> Path:
     spec = blocks.get(name)
     if not isinstance(spec, dict) or spec.get("type") != "diagram":
         what = "is not a sub-diagram (type 'diagram')" if spec is not None else "does not exist"
-        raise FmuError(f"{diagram_path}: block '{name}' {what}; sub-diagram blocks: {', '.join(subs) or 'none'}"
-                       + (" (use --block for a single block)" if spec is not None else ""), file=str(diagram_path))
+        raise DiagramError(Problem(SourceLocation(str(diagram_path)),
+                                   f"--subsystem: block '{name}' {what}; sub-diagram blocks: {', '.join(subs) or 'none'}"
+                                   + (" (use --block for a single block)" if spec is not None else "")))
     return (diagram_path.parent / spec["file"]).resolve()
 
 
@@ -113,14 +115,13 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
                     overrides: Mapping[str, Any] | None = None) -> SubsystemBlock:
     """Sub-diagram block ``name`` of the diagram file as one :class:`SubsystemBlock`.
 
-    Raises :class:`FmuError` when ``name`` is not a sub-diagram, when the sub-diagram has
-    continuous state, draws noise or holds plain-Python blocks, and
-    :class:`~coordsim.engine.errors.DiagramError` for an invalid sub-diagram.
+    Raises :class:`~coordsim.engine.errors.DiagramError` when ``name`` is not a sub-diagram
+    or the sub-diagram is invalid, and :class:`FmuError` when the sub-diagram has continuous
+    state, draws noise or holds plain-Python blocks.
     """
     from ..engine.build import build_system, instantiate
     from ..engine.compiler import TickBuilder, _Algebra, initial_state, make_layout
     from ..engine.diagram import Connection, SignalRef, SimSpec, load_diagram
-    from ..engine.errors import DiagramError
 
     path = Path(diagram_path)
     parent = load_diagram(path, dict(overrides or {}))

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from coordsim.engine.block import Block, Context, Param, Port
+from coordsim.engine.errors import DiagramError
 from coordsim.fmus import FmuError
 from coordsim.fmus.export import block_tick_function, export_block, export_fmu
 
@@ -853,9 +854,9 @@ def test_subsystem_errors(tmp_path):
     with pytest.raises(FmuError, match="sub-diagram 'arm_exact' \\(ch3_arm_servo.yaml\\) is continuous: block\\(s\\) "
                                        "arm_exact/arm have continuous state"):
         export_subsystem(path, "arm_exact", tmp_path / "x.fmu")
-    with pytest.raises(FmuError, match="block 'traj' is not a sub-diagram .*kbc_exact.*use --block"):
+    with pytest.raises(DiagramError, match="block 'traj' is not a sub-diagram .*kbc_exact.*use --block"):
         export_subsystem(path, "traj", tmp_path / "x.fmu")
-    with pytest.raises(FmuError, match="block 'nope' does not exist"):
+    with pytest.raises(DiagramError, match="block 'nope' does not exist"):
         export_subsystem(path, "nope", tmp_path / "x.fmu")
     assert not (tmp_path / "x.fmu").exists()
 
@@ -869,6 +870,11 @@ def test_cli_export_fmu_block_or_subsystem(tmp_path, capsys):
     assert "sub-diagram 'kbc_exact'" in capsys.readouterr().out and zipfile.is_zipfile(out)
     assert main(["export-fmu", str(path), "--subsystem", "arm_exact", "-o", str(out)]) == 2
     assert "is continuous" in capsys.readouterr().err
+    for argv, msg in ((["--subsystem", "nope"], "--subsystem: block 'nope' does not exist"),
+                      (["--block", "trj"], "--block: no block 'trj' (did you mean 'traj'?)")):
+        assert main(["export-fmu", str(path), *argv, "-o", str(out)]) == 1  # a name not in the diagram
+        err = capsys.readouterr().err
+        assert msg in err and str(path) in err
     for argv in ([], ["--block", "traj", "--subsystem", "kbc_exact"]):
         with pytest.raises(SystemExit) as info:
             main(["export-fmu", str(path), *argv])
