@@ -125,6 +125,10 @@ class FmuBlock(Block):
             raise ParameterError(
                 f"parameter 'start_values': FMU '{self.p['path']}' has no settable variable "
                 f"'{unknown[0]}' (settable: {', '.join(sorted(self.info.settable)) or 'none'})", "start_values")
+        for name, value in values.items():
+            problem = _start_value_problem(value, *self.info.settable[name][::2])
+            if problem:
+                raise ParameterError(f"parameter 'start_values': '{name}' {problem}", "start_values")
         self.start_values = dict(values)
         self._in_ports = tuple(Port(s.name, s.size, s.unit) for s in self.info.inputs)
         self._out_ports = tuple(Port(s.name, s.size, s.unit) for s in self.info.outputs)
@@ -211,7 +215,11 @@ def _expand_vectors(values: Mapping[str, Any], settable: Mapping[str, Any]) -> d
     out: dict[str, Any] = {}
     for name, value in values.items():
         if name not in settable and f"{name}[1]" in settable:
-            vals = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+            try:
+                vals = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+            except (TypeError, ValueError):
+                raise ParameterError(f"parameter 'start_values': '{name}' expects a list of numbers, got {value!r}",
+                                     "start_values") from None
             names = [f"{name}[{i + 1}]" for i in range(vals.size)]
             if f"{name}[{vals.size + 1}]" in settable or not all(n in settable for n in names):
                 raise ParameterError(f"parameter 'start_values': '{name}' has a different number of "
@@ -220,3 +228,24 @@ def _expand_vectors(values: Mapping[str, Any], settable: Mapping[str, Any]) -> d
         else:
             out[name] = value
     return out
+
+
+def _start_value_problem(value: Any, fmi_type: str, count: int) -> str | None:
+    """What is wrong with ``value`` as the start value of a variable of ``fmi_type`` holding
+    ``count`` scalars (None if nothing): the type is checked here, before any FMU is loaded."""
+    if fmi_type == "String":
+        return None if isinstance(value, str) else f"is a String variable; expected text, got {value!r}"
+    vals = list(np.asarray(value, dtype=object).ravel()) if isinstance(value, (list, tuple)) else [value]
+    if len(vals) != count:
+        return f"needs {count} value(s), got {len(vals)}"
+    for v in vals:
+        if fmi_type == "Boolean":
+            if not isinstance(v, (bool, np.bool_)):
+                return f"is a Boolean variable; expected true or false, got {v!r}"
+        elif isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+            return f"is a {fmi_type} variable; expected a number, got {v!r}"
+        elif not math.isfinite(float(v)):
+            return f"is a {fmi_type} variable; expected a finite number, got {v!r}"
+        elif fmi_type not in ("Real", "Float64", "Float32") and float(v) != round(float(v)):
+            return f"is an integer ({fmi_type}) variable; expected a whole number, got {v!r}"
+    return None

@@ -185,6 +185,14 @@ def test_private_temporary_folder_removed_at_stop(fmus):
 def test_parameter_errors(fmus, tmp_path):
     with pytest.raises(ParameterError, match="no settable variable 'kq'"):
         FmuBlock.from_params("b", {"path": str(fmus["pi2"]), "start_values": {"kq": 1.0}})
+    for value, msg in (("fast", "'kp' is a Real variable; expected a number, got 'fast'"),
+                       (True, "expected a number, got True"),
+                       (float("nan"), "expected a finite number"),
+                       ([1.0, 2.0], "'kp' needs 1 value\\(s\\), got 2")):
+        with pytest.raises(ParameterError, match=msg):  # found at setup, before the FMU runs
+            FmuBlock.from_params("b", {"path": str(fmus["pi2"]), "start_values": {"kp": value}})
+    with pytest.raises(ParameterError, match="'z' expects a list of numbers"):
+        FmuBlock.from_params("b", {"path": str(fmus["lp2"]), "start_values": {"z": ["a", "b", "c"]}})
     with pytest.raises(ParameterError, match="must divide the sample time"):
         FmuBlock.from_params("b", {"path": str(fmus["pi2"]), "step": 0.03}, TS)
     with pytest.raises(FmuArchiveError, match="no such FMU file") as info:
