@@ -260,6 +260,7 @@ def build_system(diagram: Diagram) -> System:
             if msg and msg != "skip":
                 problems.append(Problem(ref.loc or m.loc, msg))
 
+    _check_timebase(diagram, blocks, problems)
     _check_metrics(diagram, blocks, problems)
 
     feedthrough: dict[str, set[tuple[str, str]]] = {}
@@ -304,6 +305,21 @@ def build_system(diagram: Diagram) -> System:
                     log.append(SignalRef(ref.block, ref.port, None, ref.loc))
                     have.add((ref.block, ref.port, None))
     return System(diagram, blocks, source, order, feedthrough, graph, log)
+
+
+def _check_timebase(diagram: Diagram, blocks: dict, problems: list) -> None:
+    """The sample times have a common base tick, and the run lasts at least one of them."""
+    sim = diagram.sim
+    if sim is None or len(blocks) != len(diagram.blocks):
+        return  # no simulation section, or blocks that failed to build (reported already)
+    try:
+        h = common_tick(blocks, sim)
+    except DiagramError as exc:
+        problems.extend(exc.problems)
+        return
+    if sim.duration < h * (1 - 1e-9):
+        problems.append(Problem(sim.loc, f"simulation: duration {sim.duration:g} s is shorter than the base tick "
+                                         f"{h:g} s; the run would hold the sample at t = 0 only"))
 
 
 def _check_metrics(diagram: Diagram, blocks: dict, problems: list) -> None:

@@ -197,6 +197,10 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
     t0 = time.perf_counter()
     lay = make_layout(system)
     notes = []
+    end = (int(math.floor(sim.duration / lay.h + 1e-9))) * lay.h
+    if sim.duration - end > 1e-9 * max(1.0, sim.duration):
+        notes.append(f"duration {sim.duration:g} s is not a multiple of the base tick {lay.h:g} s: "
+                     f"the run ends at the last tick, t = {end:.12g} s")
     if not system.symbolic:
         py = [n for n, b in system.blocks.items() if not b.SYMBOLIC]
         builder = TickBuilder(system, lay, _NumericAlgebra(system), sim.solver, sim.max_step)

@@ -148,6 +148,10 @@ def _python_diagram(tmp_path, fn):
         "  plant:", "  watch: {type: gain, k: 1.0, sample_time: 0.1}\n  plant:") + "  - plant.y -> watch.u\n",
      [], 1, ["no common base tick"]),
     ("infinite duration", PI_LOOP, ["--set", "simulation.duration=.inf"], 1, ["finite number"]),
+    ("duration under one sample", PI_LOOP, ["--set", "simulation.duration=0.05"], 1,
+     ["duration 0.05 s is shorter than the base tick 0.1 s"]),
+    ("duration between ticks", PI_LOOP, ["--set", "simulation.duration=1.05"], 0,
+     ["duration 1.05 s is not a multiple of the base tick 0.1 s: the run ends at the last tick, t = 1 s"]),
     ("negative seed", PI_LOOP, ["--seed", "-5"], 1, ["non-negative integer"]),
     ("unwritable output", PI_LOOP, ["-o", "/dev/null/x"], 2, ["cannot access"]),
 ])
@@ -160,6 +164,15 @@ def test_bad_runs_are_clear(tmp_path, name, text, argv, code, phrases):
     for phrase in phrases:
         assert phrase in proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_validate_rejects_what_run_rejects(tmp_path):
+    """Incommensurate sample times are found by 'validate' too, not only when a run compiles."""
+    path = tmp_path / "d.yaml"
+    path.write_text(PI_LOOP.replace("sample_time: 0.1, kp", "sample_time: 0.0314159265, kp").replace(
+        "  plant:", "  watch: {type: gain, k: 1.0, sample_time: 0.1}\n  plant:") + "  - plant.y -> watch.u\n")
+    proc = cli("validate", path)
+    assert proc.returncode == 1 and "no common base tick" in proc.stdout + proc.stderr
 
 
 @pytest.mark.parametrize("fn,code,phrase", [
