@@ -198,8 +198,9 @@ def _parse_seeds(text: str | None) -> list[int] | None:
             seeds = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
         seeds = []
-    if not seeds:
-        raise DiagramError(Problem(None, f"--seeds expects integers '0,1,2' or a range 'start:stop', got '{text}'"))
+    if not seeds or min(seeds) < 0:
+        raise DiagramError(Problem(None, f"--seeds expects non-negative integers '0,1,2' or a range 'start:stop', "
+                                         f"got '{text}'"))
     return seeds
 
 

@@ -216,6 +216,11 @@ def test_cli_sweep(loop, tmp_path, capsys):
     assert rc == 1 and "did you mean 'ctrl.kp'" in capsys.readouterr().err
     rc = cli_main(["sweep", str(loop), "--grid", "noise.variance=0,-1", "--executor", "inline", "-o", str(out)])
     assert rc == 2 and "1 error" in capsys.readouterr().out
+    for seeds in ("-1,2", "3:1", "a,b"):
+        rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kp=0.5", f"--seeds={seeds}", "--executor", "inline",
+                       "-o", str(out)])
+        assert rc == 1 and f"--seeds expects non-negative integers '0,1,2' or a range 'start:stop', got '{seeds}'" \
+            in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- the batched path
