@@ -153,21 +153,25 @@ def cmd_reproduce(args) -> int:
 
     root = Path(coordsim.__file__).resolve().parent
     paths = [Path(p) for p in args.diagrams] or seed_diagrams(root)
-    rows = reproduce(paths, only=args.only,
-                     progress=(lambda msg: print(f"running {msg}", file=sys.stderr)) if not args.quiet else None)
-    if not rows:
+    rep = reproduce(paths, only=args.only,
+                    progress=(lambda msg: print(f"running {msg}", file=sys.stderr)) if not args.quiet else None)
+    if not rep.rows:
         from coordsim.engine.errors import DiagramError, Problem
         why = f" matching '{args.only}'" if args.only else ""
         raise DiagramError(Problem(None, f"no reproduce case{why} in {', '.join(map(str, paths))} "
                                          f"(a diagram needs a 'reproduce:' section)"))
-    print(format_table(rows))
+    print(format_table(rep))
     out = Path(args.output)
-    write_markdown(rows, out)
-    print(f"\nreport: {out}")
-    failed = [r for r in rows if r.failed]
+    plots = write_markdown(rep, out)
+    print(f"\nreport: {out}" + (f" ({len(plots)} plots in {out.parent / (out.stem + '_figures')})" if plots else ""))
+    failed = rep.failed
     if failed:
         print(f"{len(failed)} figure(s) could not be computed", file=sys.stderr)
-    return EXIT_RUNTIME if failed else EXIT_OK
+        return EXIT_RUNTIME
+    if args.check and any(c.holds is not True for c in rep.claims):
+        print("--check: not every claim of the seed holds in our runs", file=sys.stderr)
+        return EXIT_RUNTIME
+    return EXIT_OK
 
 
 def cmd_export_fmu(args) -> int:
@@ -334,7 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="run the seed's experiments; print our figures beside the seed's")
     p.add_argument("diagrams", nargs="*", help="diagrams with a 'reproduce' section (default: all bundled)")
     p.add_argument("--only", help="only experiments, cases or files whose name contains this text")
-    p.add_argument("-o", "--output", default="results/reproduce.md", help="Markdown report (default %(default)s)")
+    p.add_argument("-o", "--output", default="results/reproduce.md",
+                   help="Markdown report (default %(default)s); its plots go to <stem>_figures/ beside it")
+    p.add_argument("--check", action="store_true", help="exit 2 unless every claim of the seed holds")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
 

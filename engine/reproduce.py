@@ -1,4 +1,5 @@
-"""Reproduction of the seed's experiments: our measured figures beside the seed's published ones.
+"""Reproduction of the seed's experiments: our measured figures beside the seed's published ones,
+whether the seed's claims hold in our runs, and the plots that correspond to the seed's figures.
 
 A diagram may carry a ``reproduce`` section::
 
@@ -13,21 +14,44 @@ A diagram may carry a ``reproduce`` section::
             - {metric: rmse_q1, index: 1}      # one window of a windowed metric (0-based)
             - {metric: rmse_q, index: 1, element: 0}   # ... and one element of a vector signal
             - {metric: rmse_q1, relative_to: "inexact H, no KBC", seed: 67.0}  # reduction in %
+      claims:                                  # the seed's qualitative claims, tested on our figures
+        - claim: "the KBC lowers the RMS tracking error"
+          source: "Sec. 3.5"
+          case: "inexact H, KBC"               # where a figure named by a plain string is looked up
+          holds_if:                            # every comparison must hold: [figure, op, figure or number]
+            - [rmse_q1, "<", {case: "inexact H, no KBC", figure: rmse_q1}]
+          diverges: ["-D(G)"]                  # and/or: these cases' runs diverge
+          runs_through: ["D(G)"]               # and/or: these cases' runs do not diverge
+      plots:                                   # drawn into the Markdown report
+        - title: "joint 1 with and without the KBC"
+          seed_figure: "Fig. 3.8"
+          cases: ["inexact H, no KBC", "inexact H, KBC"]   # default: the first case
+          panels: [[traj.y, arm.q[0]], kbc.c]  # a panel per entry; a list overlays signals
+          window: [0, 5]                       # optional time window [s]
 
 ``seed`` is the figure printed in the seed (a reference to compare with, never used in a
-computation); leave it out where the seed gives only a plot. :func:`reproduce` runs every case
-and returns rows; :func:`format_table` and :func:`write_markdown` present them.
+computation); leave it out where the seed gives only a plot. A figure is named in a claim by its
+``label`` or by its key (``metric[index][element]``), as the table prints it. A claim that
+cannot be evaluated (a figure not computed, a case not run) says so instead of holding.
+:func:`reproduce` runs every case and returns a :class:`Reproduction`; :func:`format_table` and
+:func:`write_markdown` present it.
 """
 from __future__ import annotations
 
 import math
+import operator
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .diagram import load_diagram
 from .errors import CoordsimError, DiagramError, DivergenceError, Problem, SourceLocation
 from .simulate import simulate
+
+OPERATORS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
 @dataclass
@@ -40,12 +64,17 @@ class Row:
     source: str = ""
     note: str = ""
     status: str = "ok"  # ok | diverged at ... | failed: ... | metric ... not computed
+    diagram: str = ""
+    seconds: float = 0.0
+    key: str = ""       # metric[index][element]
 
     @property
     def failed(self) -> bool:
         return self.status != "ok" and not self.status.startswith("diverged")
-    diagram: str = ""
-    seconds: float = 0.0
+
+    @property
+    def diverged(self) -> bool:
+        return self.status.startswith("diverged")
 
     @property
     def ratio(self) -> float | None:
@@ -62,99 +91,390 @@ class CaseSpec:
     figures: list = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class FigureRef:
+    case: str
+    figure: str  # a figure's label or key
+
+    def __str__(self) -> str:
+        return f"{self.figure} ({self.case})"
+
+
+@dataclass
+class ClaimSpec:
+    claim: str
+    source: str
+    note: str
+    comparisons: list  # (lhs FigureRef | float, op, rhs FigureRef | float)
+    diverges: list
+    runs_through: list
+
+    def cases(self) -> set[str]:
+        refs = [x for c in self.comparisons for x in (c[0], c[2]) if isinstance(x, FigureRef)]
+        return {r.case for r in refs} | set(self.diverges) | set(self.runs_through)
+
+
+@dataclass
+class PlotSpec:
+    title: str
+    seed_figure: str
+    note: str
+    cases: list
+    panels: list  # list of lists of signal names
+    window: tuple | None
+
+
+@dataclass
+class ClaimResult:
+    experiment: str
+    claim: str
+    source: str
+    holds: bool | None  # None: could not be evaluated
+    evidence: str
+    note: str = ""
+
+    @property
+    def verdict(self) -> str:
+        return {True: "yes", False: "NO", None: "not evaluated"}[self.holds]
+
+
+@dataclass
+class PlotData:
+    experiment: str
+    diagram: str
+    title: str
+    seed_figure: str
+    note: str
+    panels: list  # list of lists of (label, t, values) or a string saying why a signal is missing
+    window: tuple | None
+
+
+@dataclass
+class Reproduction:
+    rows: list[Row] = field(default_factory=list)
+    claims: list[ClaimResult] = field(default_factory=list)
+    plots: list[PlotData] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[Row]:
+        return [r for r in self.rows if r.failed]
+
+
+@dataclass
+class Section:
+    experiment: str
+    cases: list[CaseSpec]
+    claims: list[ClaimSpec]
+    plots: list[PlotSpec]
+
+
 def _cases(path: Path) -> tuple[str, list[CaseSpec]]:
+    sec = _section(Path(path))
+    return sec.experiment, sec.cases
+
+
+def _figure_key(fig) -> str:
+    key = str(fig["metric"]) + (f"[{fig['index']}]" if "index" in fig else "")
+    return key + (f"[{fig['element']}]" if "element" in fig else "")
+
+
+def _section(path: Path) -> Section:
     d = load_diagram(path)
     section = d.extras.get("reproduce")
     if not section:
-        return "", []
+        return Section("", [], [], [])
     loc = SourceLocation(str(path))
     if not isinstance(section, dict) or not isinstance(section.get("cases"), list):
         raise DiagramError(Problem(getattr(section, "loc", loc), "'reproduce' needs 'experiment' and a list of 'cases'"))
-    out = []
-    for case in section["cases"]:
-        cloc = getattr(case, "loc", loc)
-        if not isinstance(case, dict) or "label" not in case or not isinstance(case.get("figures"), list):
-            raise DiagramError(Problem(cloc, "a reproduce case needs 'label' and a list of 'figures'"))
-        unknown = set(case) - {"label", "set", "diagram", "figures", "note"}
-        if unknown:
-            raise DiagramError(Problem(cloc, f"unknown key '{sorted(unknown)[0]}' in a reproduce case "
-                                             f"(allowed: label, set, diagram, figures, note)"))
-        target = path.parent / case["diagram"] if "diagram" in case else path
-        if not target.is_file():
-            raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': diagram '{case['diagram']}' not found"))
-        if "set" in case and not isinstance(case["set"], dict):
-            raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'set' must map block.param to values"))
-        if "diagram" in case and not isinstance(case["diagram"], str):
-            raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'diagram' must be a file name"))
-        for fig in case["figures"]:
-            floc = getattr(fig, "loc", cloc)
-            if not isinstance(fig, dict) or "metric" not in fig:
-                raise DiagramError(Problem(floc, "a figure needs 'metric' (and optionally seed, index, element, "
-                                                 "relative_to, source, note)"))
-            for key in ("index", "element"):
-                if key in fig and (isinstance(fig[key], bool) or not isinstance(fig[key], int) or fig[key] < 0):
-                    raise DiagramError(Problem(floc, f"figure '{fig['metric']}': '{key}' must be a non-negative integer"))
-            if "seed" in fig and fig["seed"] is not None and (
-                    isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
-                raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'seed' (the seed's printed figure) must "
-                                                 f"be a number, got {fig['seed']!r}"))
-        out.append(CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"])))
-    return str(section.get("experiment", d.name)), out
+    unknown = set(section) - {"experiment", "cases", "claims", "plots"}
+    if unknown:
+        raise DiagramError(Problem(getattr(section, "loc", loc), f"unknown key '{sorted(unknown)[0]}' in 'reproduce' "
+                                                                 f"(allowed: experiment, cases, claims, plots)"))
+    cases = [_case(path, case, getattr(case, "loc", loc)) for case in section["cases"]]
+    names = {c.label: {n for f in c.figures for n in (_figure_key(f), str(f.get("label", "")))} - {""}
+             for c in cases}
+    claims = [_claim(c, getattr(c, "loc", loc), names) for c in _list(section, "claims", loc)]
+    plots = [_plot(p, getattr(p, "loc", loc), names) for p in _list(section, "plots", loc)]
+    return Section(str(section.get("experiment", d.name)), cases, claims, plots)
 
 
-def reproduce(paths: list[Path], only: str | None = None, progress=None) -> list[Row]:
-    """Run every reproduce case of the given diagrams; failures become rows with their status."""
-    rows: list[Row] = []
+def _list(section, key, loc):
+    value = section.get(key) or []
+    if not isinstance(value, list):
+        raise DiagramError(Problem(getattr(section, "value_loc", lambda _: loc)(key), f"'reproduce.{key}' must be a list"))
+    return value
+
+
+def _case(path: Path, case, cloc) -> CaseSpec:
+    if not isinstance(case, dict) or "label" not in case or not isinstance(case.get("figures"), list):
+        raise DiagramError(Problem(cloc, "a reproduce case needs 'label' and a list of 'figures'"))
+    unknown = set(case) - {"label", "set", "diagram", "figures", "note"}
+    if unknown:
+        raise DiagramError(Problem(cloc, f"unknown key '{sorted(unknown)[0]}' in a reproduce case "
+                                         f"(allowed: label, set, diagram, figures, note)"))
+    if "diagram" in case and not isinstance(case["diagram"], str):
+        raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'diagram' must be a file name"))
+    target = path.parent / case["diagram"] if "diagram" in case else path
+    if not target.is_file():
+        raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': diagram '{case['diagram']}' not found"))
+    if "set" in case and not isinstance(case["set"], dict):
+        raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'set' must map block.param to values"))
+    for fig in case["figures"]:
+        floc = getattr(fig, "loc", cloc)
+        if not isinstance(fig, dict) or "metric" not in fig:
+            raise DiagramError(Problem(floc, "a figure needs 'metric' (and optionally seed, index, element, "
+                                             "relative_to, source, note, label)"))
+        for key in ("index", "element"):
+            if key in fig and (isinstance(fig[key], bool) or not isinstance(fig[key], int) or fig[key] < 0):
+                raise DiagramError(Problem(floc, f"figure '{fig['metric']}': '{key}' must be a non-negative integer"))
+        if "seed" in fig and fig["seed"] is not None and (
+                isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
+            raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'seed' (the seed's printed figure) must "
+                                             f"be a number, got {fig['seed']!r}"))
+    return CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"]))
+
+
+def _claim(spec, cloc, names: dict) -> ClaimSpec:
+    if not isinstance(spec, dict) or "claim" not in spec:
+        raise DiagramError(Problem(cloc, "a claim needs 'claim' (the seed's statement) and 'holds_if', "
+                                         "'diverges' or 'runs_through'"))
+    unknown = set(spec) - {"claim", "source", "note", "case", "holds_if", "diverges", "runs_through"}
+    if unknown:
+        raise DiagramError(Problem(cloc, f"claim '{spec['claim']}': unknown key '{sorted(unknown)[0]}' (allowed: "
+                                         f"claim, source, note, case, holds_if, diverges, runs_through)"))
+    what = f"claim '{spec['claim']}'"
+    default = spec.get("case")
+    if default is not None and str(default) not in names:
+        raise DiagramError(Problem(cloc, f"{what}: no case '{default}' (cases: {', '.join(names)})"))
+
+    def ref(x):
+        if isinstance(x, bool):
+            raise DiagramError(Problem(cloc, f"{what}: expected a figure or a number, got {x!r}"))
+        if isinstance(x, (int, float)):
+            return float(x)
+        if isinstance(x, dict) and set(x) == {"case", "figure"}:
+            case, fig = str(x["case"]), str(x["figure"])
+        elif isinstance(x, str):
+            if default is None:
+                raise DiagramError(Problem(cloc, f"{what}: figure '{x}' names no case; give the claim a 'case' "
+                                                 f"or write {{case: ..., figure: {x}}}"))
+            case, fig = str(default), x
+        else:
+            raise DiagramError(Problem(cloc, f"{what}: a figure is a name, {{case: ..., figure: ...}} or a number, "
+                                             f"got {x!r}"))
+        if case not in names:
+            raise DiagramError(Problem(cloc, f"{what}: no case '{case}' (cases: {', '.join(names)})"))
+        if fig not in names[case]:
+            raise DiagramError(Problem(cloc, f"{what}: case '{case}' has no figure '{fig}' "
+                                             f"(figures: {', '.join(sorted(names[case]))})"))
+        return FigureRef(case, fig)
+
+    comparisons = []
+    for item in spec.get("holds_if") or []:
+        if not isinstance(item, list) or len(item) != 3 or item[1] not in OPERATORS:
+            raise DiagramError(Problem(getattr(item, "loc", cloc), f"{what}: each 'holds_if' entry is "
+                                                                    f"[figure, op, figure or number] with op one of "
+                                                                    f"{', '.join(OPERATORS)}, got {item!r}"))
+        comparisons.append((ref(item[0]), item[1], ref(item[2])))
+    runs = {}
+    for key in ("diverges", "runs_through"):
+        labels = spec.get(key) or []
+        if not isinstance(labels, list):
+            raise DiagramError(Problem(cloc, f"{what}: '{key}' must be a list of case labels"))
+        for label in labels:
+            if str(label) not in names:
+                raise DiagramError(Problem(cloc, f"{what}: '{key}' names no case '{label}' (cases: {', '.join(names)})"))
+        runs[key] = [str(x) for x in labels]
+    if not comparisons and not runs["diverges"] and not runs["runs_through"]:
+        raise DiagramError(Problem(cloc, f"{what}: nothing to test; give 'holds_if', 'diverges' or 'runs_through'"))
+    return ClaimSpec(str(spec["claim"]), str(spec.get("source", "")), str(spec.get("note", "")), comparisons,
+                     runs["diverges"], runs["runs_through"])
+
+
+def _plot(spec, ploc, names: dict) -> PlotSpec:
+    if not isinstance(spec, dict) or "title" not in spec or not isinstance(spec.get("panels"), list) \
+            or not spec["panels"]:
+        raise DiagramError(Problem(ploc, "a plot needs 'title' and a non-empty list of 'panels' (signal names, or "
+                                         "lists of them to overlay)"))
+    unknown = set(spec) - {"title", "seed_figure", "note", "cases", "panels", "window"}
+    if unknown:
+        raise DiagramError(Problem(ploc, f"plot '{spec['title']}': unknown key '{sorted(unknown)[0]}' (allowed: "
+                                         f"title, seed_figure, note, cases, panels, window)"))
+    cases = [str(c) for c in (spec.get("cases") or [next(iter(names))])]
+    for c in cases:
+        if c not in names:
+            raise DiagramError(Problem(ploc, f"plot '{spec['title']}': no case '{c}' (cases: {', '.join(names)})"))
+    panels = []
+    for p in spec["panels"]:
+        sigs = p if isinstance(p, list) else [p]
+        if not sigs or not all(isinstance(x, str) and re.fullmatch(r"[^.\s]+\.[^.\s]+", x) for x in sigs):
+            raise DiagramError(Problem(ploc, f"plot '{spec['title']}': a panel is a signal 'block.port' or "
+                                             f"'block.port[i]', or a list of them, got {p!r}"))
+        panels.append([str(x) for x in sigs])
+    window = spec.get("window")
+    if window is not None:
+        if (not isinstance(window, list) or len(window) != 2 or not all(isinstance(v, (int, float)) and
+                                                                        not isinstance(v, bool) for v in window)
+                or window[0] >= window[1]):
+            raise DiagramError(Problem(ploc, f"plot '{spec['title']}': 'window' is [start, stop] in s with "
+                                             f"start < stop, got {window!r}"))
+        window = (float(window[0]), float(window[1]))
+    return PlotSpec(str(spec["title"]), str(spec.get("seed_figure", "")), str(spec.get("note", "")), cases, panels,
+                    window)
+
+
+def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Reproduction:
+    """Run every reproduce case of the given diagrams, then test the claims and gather the plots.
+
+    Failures become rows with their status; a claim whose figures are missing is "not evaluated".
+    With ``only``, just the cases (or experiments, or files) whose name contains it run, and only
+    the claims and plots whose cases all ran are kept.
+    """
+    rep = Reproduction()
     for path in paths:
-        experiment, cases = _cases(Path(path))
-        values: dict[tuple[str, str], float | None] = {}  # (case label, figure key) -> our value
+        sec = _section(Path(path))
+        plotted = {c: {s for p in sec.plots if c in p.cases for panel in p.panels for s in panel}
+                   for c in {c for p in sec.plots for c in p.cases}}
+        rows: dict[tuple[str, str], Row] = {}
+        status_of: dict[str, str] = {}
+        traces: dict[str, object] = {}
         relative: list[tuple[Row, str, str]] = []
-        for case in cases:
-            if only and only not in experiment and only not in case.label and only not in Path(path).stem:
+        for case in sec.cases:
+            if only and only not in sec.experiment and only not in case.label and only not in Path(path).stem:
                 continue
             if progress:
                 progress(f"{Path(path).stem}: {case.label}")
             t0 = time.perf_counter()
-            status, metrics = "ok", {}
+            status, metrics, res = "ok", {}, None
             try:
                 res = simulate(case.diagram, case.overrides)
                 metrics = res.metrics
             except DivergenceError as exc:  # a result, not a failure: the seed may say "unstable"
                 status = f"diverged at t = {exc.time:.4g} s ({exc.block}.{exc.signal})"
-                metrics = getattr(exc.results, "metrics", {}) or {}
+                res = exc.results
+                metrics = getattr(res, "metrics", {}) or {}
             except CoordsimError as exc:
                 problems = getattr(exc, "problems", None)
                 status = "failed: " + ("; ".join(str(p) for p in problems) if problems else str(exc).splitlines()[0])
                 metrics = getattr(getattr(exc, "results", None), "metrics", {}) or {}
             dt = time.perf_counter() - t0
+            status_of[case.label] = status
+            if case.label in plotted:
+                traces[case.label] = _keep_signals(res, plotted[case.label])
             for fig in case.figures:
-                name = fig["metric"]
-                value = metrics.get(name)
-                for key in ("index", "element"):  # a window of a windowed metric, then an element
-                    if isinstance(value, list) and key in fig:
-                        value = value[fig[key]] if fig[key] < len(value) else None
-                label = name + (f"[{fig['index']}]" if "index" in fig else "")
-                if value is not None and not isinstance(value, (int, float)):
-                    value = None
-                key = label + (f"[{fig['element']}]" if "element" in fig else "")
-                values[(case.label, key)] = value
-                row_status = status if value is not None or status != "ok" else f"metric '{name}' not computed"
-                row = Row(experiment, case.label, fig.get("label", key), value, fig.get("seed"),
-                          str(fig.get("source", "")), str(fig.get("note", "")), row_status,
-                          str(case.diagram.name), dt)
+                row = _figure_row(sec.experiment, case, fig, metrics, status, dt)
+                rows[(case.label, row.key)] = row
+                if "label" in fig:
+                    rows[(case.label, str(fig["label"]))] = row
                 if "relative_to" in fig:  # a reduction against another case, in percent
-                    relative.append((row, str(fig["relative_to"]), key))
-                    row.figure = fig.get("label", f"reduction of {key} vs '{fig['relative_to']}' [%]")
-                rows.append(row)
+                    relative.append((row, str(fig["relative_to"]), row.key))
+                rep.rows.append(row)
+        raw = {k: r.ours for k, r in rows.items()}
         for row, other, key in relative:
-            if (other, key) not in values:
+            base = raw.get((other, key))
+            if (other, key) not in raw:
                 row.status = f"relative_to: no case '{other}' with figure '{key}'"
                 row.ours = None
-            elif row.ours is not None and values[(other, key)]:
-                row.ours = 100.0 * (1.0 - row.ours / values[(other, key)])
+            elif row.ours is not None and base:
+                row.ours = 100.0 * (1.0 - row.ours / base)
             else:
                 row.ours = None
-    return rows
+        for claim in sec.claims:
+            if claim.cases() <= set(status_of):
+                rep.claims.append(_evaluate(sec.experiment, claim, rows, status_of))
+        for plot in sec.plots:
+            if set(plot.cases) <= set(traces):
+                rep.plots.append(_plot_data(sec.experiment, Path(path).stem, plot, traces))
+    return rep
+
+
+def _figure_row(experiment, case: CaseSpec, fig, metrics, status, dt) -> Row:
+    name = fig["metric"]
+    value = metrics.get(name)
+    for key in ("index", "element"):  # a window of a windowed metric, then an element
+        if isinstance(value, list) and key in fig:
+            value = value[fig[key]] if fig[key] < len(value) else None
+    if value is not None and not isinstance(value, (int, float)):
+        value = None
+    key = _figure_key(fig)
+    row_status = status if value is not None or status != "ok" else f"metric '{name}' not computed"
+    label = fig.get("label", key)
+    if "relative_to" in fig:
+        label = fig.get("label", f"reduction of {key} vs '{fig['relative_to']}' [%]")
+    return Row(experiment, case.label, str(label), value, fig.get("seed"), str(fig.get("source", "")),
+               str(fig.get("note", "")), row_status, str(case.diagram.name), dt, key)
+
+
+def _evaluate(experiment: str, claim: ClaimSpec, rows: dict, status_of: dict) -> ClaimResult:
+    """Test one claim on the figures and run statuses; the evidence lists what was compared."""
+    parts, verdicts = [], []
+
+    def value(x):
+        if isinstance(x, float):
+            return x, _num(x)
+        row = rows.get((x.case, x.figure))
+        v = None if row is None else row.ours
+        if v is not None and not math.isfinite(v):
+            v = None
+        return v, f"{x.figure} = {_num(v)}" + ("" if x.case == _main_case(claim) else f" ({x.case})")
+
+    for lhs, op, rhs in claim.comparisons:
+        (a, ta), (b, tb) = value(lhs), value(rhs)
+        if a is None or b is None:
+            verdicts.append(None)
+            parts.append(f"{ta} {op} {tb}: not computed")
+            continue
+        ok = bool(OPERATORS[op](a, b))
+        verdicts.append(ok)
+        parts.append(f"{ta} {op} {tb}" + ("" if ok else " (fails)"))
+    for label in claim.diverges:
+        st = status_of[label]
+        ok = None if st.startswith("failed") else st.startswith("diverged")
+        verdicts.append(ok)
+        parts.append(f"'{label}' {st if ok is not False else 'ran through (fails)'}")
+    for label in claim.runs_through:
+        st = status_of[label]
+        ok = None if st.startswith("failed") else st == "ok" or st.startswith("metric")
+        verdicts.append(ok)
+        parts.append(f"'{label}' " + ("ran through" if ok else st + (" (fails)" if ok is False else "")))
+    holds = False if False in verdicts else (None if None in verdicts else True)
+    if len(parts) > 4:
+        failing = [p for p in parts if "(fails)" in p or "not computed" in p]
+        shown = (failing or parts)[:3]
+        parts = shown + [f"... {len(verdicts)} tests, {verdicts.count(True)} hold"]
+    return ClaimResult(experiment, claim.claim, claim.source, holds, "; ".join(parts), claim.note)
+
+
+def _main_case(claim: ClaimSpec) -> str | None:
+    refs = [x for c in claim.comparisons for x in (c[0],) if isinstance(x, FigureRef)]
+    return refs[0].case if refs else None
+
+
+def _keep_signals(res, names: set[str]) -> dict:
+    """The signals a plot needs from a run (t, values), or the reason one is missing."""
+    out = {}
+    for name in names:
+        if res is None:
+            out[name] = "the run failed"
+            continue
+        try:
+            out[name] = (np.asarray(res.t), np.asarray(res[name], dtype=float))
+        except (KeyError, ValueError, IndexError):
+            out[name] = "not logged by the run"
+    return out
+
+
+def _plot_data(experiment: str, stem: str, plot: PlotSpec, traces: dict) -> PlotData:
+    panels = []
+    for panel in plot.panels:
+        lines = []
+        for sig in panel:
+            for case in plot.cases:
+                got = traces[case][sig]
+                label = sig if len(plot.cases) == 1 else f"{sig} ({case})"
+                lines.append((label, got) if isinstance(got, str) else (label, got[0], got[1]))
+        panels.append(lines)
+    return PlotData(experiment, stem, plot.title, plot.seed_figure, plot.note, panels, plot.window)
 
 
 def _num(v) -> str:
@@ -165,55 +485,124 @@ def _num(v) -> str:
     return f"{v:.4g}"
 
 
-def format_table(rows: list[Row]) -> str:
-    """A plain-text table: experiment, case, figure, ours, seed, ratio, note."""
-    header = ("case", "figure", "ours", "seed", "ours/seed", "note")
+def format_table(rep: Reproduction) -> str:
+    """Plain text: per experiment the figures (case, figure, ours, seed, ratio, note) and the
+    seed's claims (claim, source, whether it holds, evidence); then a summary of the claims."""
     lines = []
-    current = None
-    body = []
-    for r in rows:
-        if r.experiment != current:
-            if body:
-                lines += _render(header, body)
-                body = []
-            lines.append("")
-            lines.append(f"## {r.experiment}")
-            current = r.experiment
-        note = r.note if r.status == "ok" else f"{r.status}. {r.note}".strip()
-        body.append((r.case, r.figure, _num(r.ours), _num(r.seed), _num(r.ratio), note))
-    if body:
-        lines += _render(header, body)
+    experiments = list(dict.fromkeys([r.experiment for r in rep.rows] + [c.experiment for c in rep.claims]))
+    for exp in experiments:
+        lines += ["", f"## {exp}"]
+        body = [(r.case, r.figure, _num(r.ours), _num(r.seed), _num(r.ratio),
+                 r.note if r.status == "ok" else f"{r.status}. {r.note}".strip())
+                for r in rep.rows if r.experiment == exp]
+        if body:
+            lines += _render(("case", "figure", "ours", "seed", "ours/seed", "note"), body)
+        claims = [(c.claim, c.source, c.verdict, c.evidence) for c in rep.claims if c.experiment == exp]
+        if claims:
+            lines += ["", "the seed's claims:"]
+            lines += _render(("claim", "source", "holds", "ours"), claims, last=110)
+    if rep.claims:
+        lines += ["", _claims_summary(rep)]
     return "\n".join(lines).lstrip("\n")
 
 
-def _render(header, body):
+def _claims_summary(rep: Reproduction) -> str:
+    n = len(rep.claims)
+    yes = sum(c.holds is True for c in rep.claims)
+    no = [c for c in rep.claims if c.holds is False]
+    na = sum(c.holds is None for c in rep.claims)
+    text = f"The seed's claims: {yes} of {n} hold in our runs"
+    if no:
+        text += f", {len(no)} do not"
+    if na:
+        text += f", {na} could not be evaluated"
+    text += "."
+    for c in no:
+        text += f"\n  does not hold: {c.claim} ({c.experiment})" + (f" -- {c.note}" if c.note else "")
+    return text
+
+
+def _render(header, body, last=80):
     widths = [max(len(str(x)) for x in col) for col in zip(header, *body)]
-    widths[-1] = min(widths[-1], 80)
+    widths[-1] = min(widths[-1], last)
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
     out = [fmt.format(*header), fmt.format(*("-" * w for w in widths))]
     out += [fmt.format(*row) for row in body]
     return out
 
 
-def write_markdown(rows: list[Row], path: Path) -> None:
+def write_markdown(rep: Reproduction, path: Path) -> list[Path]:
+    """Write the Markdown report and its plots (PNG, in ``<report stem>_figures/`` beside it);
+    returns the plot files written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig_dir = path.parent / f"{path.stem}_figures"
     lines = ["# Reproduction of the seed's experiments", "",
              "Our figures are computed by running the diagrams; the seed's are the values printed in",
-             "the dissertation (blank where it gives only a plot).", ""]
-    current = None
-    for r in rows:
-        if r.experiment != current:
-            lines += ["", f"## {r.experiment}", "", "| case | figure | ours | seed | ours/seed | note |",
-                      "|---|---|---|---|---|---|"]
-            current = r.experiment
-        note = r.note if r.status == "ok" else f"**{r.status}** {r.note}"
-        lines.append(f"| {r.case} | {r.figure} | {_num(r.ours)} | {_num(r.seed)} | {_num(r.ratio)} | {note} |")
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text("\n".join(lines) + "\n")
+             "the dissertation (blank where it gives only a plot). Each experiment lists the seed's",
+             "qualitative claims and whether they hold in our runs, and the plots that correspond to",
+             "the seed's figures.", ""]
+    if rep.claims:
+        lines += ["## The seed's claims", "", "| experiment | claim | source | holds | ours |", "|---|---|---|---|---|"]
+        lines += [f"| {c.experiment} | {c.claim} | {c.source} | {'**NO**' if c.holds is False else c.verdict} | "
+                  f"{c.evidence}{' -- ' + c.note if c.note else ''} |" for c in rep.claims]
+        lines += ["", _claims_summary(rep).replace("\n  ", "\n- "), ""]
+    written = []
+    experiments = list(dict.fromkeys([r.experiment for r in rep.rows]))
+    for exp in experiments:
+        lines += ["", f"## {exp}", "", "| case | figure | ours | seed | ours/seed | note |", "|---|---|---|---|---|---|"]
+        for r in (r for r in rep.rows if r.experiment == exp):
+            note = r.note if r.status == "ok" else f"**{r.status}** {r.note}"
+            lines.append(f"| {r.case} | {r.figure} | {_num(r.ours)} | {_num(r.seed)} | {_num(r.ratio)} | {note} |")
+        for i, plot in enumerate(p for p in rep.plots if p.experiment == exp):
+            fig_dir.mkdir(parents=True, exist_ok=True)
+            png = fig_dir / f"{plot.diagram}_{i + 1}.png"
+            missing = _draw(plot, png)
+            written.append(png)
+            caption = plot.title + (f" (corresponds to seed {plot.seed_figure})" if plot.seed_figure else "")
+            lines += ["", f"![{caption}]({fig_dir.name}/{png.name})", "", f"*{caption}.*"
+                      + (f" {plot.note}" if plot.note else "")
+                      + "".join(f" {m}." for m in missing)]
+    if fig_dir.is_dir():  # never leave a picture of another run
+        for old in fig_dir.glob("*.png"):
+            if old not in written:
+                old.unlink()
+    path.write_text("\n".join(lines) + "\n")
+    return written
+
+
+def _draw(plot: PlotData, png: Path) -> list[str]:
+    """Draw one plot; returns notes on signals that could not be drawn."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    missing = []
+    fig, axes = plt.subplots(len(plot.panels), 1, figsize=(8, 1.9 * len(plot.panels) + 0.7), sharex=True,
+                             squeeze=False)
+    for ax, lines in zip(axes[:, 0], plot.panels):
+        for line in lines:
+            if len(line) == 2:
+                missing.append(f"'{line[0]}': {line[1]}")
+                continue
+            label, t, v = line
+            mask = np.ones(t.shape, bool) if plot.window is None else (t >= plot.window[0]) & (t <= plot.window[1])
+            for i in range(v.shape[1]):
+                ax.plot(t[mask], v[mask, i], lw=1, label=label if v.shape[1] == 1 else f"{label}[{i}]")
+        if ax.lines:
+            ax.legend(loc="upper right", fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(plot.title + (f" (cf. seed {plot.seed_figure})" if plot.seed_figure else ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    return missing
 
 
 def check_section(path: Path) -> int:
     """Validate the reproduce section of ``path`` (DiagramError if bad); the number of cases."""
-    return len(_cases(Path(path))[1])
+    return len(_section(Path(path)).cases)
 
 
 def seed_diagrams(root: Path) -> list[Path]:

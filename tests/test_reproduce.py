@@ -1,6 +1,8 @@
-"""The reproduction report: cases run, figures picked, reductions against other cases."""
+"""The reproduction report: cases run, figures picked, reductions against other cases, the seed's
+claims tested on the figures, and the plots drawn into the Markdown report."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from coordsim.engine.errors import DiagramError
@@ -24,20 +26,112 @@ reproduce:
     - label: broken
       set: {r.slope: fast}
       figures: [{metric: m, index: 0}]
+    - label: steep
+      set: {r.slope: 1.0e+13}
+      figures: [{metric: m, label: "m, whole run", index: 1}]
+  claims:
+    - claim: "halving the slope halves the peak"
+      source: "Sec. 0"
+      case: half
+      holds_if:
+        - ["m[1]", ">", 49.0]
+        - ["m[1]", "<", 51.0]
+    - claim: "the base peak is below the steep one"
+      holds_if: [[{case: base, figure: "m[1]"}, "<", {case: steep, figure: "m, whole run"}]]
+    - claim: "a steep ramp leaves the divergence bound"
+      diverges: [steep]
+      runs_through: [base]
+    - claim: "the half ramp peaks above 60 %"
+      case: half
+      holds_if: [["m[1]", ">", 60]]
+      note: "it cannot"
+    - claim: "the broken case is quick"
+      holds_if: [[{case: broken, figure: "m[0]"}, "<", 1]]
+  plots:
+    - {title: "ramps", seed_figure: "Fig. 0.1", cases: [base, half], panels: [r.y, [r.y]], window: [0, 0.5]}
+    - {title: "not logged", panels: [r.z]}
 """
 
 
 def test_cases_figures_and_reductions(write_text, tmp_path):
-    rows = reproduce([write_text(TEXT)])
-    by_case = {r.case: r for r in rows}
+    rep = reproduce([write_text(TEXT)])
+    by_case = {r.case: r for r in rep.rows}
     assert by_case["base"].ours == pytest.approx(2.0) and by_case["base"].ratio == pytest.approx(0.8)
     assert by_case["half"].ours == pytest.approx(50.0)
     assert by_case["broken"].status.startswith("failed") and "slope" in by_case["broken"].status
-    table = format_table(rows)
+    assert by_case["steep"].diverged
+    table = format_table(rep)
     assert "ramps" in table and "Table 0" not in table.splitlines()[0]
     out = tmp_path / "r.md"
-    write_markdown(rows, out)
+    write_markdown(rep, out)
     assert "| base | m[1] | 2 | 2.5 | 0.8 |" in out.read_text()
+
+
+def test_claims_are_tested_on_the_figures(write_text, tmp_path):
+    rep = reproduce([write_text(TEXT)])
+    got = {c.claim: c for c in rep.claims}
+    assert got["halving the slope halves the peak"].holds is True
+    assert "m[1] = 50 > 49" in got["halving the slope halves the peak"].evidence
+    # the steep run diverged; its metrics cover the run up to the divergence
+    assert got["the base peak is below the steep one"].holds is True
+    assert "m, whole run = 1e+12 (steep)" in got["the base peak is below the steep one"].evidence
+    assert got["a steep ramp leaves the divergence bound"].holds is True
+    assert got["the half ramp peaks above 60 %"].holds is False
+    assert "(fails)" in got["the half ramp peaks above 60 %"].evidence
+    assert got["the broken case is quick"].holds is None  # a failed run proves nothing
+    table = format_table(rep)
+    assert "The seed's claims: 3 of 5 hold in our runs, 1 do not, 1 could not be evaluated." in table
+    assert "does not hold: the half ramp peaks above 60 % (ramps) -- it cannot" in table
+    out = tmp_path / "r.md"
+    write_markdown(rep, out)
+    text = out.read_text()
+    assert "| ramps | the half ramp peaks above 60 % |  | **NO** |" in text
+    assert "| ramps | halving the slope halves the peak | Sec. 0 | yes |" in text
+
+
+def test_plots_are_drawn_into_the_report(write_text, tmp_path):
+    rep = reproduce([write_text(TEXT)])
+    assert [p.title for p in rep.plots] == ["ramps", "not logged"]
+    ramps = rep.plots[0]
+    labels = [line[0] for line in ramps.panels[0]]
+    assert labels == ["r.y (base)", "r.y (half)"]
+    np.testing.assert_allclose(ramps.panels[0][1][2][:, 0], np.arange(11) * 0.1)  # slope 1 ramp, logged
+    out = tmp_path / "r.md"
+    written = write_markdown(rep, out)
+    assert [p.name for p in written] == ["d_1.png", "d_2.png"] and all(p.stat().st_size > 1000 for p in written)
+    text = out.read_text()
+    assert "![ramps (corresponds to seed Fig. 0.1)](r_figures/d_1.png)" in text
+    assert "'r.z': not logged by the run." in text  # one case: signals are not labelled with it
+    # a later report with fewer plots removes the stale pictures
+    rep.plots = rep.plots[:1]
+    write_markdown(rep, out)
+    assert not (tmp_path / "r_figures" / "d_2.png").exists()
+
+
+def test_only_keeps_the_claims_and_plots_whose_cases_ran(write_text):
+    rep = reproduce([write_text(TEXT)], only="half")
+    assert {r.case for r in rep.rows} == {"half"}
+    assert [c.claim for c in rep.claims] == ["halving the slope halves the peak", "the half ramp peaks above 60 %"]
+    assert rep.plots == []
+
+
+@pytest.mark.parametrize("old,new,phrase", [
+    ("[\"m[1]\", \">\", 49.0]", "[\"m[1]\", \"~\", 49.0]", "each 'holds_if' entry is [figure, op, figure or number]"),
+    ("[\"m[1]\", \">\", 49.0]", "[\"m[9]\", \">\", 49.0]", "case 'half' has no figure 'm[9]' (figures: m[1])"),
+    ("case: half\n      holds_if:\n        - [\"m[1]\"", "holds_if:\n        - [\"m[1]\"",
+     "figure 'm[1]' names no case"),
+    ("diverges: [steep]", "diverges: [stee]", "'diverges' names no case 'stee'"),
+    ("cases: [base, half], panels: [r.y, [r.y]]", "cases: [base, hal], panels: [r.y]", "no case 'hal'"),
+    ("panels: [r.z]", "panels: [rz]", "a panel is a signal 'block.port'"),
+    ("window: [0, 0.5]", "window: [0.5, 0]", "'window' is [start, stop]"),
+    ("  plots:", "  plotz:", "unknown key 'plotz' in 'reproduce'"),
+])
+def test_bad_claims_and_plots_are_located(write_text, old, new, phrase):
+    assert old in TEXT
+    path = write_text(TEXT.replace(old, new, 1))
+    with pytest.raises(DiagramError) as info:
+        reproduce([path])
+    assert phrase in str(info.value) and "d.yaml:" in str(info.value)
 
 
 def test_bad_reproduce_section_is_located(write_text):
