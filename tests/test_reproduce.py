@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from coordsim.engine.errors import DiagramError
 from coordsim.engine.reproduce import format_table, reproduce, write_markdown
 
