@@ -67,11 +67,18 @@ def tree_search(predict, target, *, a0, b0, c0, K, epsilon, delta, n_unroll, max
     rules: e < 0 -> increase c), -1 if it decreases. ``K`` may be symbolic.
 
     Node ([a, b], c): if e < 0 the child is ([c, b], b - (b - c) K), if e > 0 it is
-    ([a, c], a + (c - a) K) (Eq. 3.1 proof, Eq. 5.3). Rules, checked after each new node:
+    ([a, c], a + (c - a) K), the child formula of Theorem 3.1's proof. (The case formula
+    printed in Ch. 3.3 and Eq. 5.3, c = b - (b - a) K for e < 0, applied to the node's own
+    interval would move c away from the target for K > 0.5; the two agree for K = 0.5.)
+    Rules, checked after each new node:
       |e| <= epsilon                              -> stop (CONVERGED);
       step <= delta and the rules still push towards an outer bound a0/b0 that is the end
       of the current interval (the bound-hit rule) -> move that bound by expand (b0 - a0)
       and continue if expansions are left, else stop with the best c (BOUND_HIT);
+      (the seed tests |c - b0| < delta; while pushing towards b0, b0 - c' = step K / (1 - K),
+      so the two are the same test for K = 0.5 -- the seed's and every bundled diagram's
+      value -- and for other K this reading keeps the resolution rule on which the
+      iteration bound of Eq. 8.23 rests);
       step <= delta otherwise                      -> stop with the best c (RESOLUTION);
       max_iter iterations done                     -> stop with the best c (SEARCH_LIMIT),
     in this order of precedence (a search that ends by its own rules on its last allowed

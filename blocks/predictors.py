@@ -71,7 +71,10 @@ class SelfTuningPredictor(Block):
           to y_r(k) (``hold``: to y_r(k..k+d-d0), the step response; ``preview``: to y_r(k)
           only, the impulse response) -- the KBC's ``affine`` prediction uses it;
           ``theta`` (n_theta): estimate after the data point k;  ``e_p`` (1): the prediction
-          error y(k) - y^(k|k-d) (Eq. 3.10), 0 until d predictions exist.
+          error y(k) - y^0(k|k-d) (Eq. 3.10) of the prediction this block made d samples ago
+          for the uncorrected references y_r^0 = y_d; 0 until d predictions exist. With a KBC
+          adding c to the reference this is the error of y^0, not of the final prediction
+          y^f = y^0 + (effect of c), which the block does not know; it then mostly shows c.
     Discrete; sample time = the block's ``sample_time``. d0 >= 1 and d >= d0 are required.
     """
 
@@ -249,7 +252,9 @@ class NNPredictor(Block):
     prediction it made d samples ago, once that prediction was made from a full tap history.
     ``gradient`` selects the activations entering the deltas and outer products:
       ``stored``  -- those of the forward pass that produced Y^(k|k-d) (kept for D samples in
-                     the state): the true gradient of E(t) of Eq. 4.5;
+                     the state): the gradient of E(t) of Eq. 4.5, except that the hidden
+                     deltas go back through the current W1 rather than the W1 of k - d (the
+                     usual delayed-target approximation);
       ``literal`` -- the current ones (Eq. 4.8-4.11 as printed, using X_2k(t), X_1j(t), X_i(t)).
     ``mode = "updating"`` learns throughout; ``"training_operation"`` learns while
     t < ``switch_time`` and keeps the weights frozen afterwards.
