@@ -163,7 +163,7 @@ def cmd_reproduce(args) -> int:
     print(format_table(rep))
     out = Path(args.output)
     plots = write_markdown(rep, out)
-    print(f"\nreport: {out}" + (f" ({len(plots)} plots in {out.parent / (out.stem + '_figures')})" if plots else ""))
+    print(f"\nreport: {out}" + (f" (plots in {out.parent / (out.stem + '_figures')})" if plots else ""))
     failed = rep.failed
     if failed:
         print(f"{len(failed)} figure(s) could not be computed", file=sys.stderr)

@@ -18,7 +18,9 @@ description: >
   the desired trajectory (a square wave between 5 and 15, period 100 samples, starting low;
   Eq. 3.14 needs y_d(k) != 0, so it stays positive), 1000 samples, the plant starting at rest
   (y = 0), the self-tuning predictor's structure (na = 2, nb = 1, d0 = 1: the closed loop
-  from y_r to y is exactly of this form; P(0) = 1000 I, theta(0) = 0, no forgetting), the KBC
+  from y_r to y is exactly of this form; P(0) = 1000 I, theta(0) = 0, no forgetting; for
+  d > d0 the references after k are taken as held at y_d(k), future_reference: hold, since
+  Eq. 3.12 leaves y_r(k+1..k+d-d0) open), the KBC
   search (a0 = -5, b0 = 5, c0 = 0, K = 0.5, delta = 0.001 as in the seed's example of
   Eq. 8.23; tolerance epsilon = 0.01; at a bound the search stops with the best c) and a
   settling period of 10 samples for the predictor's estimate before the KBC acts. The RMS
@@ -117,3 +119,20 @@ reproduce:
       figures:
         - {metric: rmse_kbc, note: "even horizon: grows like d = 2"}
         - {metric: rmse_kbc_affine}
+  claims:
+    - claim: "the KBC lowers the RMS tracking error of the P-controlled linear plant"
+      source: "Sec. 3.5, Figs. 3.4-3.5"
+      case: "d = 1 (default)"
+      holds_if: [[rmse_kbc, "<", rmse_no_kbc]]
+    - claim: "the KBC lowers the RMS tracking error (horizon d = 3; the seed does not state its d)"
+      source: "Sec. 3.5, Figs. 3.4-3.5"
+      holds_if: [[{case: "d = 3", figure: rmse_kbc}, "<", {case: "d = 1 (default)", figure: rmse_no_kbc}]]
+    - claim: "the KBC lowers the RMS tracking error (horizon d = 2)"
+      source: "Sec. 3.5, Figs. 3.4-3.5"
+      holds_if: [[{case: "d = 2", figure: rmse_kbc}, "<", {case: "d = 1 (default)", figure: rmse_no_kbc}]]
+      note: "an even horizon: each correction excites the closed loop's oscillatory pole at -0.924"
+  plots:
+    - title: "Linear plant under P control, without and with the KBC (d = 1)"
+      seed_figure: "Figs. 3.4-3.5"
+      panels: [[traj.yd, plant_none.y], [traj.yd, plant_ratio.y], [kbc_ratio.c]]
+      window: [0, 300]

@@ -108,6 +108,7 @@ class ClaimSpec:
     comparisons: list  # (lhs FigureRef | float, op, rhs FigureRef | float)
     diverges: list
     runs_through: list
+    case: str | None = None  # where plain figure names are looked up
 
     def cases(self) -> set[str]:
         refs = [x for c in self.comparisons for x in (c[0], c[2]) if isinstance(x, FigureRef)]
@@ -288,7 +289,7 @@ def _claim(spec, cloc, names: dict) -> ClaimSpec:
     if not comparisons and not runs["diverges"] and not runs["runs_through"]:
         raise DiagramError(Problem(cloc, f"{what}: nothing to test; give 'holds_if', 'diverges' or 'runs_through'"))
     return ClaimSpec(str(spec["claim"]), str(spec.get("source", "")), str(spec.get("note", "")), comparisons,
-                     runs["diverges"], runs["runs_through"])
+                     runs["diverges"], runs["runs_through"], None if default is None else str(default))
 
 
 def _plot(spec, ploc, names: dict) -> PlotSpec:
@@ -416,7 +417,7 @@ def _evaluate(experiment: str, claim: ClaimSpec, rows: dict, status_of: dict) ->
         v = None if row is None else row.ours
         if v is not None and not math.isfinite(v):
             v = None
-        return v, f"{x.figure} = {_num(v)}" + ("" if x.case == _main_case(claim) else f" ({x.case})")
+        return v, f"{x.figure} = {_num(v)}" + ("" if x.case == claim.case else f" ({x.case})")
 
     for lhs, op, rhs in claim.comparisons:
         (a, ta), (b, tb) = value(lhs), value(rhs)
@@ -443,11 +444,6 @@ def _evaluate(experiment: str, claim: ClaimSpec, rows: dict, status_of: dict) ->
         shown = (failing or parts)[:3]
         parts = shown + [f"... {len(verdicts)} tests, {verdicts.count(True)} hold"]
     return ClaimResult(experiment, claim.claim, claim.source, holds, "; ".join(parts), claim.note)
-
-
-def _main_case(claim: ClaimSpec) -> str | None:
-    refs = [x for c in claim.comparisons for x in (c[0],) if isinstance(x, FigureRef)]
-    return refs[0].case if refs else None
 
 
 def _keep_signals(res, names: set[str]) -> dict:
