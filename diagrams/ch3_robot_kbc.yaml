@@ -19,8 +19,9 @@ description: >
   says only "inaccurate values of the inertia matrix"; with exact C and G this makes the loop
   q'' = 0.6 u, slower and less damped), RK4 with 1 ms substeps, the prediction horizon d = 3
   samples (for both KBCs; set traj.parameters.d together with <coordinator>/stp1.d and
-  <coordinator>/stp2.d of kbc_exact, kbc_inexact, kbca_exact and kbca_inexact), and the KBC
-  search of the parts files. The figures are the RMS tracking error of joint 1 over the whole
+  <coordinator>/stp2.d of kbc_exact, kbc_inexact, kbca_exact and kbca_inexact; the references
+  after k are taken as held at q_d(k), future_reference: hold, since Eq. 3.12 leaves
+  y_r(k+1..k+d-d0) open), and the KBC search of the parts files. The figures are the RMS tracking error of joint 1 over the whole
   run, as in the seed (joint 2 is also measured). Eq. 3.14 assumes that the output follows a
   reference change with unit gain at once; for a 10 ms servo with omega_n = 10 pi rad/s the
   d-step response to a reference step is far below one, so the Eq. 3.14 KBC corrects too
@@ -121,3 +122,28 @@ reproduce:
         - {metric: rmse_q1_inexact_kbca}
         - {metric: rmse_q1_exact_kbc, seed: 0.04230, source: "Sec. 3.5 text (Fig. 3.10)"}
         - {metric: rmse_q1_exact_kbca}
+  claims:
+    - claim: "the KBC lowers the RMS tracking error of joint 1 with an inexact inertia matrix"
+      source: "Sec. 3.5, Figs. 3.7-3.8"
+      case: "d = 3 (default)"
+      holds_if: [[rmse_q1_inexact_kbc, "<", rmse_q1_inexact]]
+    - claim: "the KBC lowers the RMS tracking error of joint 1 with the exact inertia matrix"
+      source: "Sec. 3.5, Figs. 3.9-3.10"
+      case: "d = 3 (default)"
+      holds_if: [[rmse_q1_exact_kbc, "<", rmse_q1_exact]]
+    - claim: "the KBC lowers the RMS tracking error of joint 1, exact and inexact inertia, horizons d = 1 and 5"
+      source: "Sec. 3.5, Figs. 3.7-3.10"
+      holds_if:
+        - [{case: "d = 1", figure: rmse_q1_inexact_kbc}, "<", {case: "d = 3 (default)", figure: rmse_q1_inexact}]
+        - [{case: "d = 1", figure: rmse_q1_exact_kbc}, "<", {case: "d = 3 (default)", figure: rmse_q1_exact}]
+        - [{case: "d = 5", figure: rmse_q1_inexact_kbc}, "<", {case: "d = 3 (default)", figure: rmse_q1_inexact}]
+        - [{case: "d = 5", figure: rmse_q1_exact_kbc}, "<", {case: "d = 3 (default)", figure: rmse_q1_exact}]
+  plots:
+    - title: "Joint 1 with the inexact inertia matrix, without and with the KBC (d = 3)"
+      seed_figure: "Figs. 3.7-3.8"
+      panels: [["traj.qd[0]", "arm_inexact.q[0]", "arm_inexact_kbc.q[0]"], ["kbc_inexact.c"]]
+      window: [0, 4]
+    - title: "Joint 1 with the exact inertia matrix, without and with the KBC (d = 3)"
+      seed_figure: "Figs. 3.9-3.10"
+      panels: [["traj.qd[0]", "arm_exact.q[0]", "arm_exact_kbc.q[0]"], ["kbc_exact.c"]]
+      window: [0, 4]

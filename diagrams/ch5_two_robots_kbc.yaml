@@ -188,6 +188,11 @@ reproduce:
         - {metric: pos_y_kbc, index: 0, label: "y error RMS 0-1000 (m)", seed: 0.05784, source: "Table 5.1"}
         - {metric: pos_y_kbc, index: 1, label: "y error RMS 1001-2000 (m)", seed: 0.05813, source: "Table 5.1"}
         - {metric: pos_y_kbc, index: 2, label: "y error RMS 2001-3000 (m)", seed: 0.05813, source: "Table 5.1"}
+        - {metric: fint_x_kbc, index: 2, relative_to: "KBC idle (coordinator never starts), same servo level", label: "f_I,x reduction 2001-3000 (%)", seed: 63, source: "Sec. 5.5 text"}
+        - {metric: fext_x_kbc, index: 2, relative_to: "KBC idle (coordinator never starts), same servo level", label: "f_ext,x error reduction 2001-3000 (%)"}
+        - {metric: fext_y_kbc, index: 2, relative_to: "KBC idle (coordinator never starts), same servo level", label: "f_ext,y error reduction 2001-3000 (%)"}
+        - {metric: pos_x_kbc, index: 2, relative_to: "KBC idle (coordinator never starts), same servo level", label: "x error reduction 2001-3000 (%)"}
+        - {metric: pos_y_kbc, index: 2, relative_to: "KBC idle (coordinator never starts), same servo level", label: "y error reduction 2001-3000 (%)"}
         - {metric: iterations_max_kbc, label: "most iterations of one search", note: "Eq. 8.23: 13 from c0 = 0; 14 for a later round's off-centre root"}
         - {metric: iterations_mean_kbc, index: 0, label: "tree iterations per sample, mean 1001-3000"}
     - label: "KBC, perfect predictor (exact chain model)"
@@ -200,6 +205,15 @@ reproduce:
         - {metric: pos_x_perfect, index: 2, label: "x error RMS 2001-3000 (m)"}
         - {metric: pos_y_perfect, index: 2, label: "y error RMS 2001-3000 (m)"}
         - {metric: iterations_max_perfect, label: "most iterations of one search"}
+    - label: "KBC idle (coordinator never starts), same servo level"
+      set: {kbc.start_time: 1.0e6, kbc.excitation_std: 0.0}
+      note: "the coordinated copy 'arms' with c = 0: the base of the KBC's reductions below"
+      figures:
+        - {metric: fint_x_kbc, index: 2, label: "f_I,x RMS 2001-3000 (N)", note: "equals 'without KBC'"}
+        - {metric: fext_x_kbc, index: 2, label: "f_ext,x error RMS 2001-3000 (N)"}
+        - {metric: fext_y_kbc, index: 2, label: "f_ext,y error RMS 2001-3000 (N)"}
+        - {metric: pos_x_kbc, index: 2, label: "x error RMS 2001-3000 (m)"}
+        - {metric: pos_y_kbc, index: 2, label: "y error RMS 2001-3000 (m)"}
     - label: "KBC (NN), slower learning: predictor gains 0.5"
       set: {kbc.nn_eta: 0.5, kbc.nn_eta1: 0.5}
       figures:
@@ -226,3 +240,53 @@ reproduce:
       set: {kbc.signs: [-1, -1, 1, 1]}
       figures:
         - {metric: fint_x_kbc, index: 2, label: "f_I,x RMS 2001-3000 (N)", note: "the rules push the wrong way; the best-c rule keeps c = 0, as without KBC"}
+  claims:
+    - claim: "after adding the KBC, the RMS internal force in X is reduced (Fig. 5.7, Table 5.1 samples 1001-3000)"
+      source: "Sec. 5.5, Table 5.1"
+      case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
+      holds_if:
+        - ["f_I,x RMS 1001-2000 (N)", "<", {case: "without KBC", figure: "f_I,x RMS 1001-2000 (N)"}]
+        - ["f_I,x RMS 2001-3000 (N)", "<", {case: "without KBC", figure: "f_I,x RMS 2001-3000 (N)"}]
+    - claim: "the RMS internal force in X is reduced by 63 % (here: at least 63 %, samples 2001-3000)"
+      source: "Sec. 5.5, Sec. 5.6"
+      case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
+      holds_if: [["f_I,x reduction 2001-3000 (%)", ">=", 63.0]]
+    - claim: "the KBC lowers the X internal force already in samples 0-1000 (Table 5.1: 9.58 -> 3.85 N)"
+      source: "Table 5.1"
+      case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
+      holds_if: [["f_I,x RMS 0-1000 (N)", "<", {case: "without KBC", figure: "f_I,x RMS 0-1000 (N)"}]]
+      note: "window 1 holds our 3 s warm-up (excitation, c = 0) and the KBC's start-up at 3 s, whose first decisions hit the search bounds for ~0.5 s (design.md 4)"
+    - claim: "the position tracking error is kept almost the same as without the KBC (here: within 10 %, samples 2001-3000)"
+      source: "Sec. 5.5, Table 5.1"
+      case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
+      holds_if:
+        - ["x error reduction 2001-3000 (%)", ">", -10.0]
+        - ["y error reduction 2001-3000 (%)", ">", -10.0]
+      note: "our uncoordinated X error is 2.7 mm (the seed's 35 mm is not reproduced), so the KBC's ~2 mm of extra X error is a large relative change"
+    - claim: "the external force error is kept almost the same as without the KBC (here: within 10 %, samples 2001-3000)"
+      source: "Sec. 5.5, Table 5.1"
+      case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
+      holds_if:
+        - ["f_ext,x error reduction 2001-3000 (%)", ">", -10.0]
+        - ["f_ext,y error reduction 2001-3000 (%)", ">", -10.0]
+      note: "the seed's own Table 5.1 fails this reading too: its X external-force error doubles (0.349 -> 0.703 N), Y grows 0.014 -> 0.034 N"
+    - claim: "with no motion in Y the internal force in Y is small enough not to require the KBC (below the X internal force the KBC leaves)"
+      source: "Sec. 5.5"
+      holds_if:
+        - [{case: "without KBC", figure: "f_I,y RMS 2001-3000 (N)"}, "<", {case: "without KBC", figure: "f_I,x RMS 2001-3000 (N)"}]
+        - [{case: "without KBC", figure: "f_I,y RMS 2001-3000 (N)"}, "<", {case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)", figure: "f_I,x RMS 2001-3000 (N)"}]
+      note: "the X-only KBC leaves less X internal force (~0.3 N) than the uncoordinated Y internal force (~0.9 N)"
+    - claim: "the X-only KBC also lowers the Y internal force (Table 5.1: 0.92 -> 0.50 N)"
+      source: "Table 5.1"
+      case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
+      holds_if: [["f_I,y RMS 2001-3000 (N)", "<", {case: "without KBC", figure: "f_I,y RMS 2001-3000 (N)"}]]
+  plots:
+    - title: "internal force in X without and with the KBC (neural and perfect predictor)"
+      seed_figure: "Figs. 5.6-5.7"
+      cases: ["without KBC"]
+      panels: [["plain.f_int[0]", "arms.f_int[0]"], ["arms_p.f_int[0]"], ["kbc.c[0]", "kbc.c[2]"]]
+    - title: "the KBC's start-up and one steady cycle: internal force in X and Y"
+      seed_figure: "Fig. 5.7"
+      cases: ["without KBC"]
+      panels: [["plain.f_int[0]", "arms.f_int[0]"], ["plain.f_int[1]", "arms.f_int[1]"], ["kbc.f_int_hat[0]", "arms.f_int[0]"]]
+      window: [2.0, 14.0]

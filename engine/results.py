@@ -50,13 +50,23 @@ class Results:
         return cls(t, signals, dict(info), {}, system.diagram, final_state)
 
     def __getitem__(self, name: str) -> np.ndarray:
-        """A signal by name; ``block.port[i]`` selects one element of a logged vector port."""
+        """A signal by name; ``block.port[i]`` selects one element of a logged vector port, and
+        a sub-diagram's exposed output ``sub.port`` names the inner signal it exposes."""
         if name in self.signals:
             return self.signals[name]
+        base, idx = name, None
         if name.endswith("]") and "[" in name:
             base, idx = name[:-1].split("[", 1)
-            if base in self.signals:
-                return self.signals[base][:, int(idx)][:, None]
+        base = getattr(self.diagram, "output_aliases", {}).get(base, base)
+        if base in self.signals:
+            arr = self.signals[base]
+            if idx is None:
+                return arr
+            if idx.isdigit() and int(idx) < arr.shape[1]:
+                return arr[:, int(idx)][:, None]
+            raise KeyError(f"signal '{name}': index {idx} is outside '{base}' of size {arr.shape[1]}")
+        if idx is not None and f"{base}[{idx}]" in self.signals:
+            return self.signals[f"{base}[{idx}]"]
         raise KeyError(f"signal '{name}' was not logged; logged: {', '.join(self.signals)}")
 
     def columns(self) -> tuple[list[str], np.ndarray]:

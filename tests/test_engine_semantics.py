@@ -222,6 +222,11 @@ def test_subdiagram_is_flattened(write_text, tmp_path):
     np.testing.assert_allclose(res["loop/plant.y"], flat["plant.y"], atol=1e-14)
     np.testing.assert_allclose(res["watch.y"], flat["plant.y"], atol=1e-14)
     assert res.metrics["final_y"] == pytest.approx(flat["plant.y"][-1, 0])
+    # the sub-diagram's exposed output names the inner signal in the results, as in the file
+    np.testing.assert_array_equal(res["loop.y"], res["loop/plant.y"])
+    np.testing.assert_array_equal(res["loop.y[0]"], res["loop/plant.y"])
+    with pytest.raises(KeyError, match="index 1 is outside 'loop/plant.y' of size 1"):
+        res["loop.y[1]"]
 
 
 def test_metrics_windows(run_text):
