@@ -17,7 +17,11 @@ description: >
   phase, the plant starting at x = 0, RK4 with 1 ms substeps, and the scaling ranges of
   Eq. 4.12: u in (-10, 10) and y_1 in (6.0, 17.2), y_2 in (2.0, 16.0), the inf/sup of the
   outputs over the run (Sec. 4.3.2) rounded outwards to one range that also covers
-  Eq. (4.49) (a test checks that the outputs stay inside).
+  Eq. (4.49) (a test checks that the outputs stay inside). Since the outputs of Eq. 4.48
+  themselves span only 10.66 (y_1) and 13.02 (y_2), the relative errors divided by these
+  ranges (11.2, 14.0) are about 5 % and 7 % lower than with the run's own sup - inf of
+  Eq. 4.16. Also chosen: HIDDEN nodes of the size of Y (m = 2, hidden_size: 0) with full
+  weighting matrices (coupling: full); the seed leaves m open.
 simulation:
   duration: 49.99      # 5000 samples of 10 ms (Table 4.1's last window ends at 5000)
   max_step: 0.001      # RK4 substeps of the continuous plant
@@ -169,3 +173,78 @@ reproduce:
         - {metric: rel_y2_d3, index: 3, label: "rel_y2_d3 [3500-4000]", seed: 2.21500, source: "Table 4.1"}
         - {metric: rel_y2_d4, index: 3, label: "rel_y2_d4 [3500-4000]", seed: 2.35390, source: "Table 4.1"}
         - {metric: rel_y2_d5, index: 3, label: "rel_y2_d5 [3500-4000]", seed: 2.12424, source: "Table 4.1"}
+  claims:
+    - claim: "the predictor learns: on the linear system of Eq. 4.48 the relative RMS prediction error of every output and horizon falls from the first window to the last"
+      source: "Sec. 4.5, Table 4.1"
+      case: "training-operation (switch at 4000 samples), stored gradient"
+      holds_if:
+        - ["rel_y1_d1 [4500-5000]", "<", "rel_y1_d1 [0-500]"]
+        - ["rel_y1_d2 [4500-5000]", "<", "rel_y1_d2 [0-500]"]
+        - ["rel_y1_d3 [4500-5000]", "<", "rel_y1_d3 [0-500]"]
+        - ["rel_y1_d4 [4500-5000]", "<", "rel_y1_d4 [0-500]"]
+        - ["rel_y1_d5 [4500-5000]", "<", "rel_y1_d5 [0-500]"]
+        - ["rel_y2_d1 [4500-5000]", "<", "rel_y2_d1 [0-500]"]
+        - ["rel_y2_d2 [4500-5000]", "<", "rel_y2_d2 [0-500]"]
+        - ["rel_y2_d3 [4500-5000]", "<", "rel_y2_d3 [0-500]"]
+        - ["rel_y2_d4 [4500-5000]", "<", "rel_y2_d4 [0-500]"]
+        - ["rel_y2_d5 [4500-5000]", "<", "rel_y2_d5 [0-500]"]
+    - claim: "after 4000 samples of training the relative RMS prediction error is below 5 % for every output and horizon d = 1..5, and stays so with the weights frozen"
+      source: "Sec. 4.5, Table 4.1"
+      case: "training-operation (switch at 4000 samples), stored gradient"
+      holds_if:
+        - ["rel_y1_d1 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d2 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d3 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d4 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d5 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d1 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d2 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d3 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d4 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d5 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d1 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d2 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d3 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d4 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d5 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d1 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d2 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d3 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d4 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d5 [4500-5000]", "<", 5.0]
+    - claim: "the same in updating mode"
+      source: "Sec. 4.5, Table 4.1"
+      case: "updating mode, stored gradient"
+      holds_if:
+        - ["rel_y1_d1 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d2 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d3 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d4 [4500-5000]", "<", 5.0]
+        - ["rel_y1_d5 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d1 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d2 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d3 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d4 [4500-5000]", "<", 5.0]
+        - ["rel_y2_d5 [4500-5000]", "<", 5.0]
+    - claim: "the same with the update rule of Eq. 4.8-4.11 as printed (the current activations in place of those that made the prediction)"
+      source: "Sec. 4.5, Table 4.1; Eq. 4.8-4.11"
+      case: "training-operation, Eq. 4.8-4.11 read literally (gradient: literal)"
+      holds_if:
+        - ["rel_y1_d1 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d2 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d3 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d4 [3500-4000]", "<", 5.0]
+        - ["rel_y1_d5 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d1 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d2 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d3 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d4 [3500-4000]", "<", 5.0]
+        - ["rel_y2_d5 [3500-4000]", "<", 5.0]
+      note: "read literally, the rule pairs the error of a prediction made d samples ago with today's activations (design.md 4); the stored-activation reading is the default"
+  plots:
+    - title: "Eq. 4.48: output y_1 and the relative errors of its 1- and 5-step predictions (training until 40 s)"
+      panels: [["plant.y[0]", "nn.y_hat[0]"], ["rel.y[0]", "rel.y[8]"]]
+      note: "the seed gives Table 4.1 only for this system; rel.y[0] is 100 (y_1 - y^_1(k|k-1)) / span, rel.y[8] the same for d = 5"
+    - title: "the first second: the network starts from random weights"
+      panels: [["plant.y[0]", "nn.y_hat[0]"], ["rel.y[0]", "rel.y[8]"]]
+      window: [0, 1]

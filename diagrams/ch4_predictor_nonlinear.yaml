@@ -144,3 +144,25 @@ reproduce:
         - {metric: rel_y2_d3, index: 3, label: "rel_y2_d3 [3500-4000]", note: "seed: Figs. 4.4-4.5 only"}
         - {metric: rel_y2_d4, index: 3, label: "rel_y2_d4 [3500-4000]", note: "seed: Figs. 4.4-4.5 only"}
         - {metric: rel_y2_d5, index: 3, label: "rel_y2_d5 [3500-4000]", note: "seed: Figs. 4.4-4.5 only"}
+  claims:
+    - claim: "the predictor learns: on the nonlinear system of Eq. 4.49 the relative RMS prediction error of every output and horizon falls from the first window to the last"
+      source: "Sec. 4.5, Figs. 4.4-4.5"
+      case: "training-operation (switch at 4000 samples), stored gradient"
+      holds_if:
+        - ["rel_y1_d1 [4500-5000]", "<", "rel_y1_d1 [0-500]"]
+        - ["rel_y1_d2 [4500-5000]", "<", "rel_y1_d2 [0-500]"]
+        - ["rel_y1_d3 [4500-5000]", "<", "rel_y1_d3 [0-500]"]
+        - ["rel_y1_d4 [4500-5000]", "<", "rel_y1_d4 [0-500]"]
+        - ["rel_y1_d5 [4500-5000]", "<", "rel_y1_d5 [0-500]"]
+        - ["rel_y2_d1 [4500-5000]", "<", "rel_y2_d1 [0-500]"]
+        - ["rel_y2_d2 [4500-5000]", "<", "rel_y2_d2 [0-500]"]
+        - ["rel_y2_d3 [4500-5000]", "<", "rel_y2_d3 [0-500]"]
+        - ["rel_y2_d4 [4500-5000]", "<", "rel_y2_d4 [0-500]"]
+        - ["rel_y2_d5 [4500-5000]", "<", "rel_y2_d5 [0-500]"]
+  plots:
+    - title: "Eq. 4.49: output y_1 and the relative errors of its 1- and 5-step predictions (training until 40 s)"
+      seed_figure: "Fig. 4.4"
+      panels: [["plant.y[0]"], ["rel.y[0]", "rel.y[8]"]]
+    - title: "Eq. 4.49: output y_2 and the relative errors of its 1- and 5-step predictions (training until 40 s)"
+      seed_figure: "Fig. 4.5"
+      panels: [["plant.y[1]"], ["rel.y[1]", "rel.y[9]"]]

@@ -509,7 +509,7 @@ def _claims_summary(rep: Reproduction) -> str:
     na = sum(c.holds is None for c in rep.claims)
     text = f"The seed's claims: {yes} of {n} hold in our runs"
     if no:
-        text += f", {len(no)} do not"
+        text += f", {len(no)} {'does' if len(no) == 1 else 'do'} not"
     if na:
         text += f", {na} could not be evaluated"
     text += "."

@@ -79,7 +79,7 @@ def test_claims_are_tested_on_the_figures(write_text, tmp_path):
     assert "(fails)" in got["the half ramp peaks above 60 %"].evidence
     assert got["the broken case is quick"].holds is None  # a failed run proves nothing
     table = format_table(rep)
-    assert "The seed's claims: 3 of 5 hold in our runs, 1 do not, 1 could not be evaluated." in table
+    assert "The seed's claims: 3 of 5 hold in our runs, 1 does not, 1 could not be evaluated." in table
     assert "does not hold: the half ramp peaks above 60 % (ramps) -- it cannot" in table
     out = tmp_path / "r.md"
     write_markdown(rep, out)
