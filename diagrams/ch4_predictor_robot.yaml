@@ -139,21 +139,21 @@ reproduce:
     - label: "updating vs training-operation (switch at 4000 samples), stored gradient"
       figures:
         - {metric: updating_q1_d1, index: 1, label: "updating_q1_d1 [3500-4000]"}
-        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
+        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
         - {metric: updating_q1_d5, index: 1, label: "updating_q1_d5 [3500-4000]"}
-        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
+        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
         - {metric: updating_q2_d1, index: 1, label: "updating_q2_d1 [3500-4000]"}
-        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
+        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
         - {metric: updating_q2_d5, index: 1, label: "updating_q2_d5 [3500-4000]"}
-        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
+        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
         - {metric: trained_q1_d1, index: 1, label: "trained_q1_d1 [3500-4000]"}
-        - {metric: trained_q1_d1, index: 4, label: "trained_q1_d1 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
+        - {metric: trained_q1_d1, index: 4, label: "trained_q1_d1 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
         - {metric: trained_q1_d5, index: 1, label: "trained_q1_d5 [3500-4000]"}
-        - {metric: trained_q1_d5, index: 4, label: "trained_q1_d5 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
+        - {metric: trained_q1_d5, index: 4, label: "trained_q1_d5 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
         - {metric: trained_q2_d1, index: 1, label: "trained_q2_d1 [3500-4000]"}
-        - {metric: trained_q2_d1, index: 4, label: "trained_q2_d1 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
+        - {metric: trained_q2_d1, index: 4, label: "trained_q2_d1 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
         - {metric: trained_q2_d5, index: 1, label: "trained_q2_d5 [3500-4000]"}
-        - {metric: trained_q2_d5, index: 4, label: "trained_q2_d5 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
+        - {metric: trained_q2_d5, index: 4, label: "trained_q2_d5 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
         - {metric: hold_q1_d1, index: 4, label: "hold_q1_d1 [7000-8000]", note: "trivial q^(k+d|k) = q(k-1), for scale"}
         - {metric: hold_q1_d5, index: 4, label: "hold_q1_d5 [7000-8000]", note: "trivial q^(k+d|k) = q(k-1), for scale"}
         - {metric: hold_q2_d1, index: 4, label: "hold_q2_d1 [7000-8000]", note: "trivial q^(k+d|k) = q(k-1), for scale"}
@@ -161,11 +161,54 @@ reproduce:
     - label: "Eq. 4.8-4.11 read literally (gradient: literal)"
       set: {nn_updating.gradient: literal, nn_trained.gradient: literal}
       figures:
-        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
-        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
-        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
-        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]", note: "seed Figs. 4.8-4.9: updating works"}
-        - {metric: trained_q1_d1, index: 4, label: "trained_q1_d1 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
-        - {metric: trained_q1_d5, index: 4, label: "trained_q1_d5 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
-        - {metric: trained_q2_d1, index: 4, label: "trained_q2_d1 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
-        - {metric: trained_q2_d5, index: 4, label: "trained_q2_d5 [7000-8000]", note: "seed Figs. 4.6-4.7: fails after the switch"}
+        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
+        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
+        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
+        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]", note: "seed Figs. 4.8-4.9 (updating mode)"}
+        - {metric: trained_q1_d1, index: 4, label: "trained_q1_d1 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
+        - {metric: trained_q1_d5, index: 4, label: "trained_q1_d5 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
+        - {metric: trained_q2_d1, index: 4, label: "trained_q2_d1 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
+        - {metric: trained_q2_d5, index: 4, label: "trained_q2_d5 [7000-8000]", note: "seed Figs. 4.6-4.7 (training-operation mode)"}
+  claims:
+    - claim: "in training-operation mode the prediction fails after the switch: the error with frozen weights exceeds the error at the end of training"
+      source: "Sec. 4.5, Figs. 4.6-4.7"
+      case: "updating vs training-operation (switch at 4000 samples), stored gradient"
+      holds_if:
+        - ["trained_q1_d1 [7000-8000]", ">", "trained_q1_d1 [3500-4000]"]
+        - ["trained_q1_d5 [7000-8000]", ">", "trained_q1_d5 [3500-4000]"]
+        - ["trained_q2_d1 [7000-8000]", ">", "trained_q2_d1 [3500-4000]"]
+        - ["trained_q2_d5 [7000-8000]", ">", "trained_q2_d5 [3500-4000]"]
+    - claim: "in updating mode the prediction error stays lower after the switch time than in training-operation mode"
+      source: "Sec. 4.5, Figs. 4.6-4.9"
+      case: "updating vs training-operation (switch at 4000 samples), stored gradient"
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", "trained_q1_d1 [7000-8000]"]
+        - ["updating_q1_d5 [7000-8000]", "<", "trained_q1_d5 [7000-8000]"]
+        - ["updating_q2_d1 [7000-8000]", "<", "trained_q2_d1 [7000-8000]"]
+        - ["updating_q2_d5 [7000-8000]", "<", "trained_q2_d5 [7000-8000]"]
+    - claim: "in updating mode 'the system-output prediction converges to its true value within 200 sampling intervals': it predicts better than repeating the newest measured angle q(k-1)"
+      source: "Sec. 4.5, Figs. 4.8-4.9"
+      case: "updating vs training-operation (switch at 4000 samples), stored gradient"
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", "hold_q1_d1 [7000-8000]"]
+        - ["updating_q1_d5 [7000-8000]", "<", "hold_q1_d5 [7000-8000]"]
+        - ["updating_q2_d1 [7000-8000]", "<", "hold_q2_d1 [7000-8000]"]
+        - ["updating_q2_d5 [7000-8000]", "<", "hold_q2_d5 [7000-8000]"]
+      note: "the updating network follows the swing by continual weight changes rather than by a learned map (see the description); no gain tried (0.1-5) beats q(k-1)"
+    - claim: "updating mode beats training-operation mode after the switch, with the update rule of Eq. 4.8-4.11 as printed"
+      source: "Sec. 4.5, Figs. 4.6-4.9; Eq. 4.8-4.11"
+      case: "Eq. 4.8-4.11 read literally (gradient: literal)"
+      note: "read literally, the rule pairs the error of a prediction made d samples ago with today's activations"
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", "trained_q1_d1 [7000-8000]"]
+        - ["updating_q1_d5 [7000-8000]", "<", "trained_q1_d5 [7000-8000]"]
+        - ["updating_q2_d1 [7000-8000]", "<", "trained_q2_d1 [7000-8000]"]
+        - ["updating_q2_d5 [7000-8000]", "<", "trained_q2_d5 [7000-8000]"]
+  plots:
+    - title: "joint 1 and the relative errors of its 1-step prediction, training-operation mode (frozen at 40 s)"
+      seed_figure: "Fig. 4.6"
+      panels: [["arm.q[0]"], ["rel_trained.y[0]"]]
+    - title: "joint 1 and the relative errors of its 1-step prediction, updating mode"
+      seed_figure: "Fig. 4.8"
+      panels: [["arm.q[0]"], ["rel_updating.y[0]", "rel_hold_d1.y[0]"]]
+      note: "rel_hold_d1 is the error of the trivial prediction q(k-1), for scale"
