@@ -256,14 +256,14 @@ reproduce:
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if: [["f_I,x RMS 0-1000 (N)", "<", {case: "without KBC", figure: "f_I,x RMS 0-1000 (N)"}]]
       note: "window 1 holds our 3 s warm-up (excitation, c = 0) and the KBC's start-up at 3 s, whose first decisions hit the search bounds for ~0.5 s (design.md 4)"
-    - claim: "the position tracking error is kept almost the same as without the KBC (here: within 10 %, samples 2001-3000)"
+    - claim: "the position tracking error is kept almost the same as without the KBC (here: at most 10 % worse, samples 2001-3000)"
       source: "Sec. 5.5, Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if:
         - ["x error reduction 2001-3000 (%)", ">", -10.0]
         - ["y error reduction 2001-3000 (%)", ">", -10.0]
       note: "our uncoordinated X error is 2.7 mm (the seed's 35 mm is not reproduced), so the KBC's ~2 mm of extra X error is a large relative change"
-    - claim: "the external force error is kept almost the same as without the KBC (here: within 10 %, samples 2001-3000)"
+    - claim: "the external force error is kept almost the same as without the KBC (here: at most 10 % worse, samples 2001-3000)"
       source: "Sec. 5.5, Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if:
@@ -275,7 +275,7 @@ reproduce:
       holds_if:
         - [{case: "without KBC", figure: "f_I,y RMS 2001-3000 (N)"}, "<", {case: "without KBC", figure: "f_I,x RMS 2001-3000 (N)"}]
         - [{case: "without KBC", figure: "f_I,y RMS 2001-3000 (N)"}, "<", {case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)", figure: "f_I,x RMS 2001-3000 (N)"}]
-      note: "the X-only KBC leaves less X internal force (~0.3 N) than the uncoordinated Y internal force (~0.9 N)"
+      note: "the uncoordinated Y internal force (0.92 N) is an order below X (9.58 N), but our KBC leaves only 0.28 N in X (the seed: 3.54 N), so measured by what the KBC reaches in X the Y force is no longer negligible"
     - claim: "the X-only KBC also lowers the Y internal force (Table 5.1: 0.92 -> 0.50 N)"
       source: "Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
@@ -285,8 +285,8 @@ reproduce:
       seed_figure: "Figs. 5.6-5.7"
       cases: ["without KBC"]
       panels: [["plain.f_int[0]", "arms.f_int[0]"], ["arms_p.f_int[0]"], ["kbc.c[0]", "kbc.c[2]"]]
-    - title: "the KBC's start-up and one steady cycle: internal force in X and Y"
+    - title: "one steady cycle (samples 2001-3000): internal force in X and Y, and the X force the neural KBC predicted"
       seed_figure: "Fig. 5.7"
       cases: ["without KBC"]
       panels: [["plain.f_int[0]", "arms.f_int[0]"], ["plain.f_int[1]", "arms.f_int[1]"], ["kbc.f_int_hat[0]", "arms.f_int[0]"]]
-      window: [2.0, 14.0]
+      window: [20.0, 30.0]

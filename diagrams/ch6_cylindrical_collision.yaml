@@ -197,6 +197,7 @@ reproduce:
         - {metric: min_distance, note: "seed: avoided (Fig. 6.5), no figure"}
         - {metric: samples_in_collision}
         - {metric: slave_delay, note: "s"}
+        - {metric: master_delay, note: "s"}
     - label: "printed R3-1/R3-2, perfect predictor"
       set: {rules.rules: printed, pick1.indices: [2, 3], pick2.indices: [2, 3]}
       figures:
@@ -269,3 +270,49 @@ reproduce:
         - {metric: slave_delay}
         - {metric: master_delay}
         - {metric: final_master, note: "robot that is master at the end (1 or 2)"}
+  claims:
+    - claim: "under the KBC's coordination (rules R3-1/R3-2 as printed, NN predictor) the robots do not collide, where without it they would"
+      source: "Sec. 6.3.4, Fig. 6.5"
+      case: "printed R3-1/R3-2, NN predictor (seed's set-up)"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+    - claim: "the same with the corrected rules (two-sided angular margin, atan2, P^10 in Eq. 6.5)"
+      source: "Sec. 6.3.4, Fig. 6.5; design.md 4"
+      case: "corrected rules, NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+    - claim: "robot 1 follows its own planned trajectory while robot 2 moves cautiously (is slowed) to avoid the collision"
+      source: "Sec. 6.3.4, Fig. 6.5"
+      case: "printed R3-1/R3-2, NN predictor (seed's set-up)"
+      holds_if:
+        - [master_delay, "<", 0.01]
+        - [slave_delay, ">", 0.0]
+    - claim: "with process noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad the KBC (rules as printed) still avoids the collision"
+      source: "Sec. 6.3.4, Fig. 6.6"
+      case: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: printed rules, NN predictor"
+      holds_if:
+        - [{case: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+    - claim: "the same with process noise and the corrected rules"
+      source: "Sec. 6.3.4, Fig. 6.6; design.md 4"
+      case: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: corrected rules, NN predictor"
+      holds_if:
+        - [{case: "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+  plots:
+    - title: "robot 2's 2-step prediction errors of the NN predictor (phi, P)"
+      seed_figure: "Fig. 6.4"
+      cases: ["printed R3-1/R3-2, NN predictor (seed's set-up)"]
+      panels: ["nn2.e[2]", "nn2.e[3]"]
+    - title: "the joint sweep with and without the KBC: angles, distance between the links, the slave's delay"
+      seed_figure: "Fig. 6.5"
+      cases: ["no coordinator", "printed R3-1/R3-2, NN predictor (seed's set-up)"]
+      panels: [["q1.y[0]", "q2.y[0]"], "dist.distance", "plan2.delay"]
+      window: [23.5, 31.0]
+    - title: "the joint sweep with process noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad"
+      seed_figure: "Fig. 6.6"
+      cases: ["noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: no coordinator", "noise, d12 = 1.3 m, P_s = 0.3 m, phi_s = 0.3 rad: printed rules, NN predictor"]
+      panels: [["q1.y[0]", "q2.y[0]"], "dist.distance", "q2.y[1]"]
+      window: [23.5, 31.0]

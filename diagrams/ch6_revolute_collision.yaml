@@ -199,6 +199,7 @@ reproduce:
         - {metric: samples_in_collision}
         - {metric: slave_delay}
         - {metric: nn2_err_2step_rms, note: "rad, robot 2's 2-step q21 error over the joint motion"}
+        - {metric: master_delay, note: "s"}
     - label: "corrected R4-7/R4-8, perfect predictor"
       set: {pick1.indices: [2, 3], pick2.indices: [2, 3]}
       figures:
@@ -249,3 +250,47 @@ reproduce:
         - {metric: slave_delay}
         - {metric: master_delay}
         - {metric: final_master, note: "robot that is master at the end (1 or 2)"}
+  claims:
+    - claim: "with R4-7/R4-8 as printed (phi_s 0.2 rad, P_s 0.05 m, 2-step predictions) robot 2 slows down and the collision is avoided, where without the KBC the robots collide"
+      source: "Sec. 6.4.4, Figs. 6.10-6.11"
+      case: "printed R4-7/R4-8, NN predictor (seed's set-up)"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+      note: "known reason (design.md 4): the printed angular test leaves a blind band (-phi_s < dphi^_s < 0 for phi_c >= 0, mirrored for phi_c < 0) in which a predicted collision is not detected"
+    - claim: "the same with R4-7/R4-8 corrected (one two-sided angular margin around the colliding angle)"
+      source: "Sec. 6.4.4, Figs. 6.10-6.11; design.md 4"
+      case: "corrected R4-7/R4-8, NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+    - claim: "robot 2 (the slave) is slowed down to avoid the collision while robot 1 keeps its plan (corrected R4-7/R4-8)"
+      source: "Sec. 6.4, Fig. 6.10"
+      case: "corrected R4-7/R4-8, NN predictor"
+      holds_if:
+        - [master_delay, "<", 0.01]
+        - [slave_delay, ">", 0.0]
+    - claim: "the general rules R4-1..R4-6 as printed detect the collision, and holding the slave avoids it"
+      source: "Sec. 6.4.2"
+      case: "printed general rules R4-1..R4-6, NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+      note: "the same blind band of the printed angular test as in R4-7/R4-8 (design.md 4)"
+    - claim: "the same with the general rules corrected"
+      source: "Sec. 6.4.2; design.md 4"
+      case: "corrected general rules, NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+  plots:
+    - title: "robot 2's joint angles and the distance between the arms: no KBC, printed and corrected R4-7/R4-8"
+      seed_figure: "Fig. 6.10"
+      cases: ["no coordinator", "printed R4-7/R4-8, NN predictor (seed's set-up)", "corrected R4-7/R4-8, NN predictor"]
+      panels: ["robot2.q[0]", "robot2.q[1]", "dist.distance"]
+      window: [20.5, 28.5]
+    - title: "corrected R4-7/R4-8: margins, colliding angle, detection, slave's plan rate"
+      seed_figure: "Fig. 6.11"
+      cases: ["corrected R4-7/R4-8, NN predictor"]
+      panels: [["rules.dphi_s", "rules.phic"], "rules.dP_s", ["rules.detect", "coord.rate[1]"]]
+      window: [21.0, 26.5]

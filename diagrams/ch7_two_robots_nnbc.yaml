@@ -135,9 +135,13 @@ reproduce:
         - {metric: residual_x_max, note: "closed-chain constraint residual over the run (m)"}
     - label: "5 kg, NNBC 15 hidden, internal D (default)"
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", seed: 94.6, source: "Sec. 7.7 text", note: "bar: >= 85 %"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
-        - {metric: f_int_y, index: 1, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_ext_x, index: 1, label: "f_ext_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_ext_y, index: 1, label: "f_ext_y[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: pos_x, index: 1, label: "pos_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: pos_y, index: 1, label: "pos_y[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC", seed: 94.6, source: "Sec. 7.7 text", note: "bar: >= 85 %"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_y, index: 1, label: "f_int_y[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 0, seed: 2.01236, source: "Table 7.1"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1", note: "seed: -94.6 % vs without"}
         - {metric: f_int_x, index: 2, seed: 0.51248, source: "Table 7.1"}
@@ -159,8 +163,8 @@ reproduce:
     - label: "5 kg, NNBC internal D, 5 hidden nodes"
       set: {nnbc.hidden: 5}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -169,8 +173,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, internal D, weight seed 2"
       set: {nnbc.seed: 2}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -179,8 +183,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, internal D, no push penalty"
       set: {nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "the seed's step C: the initial push stays"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC", note: "the seed's step C: the initial push stays"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -189,8 +193,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, internal D, no push penalty, weight seed 2"
       set: {nnbc.push_penalty: 0.0, nnbc.seed: 2}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -199,8 +203,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, D derived at mid-stroke, no push penalty"
       set: {nnbc.direction: derived_fixed, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "the previous default"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC", note: "the previous default"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -209,8 +213,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, D derived at mid-stroke"
       set: {nnbc.direction: derived_fixed}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -219,8 +223,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, D derived at the current configuration, no push penalty"
       set: {nnbc.direction: derived_current, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -229,8 +233,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, D = dF/dtau_c at the current configuration, no push penalty"
       set: {nnbc.direction: sensitivity, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -239,8 +243,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, D as printed"
       set: {nnbc.direction: printed, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "printed D: training never sees the internal force"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC", note: "printed D: training never sees the internal force"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -249,8 +253,8 @@ reproduce:
     - label: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
       set: {nnbc.direction: printed_rows34_negated, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "5 kg, without the NNBC", note: "it learns to carry the object"}
-        - {metric: f_int_x, index: 2, relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC", note: "it learns to carry the object"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -281,9 +285,9 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, internal D (default)"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", seed: 89.8, source: "Sec. 7.7 text", note: "bar: >= 85 %; the table gives -88.2 % (window 2), -88.5 % (window 3)"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
-        - {metric: f_int_y, index: 1, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC", seed: 89.8, source: "Sec. 7.7 text", note: "bar: >= 85 %; the table gives -88.2 % (window 2), -88.5 % (window 3)"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_y, index: 1, label: "f_int_y[1] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 0, seed: 3.75179, source: "Table 7.2"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2", note: "text: -89.8 %; the table gives -88.2 % (window 2), -88.5 % (window 3)"}
         - {metric: f_int_x, index: 2, seed: 1.84620, source: "Table 7.2"}
@@ -305,8 +309,8 @@ reproduce:
     - label: "10 kg, NNBC internal D, 5 hidden nodes"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 5}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
@@ -315,8 +319,8 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, internal D, no push penalty"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "the seed's step C: the initial push stays"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC", note: "the seed's step C: the initial push stays"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
@@ -325,8 +329,8 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, internal D, no push penalty, weight seed 2"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.push_penalty: 0.0, nnbc.seed: 2}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
@@ -335,8 +339,8 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, D derived at mid-stroke, no push penalty"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: derived_fixed, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "the previous default"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC", note: "the previous default"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
@@ -345,8 +349,8 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, D derived at mid-stroke"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: derived_fixed}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
@@ -355,8 +359,8 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, D derived at the current configuration, no push penalty"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: derived_current, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
@@ -365,8 +369,8 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, D as printed"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "printed D: training never sees the internal force"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC", note: "printed D: training never sees the internal force"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
@@ -375,10 +379,58 @@ reproduce:
     - label: "10 kg, NNBC 20 hidden, D printed with rows 3-4 negated"
       set: {servo/chain.mass: 10.0, forces.mass: 10.0, nnbc.mass: 10.0, nnbc.hidden: 20, nnbc.direction: printed_rows34_negated, nnbc.push_penalty: 0.0}
       figures:
-        - {metric: f_int_x, index: 1, relative_to: "10 kg, without the NNBC", note: "it learns to carry the object"}
-        - {metric: f_int_x, index: 2, relative_to: "10 kg, without the NNBC"}
+        - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "10 kg, without the NNBC", note: "it learns to carry the object"}
+        - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "10 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 1.89737, source: "Table 7.2"}
         - {metric: f_int_y, index: 1, seed: 1.11099, source: "Table 7.2"}
         - {metric: pos_x, index: 1, seed: 0.03896, source: "Table 7.2"}
         - {metric: pos_y, index: 1, seed: 0.00657, source: "Table 7.2"}
         - {metric: pos_y, index: 2, seed: 0.00652, source: "Table 7.2"}
+  claims:
+    - claim: "5 kg: with the NNBC (15 hidden nodes) the RMS internal force in X is reduced by 94.6 % (here: at least 94.6 %, samples 1001-2000)"
+      source: "Sec. 7.7, Table 7.1, Figs. 7.13-7.14"
+      case: "5 kg, NNBC 15 hidden, internal D (default)"
+      holds_if: [["f_int_x[1] reduction (%)", ">=", 94.6]]
+      note: "our choice of D (internal: the torques that act on the internal force alone) and of the push penalty; see the description"
+    - claim: "10 kg: the NNBC also works well with 20 hidden nodes, the X internal force is reduced by 89.8 % (here: at least 89.8 %, samples 1001-2000)"
+      source: "Sec. 7.7, Table 7.2, Figs. 7.15-7.16"
+      case: "10 kg, NNBC 20 hidden, internal D (default)"
+      holds_if: [["f_int_x[1] reduction (%)", ">=", 89.8]]
+    - claim: "with the direction matrix D as printed in Sec. 7.7 the NNBC reduces the X internal force by 94.6 % (5 kg) and 89.8 % (10 kg)"
+      source: "Sec. 7.7, Tables 7.1-7.2"
+      holds_if:
+        - [{case: "5 kg, NNBC 15 hidden, D as printed", figure: "f_int_x[1] reduction (%)"}, ">=", 94.6]
+        - [{case: "10 kg, NNBC 20 hidden, D as printed", figure: "f_int_x[1] reduction (%)"}, ">=", 89.8]
+      note: "the printed D repeats rows 1-2 in rows 3-4, so only the external-force error reaches the training signal; the internal force changes only incidentally, by either sign (design.md 4)"
+    - claim: "the same with rows 3-4 of the printed D negated (a likely print slip)"
+      source: "Sec. 7.7, Tables 7.1-7.2; design.md 4"
+      holds_if:
+        - [{case: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated", figure: "f_int_x[1] reduction (%)"}, ">=", 94.6]
+        - [{case: "10 kg, NNBC 20 hidden, D printed with rows 3-4 negated", figure: "f_int_x[1] reduction (%)"}, ">=", 89.8]
+    - claim: "5 kg: in Y the RMS internal force is reduced by 46.2 % (here: at least 46.2 %, samples 1001-2000)"
+      source: "Sec. 7.7, Table 7.1"
+      case: "5 kg, NNBC 15 hidden, internal D (default)"
+      holds_if: [["f_int_y[1] reduction (%)", ">=", 46.2]]
+    - claim: "5 kg: the external force error and the position tracking error are kept almost the same as without the coordinator (here: at most 10 % worse, samples 1001-2000)"
+      source: "Sec. 7.7, Table 7.1"
+      case: "5 kg, NNBC 15 hidden, internal D (default)"
+      holds_if:
+        - ["f_ext_x[1] reduction (%)", ">", -10.0]
+        - ["f_ext_y[1] reduction (%)", ">", -10.0]
+        - ["pos_x[1] reduction (%)", ">", -10.0]
+        - ["pos_y[1] reduction (%)", ">", -10.0]
+      note: "the seed's own Table 7.1 has the X external-force error 5 % worse (0.344 -> 0.361 N) and the Y position error 95 % lower (0.058 -> 0.003 m)"
+  plots:
+    - title: "5 kg: internal force in X and the object's height without and with the NNBC"
+      seed_figure: "Figs. 7.13-7.14"
+      cases: ["5 kg, without the NNBC", "5 kg, NNBC 15 hidden, internal D (default)"]
+      panels: ["servo.f_int[0]", "servo.p[1]"]
+    - title: "10 kg: internal force in X and the object's height without and with the NNBC"
+      seed_figure: "Figs. 7.15-7.16"
+      cases: ["10 kg, without the NNBC", "10 kg, NNBC 20 hidden, internal D (default)"]
+      panels: ["servo.f_int[0]", "servo.p[1]"]
+    - title: "5 kg: internal force in X with the printed D, with rows 3-4 negated and with the internal D"
+      seed_figure: "Fig. 7.14"
+      cases: ["5 kg, NNBC 15 hidden, D as printed", "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated", "5 kg, NNBC 15 hidden, internal D (default)"]
+      panels: ["servo.f_int[0]"]
+      window: [10.0, 30.0]

@@ -118,3 +118,33 @@ reproduce:
       figures:
         - {metric: J, note: "seed: unstable at 7 ms (Sec. 8.4)"}
         - {metric: e2_max_late}
+  claims:
+    - claim: "group 1 (Kp 157.90, KD 18.85) can tolerate a delay of 5 Ts and becomes unstable if 6 Ts of extra delay are introduced"
+      source: "Sec. 8.4, Table 8.1, Fig. 8.2"
+      runs_through: ["group 1, xi = 5 Ts"]
+      diverges: ["group 1, xi = 6 Ts"]
+    - claim: "group 2 (Kp 986.96, KD 47.12) becomes unstable if two sampling-interval delays are introduced (one is tolerated)"
+      source: "Sec. 8.4, Table 8.1, Fig. 8.3"
+      runs_through: ["group 2, xi = 1 Ts"]
+      diverges: ["group 2, xi = 2 Ts"]
+    - claim: "group 3 (Kp 3947.84, KD 94.25) becomes unstable at xi = 7 ms (6 ms is tolerated)"
+      source: "Sec. 8.4, Table 8.1, Fig. 8.4"
+      runs_through: ["group 3, xi = 6 ms"]
+      diverges: ["group 3, xi = 7 ms"]
+  plots:
+    - title: "group 1: joint errors without delay, with 5 Ts and with 6 Ts"
+      seed_figure: "Fig. 8.2"
+      note: "the seed plots J against the delay for the two-robot system; these are the single-arm runs behind its 5 Ts / 6 Ts observations (the window ends just before the 6 Ts run diverges)"
+      cases: ["group 1, no delay", "group 1, xi = 5 Ts", "group 1, xi = 6 Ts"]
+      panels: ["error.y[0]", "error.y[1]"]
+      window: [0.0, 2.6]
+    - title: "group 2: joint errors with 1 Ts and with 2 Ts"
+      seed_figure: "Fig. 8.3"
+      cases: ["group 2, xi = 1 Ts", "group 2, xi = 2 Ts"]
+      panels: ["error.y[0]", "error.y[1]"]
+      window: [0.0, 2.1]
+    - title: "group 3: joint errors with xi = 6 ms and 7 ms"
+      seed_figure: "Fig. 8.4"
+      cases: ["group 3, xi = 6 ms", "group 3, xi = 7 ms"]
+      panels: ["error.y[0]", "error.y[1]"]
+      window: [0.0, 3.9]

@@ -101,8 +101,31 @@ reproduce:
     - label: "10 outputs lost at maximum velocity"
       set: {cdelay.loss_start: 12.5, cdelay.loss_count: 10}
       figures:
+        - {metric: J, relative_to: "no output loss", label: "J reduction vs no loss (%)"}
         - {metric: J, seed: 92.670, source: "Tables 8.2 and 8.4, without the KBC / NNBC"}
     - label: "10 outputs lost at minimum velocity"
       set: {cdelay.loss_start: 17.5, cdelay.loss_count: 10}
       figures:
+        - {metric: J, relative_to: "no output loss", label: "J reduction vs no loss (%)"}
         - {metric: J, seed: 92.678, source: "Tables 8.2 and 8.4, without the KBC / NNBC"}
+  claims:
+    - claim: "losing ten outputs raises the cost a little (Tables 8.2/8.4 without the coordinator: 92.584 -> 92.670 at maximum, 92.678 at minimum velocity)"
+      source: "Tables 8.2, 8.4"
+      holds_if:
+        - [{case: "10 outputs lost at maximum velocity", figure: J}, ">", {case: "no output loss", figure: J}]
+        - [{case: "10 outputs lost at minimum velocity", figure: J}, ">", {case: "no output loss", figure: J}]
+    - claim: "the servo-level system is not sensitive to the loss problem (here: ten lost outputs change J by less than 1 %)"
+      source: "Sec. 8.4 (Table 8.2, with [SC88]: PID-type controllers are not sensitive to the loss problem)"
+      holds_if:
+        - [{case: "10 outputs lost at maximum velocity", figure: "J reduction vs no loss (%)"}, ">", -1.0]
+        - [{case: "10 outputs lost at maximum velocity", figure: "J reduction vs no loss (%)"}, "<", 1.0]
+        - [{case: "10 outputs lost at minimum velocity", figure: "J reduction vs no loss (%)"}, ">", -1.0]
+        - [{case: "10 outputs lost at minimum velocity", figure: "J reduction vs no loss (%)"}, "<", 1.0]
+      note: "only the seed's uncoordinated column is reproduced here; its claims for the KBC and the NNBC need the coordinators' diagrams with a loss element"
+  plots:
+    - title: "internal force, external-force error, lost outputs at the two loss instants"
+      seed_figure: "Table 8.2"
+      note: "the seed gives no plot of the loss runs"
+      cases: ["no output loss", "10 outputs lost at maximum velocity", "10 outputs lost at minimum velocity"]
+      panels: ["object.f_int[0]", "e_ext.y[0]", "cdelay.lost"]
+      window: [12.0, 19.0]
