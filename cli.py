@@ -45,7 +45,7 @@ def _fmt(value) -> str:
 
 def cmd_run(args) -> int:
     from coordsim.engine.diagram import load_diagram, parse_overrides
-    from coordsim.engine.errors import DivergenceError
+    from coordsim.engine.errors import SimulationError
     from coordsim.engine.simulate import simulate
 
     overrides = parse_overrides(args.set or [])
@@ -54,10 +54,12 @@ def cmd_run(args) -> int:
     try:
         res = simulate(diagram, seed=args.seed, progress=True if args.progress else None,
                        jit=args.jit)
-    except DivergenceError as err:
+    except SimulationError as err:  # divergence, a failing block or solver: keep what was computed
         if err.results is not None:
             err.results.write(out_dir, plot=not args.no_plot)
-            print(f"partial results up to t = {err.time:.6g} s written to {out_dir}", file=sys.stderr)
+            n = err.results.info.get("ticks", 0)
+            upto = f"up to t = {(n - 1) * err.results.info['base_tick_s']:.6g} s" if n else "(none: the first tick failed)"
+            print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
         raise
     res.write(out_dir, plot=not args.no_plot)
     info = res.info

@@ -33,6 +33,7 @@ from .block import Block, Context
 from .build import System, check_initial_state
 from .timebase import common_tick
 from .errors import DiagramError, ParameterError, Problem, SimulationError
+from .stdio import quiet_stderr
 
 
 def base_tick(system: System) -> float:
@@ -326,7 +327,8 @@ class TickBuilder:
         S = ca.SX.sym("S", lay.n_state)
         tk = ca.SX.sym("tk")
         x0 = S[:lay.n_x]
-        rest = S[lay.n_x:]
+        # (S[n:] of an n-vector is 1 x 0, which vertcat would turn into a structural zero)
+        rest = S[lay.n_x:] if lay.n_state > lay.n_x else ca.SX(0, 1)
         if self.solver == "rk4":
             xs = ca.SX.sym("xs", lay.n_x)
             ts = ca.SX.sym("ts")
@@ -358,10 +360,12 @@ class TickBuilder:
         ode = self._continuous_rhs(tk + tau, xs, ca.vertcat(xs, rest))
         integ = ca.integrator("flow_int", self.solver if self.solver == "cvodes" else "idas",
                               {"x": xs, "p": p, "t": tau, "ode": ode}, 0.0, lay.h,
-                              {"abstol": 1e-10, "reltol": 1e-10})
+                              {"abstol": 1e-10, "reltol": 1e-10, "disable_internal_warnings": True,
+                               "show_eval_warnings": False})
         Sm = ca.MX.sym("S", lay.n_state)
         tkm = ca.MX.sym("tk")
-        xf = integ(x0=Sm[:lay.n_x], p=ca.vertcat(tkm, Sm[lay.n_x:]))["xf"]
+        rest_m = Sm[lay.n_x:] if lay.n_state > lay.n_x else ca.MX(0, 1)
+        xf = integ(x0=Sm[:lay.n_x], p=ca.vertcat(tkm, rest_m))["xf"]
         return ca.Function("flow", [tkm, Sm, ca.MX.sym("P", 0, 1)], [xf])
 
     # -- one tick ------------------------------------------------------------------
@@ -449,7 +453,8 @@ class TickBuilder:
         z_parts, held = self.updates(S, k, W, vals, hits)
         disc = self.alg.concat(z_parts + held)
         if self.lay.n_x:
-            x_next = np.asarray(self.flow(k * self.lay.h, np.concatenate([S[:self.lay.n_x], disc]),
-                                          np.zeros(0)), dtype=float).ravel()
+            with quiet_stderr(self.solver != "rk4"):
+                x_next = np.asarray(self.flow(k * self.lay.h, np.concatenate([S[:self.lay.n_x], disc]),
+                                              np.zeros(0)), dtype=float).ravel()
             return np.concatenate([x_next, disc]), log
         return disc, log

@@ -59,7 +59,10 @@ class ParameterError(CoordsimError, ValueError):
 
 
 class SimulationError(CoordsimError, RuntimeError):
-    """A run failed after validation (compilation or numerical failure)."""
+    """A run failed after validation (compilation or numerical failure); ``results`` holds the
+    samples computed before the failure when there are any."""
+
+    results = None
 
 
 class DivergenceError(SimulationError):

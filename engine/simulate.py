@@ -9,6 +9,7 @@ up to that tick travel with the error.
 from __future__ import annotations
 
 import math
+import re
 import sys
 import time
 import warnings
@@ -19,11 +20,20 @@ import casadi as ca
 import numpy as np
 
 from .build import System, build_system
-from .compiler import Layout, TickBuilder, _Algebra, _NumericAlgebra, draw_noise, initial_state, make_layout
-from .native import NativeTick, build_native, compiler
+from .compiler import (
+    Layout,
+    TickBuilder,
+    _Algebra,
+    _NumericAlgebra,
+    draw_noise,
+    initial_state,
+    make_layout,
+)
 from .diagram import Diagram, load_diagram
 from .errors import DivergenceError, SimulationError
+from .native import NativeTick, build_native, compiler
 from .results import Results
+from .stdio import quiet_stderr
 
 
 @dataclass
@@ -76,6 +86,7 @@ class CompiledSystem:
         if self.path == "interpreted":
             for b in sys_.blocks.values():
                 b.start(0.0)
+        stopped = None  # (tick, SimulationError) when a tick could not be computed
         try:
             m = self.chunk_size()
             while done < n:
@@ -83,13 +94,22 @@ class CompiledSystem:
                     states = np.empty((lay.n_state, min(m, n - done)))
                     for j in range(states.shape[1]):
                         k = done + j
-                        S_next, lg = self.builder.numeric_tick(S, k, W[:, k])
+                        try:
+                            S_next, lg = self.builder.numeric_tick(S, k, W[:, k])
+                        except SimulationError as exc:
+                            stopped = (k, exc)
+                            break
+                        except RuntimeError as exc:  # the integrator gave up (CVODES, IDAS)
+                            stopped = (k, self._solver_failure(k, S, exc))
+                            break
                         logs[:, k] = lg
                         states[:, j] = S_next
                         S = S_next
                         if not (np.all(np.isfinite(lg)) and np.all(np.isfinite(S_next))):
                             states = states[:, :j + 1]
                             break
+                    if stopped is not None:
+                        break
                     count = states.shape[1]
                     chunk_logs = logs[:, done:done + count]
                 elif self.path == "native":
@@ -107,7 +127,12 @@ class CompiledSystem:
                     ks = np.arange(done, done + m, dtype=float)
                     w = np.zeros((lay.n_w, m))
                     w[:, :count] = W[:, done:done + count]
-                    out_S, out_log = self._chunk_fn(m)(S, ks.reshape(1, -1), w, np.zeros((0, m)))
+                    try:
+                        with quiet_stderr(sim.solver != "rk4"):
+                            out_S, out_log = self._chunk_fn(m)(S, ks.reshape(1, -1), w, np.zeros((0, m)))
+                    except RuntimeError:  # the integrator gave up: find the tick, keep what came before
+                        stopped = self._locate_failure(S, done, count, W, logs)
+                        break
                     states = np.asarray(out_S, dtype=float).reshape(lay.n_state, m)[:, :count]
                     chunk_logs = np.asarray(out_log, dtype=float).reshape(lay.n_log, m)[:, :count]
                     logs[:, done:done + count] = chunk_logs
@@ -128,6 +153,13 @@ class CompiledSystem:
         info = {"path": self.path, "compile_time_s": self.compile_time, "run_time_s": wall,
                 "base_tick_s": lay.h, "ticks": n, "seed": seed, "notes": list(self.notes),
                 "substeps": self.builder.substeps, "solver": sim.solver}
+        if stopped is not None:
+            k_bad, err = stopped
+            res = Results.from_logs(sys_, lay, logs[:, :k_bad], {**info, "ticks": k_bad}, final_state=None)
+            res.info["status"] = "failed"
+            res.info["error"] = str(err)
+            err.results = res
+            raise err
         if failure is not None:
             k_bad, block, signal, value = failure
             res = Results.from_logs(sys_, lay, logs[:, :k_bad], {**info, "ticks": k_bad}, final_state=None)
@@ -137,6 +169,38 @@ class CompiledSystem:
             raise err
         info["status"] = "ok"
         return Results.from_logs(sys_, lay, logs, info, final_state=S)
+
+    def _locate_failure(self, S, k0, count, W, logs):
+        """Re-run a chunk that raised tick by tick: (failing tick, SimulationError); the logs of
+        the ticks before it are filled in."""
+        S = np.asarray(S, dtype=float)
+        P = np.zeros((0, 1))
+        for k in range(k0, k0 + count):
+            try:
+                with quiet_stderr(self.system.diagram.sim.solver != "rk4"):
+                    S_next, lg = self.tick(S, float(k), W[:, k], P)
+            except RuntimeError as exc:
+                return k, self._solver_failure(k, S, exc)
+            logs[:, k] = np.asarray(lg, dtype=float).ravel()
+            S = np.asarray(S_next, dtype=float).ravel()
+        return k0 + count, SimulationError("a chunk of ticks failed but no single tick did")
+
+    def _solver_failure(self, k, S, exc) -> SimulationError:
+        """The error of a tick whose integration failed, naming the time and the largest state."""
+        lay, h = self.layout, self.layout.h
+        sim = self.system.diagram.sim
+        text = str(exc)
+        found = re.search(r'\w+ returned "?\w+"?', text)
+        reason = found.group(0) if found else (text.strip().splitlines() or [type(exc).__name__])[-1]
+        where = ""
+        if lay.n_x:
+            x = np.abs(np.asarray(S, dtype=float)[:lay.n_x])
+            i = int(np.nanargmax(np.where(np.isfinite(x), x, np.inf)))
+            block, what = lay.names[i] if i < len(lay.names) else ("?", f"x[{i}]")
+            where = f"; the largest continuous state at t = {k * h:.6g} s is block '{block}', {what} = {S[i]:.6g}"
+        return SimulationError(f"solver {sim.solver} failed on the tick from t = {k * h:.6g} s to "
+                               f"{(k + 1) * h:.6g} s ({reason}){where}; the samples before t = {k * h:.6g} s are kept "
+                               f"(a diverging model? with rk4 the divergence check names the signal)")
 
     def _check(self, logs, states, k0, bound):
         """First bad (tick, block, signal, value) in this chunk, or None."""

@@ -133,6 +133,10 @@ def boom(t, z, u):
     raise RuntimeError("sensor offline")
 def wrong(t, z, u):
     return [1.0]
+def late(t, z, u):
+    if t > 0.45:
+        raise RuntimeError("sensor lost")
+    return {"y": np.array([2.0 * u["u"][0]])}
 """
 
 
@@ -179,6 +183,7 @@ def test_validate_rejects_what_run_rejects(tmp_path):
     ("ok", 0, "interpreted path"),
     ("boom", 2, "fns.py:boom) at t = 0 s: raised RuntimeError: sensor offline"),
     ("wrong", 2, "must return a dict"),
+    ("late", 2, "fns.py:late) at t = 0.5 s: raised RuntimeError: sensor lost"),
 ])
 def test_python_block_without_update_and_user_errors(tmp_path, fn, code, phrase):
     path = tmp_path / "d.yaml"
@@ -194,3 +199,18 @@ def test_usage_errors_and_unknown_block_type_exit_1():
     assert cli("run", "x.yaml", "--jit", "maybe").returncode == 1
     proc = cli("blocks", "gian")
     assert proc.returncode == 1 and "did you mean 'gain'" in proc.stderr
+
+
+def test_a_failing_run_keeps_the_samples_before_the_failure(tmp_path):
+    """A block failing mid-run: the samples before it are written, marked failed, replacing an
+    earlier run's results in the same folder."""
+    path = tmp_path / "d.yaml"
+    out = tmp_path / "out"
+    path.write_text(_python_diagram(tmp_path, "ok"))
+    assert cli("run", path, "-o", out, "--no-plot").returncode == 0
+    path.write_text(_python_diagram(tmp_path, "late"))
+    proc = cli("run", path, "-o", out, "--no-plot")
+    assert proc.returncode == 2 and "partial results up to t = 0.4 s written" in proc.stderr
+    run = json.loads((out / "run.json").read_text())
+    assert run["status"] == "failed" and "sensor lost" in run["error"] and run["ticks"] == 5
+    assert len((out / "signals.csv").read_text().splitlines()) == 1 + 5

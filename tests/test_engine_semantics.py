@@ -258,3 +258,40 @@ def test_diagram_parameters_and_their_overrides(run_text, write_text):
         load_diagram(write_text(text.replace("kp: $gain", "kp: $gian")))
     with pytest.raises(DiagramError, match="no parameter 'gian'"):
         load_diagram(write_text(text), {"parameters.gian": 1.0})
+
+
+@pytest.mark.parametrize("solver", ["cvodes", "idas"])
+def test_continuous_only_diagram_with_an_adaptive_solver(run_text, solver):
+    """No discrete block at all: the integrator's parameter vector is the time alone."""
+    res = run_text(f"""
+        simulation: {{duration: 1.0, dt: 0.1, solver: {solver}}}
+        blocks:
+          c: {{type: constant, value: 1.0}}
+          p: {{type: transfer_function, num: [1.0], den: [1.0, 1.0]}}
+        connections:
+          - c.y -> p.u
+        """)
+    np.testing.assert_allclose(res["p.y"][:, 0], 1.0 - np.exp(-res.t), atol=1e-8)
+
+
+def test_adaptive_solver_failure_names_the_tick_and_keeps_the_samples_before(run_text, capfd):
+    """x' = x^2 from x(0) = 1 escapes to infinity at t = 1: CVODES gives up on the tick that
+    contains it; the error names that tick and the state, without the solver's own dumps."""
+    from coordsim.engine.errors import SimulationError
+
+    with pytest.raises(SimulationError) as info:
+        run_text("""
+            simulation: {duration: 3.0, dt: 0.1, solver: cvodes}
+            blocks:
+              c: {type: constant, value: 0.0, sample_time: 0.1}
+              p: {type: ode, states: [x], inputs: [u], rhs: ["x**2 + u"], x0: [1.0]}
+            connections:
+              - c.y -> p.u
+            """)
+    text = str(info.value)
+    assert "solver cvodes failed on the tick from t = 0.9 s to 1 s (CVode returned" in text
+    assert "block 'p', x = 10" in text  # x(0.9) = 1 / (1 - 0.9)
+    res = info.value.results
+    assert res.info["status"] == "failed" and res.t[-1] == pytest.approx(0.8)
+    np.testing.assert_allclose(res["p.x"][:, 0], 1.0 / (1.0 - res.t), rtol=1e-7)
+    assert "Input 0" not in capfd.readouterr().err
