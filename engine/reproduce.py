@@ -220,6 +220,11 @@ def _case(path: Path, case, cloc) -> CaseSpec:
         raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': diagram '{case['diagram']}' not found"))
     if "set" in case and not isinstance(case["set"], dict):
         raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'set' must map block.param to values"))
+    try:
+        windows = {m.name: len(m.windows) for m in load_diagram(target, dict(case.get("set") or {})).metrics}
+    except DiagramError as exc:
+        raise DiagramError([Problem(cloc, f"reproduce case '{case['label']}': its diagram or 'set' is invalid")]
+                           + exc.problems) from None
     for fig in case["figures"]:
         floc = getattr(fig, "loc", cloc)
         if not isinstance(fig, dict) or "metric" not in fig:
@@ -228,6 +233,16 @@ def _case(path: Path, case, cloc) -> CaseSpec:
         for key in ("index", "element"):
             if key in fig and (isinstance(fig[key], bool) or not isinstance(fig[key], int) or fig[key] < 0):
                 raise DiagramError(Problem(floc, f"figure '{fig['metric']}': '{key}' must be a non-negative integer"))
+        if fig["metric"] not in windows:
+            raise DiagramError(Problem(floc, f"figure '{fig['metric']}': the case's diagram has no metric "
+                                             f"'{fig['metric']}' (metrics: {', '.join(windows) or 'none'})"))
+        n_win = windows[fig["metric"]]
+        if n_win > 1 and "index" not in fig:
+            raise DiagramError(Problem(floc, f"figure '{fig['metric']}': the metric has {n_win} windows; "
+                                             f"give 'index' (0 to {n_win - 1})"))
+        if n_win > 1 and fig["index"] >= n_win:
+            raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'index: {fig['index']}' is out of range "
+                                             f"(the metric has {n_win} windows)"))
         if "seed" in fig and fig["seed"] is not None and (
                 isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
             raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'seed' (the seed's printed figure) must "
@@ -389,16 +404,29 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
     return rep
 
 
+def _pick(name, value, fig):
+    """(the number a figure names in a metric's value, or None, and why not)."""
+    for key in ("index", "element"):  # a window of a windowed metric, then an element
+        if key not in fig:
+            continue
+        if not isinstance(value, list):
+            return None, f"metric '{name}' is a single number: '{key}: {fig[key]}' does not apply"
+        if fig[key] >= len(value):
+            return None, f"'{key}: {fig[key]}' is out of range: metric '{name}' has {len(value)} values"
+        value = value[fig[key]]
+    if isinstance(value, list):
+        return None, (f"metric '{name}' has {len(value)} values (windows or elements of a vector): "
+                      f"give 'index' (and 'element')")
+    return value, ""
+
+
 def _figure_row(experiment, case: CaseSpec, fig, metrics, status, dt) -> Row:
     name = fig["metric"]
-    value = metrics.get(name)
-    for key in ("index", "element"):  # a window of a windowed metric, then an element
-        if isinstance(value, list) and key in fig:
-            value = value[fig[key]] if fig[key] < len(value) else None
+    value, why = (None, f"metric '{name}' not computed") if name not in metrics else _pick(name, metrics[name], fig)
     if value is not None and not isinstance(value, (int, float)):
-        value = None
+        value, why = None, f"metric '{name}' is not a number"
     key = _figure_key(fig)
-    row_status = status if value is not None or status != "ok" else f"metric '{name}' not computed"
+    row_status = status if value is not None or status != "ok" else why
     label = fig.get("label", key)
     if "relative_to" in fig:
         label = fig.get("label", f"reduction of {key} vs '{fig['relative_to']}' [%]")

@@ -124,6 +124,10 @@ def test_only_keeps_the_claims_and_plots_whose_cases_ran(write_text):
     ("panels: [r.z]", "panels: [rz]", "a panel is a signal 'block.port'"),
     ("window: [0, 0.5]", "window: [0.5, 0]", "'window' is [start, stop]"),
     ("  plots:", "  plotz:", "unknown key 'plotz' in 'reproduce'"),
+    ("figures: [{metric: m, index: 0}]", "figures: [{metric: m}]", "the metric has 2 windows; give 'index' (0 to 1)"),
+    ("figures: [{metric: m, index: 0}]", "figures: [{metric: m, index: 2}]", "'index: 2' is out of range (the metric has 2"),
+    ("figures: [{metric: m, index: 0}]", "figures: [{metric: mm, index: 0}]", "has no metric 'mm' (metrics: m)"),
+    ("set: {r.slope: fast}", "set: {rr.slope: fast}", "reproduce case 'broken': its diagram or 'set' is invalid"),
 ])
 def test_bad_claims_and_plots_are_located(write_text, old, new, phrase):
     assert old in TEXT
@@ -137,3 +141,10 @@ def test_bad_reproduce_section_is_located(write_text):
     path = write_text(TEXT.replace("figures: [{metric: m, index: 1, seed: 2.5, source: \"Table 0\"}]", "figurez: []"))
     with pytest.raises(DiagramError, match=r"d.yaml:11:7: a reproduce case needs 'label' and a list of 'figures'"):
         reproduce([path])
+
+
+def test_an_element_of_a_number_is_an_error_not_the_number(write_text):
+    rep = reproduce([write_text(TEXT.replace("figures: [{metric: m, index: 1, seed: 2.5, source: \"Table 0\"}]",
+                                             "figures: [{metric: m, index: 1}, {metric: m, index: 1, element: 0}]"))])
+    row = next(r for r in rep.rows if r.case == "base" and r.key == "m[1][0]")
+    assert row.ours is None and row.status == "metric 'm' is a single number: 'element: 0' does not apply"
