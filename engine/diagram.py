@@ -490,9 +490,15 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
     if not isinstance(raw_metrics, list):
         problems.append(Problem(raw.value_loc("metrics"), "'metrics' must be a list"))
         raw_metrics = []
+    first_at: dict[str, SourceLocation] = {}
     for m in raw_metrics:
         spec = _read_metric(m, problems)
+        if spec is not None and spec.name in first_at:
+            problems.append(Problem(spec.loc, f"metric name '{spec.name}' is used twice (first at "
+                                              f"{first_at[spec.name]}); each metric needs its own name"))
+            continue
         if spec is not None:
+            first_at[spec.name] = spec.loc
             metrics.append(replace(spec, signal=resolve_out(spec.signal),
                                    reference=resolve_out(spec.reference) if spec.reference else None))
 

@@ -30,6 +30,8 @@ CASES = [
     ("wrong parameter type", GOOD.replace("kp: 2.0", "kp: fast"), "kp: fast", "ctrl", "parameter 'kp' expects"),
     ("wrong parameter shape", GOOD.replace("num: [0, 0.5]", "num: [[0, 0.5], [1, 2]]"), "num: [[0", "plant", "parameter 'num'"),
     ("unknown port", GOOD.replace("ref.y -> ctrl.r", "ref.y -> ctrl.rr"), "ctrl.rr", "ctrl", "no input port 'rr'"),
+    ("duplicate metric name", GOOD + "metrics:\n  - {name: e, kind: rmse, signal: plant.y, reference: ref.y}\n"
+     "  - {name: e, kind: max_abs, signal: ctrl.u}\n", "kind: max_abs", None, "metric name 'e' is used twice (first at"),
     ("unknown block in connection", GOOD.replace("ref.y -> ctrl.r", "reff.y -> ctrl.r"), "reff.y", None, "no block 'reff'"),
     ("unconnected input", GOOD.replace("  - plant.y -> ctrl.y\n", ""), "ctrl:", "ctrl", "input 'ctrl.y' is not connected"),
     ("input wired twice", GOOD + "  - ref.y -> ctrl.y\n", "- ref.y -> ctrl.y", "ctrl", "wired twice"),
