@@ -227,6 +227,11 @@ def cmd_sweep(args) -> int:
 
     axes = dict(parse_assignment(a) for a in args.grid or [])
     dists = dict(parse_assignment(a) for a in args.random or [])
+    named = [parse_assignment(a)[0] for a in (args.grid or []) + (args.random or [])]
+    twice = sorted({k for k in named if named.count(k) > 1})
+    if twice:
+        raise DiagramError(Problem(None, f"parameter '{twice[0]}' is given by more than one --grid/--random axis; "
+                                         f"give each parameter one axis (values: a,b,c)"))
     pts_grid = grid({k: parse_values(v) for k, v in axes.items()}) if axes else [{}]
     pts_rand = (random_points({k: parse_distribution(v) for k, v in dists.items()}, args.samples, args.sample_seed)
                 if dists else [{}])
@@ -371,14 +376,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="grid axis: values '0,0.005,0.01' or 'start:stop:num' (repeatable; Cartesian product)")
     p.add_argument("--random", action="append", metavar="BLOCK.PARAM=DIST",
                    help="random axis: uniform(a,b), loguniform(a,b), normal(m,s), randint(a,b), choice(x,y,..)")
-    p.add_argument("-n", "--samples", type=int, default=10, help="random samples (default %(default)s)")
+    p.add_argument("-n", "--samples", type=_positive_int, default=10, help="random samples (default %(default)s)")
     p.add_argument("--sample-seed", type=int, default=0, help="seed of the random sample (default %(default)s)")
     p.add_argument("--seeds", help="noise seeds per point: '0,1,2' or 'start:stop' (default simulation.seed)")
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help="fixed override (repeatable)")
     p.add_argument("--path", choices=("auto", "batched", "compiled"), default="auto",
                    help="batched (compile once, native batches of runs), compiled (once per configuration) or "
                         "auto (batched when only tunable parameters and seeds vary; default)")
-    p.add_argument("--workers", type=int, help="parallel workers (default: all cores)")
+    p.add_argument("--workers", type=_positive_int, help="parallel workers (default: all cores)")
     p.add_argument("--executor", choices=("inline", "process", "dask"),
                    help="where runs execute (default: in this process for the batched path, whose native calls "
                         "are parallel; local processes for the compiled path; dask: a local Dask cluster)")
@@ -398,7 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quantiles", default="0.05,0.25,0.5,0.75,0.95",
                    help="Monte-Carlo: quantiles of the metric (default %(default)s)")
     p.add_argument("--progress", action="store_true", help="show the progress bar also when stderr is no terminal")
-    p.add_argument("--rows", type=int, default=30, help="rows to print (default %(default)s)")
+    p.add_argument("--rows", type=_non_negative_int, default=30, help="rows to print (default %(default)s)")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
@@ -407,7 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "section declares (see coordsim.engine.report).")
     p.add_argument("diagram")
     p.add_argument("-o", "--output", help="report folder (default results/<diagram>/report)")
-    p.add_argument("--workers", type=int, help="parallel workers for the simulations (default: all cores)")
+    p.add_argument("--workers", type=_positive_int, help="parallel workers for the simulations (default: all cores)")
     p.add_argument("--executor", choices=("inline", "process"))
     p.add_argument("--jit", choices=("auto", "on", "off"))
     p.add_argument("--check", action="store_true", help="exit 2 when simulation and analysis disagree")
@@ -426,6 +431,13 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         self.print_usage(sys.stderr)
         self.exit(EXIT_INVALID, f"{self.prog}: error: {message}\n")
+
+
+def _positive_int(text: str) -> int:
+    value = _non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
 
 
 def _non_negative_int(text: str) -> int:

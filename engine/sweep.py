@@ -202,6 +202,8 @@ def parse_values(text: str) -> list:
         depth -= ch in "]}"
         cur += ch
     parts.append(cur)
+    if len(parts) > 1 and any(p.strip() == "" for p in parts):
+        raise DiagramError(Problem(_WHERE, f"'{text}': an empty value between commas"))
     values = [_yaml_value(p.strip()) for p in parts if p.strip() != ""]
     if not values:
         raise DiagramError(Problem(_WHERE, f"'{text}': no values"))

@@ -216,6 +216,15 @@ def test_cli_sweep(loop, tmp_path, capsys):
     assert rc == 1 and "did you mean 'ctrl.kp'" in capsys.readouterr().err
     rc = cli_main(["sweep", str(loop), "--grid", "noise.variance=0,-1", "--executor", "inline", "-o", str(out)])
     assert rc == 2 and "1 error" in capsys.readouterr().out
+    for argv, msg in ((["--grid", "ctrl.kp=1,2", "--random", "ctrl.kp=uniform(5, 6)"], "'ctrl.kp' is given by more "
+                       "than one --grid/--random axis"),
+                      (["--grid", "ctrl.kp=1", "--grid", "ctrl.kp=2"], "'ctrl.kp' is given by more than one"),
+                      (["--grid", "ctrl.kp=0,,1"], "'0,,1': an empty value between commas")):
+        rc = cli_main(["sweep", str(loop), *argv, "--executor", "inline", "-o", str(out)])
+        assert rc == 1 and msg in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        cli_main(["sweep", str(loop), "--grid", "ctrl.kp=1", "--workers", "0", "-o", str(out)])
+    assert info.value.code == 1 and "expected a positive integer, got 0" in capsys.readouterr().err
     for seeds in ("-1,2", "3:1", "a,b"):
         rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kp=0.5", f"--seeds={seeds}", "--executor", "inline",
                        "-o", str(out)])
