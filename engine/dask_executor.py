@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import uuid
 
-from .errors import SimulationError
+from .errors import DiagramError, Problem, SimulationError
 from .sweep import Completed, Executor
 
 
@@ -44,6 +45,9 @@ class DaskExecutor(Executor):
         if client is not None:
             self.client = client
         elif scheduler:
+            if not re.fullmatch(r"(?:[a-z]+://)?(?:\[[0-9a-fA-F:.]+\]|[^:/\s\[\]]+):\d{1,5}", str(scheduler)):
+                raise DiagramError(Problem(None, f"--scheduler expects an address tcp://HOST:PORT (or HOST:PORT), "
+                                                 f"got '{scheduler}'"))
             try:
                 self.client = distributed.Client(scheduler, timeout=timeout, set_as_default=False)
             except (OSError, TimeoutError) as exc:

@@ -160,3 +160,9 @@ def test_local_cluster_when_no_scheduler_is_given(write_text, delay_loop_text):
         assert isinstance(ex, DaskExecutor) and ex.address.startswith("tcp://127.0.0.1:")
         res = sw.sweep(path, sw.grid({"delay.high": [0.0, 0.09]}), seeds=range(4), executor=ex)
     assert res.counts()["ok"] == 8 and all(_pid(r) != os.getpid() for r in res.rows)
+
+
+@pytest.mark.parametrize("address", ["nothost", "tcp://host", "tcp://host:port", "host:12:34"])
+def test_a_malformed_scheduler_address_is_an_argument_error(address):
+    with pytest.raises(DiagramError, match=f"--scheduler expects an address tcp://HOST:PORT .*got '{address}'"):
+        DaskExecutor(address)
