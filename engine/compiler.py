@@ -138,6 +138,9 @@ def draw_noise(system: System, lay: Layout, n_ticks: int, seed: int) -> np.ndarr
     return w
 
 
+MAX_RK4_SUBSTEPS = 1000  # substeps per base tick; each is unrolled into the symbolic tick
+
+
 class _Algebra:
     """How one tick is evaluated: symbolically (CasADi SX) or numerically (interpreted path)."""
 
@@ -234,6 +237,12 @@ class TickBuilder:
         self.P = params if params is not None else ca.SX(0, 1)
         self.solver = solver
         self.substeps = max(1, int(math.ceil(lay.h / max_step - 1e-9))) if max_step else 1
+        if lay.n_x and solver == "rk4" and self.substeps > MAX_RK4_SUBSTEPS:
+            sim = system.diagram.sim
+            raise DiagramError(Problem(sim.loc, f"simulation: max_step {max_step:g} s gives {self.substeps:,} RK4 "
+                                                f"substeps per base tick of {lay.h:g} s, each written out in the "
+                                                f"compiled step (at most {MAX_RK4_SUBSTEPS:,}); use max_step >= "
+                                                f"{lay.h / MAX_RK4_SUBSTEPS:g} s or solver: cvodes"))
         self.continuous = [n for n, b in system.blocks.items() if b.sample_time is None]
         self.split = self._split_block()
         self.flow = self._flow_function() if lay.n_x else None
