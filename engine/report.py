@@ -279,6 +279,10 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
                                                            f"(decoupled joints, Eq. 8.16)"))
                 continue
             kp, kd, Ts = np.diag(Kp).copy(), np.diag(Kd).copy(), float(blk.sample_time)
+            if np.any(~np.isfinite(kp)) or np.any(kp <= 0) or np.any(~np.isfinite(kd)) or np.any(kd <= 0):
+                ck.problems.append(Problem(_loc(raw, top), f"{where}: the margins need positive gains; block "
+                                                           f"'{bname}' has kp = {kp.tolist()}, kd = {kd.tolist()}"))
+                continue
         else:
             try:
                 kp = np.atleast_1d(np.asarray(raw.get("kp"), dtype=float))

@@ -92,6 +92,10 @@ def test_analysis_section_errors_are_located(tmp_path):
     p = _variant(tmp_path, "c.yaml", loops=[{"name": "x", "block": "arm"}])
     with pytest.raises(DiagramError, match="'arm' is not a discrete computed_torque block"):
         rp.read_analysis(p)
+    p = _variant(tmp_path, "e.yaml", loops=[{"name": "x", "block": "servo", "set": {"servo.kp": -5.0}}])
+    with pytest.raises(DiagramError, match=r"e\.yaml:\d+:\d+: analysis loop 1: the margins need positive gains; "
+                                           r"block 'servo' has kp = \[-5\.0, -5\.0\]"):
+        rp.read_analysis(p)
     data = yaml.safe_load(CH8.read_text())
     del data["analysis"], data["reproduce"]
     (tmp_path / "d.yaml").write_text(yaml.safe_dump(data))
