@@ -9,8 +9,10 @@ whose edges are the connections and each block's direct-feedthrough pairs.
 from __future__ import annotations
 
 import difflib
-from pathlib import Path
+import math
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import networkx as nx
@@ -304,7 +306,28 @@ def build_system(diagram: Diagram) -> System:
                 if ref is not None and (ref.block, ref.port, None) not in have:
                     log.append(SignalRef(ref.block, ref.port, None, ref.loc))
                     have.add((ref.block, ref.port, None))
+    _check_log_memory(diagram, blocks, log)
     return System(diagram, blocks, source, order, feedthrough, graph, log)
+
+
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_log_memory(diagram: Diagram, blocks: dict, log: list) -> None:
+    """The logged samples of the whole run (float64) must fit in half the machine's memory."""
+    h = common_tick(blocks, diagram.sim)
+    ticks = math.floor(diagram.sim.duration / h + 1e-9) + 1
+    width = sum(1 if r.index is not None else blocks[r.block].port(r.port, inputs=False).size for r in log)
+    need, have = 8.0 * ticks * max(width, 1), _physical_memory()
+    if have and need > 0.5 * have:
+        raise DiagramError(Problem(diagram.sim.loc, f"simulation: duration {diagram.sim.duration:g} s is {ticks:,} "
+                                                    f"ticks of {h:g} s; logging {width} values per tick needs "
+                                                    f"{need / 2**30:,.1f} GiB, more than half of this machine's "
+                                                    f"{have / 2**30:,.1f} GiB: shorten the run or log fewer signals"))
 
 
 def _check_timebase(diagram: Diagram, blocks: dict, problems: list) -> None:

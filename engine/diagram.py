@@ -136,13 +136,17 @@ class Diagram:
         raise KeyError(name)
 
 
-def parse_signal(text: Any, loc: SourceLocation, problems: list, what: str = "signal") -> SignalRef | None:
+def parse_signal(text: Any, loc: SourceLocation, problems: list, what: str = "signal",
+                 element: bool = True) -> SignalRef | None:
+    """``block.port`` (or ``block.port[i]`` where ``element``) as a :class:`SignalRef`; None and a
+    problem if malformed."""
+    forms = "'block.port' or 'block.port[i]'" if element else "'block.port' (whole ports)"
     if not isinstance(text, str):
-        problems.append(Problem(loc, f"{what} must be a string 'block.port' or 'block.port[i]', got {text!r}"))
+        problems.append(Problem(loc, f"{what} must be a string {forms}, got {text!r}"))
         return None
     m = _SIGNAL_RE.match(text)
     if not m:
-        problems.append(Problem(loc, f"{what} '{text}' is not of the form 'block.port' or 'block.port[i]'"))
+        problems.append(Problem(loc, f"{what} '{text}' is not of the form {forms}"))
         return None
     return SignalRef(m.group(1), m.group(2), None if m.group(3) is None else int(m.group(3)), loc)
 
@@ -221,10 +225,12 @@ def _parse_connection(item, loc, problems) -> list[Connection]:
     else:
         problems.append(Problem(loc, "a connection is 'src.port -> dst.port' or {from: src.port, to: [dst.port, ...]}"))
         return []
-    src = parse_signal(src_text.strip() if isinstance(src_text, str) else src_text, loc, problems, "connection source")
+    src = parse_signal(src_text.strip() if isinstance(src_text, str) else src_text, loc, problems, "connection source",
+                       element=False)
     out = []
     for d in dsts:
-        dst = parse_signal(d.strip() if isinstance(d, str) else d, loc, problems, "connection destination")
+        dst = parse_signal(d.strip() if isinstance(d, str) else d, loc, problems, "connection destination",
+                           element=False)
         if src is not None and dst is not None:
             if src.index is not None or dst.index is not None:
                 problems.append(Problem(loc, f"connections join whole ports; use a 'selector' or 'demux' block instead of '[i]' in '{src} -> {dst}'"))

@@ -152,6 +152,8 @@ def _python_diagram(tmp_path, fn):
         "  plant:", "  watch: {type: gain, k: 1.0, sample_time: 0.1}\n  plant:") + "  - plant.y -> watch.u\n",
      [], 1, ["no common base tick"]),
     ("infinite duration", PI_LOOP, ["--set", "simulation.duration=.inf"], 1, ["finite number"]),
+    ("a run too long to log", PI_LOOP, ["--set", "simulation.duration=1e12"], 1,
+     ["ticks of 0.1 s; logging", "more than half of this machine's"]),
     ("too many RK4 substeps", PI_LOOP, ["--set", "simulation.max_step=1e-7"], 1,
      ["max_step 1e-07 s gives 1,000,000 RK4 substeps per base tick of 0.1 s", "solver: cvodes"]),
     ("duration under one sample", PI_LOOP, ["--set", "simulation.duration=0.05"], 1,

@@ -32,6 +32,8 @@ CASES = [
     ("unknown port", GOOD.replace("ref.y -> ctrl.r", "ref.y -> ctrl.rr"), "ctrl.rr", "ctrl", "no input port 'rr'"),
     ("duplicate metric name", GOOD + "metrics:\n  - {name: e, kind: rmse, signal: plant.y, reference: ref.y}\n"
      "  - {name: e, kind: max_abs, signal: ctrl.u}\n", "kind: max_abs", None, "metric name 'e' is used twice (first at"),
+    ("malformed connection", GOOD.replace("ref.y -> ctrl.r", "ref.y[-1] -> ctrl.r"), "ref.y[-1]", None,
+     "connection source 'ref.y[-1]' is not of the form 'block.port' (whole ports)"),
     ("unknown block in connection", GOOD.replace("ref.y -> ctrl.r", "reff.y -> ctrl.r"), "reff.y", None, "no block 'reff'"),
     ("unconnected input", GOOD.replace("  - plant.y -> ctrl.y\n", ""), "ctrl:", "ctrl", "input 'ctrl.y' is not connected"),
     ("input wired twice", GOOD + "  - ref.y -> ctrl.y\n", "- ref.y -> ctrl.y", "ctrl", "wired twice"),
