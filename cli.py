@@ -43,6 +43,18 @@ def _fmt(value) -> str:
     return str(value)
 
 
+def _check_output_folder(path: Path) -> None:
+    """An output folder must be a folder or not exist yet (before anything is run)."""
+    from coordsim.engine.errors import DiagramError, Problem
+
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise DiagramError(Problem(None, f"-o: '{p}' exists and is not a folder"
+                                                 + ("" if p == path else f" (needed for '{path}')")))
+            break
+
+
 def cmd_run(args) -> int:
     from coordsim.engine.diagram import load_diagram, parse_overrides
     from coordsim.engine.errors import SimulationError
@@ -51,6 +63,7 @@ def cmd_run(args) -> int:
     overrides = parse_overrides(args.set or [])
     diagram = load_diagram(args.diagram, overrides)
     out_dir = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem
+    _check_output_folder(out_dir)
     try:
         res = simulate(diagram, seed=args.seed, progress=True if args.progress else None,
                        jit=args.jit)
@@ -181,6 +194,10 @@ def cmd_export_fmu(args) -> int:
 
     name = args.block or args.subsystem
     out = Path(args.output or f"{name.replace('/', '_')}.fmu")
+    if out.is_dir():
+        from coordsim.engine.errors import DiagramError, Problem
+        raise DiagramError(Problem(None, f"-o: '{out}' is a folder; give the FMU file name"))
+    _check_output_folder(out.parent)
     if args.block:
         export_block(args.diagram, args.block, out, args.fmi)
         what = f"block '{name}'"
@@ -453,10 +470,12 @@ def _non_negative_int(text: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     from coordsim.engine.errors import CoordsimError, DiagramError
 
+    from coordsim.fmus.errors import FmuNotExportable
+
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except DiagramError as exc:
+    except (DiagramError, FmuNotExportable) as exc:  # invalid diagrams, arguments or requests
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except CoordsimError as exc:

@@ -35,3 +35,8 @@ class FmuArchiveError(FmuError, ParameterError):
         self.file, self.function, self.status = file, None, None
         self.param = param
         Exception.__init__(self, message)
+
+
+class FmuNotExportable(FmuError):
+    """The block or sub-diagram asked for cannot be exported (continuous, noisy, plain Python,
+    no sample time, ...): an invalid request rather than a failed build."""

@@ -37,7 +37,7 @@ import numpy as np
 
 from .. import __version__
 from ..engine.block import Block, Context, Port
-from .errors import FmuError
+from .errors import FmuError, FmuNotExportable
 
 C_DIR = Path(__file__).parent / "c"
 SUPPORTED_VERSIONS = ("2.0", "3.0")
@@ -120,22 +120,22 @@ class TickMetadata:
 def _check_exportable(block: Block) -> float:
     who = f"block '{block.name}' (type '{block.TYPE}')"
     if not isinstance(block, Block):
-        raise FmuError(f"expected a Block, got {type(block).__name__}")
+        raise FmuNotExportable(f"expected a Block, got {type(block).__name__}")
     if not block.SYMBOLIC:
-        raise FmuError(f"{who} is a Python block; only symbolic (CasADi) blocks can be exported as FMUs")
+        raise FmuNotExportable(f"{who} is a Python block; only symbolic (CasADi) blocks can be exported as FMUs")
     if block.n_cstate:
-        raise FmuError(
+        raise FmuNotExportable(
             f"{who} has {block.n_cstate} continuous state(s); only discrete blocks can be exported "
             "(sample the block or export a discretised variant)"
         )
     if block.n_noise:
-        raise FmuError(
+        raise FmuNotExportable(
             f"{who} draws {block.n_noise} noise value(s) per tick; noise blocks are not exportable "
             "(the engine draws noise up front, an FMU has no such input)"
         )
     ts = block.sample_time
     if ts is None or not np.isfinite(ts) or ts <= 0:
-        raise FmuError(f"{who} needs a positive sample time to be exported, got {ts!r}")
+        raise FmuNotExportable(f"{who} needs a positive sample time to be exported, got {ts!r}")
     return float(ts)
 
 
@@ -152,17 +152,17 @@ def _parameter_specs(block: Block, parameters) -> list[tuple[str, str]]:
     out = []
     for name, variability in items:
         if name not in declared:
-            raise FmuError(
+            raise FmuNotExportable(
                 f"block '{block.name}' (type '{block.TYPE}') has no parameter '{name}' "
                 f"(parameters: {', '.join(sorted(declared)) or 'none'})"
             )
         if declared[name].kind not in ("float", "vector", "matrix"):
-            raise FmuError(
+            raise FmuNotExportable(
                 f"parameter '{name}' of block '{block.name}' is of kind '{declared[name].kind}'; "
                 "only float, vector and matrix parameters can be FMU parameters"
             )
         if variability not in ("fixed", "tunable"):
-            raise FmuError(f"parameter '{name}': variability must be 'fixed' or 'tunable', got {variability!r}")
+            raise FmuNotExportable(f"parameter '{name}': variability must be 'fixed' or 'tunable', got {variability!r}")
         out.append((name, variability))
     return out
 

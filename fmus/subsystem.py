@@ -28,7 +28,7 @@ import numpy as np
 
 from ..engine.block import Block, Port
 from ..engine.errors import DiagramError, Problem, SourceLocation
-from .errors import FmuError
+from .errors import FmuError, FmuNotExportable
 
 
 class _Inport(Block):
@@ -129,7 +129,7 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
     sub = load_diagram(sub_file)
     where = f"{path}: sub-diagram '{name}' ({sub_file.name})"
     if not sub.exposed_outputs:
-        raise FmuError(f"{where} exposes no outputs ('outputs:' section); nothing to export", file=str(path))
+        raise FmuNotExportable(f"{where} exposes no outputs ('outputs:' section); nothing to export", file=str(path))
     prefix = name + "/"
     specs = [b for b in parent.blocks if b.name.startswith(prefix)]
     inner = {b.name for b in specs}
@@ -144,7 +144,7 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
         p = blk.port(port, inputs=is_input)
         if p is None:
             kind = "input" if is_input else "output"
-            raise FmuError(f"{where}: block '{block_name}' has no {kind} '{port}'", file=str(path))
+            raise FmuNotExportable(f"{where}: block '{block_name}' has no {kind} '{port}'", file=str(path))
         return p
 
     inputs, placeholders, offset = [], [], 0
@@ -173,16 +173,16 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
 
     python = sorted(n for n, b in system.blocks.items() if not b.SYMBOLIC)
     if python:
-        raise FmuError(f"{where} holds plain-Python block(s) {', '.join(python)}; only symbolic (CasADi) "
+        raise FmuNotExportable(f"{where} holds plain-Python block(s) {', '.join(python)}; only symbolic (CasADi) "
                        "blocks can be exported", file=str(path))
     cont = sorted(n for n, b in system.blocks.items() if b.n_cstate)
     if cont:
-        raise FmuError(f"{where} is continuous: block(s) {', '.join(cont)} have continuous state; only discrete "
+        raise FmuNotExportable(f"{where} is continuous: block(s) {', '.join(cont)} have continuous state; only discrete "
                        "sub-diagrams (no continuous state) can be exported as an FMU -- export the discrete part, "
                        "or discretise the plant", file=str(path))
     noisy = sorted(n for n, b in system.blocks.items() if b.n_noise)
     if noisy:
-        raise FmuError(f"{where}: block(s) {', '.join(noisy)} draw noise; noise blocks are not exportable "
+        raise FmuNotExportable(f"{where}: block(s) {', '.join(noisy)} draw noise; noise blocks are not exportable "
                        "(the engine draws noise up front, an FMU has no such input)", file=str(path))
 
     P = ca.SX.sym("u", offset)

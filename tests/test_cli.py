@@ -161,7 +161,7 @@ def _python_diagram(tmp_path, fn):
     ("duration between ticks", PI_LOOP, ["--set", "simulation.duration=1.05"], 0,
      ["duration 1.05 s is not a multiple of the base tick 0.1 s: the run ends at the last tick, t = 1 s"]),
     ("negative seed", PI_LOOP, ["--seed", "-5"], 1, ["non-negative integer"]),
-    ("unwritable output", PI_LOOP, ["-o", "/dev/null/x"], 2, ["cannot access"]),
+    ("unwritable output", PI_LOOP, ["-o", "/dev/null/x"], 1, ["-o: '/dev/null' exists and is not a folder"]),
 ])
 def test_bad_runs_are_clear(tmp_path, name, text, argv, code, phrases):
     path = tmp_path / "d.yaml"

@@ -868,7 +868,7 @@ def test_cli_export_fmu_block_or_subsystem(tmp_path, capsys):
     out = tmp_path / "k.fmu"
     assert main(["export-fmu", str(path), "--subsystem", "kbc_exact", "-o", str(out)]) == 0
     assert "sub-diagram 'kbc_exact'" in capsys.readouterr().out and zipfile.is_zipfile(out)
-    assert main(["export-fmu", str(path), "--subsystem", "arm_exact", "-o", str(out)]) == 2
+    assert main(["export-fmu", str(path), "--subsystem", "arm_exact", "-o", str(out)]) == 1  # not exportable: invalid request
     assert "is continuous" in capsys.readouterr().err
     for argv, msg in ((["--subsystem", "nope"], "--subsystem: block 'nope' does not exist"),
                       (["--block", "trj"], "--block: no block 'trj' (did you mean 'traj'?)")):
