@@ -242,6 +242,13 @@ def check_names(diagram_path: str | Path, keys: Iterable[str]) -> None:
         if not bname or not pname:
             problems.append(Problem(_WHERE, f"parameter '{key}' is not of the form block.param"))
             continue
+        if bname == "parameters":  # a diagram parameter ($name), as with run --set parameters.name=
+            if pname not in d.parameters:
+                hint = difflib.get_close_matches(pname, list(d.parameters), n=1)
+                problems.append(Problem(_WHERE, f"parameter '{key}': the diagram has no parameter '{pname}'"
+                                        + (f" (did you mean 'parameters.{hint[0]}'?)" if hint else
+                                           f"; parameters: {', '.join(d.parameters) or 'none'}")))
+            continue
         if bname == "simulation":
             if pname not in SIM_KEYS:
                 hint = difflib.get_close_matches(pname, SIM_KEYS, n=1)

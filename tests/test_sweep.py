@@ -93,6 +93,18 @@ def test_grid_sweep_gives_one_row_per_point_with_the_metrics_of_single_runs(loop
     assert no_noise[0] > no_noise[1] > no_noise[2]
 
 
+def test_diagram_parameters_are_swept_like_run_set(write_text):
+    path = write_text(LOOP.replace("name: sweep_loop\n", "name: sweep_loop\nparameters: {gain: 2.0}\n")
+                      .replace("kp: 2.0", "kp: $gain"), "params.yaml")
+    res = sw.sweep(path, sw.grid({"parameters.gain": [0.5, 1.5]}), executor=sw.InlineExecutor())
+    assert [r["status"] for r in res.rows] == ["ok", "ok"]
+    for r in res.rows:
+        assert r["rmse"] == simulate(path, {"parameters.gain": r["parameters.gain"]}).metrics["rmse"]
+    assert res.rows[0]["rmse"] != res.rows[1]["rmse"]
+    with pytest.raises(DiagramError, match="the diagram has no parameter 'gian' \\(did you mean 'parameters.gain'"):
+        sw.sweep(path, [{"parameters.gian": 1.0}], executor=sw.InlineExecutor())
+
+
 def test_seeds_repeat_each_point_and_compile_once_per_configuration(loop, monkeypatch):
     calls = []
     real = simulate_mod.compile_system
