@@ -49,6 +49,7 @@ SOLVERS = ("rk4", "cvodes", "idas")
 
 _SIGNAL_RE = re.compile(r"^\s*([A-Za-z_][\w/]*)\.([A-Za-z_]\w*)\s*(?:\[\s*(\d+)\s*\])?\s*$")
 _NAME_RE = re.compile(r"^[A-Za-z_]\w*$")
+_FLAT_NAME_RE = re.compile(r"^[A-Za-z_]\w*(?:/[A-Za-z_]\w*)*$")  # names in a flattened (resolved) file
 
 
 @dataclass(frozen=True)
@@ -404,9 +405,12 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
                                 "'blocks' must be a non-empty mapping of block name -> {type: ..., parameters}"))
         raw_blocks = MarkedDict()
         raw_blocks.loc, raw_blocks.key_locs, raw_blocks.value_locs = raw.loc, {}, {}
+    marker = raw.get("coordsim")
+    flattened = isinstance(marker, dict) and marker.get("flattened") is True
+    name_re = _FLAT_NAME_RE if flattened else _NAME_RE
     for bname, body in raw_blocks.items():
         bloc = raw_blocks.loc_of(bname)
-        if not isinstance(bname, str) or not _NAME_RE.match(bname):
+        if not isinstance(bname, str) or not name_re.match(bname):
             problems.append(Problem(bloc, f"block name {bname!r} must be an identifier (letters, digits, _)"))
             continue
         if bname in RESERVED_BLOCK_NAMES:

@@ -7,7 +7,13 @@ from .results import to_plain as _plain
 
 
 def diagram_dict(d) -> dict:
-    out = {"name": d.name}
+    """The flattened diagram as a mapping that loads back to the same diagram: block names keep
+    their ``sub/`` prefixes (allowed by the ``coordsim: {flattened: true}`` marker) and file
+    parameters are written as absolute paths."""
+    from .block import REGISTRY
+    from .build import _resolve_path
+
+    out = {"coordsim": {"flattened": True}, "name": d.name}
     if d.parameters:
         out["parameters"] = _plain(d.parameters)
     if d.description:
@@ -22,7 +28,12 @@ def diagram_dict(d) -> dict:
         body = {"type": b.type}
         if b.sample_time is not None:
             body["sample_time"] = b.sample_time
-        body.update(_plain(b.params))
+        params = dict(b.params)
+        cls = REGISTRY.get(b.type)
+        for p in getattr(cls, "PARAMS", ()):
+            if p.kind == "path" and isinstance(params.get(p.name), str):
+                params[p.name] = _resolve_path(params[p.name], b)
+        body.update(_plain(params))
         blocks[b.name] = body
     out["blocks"] = blocks
     out["connections"] = [str(c) for c in d.connections]
@@ -32,7 +43,8 @@ def diagram_dict(d) -> dict:
         out["metrics"] = [{"name": m.name, "kind": m.kind, "signal": str(m.signal),
                            **({"reference": str(m.reference)} if m.reference else {}),
                            "windows": [list(w) for w in m.windows if w != (None, None)] or None,
-                           "unit": m.unit} for m in d.metrics]
+                           "unit": m.unit, **({"sample_time": m.sample_time} if m.sample_time else {})}
+                          for m in d.metrics]
         for m in out["metrics"]:
             if m["windows"] is None:
                 del m["windows"]

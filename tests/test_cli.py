@@ -218,3 +218,15 @@ def test_a_failing_run_keeps_the_samples_before_the_failure(tmp_path):
     run = json.loads((out / "run.json").read_text())
     assert run["status"] == "failed" and "sensor lost" in run["error"] and run["ticks"] == 5
     assert len((out / "signals.csv").read_text().splitlines()) == 1 + 5
+
+
+@pytest.mark.parametrize("example", ["subdiagram.yaml", "python_block.yaml"])
+def test_resolved_diagram_of_sub_diagrams_and_file_parameters_runs_again(tmp_path, example):
+    """The flattened names (axis1/ctrl) and relative files (module: x.py) of the resolved file
+    load again from the results folder, and give the same samples."""
+    first, again = tmp_path / "first", tmp_path / "again"
+    src = ROOT / "diagrams" / "examples" / example
+    assert cli("run", src, "-o", first, "--no-plot", "--set", "simulation.duration=1").returncode == 0
+    proc = cli("run", first / "diagram.resolved.yaml", "-o", again, "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    assert (first / "signals.csv").read_text() == (again / "signals.csv").read_text()
