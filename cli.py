@@ -100,15 +100,22 @@ def cmd_validate(args) -> int:
     ok = True
     for path in args.diagrams:
         try:
-            system = build_system(load_diagram(path, parse_overrides(args.set or [])))
-            make_layout(system)  # base tick, sample-time multiples, initial-state sizes
-            check_section(Path(path))
+            d = load_diagram(path, parse_overrides(args.set or []))
+            part = d.sim is None and bool(d.exposed_inputs or d.exposed_outputs)
+            system = build_system(d, part=part)
+            if not part:
+                make_layout(system)  # base tick, sample-time multiples, initial-state sizes
+                check_section(Path(path))
         except CoordsimError as exc:  # report every file, then fail
             print(f"{path}: {exc}", file=sys.stderr)
             ok = False
             continue
         kind = "compiled" if system.symbolic else "interpreted"
-        print(f"{path}: ok ({len(system.blocks)} blocks, {len(system.source)} connections, {kind} path)")
+        if part:
+            print(f"{path}: ok, a sub-diagram ({len(system.blocks)} blocks, inputs: "
+                  f"{', '.join(d.exposed_inputs) or 'none'}; outputs: {', '.join(d.exposed_outputs) or 'none'})")
+        else:
+            print(f"{path}: ok ({len(system.blocks)} blocks, {len(system.source)} connections, {kind} path)")
     return EXIT_OK if ok else EXIT_INVALID
 
 

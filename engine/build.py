@@ -168,13 +168,16 @@ def instantiate(spec, problems: list) -> Block | None:
     return block
 
 
-def build_system(diagram: Diagram) -> System:
+def build_system(diagram: Diagram, part: bool = False) -> System:
     """Validate ``diagram`` completely and return the assembled :class:`System`.
 
-    Raises :class:`DiagramError` with every problem found.
+    With ``part``, the diagram is a sub-diagram file checked on its own: no simulation section
+    is needed, the inputs its ``inputs:`` section drives count as connected, and its
+    ``inputs:``/``outputs:`` must name real ports. Raises :class:`DiagramError` with every
+    problem found.
     """
     problems: list[Problem] = []
-    if diagram.sim is None:
+    if diagram.sim is None and not part:
         problems.append(Problem(SourceLocation(diagram.path, 1, 1),
                                 "missing 'simulation' section with at least 'duration' (s)"))
     blocks: dict[str, Block] = {}
@@ -241,9 +244,26 @@ def build_system(diagram: Diagram) -> System:
         source[key] = (c.src.block, c.src.port)
         source_loc[key] = c.loc
 
+    # the exposed ports of sub-diagrams (and of this file, validated as a part) name real ports
+    for alias, ref in diagram.output_aliases.items():
+        msg = port_problem(ref, False, f"sub-diagram output '{alias}' ->")
+        if msg and msg != "skip":
+            problems.append(Problem(ref.loc, msg))
+    exposed_in = set()
+    if part:
+        for port, refs in diagram.exposed_inputs.items():
+            for ref in refs:
+                msg = port_problem(ref, True, f"exposed input '{port}' ->")
+                if msg and msg != "skip":
+                    problems.append(Problem(ref.loc, msg))
+                exposed_in.add((ref.block, ref.port))
+        for port, ref in diagram.exposed_outputs.items():
+            msg = port_problem(ref, False, f"exposed output '{port}' ->")
+            if msg and msg != "skip":
+                problems.append(Problem(ref.loc, msg))
     for name, b in blocks.items():
         for p in b.input_ports():
-            if (name, p.name) not in source and (name, p.name) not in rejected:
+            if (name, p.name) not in source and (name, p.name) not in rejected and (name, p.name) not in exposed_in:
                 problems.append(Problem(specs[name].loc, f"input '{name}.{p.name}' is not connected", name))
 
     log: list[SignalRef] = []
@@ -306,7 +326,8 @@ def build_system(diagram: Diagram) -> System:
                 if ref is not None and (ref.block, ref.port, None) not in have:
                     log.append(SignalRef(ref.block, ref.port, None, ref.loc))
                     have.add((ref.block, ref.port, None))
-    _check_log_memory(diagram, blocks, log)
+    if diagram.sim is not None:
+        _check_log_memory(diagram, blocks, log)
     return System(diagram, blocks, source, order, feedthrough, graph, log)
 
 

@@ -127,7 +127,8 @@ class Diagram:
     exposed_outputs: dict = field(default_factory=dict)
     extras: dict = field(default_factory=dict)  # 'analysis', 'reproduce' sections, passed through
     parameters: dict = field(default_factory=dict)  # diagram parameters, referenced as "$name"
-    # "sub.port" of every sub-diagram's exposed output -> the inner signal "sub/block.port"
+    # "sub.port" of every sub-diagram's exposed output -> the inner SignalRef "sub/block.port"
+    # (located in the sub-diagram's file)
     output_aliases: dict = field(default_factory=dict)
 
     def block(self, name: str) -> BlockSpec:
@@ -532,8 +533,9 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
     name = raw.get("name", path.stem)
     aliases = {}
     for sub_name, (sub, *_) in subs.items():
-        aliases.update({f"{sub_name}/{k}": f"{sub_name}/{v}" for k, v in sub.output_aliases.items()})
-        aliases.update({f"{sub_name}.{port}": f"{sub_name}/{inner.block}.{inner.port}"
+        aliases.update({f"{sub_name}/{k}": replace(v, block=f"{sub_name}/{v.block}")
+                        for k, v in sub.output_aliases.items()})
+        aliases.update({f"{sub_name}.{port}": replace(inner, block=f"{sub_name}/{inner.block}")
                         for port, inner in sub.exposed_outputs.items()})
     return Diagram(fname, str(name), str(raw.get("description", "")), sim, tuple(blocks), tuple(flat),
                    log, tuple(metrics), inner_subs_in, exposed_out, extras, parameters, aliases)

@@ -57,7 +57,11 @@ class Results:
         base, idx = name, None
         if name.endswith("]") and "[" in name:
             base, idx = name[:-1].split("[", 1)
-        base = getattr(self.diagram, "output_aliases", {}).get(base, base)
+        alias = getattr(self.diagram, "output_aliases", {}).get(base)
+        if alias is not None:
+            base = f"{alias.block}.{alias.port}"
+            if alias.index is not None and idx is None:
+                idx = str(alias.index)
         if base in self.signals:
             arr = self.signals[base]
             if idx is None:

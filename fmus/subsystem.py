@@ -168,7 +168,8 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
         log.append(ref)
     diagram = replace(parent, path=str(sub_file), name=f"{parent.name}/{name}", description=sub.description,
                       sim=SimSpec(duration=1.0), blocks=tuple(specs), connections=tuple(conns),
-                      log=tuple(log), metrics=(), exposed_inputs={}, exposed_outputs={}, extras={})
+                      log=tuple(log), metrics=(), exposed_inputs={}, exposed_outputs={}, extras={},
+                      output_aliases={k: v for k, v in parent.output_aliases.items() if k.startswith(prefix)})
     system = build_system(diagram)
 
     python = sorted(n for n, b in system.blocks.items() if not b.SYMBOLIC)

@@ -230,3 +230,34 @@ def test_resolved_diagram_of_sub_diagrams_and_file_parameters_runs_again(tmp_pat
     proc = cli("run", first / "diagram.resolved.yaml", "-o", again, "--no-plot")
     assert proc.returncode == 0, proc.stderr
     assert (first / "signals.csv").read_text() == (again / "signals.csv").read_text()
+
+
+PART = """\
+blocks:
+  ctrl: {type: pid, sample_time: 0.1, kp: 3.0}
+  plant: {type: transfer_function, num: [1.0], den: [0.5, 1.0]}
+connections:
+  - plant.y -> ctrl.y
+  - ctrl.u -> plant.u
+inputs: {r: [ctrl.r]}
+outputs: {y: plant.y}
+"""
+
+
+def test_a_sub_diagram_file_validates_on_its_own_and_its_ports_are_checked(tmp_path):
+    part = tmp_path / "part.yaml"
+    part.write_text(PART)
+    proc = cli("validate", part)
+    assert proc.returncode == 0 and "ok, a sub-diagram (2 blocks, inputs: r; outputs: y)" in proc.stdout
+    part.write_text(PART.replace("outputs: {y: plant.y}", "outputs: {y: plant.yy, z: nope.y}")
+                    .replace("inputs: {r: [ctrl.r]}", "inputs: {r: [ctrl.rr]}"))
+    err = cli("validate", part).stderr
+    assert "part.yaml:7:10: exposed input 'r' -> 'ctrl.rr': block 'ctrl' has no input port 'rr'" in err
+    assert "part.yaml:8:11: exposed output 'y' -> 'plant.yy'" in err and "8:24: exposed output 'z' -> 'nope.y'" in err
+    # a parent that uses the part (but not its bad outputs) is told about them, at the part's line
+    part.write_text(PART.replace("outputs: {y: plant.y}", "outputs: {y: plant.y, z: nope.y}"))
+    top = tmp_path / "top.yaml"
+    top.write_text("simulation: {duration: 1.0}\nblocks:\n  ref: {type: constant, value: 1.0}\n"
+                   "  ax: {type: diagram, file: part.yaml}\nconnections:\n  - ref.y -> ax.r\n")
+    proc = cli("validate", top)
+    assert proc.returncode == 1 and "part.yaml:8:23: sub-diagram output 'ax.z' -> 'ax/nope.y': no block" in proc.stderr
