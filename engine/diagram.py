@@ -277,35 +277,37 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None) -> Diagram:
+def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, source: str = "--set") -> Diagram:
     """Read, locate and flatten the diagram at ``path``; raise :class:`DiagramError` listing every problem.
 
     ``overrides`` maps ``"block.param"`` (or ``"simulation.key"``) to a value; inner blocks of
-    sub-diagrams are addressed as ``"sub/inner.param"``.
+    sub-diagrams are addressed as ``"sub/inner.param"``. ``source`` names where the overrides
+    came from in messages (``--set``, a sweep point, ...).
     """
     problems: list[Problem] = []
     diagram = _read(Path(path), problems, stack=())
     if diagram is not None and overrides:
-        diagram = _apply_overrides(diagram, overrides, problems)
+        diagram = _apply_overrides(diagram, overrides, problems, source)
     if diagram is not None:
-        diagram = _resolve_parameters(diagram, problems)
+        overridden = {k.split(".", 1)[1] for k in (overrides or {}) if k.startswith("parameters.")}
+        diagram = _resolve_parameters(diagram, problems, overridden, source)
     if problems:
         raise DiagramError(problems)
     assert diagram is not None
     return diagram
 
 
-def _apply_overrides(d: Diagram, overrides: dict, problems: list) -> Diagram:
+def _apply_overrides(d: Diagram, overrides: dict, problems: list, source: str = "--set") -> Diagram:
     blocks = {b.name: b for b in d.blocks}
     sim = d.sim
-    cli = SourceLocation("--set")
+    cli = SourceLocation(source)
     parameters = dict(d.parameters)
     for key, value in overrides.items():
         bname, _, pname = key.rpartition(".")
         if bname == "parameters":
             if pname not in parameters:
                 hint = difflib.get_close_matches(pname, list(parameters), n=1)
-                problems.append(Problem(cli, f"--set {key}: the diagram has no parameter '{pname}'"
+                problems.append(Problem(cli, f"{key}: the diagram has no parameter '{pname}'"
                                              + (f" (did you mean '{hint[0]}'?)" if hint else
                                                 f"; its parameters: {', '.join(parameters) or 'none'}")))
                 continue
@@ -327,11 +329,11 @@ def _apply_overrides(d: Diagram, overrides: dict, problems: list) -> Diagram:
             continue
         if bname not in blocks:
             hint = difflib.get_close_matches(bname, list(blocks), n=1)
-            problems.append(Problem(cli, f"--set {key}: no block '{bname}'" + (f" (did you mean '{hint[0]}'?)" if hint else "")))
+            problems.append(Problem(cli, f"{key}: no block '{bname}'" + (f" (did you mean '{hint[0]}'?)" if hint else "")))
             continue
         b = blocks[bname]
         if pname == "sample_time":
-            ts = _number(value, cli, problems, f"--set {key}", positive=True)
+            ts = _number(value, cli, problems, key, positive=True)
             blocks[bname] = replace(b, sample_time=ts)
         else:
             params = dict(b.params)
@@ -361,13 +363,19 @@ def _resolve_value(value, params: dict, loc, problems: list, block: str | None):
     return value
 
 
-def _resolve_parameters(d: Diagram, problems: list) -> Diagram:
-    """Replace every "$name" in block parameters by the diagram parameter's value."""
+def _resolve_parameters(d: Diagram, problems: list, overridden=(), source: str = "--set") -> Diagram:
+    """Replace every "$name" in block parameters by the diagram parameter's value. A parameter
+    whose value was overridden (``overridden``) is located at its override in later messages."""
     blocks = []
     for b in d.blocks:
         params = {k: _resolve_value(v, d.parameters, b.param_locs.get(k, b.loc), problems, b.name)
                   for k, v in b.params.items()}
-        blocks.append(replace(b, params=params) if params != b.params else b)
+        locs = dict(b.param_locs)
+        for k, v in b.params.items():
+            m = _REF_RE.match(v) if isinstance(v, str) else None
+            if m and m.group(1) in overridden:
+                locs[k] = SourceLocation(f"{source} parameters.{m.group(1)} (used by {b.name}.{k})")
+        blocks.append(replace(b, params=params, param_locs=locs) if params != b.params else b)
     return replace(d, blocks=tuple(blocks))
 
 

@@ -78,6 +78,7 @@ from .errors import (
 SEED_KEY = "simulation.seed"
 STATUSES = ("ok", "diverged", "error")
 _WHERE = SourceLocation("sweep")
+POINT_SOURCE = "sweep point (--set, --grid, --random)"  # where a configuration's values come from, in messages
 
 
 # --------------------------------------------------------------------------- points
@@ -446,7 +447,7 @@ def _compiled(diagram: str, overrides: Mapping, jit: str, auto: str = "off", sou
             if hit is not None and (jit != "auto" or hit[0].sim.jit in ("auto", j)):
                 return hit, 0.0
         t0 = time.perf_counter()
-        d = load_diagram(local, dict(overrides))
+        d = load_diagram(local, dict(overrides), source=POINT_SOURCE)
         if jit == "auto":
             jit = d.sim.jit if d.sim is not None and d.sim.jit in ("on", "off") else auto
         compiled = compile_system(build_system(d), jit)
@@ -468,7 +469,7 @@ def _batch_system(diagram: str, overrides: Mapping, tunable: Sequence[str], sour
         if hit is not None:
             return hit, 0.0
         t0 = time.perf_counter()
-        d = load_diagram(local, dict(overrides))
+        d = load_diagram(local, dict(overrides), source=POINT_SOURCE)
         bs = BatchSystem(d, list(tunable))
         dt = time.perf_counter() - t0
         _store(key, (d, bs))
@@ -762,7 +763,7 @@ def plan_sweep(path: str, pts: Sequence[Mapping], runs: Sequence[tuple[int, int]
     first = {k: v for k, v in pts[0].items() if k != SEED_KEY}
     system = None
     if reason is None:
-        d0 = load_diagram(path, first)
+        d0 = load_diagram(path, first, source=POINT_SOURCE)
         if d0.sim is not None and d0.sim.solver != "rk4":
             reason = f"solver {d0.sim.solver} (batched runs use RK4)"
         else:
@@ -1124,7 +1125,7 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     params = list(dict.fromkeys(k for p in pts for k in p if k != SEED_KEY))
     check_names(path, [k for p in pts for k in p])
     first = {k: v for k, v in pts[0].items() if k != SEED_KEY}
-    d0 = load_diagram(path, first)
+    d0 = load_diagram(path, first, source=POINT_SOURCE)
     default_seed = d0.sim.seed if d0.sim is not None else 0
     all_runs: list[tuple[int, int]] = []
     for i, p in enumerate(pts):

@@ -103,6 +103,10 @@ def test_diagram_parameters_are_swept_like_run_set(write_text):
     assert res.rows[0]["rmse"] != res.rows[1]["rmse"]
     with pytest.raises(DiagramError, match="the diagram has no parameter 'gian' \\(did you mean 'parameters.gain'"):
         sw.sweep(path, [{"parameters.gian": 1.0}], executor=sw.InlineExecutor())
+    # a bad value names where it came from: the sweep point, and the parameter's use
+    with pytest.raises(DiagramError, match=r"sweep point \(--set, --grid, --random\) parameters.gain \(used by "
+                                           r"ctrl.kp\): block 'ctrl': parameter 'kp' expects"):
+        sw.sweep(path, [{"parameters.gain": "fast"}], executor=sw.InlineExecutor())
 
 
 def test_seeds_repeat_each_point_and_compile_once_per_configuration(loop, monkeypatch):
