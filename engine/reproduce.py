@@ -625,8 +625,45 @@ def _draw(plot: PlotData, png: Path) -> list[str]:
 
 
 def check_section(path: Path) -> int:
-    """Validate the reproduce section of ``path`` (DiagramError if bad); the number of cases."""
-    return len(_section(Path(path)).cases)
+    """Validate the reproduce section of ``path`` (DiagramError listing every problem found):
+    its structure, and for every case that the diagram builds with the case's ``set`` and that
+    the signals its plots draw are logged. Returns the number of cases."""
+    from .build import build_system
+
+    sec = _section(Path(path))
+    problems: list[Problem] = []
+    logged: dict[str, set] = {}
+    for case in sec.cases:
+        try:
+            d = load_diagram(case.diagram, case.overrides)
+            system = build_system(d)
+        except DiagramError as exc:
+            problems += [Problem(p.location, f"reproduce case '{case.label}': {p.message}", p.block)
+                         for p in exc.problems]
+            continue
+        names = set()
+        for ref in system.log:
+            size = system.out_size(ref.block, ref.port)
+            names.add(f"{ref.block}.{ref.port}" + (f"[{ref.index}]" if ref.index is not None else ""))
+            if ref.index is None:
+                names.update(f"{ref.block}.{ref.port}[{i}]" for i in range(size))
+        for alias, ref in d.output_aliases.items():
+            inner = f"{ref.block}.{ref.port}"
+            if inner in names:
+                names.add(alias)
+                names.update(alias + n[len(inner):] for n in list(names) if n.startswith(inner + "["))
+        logged[case.label] = names
+    for plot in sec.plots:
+        for case in plot.cases:
+            if case not in logged:
+                continue
+            for sig in (s for panel in plot.panels for s in panel):
+                if sig not in logged[case]:
+                    problems.append(Problem(SourceLocation(str(path)), f"plot '{plot.title}': signal '{sig}' is not "
+                                                                       f"logged by case '{case}' (add it to 'log:')"))
+    if problems:
+        raise DiagramError(problems)
+    return len(sec.cases)
 
 
 def seed_diagrams(root: Path) -> list[Path]:

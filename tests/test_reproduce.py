@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from coordsim.engine.errors import DiagramError
-from coordsim.engine.reproduce import format_table, reproduce, write_markdown
+from coordsim.engine.reproduce import check_section, format_table, reproduce, write_markdown
 
 TEXT = """
 simulation: {duration: 1.0}
@@ -148,3 +148,15 @@ def test_an_element_of_a_number_is_an_error_not_the_number(write_text):
                                              "figures: [{metric: m, index: 1}, {metric: m, index: 1, element: 0}]"))])
     row = next(r for r in rep.rows if r.case == "base" and r.key == "m[1][0]")
     assert row.ours is None and row.status == "metric 'm' is a single number: 'element: 0' does not apply"
+
+
+def test_validation_builds_every_case_and_checks_the_plotted_signals(write_text):
+    """What 'coordsim validate' checks before any run: every problem of the section at once."""
+    with pytest.raises(DiagramError) as info:
+        check_section(write_text(TEXT))
+    text = str(info.value)
+    assert "2 problems" in text
+    assert "--set: block 'r': reproduce case 'broken': parameter 'slope' expects" in text
+    assert "plot 'not logged': signal 'r.z' is not logged by case 'base' (add it to 'log:')" in text
+    fixed = TEXT.replace("set: {r.slope: fast}", "set: {r.slope: 3.0}").replace("panels: [r.z]", "panels: [\"r.y[0]\"]")
+    assert check_section(write_text(fixed)) == 4
