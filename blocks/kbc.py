@@ -164,6 +164,10 @@ class KnowledgeBasedController(Block):
           the root without K_m (y_d(k) is kept at least ``ratio_floor`` away from 0);
       ``prediction = "affine"``: y^i = y^0 + g c with g the predictor's sensitivity (port
           ``gain``), exact for a linear subsystem.
+    ``direction``: how the prediction responds to c, ``increasing`` (the seed's rules: e < 0
+    -> increase c) or ``decreasing``; with ``affine``, ``from_gain`` takes the sign of g at
+    each sample (g < 0 happens, e.g. the impulse response of an oscillatory loop at an even
+    horizon), so the search never runs away from the target.
     Bound-hit rule: ``on_bound = "expand"`` moves a0 or b0 outwards by ``expand`` (b0 - a0)
     (at most ``max_expansions`` times per search) and continues, ``"stop"`` takes the best c.
     Search-limit rule (T_max of Ch. 3.3 as an iteration count ``max_iter``): stop with the
@@ -199,7 +203,7 @@ class KnowledgeBasedController(Block):
         Param("K_m", "float", 1.0, doc="gain factor of Eq. 3.14 (ratio prediction)"),
         Param("ratio_floor", "float", 1e-6, doc="smallest |y_d| used in Eq. 3.14's division", minimum=0.0),
         Param("direction", "str", "increasing", doc="how the output responds to c",
-              choices=("increasing", "decreasing")),
+              choices=("increasing", "decreasing", "from_gain")),
         Param("start_time", "float", 0.0, doc="no correction before this time", unit="s"),
         Param("size", "int", 1, doc="number of independent channels", minimum=1),
     )
@@ -219,6 +223,9 @@ class KnowledgeBasedController(Block):
             raise ParameterError(f"parameter 'delta' must be > 0, got {p['delta']}", "delta")
         if not 0.0 <= p["k_adapt"] <= 1.0:
             raise ParameterError(f"parameter 'k_adapt' must lie in [0, 1], got {p['k_adapt']}", "k_adapt")
+        if p["direction"] == "from_gain" and p["prediction"] != "affine":
+            raise ParameterError("parameter 'direction': 'from_gain' needs prediction: affine (the gain port)",
+                                 "direction")
         self.max_exp = p["max_expansions"] if p["on_bound"] == "expand" else 0
         # K only moves towards 0.5, along K_j = 0.5 + (K - 0.5)(1 - k_adapt)^j: bound over all of them.
         bound, Kj = 0, K
@@ -266,9 +273,13 @@ class KnowledgeBasedController(Block):
                         return y0
                     ratio = y0 * (yd + c) / yd_safe
                     return ratio if i == 0 else ratio * p["K_m"]
+            if p["direction"] == "from_gain":
+                direction = ca.if_else(u["gain"][ch] < 0, -1.0, 1.0)
+            else:
+                direction = 1.0 if p["direction"] == "increasing" else -1.0
             r = tree_search(predict, target, a0=p["a0"], b0=p["b0"], c0=p["c0"], K=K,
                             epsilon=p["epsilon"], delta=p["delta"], n_unroll=self.n_unroll,
-                            max_iter=p["max_iter"], direction=1.0 if p["direction"] == "increasing" else -1.0,
+                            max_iter=p["max_iter"], direction=direction,
                             expand=p["expand"], max_expansions=self.max_exp)
             on = ctx.t >= p["start_time"]
             r["c"] = ca.if_else(on, r["c"], 0)

@@ -275,6 +275,27 @@ def test_block_direction_decreasing():
     assert int(status) == CONVERGED and float(c) == pytest.approx(-2.0, abs=1e-3)
 
 
+@pytest.mark.parametrize("g", [0.8, -0.5, -0.393])
+def test_block_direction_from_gain_follows_the_sign_of_the_sensitivity(g):
+    """With the gain's sign taken at each sample the search reaches c* = (target - y0) / g for
+    either sign; a fixed 'increasing' runs to a bound when g < 0."""
+    blk = kbc_block(prediction="affine", direction="from_gain", epsilon=1e-4, delta=1e-6)
+    F = compile_block(blk)
+    y0, target = 0.0, 1.0
+    _, c, _, status, _ = F(ca.DM(0, 1), 0.0, 0.0, target, y0, g)
+    assert int(status) == CONVERGED and float(c) == pytest.approx((target - y0) / g, abs=1e-3)
+    if g < 0:
+        fixed = compile_block(kbc_block(prediction="affine", epsilon=1e-4, delta=1e-6))
+        _, c_fixed, _, status_fixed, _ = fixed(ca.DM(0, 1), 0.0, 0.0, target, y0, g)
+        # it searched c > 0, the wrong way, and kept its best: the root, far from c*
+        assert int(status_fixed) != CONVERGED and abs(float(c_fixed) - (target - y0) / g) > 1.0
+
+
+def test_direction_from_gain_needs_the_affine_prediction():
+    with pytest.raises(ParameterError, match="'from_gain' needs prediction: affine"):
+        kbc_block(prediction="ratio", direction="from_gain")
+
+
 def test_block_start_time_and_channels():
     blk = kbc_block(prediction="affine", size=2, start_time=1.0)
     F = compile_block(blk)
