@@ -194,7 +194,7 @@ reproduce:
         - {metric: pos_x_kbc, index: 2, relative_to: "KBC idle (coordinator never starts), same servo level", label: "x error reduction 2001-3000 (%)"}
         - {metric: pos_y_kbc, index: 2, relative_to: "KBC idle (coordinator never starts), same servo level", label: "y error reduction 2001-3000 (%)"}
         - {metric: iterations_max_kbc, label: "most iterations of one search", note: "Eq. 8.23: 13 from c0 = 0; 14 for a later round's off-centre root"}
-        - {metric: iterations_mean_kbc, index: 0, label: "tree iterations per sample, mean 1001-3000"}
+        - {metric: iterations_mean_kbc, label: "tree iterations per sample, mean 1001-3000"}
     - label: "KBC, perfect predictor (exact chain model)"
       figures:
         - {metric: fint_x_perfect, index: 0, label: "f_I,x RMS 0-1000 (N)"}

@@ -641,6 +641,15 @@ def check_section(path: Path) -> int:
             problems += [Problem(p.location, f"reproduce case '{case.label}': {p.message}", p.block)
                          for p in exc.problems]
             continue
+        for m in d.metrics:  # a window index or element of a metric that is a single number
+            width = 1 if m.signal.index is not None else system.out_size(m.signal.block, m.signal.port)
+            for fig in (f for f in case.figures if f["metric"] == m.name):
+                picks = [k for k in ("index", "element") if k in fig]
+                if len(picks) > (len(m.windows) > 1) + (width > 1):
+                    problems.append(Problem(getattr(fig, "loc", SourceLocation(str(path))),
+                                            f"figure '{_figure_key(fig)}' of case '{case.label}': metric '{m.name}' "
+                                            f"has {len(m.windows)} window(s) of a signal of size {width}; "
+                                            f"'{picks[-1]}' does not apply"))
         names = set()
         for ref in system.log:
             size = system.out_size(ref.block, ref.port)
