@@ -160,7 +160,8 @@ def test_validation_builds_every_case_and_checks_the_plotted_signals(write_text)
     assert "plot 'not logged': signal 'r.z' is not logged by case 'base' (add it to 'log:')" in text
     fixed = TEXT.replace("set: {r.slope: fast}", "set: {r.slope: 3.0}").replace("panels: [r.z]", "panels: [\"r.y[0]\"]")
     assert check_section(write_text(fixed)) == 4
-    element = fixed.replace("figures: [{metric: m, index: 0}]", "figures: [{metric: m, index: 0, element: 0}]")
+    element = fixed.replace("figures: [{metric: m, index: 0}]", "figures: [{metric: m, index: 0}, "
+                                                                 "{metric: m, index: 0, element: 0}]")
     with pytest.raises(DiagramError, match=r"figure 'm\[0\]\[0\]' of case 'broken': metric 'm' has 2 window\(s\) "
                                            r"of a signal of size 1; 'element' does not apply"):
         check_section(write_text(element))
