@@ -46,7 +46,8 @@ class DiagramError(CoordsimError, ValueError):
     def __init__(self, problems: list[Problem] | Problem):
         self.problems = [problems] if isinstance(problems, Problem) else list(problems)
         n = len(self.problems)
-        head = f"{n} problem{'s' if n != 1 else ''} in diagram"
+        in_file = any(p.location is not None and p.location.line for p in self.problems)
+        head = f"{n} problem{'s' if n != 1 else ''}" + (" in diagram" if in_file else "")
         super().__init__(head + ":\n" + "\n".join(f"  {p}" for p in self.problems))
 
 
