@@ -93,10 +93,10 @@ reproduce:
     - label: "no output loss"
       figures:
         - {metric: J, seed: 92.584, source: "Tables 8.2 and 8.4, without the KBC / NNBC"}
-        - {metric: rms_f_int, index: 0, label: "rms_f_int X", seed: 9.57130, source: "Table 5.1, samples 1001-2000, without KBC"}
-        - {metric: rms_f_int, index: 1, label: "rms_f_int Y", seed: 0.92339, source: "Table 5.1, samples 1001-2000, without KBC"}
-        - {metric: rms_e_ext, index: 0, label: "rms_e_ext X", seed: 0.34883, source: "Table 5.1, samples 1001-2000, without KBC"}
-        - {metric: rms_position, index: 0, label: "rms_position X", seed: 0.03509, source: "Table 5.1, samples 1001-2000, without KBC",
+        - {metric: rms_f_int, element: 0, label: "rms_f_int X", seed: 9.57130, source: "Table 5.1, samples 1001-2000, without KBC"}
+        - {metric: rms_f_int, element: 1, label: "rms_f_int Y", seed: 0.92339, source: "Table 5.1, samples 1001-2000, without KBC"}
+        - {metric: rms_e_ext, element: 0, label: "rms_e_ext X", seed: 0.34883, source: "Table 5.1, samples 1001-2000, without KBC"}
+        - {metric: rms_position, element: 0, label: "rms_position X", seed: 0.03509, source: "Table 5.1, samples 1001-2000, without KBC",
            note: "not reproduced by this or any pose variant tried"}
     - label: "10 outputs lost at maximum velocity"
       set: {cdelay.loss_start: 12.5, cdelay.loss_count: 10}

@@ -89,6 +89,7 @@ class CaseSpec:
     diagram: Path
     overrides: dict
     figures: list = field(default_factory=list)
+    windows: dict = field(default_factory=dict)  # metric name -> number of windows
 
 
 @dataclass(frozen=True)
@@ -192,11 +193,31 @@ def _section(path: Path) -> Section:
         raise DiagramError(Problem(getattr(section, "loc", loc), f"unknown key '{sorted(unknown)[0]}' in 'reproduce' "
                                                                  f"(allowed: experiment, cases, claims, plots)"))
     cases = [_case(path, case, getattr(case, "loc", loc)) for case in section["cases"]]
-    names = {c.label: {n for f in c.figures for n in (_figure_key(f), str(f.get("label", "")))} - {""}
-             for c in cases}
+    names = {c.label: _figure_names(c, getattr(section, "loc", loc)) for c in cases}
     claims = [_claim(c, getattr(c, "loc", loc), names) for c in _list(section, "claims", loc)]
     plots = [_plot(p, getattr(p, "loc", loc), names) for p in _list(section, "plots", loc)]
     return Section(str(section.get("experiment", d.name)), cases, claims, plots)
+
+
+def _figure_label(fig) -> str:
+    key = _figure_key(fig)
+    if "relative_to" in fig:
+        return str(fig.get("label", f"reduction of {key} vs '{fig['relative_to']}' [%]"))
+    return str(fig.get("label", key))
+
+
+def _figure_names(case: CaseSpec, loc) -> set:
+    """The names by which claims refer to the case's figures: every figure's label, and the
+    key of every absolute (not ``relative_to``) figure; a name may mean only one figure."""
+    seen: dict[str, int] = {}
+    for i, fig in enumerate(case.figures):
+        names = {_figure_label(fig)} | (set() if "relative_to" in fig else {_figure_key(fig)})
+        for n in names:
+            if n in seen and seen[n] != i:
+                raise DiagramError(Problem(getattr(fig, "loc", loc), f"reproduce case '{case.label}': two figures "
+                                                                     f"are named '{n}'; give one a 'label'"))
+            seen[n] = i
+    return set(seen)
 
 
 def _list(section, key, loc):
@@ -237,6 +258,9 @@ def _case(path: Path, case, cloc) -> CaseSpec:
             raise DiagramError(Problem(floc, f"figure '{fig['metric']}': the case's diagram has no metric "
                                              f"'{fig['metric']}' (metrics: {', '.join(windows) or 'none'})"))
         n_win = windows[fig["metric"]]
+        if n_win == 1 and "index" in fig:
+            raise DiagramError(Problem(floc, f"figure '{fig['metric']}': the metric has one window, so 'index' "
+                                             f"(a window) does not apply; an element of a vector is 'element'"))
         if n_win > 1 and "index" not in fig:
             raise DiagramError(Problem(floc, f"figure '{fig['metric']}': the metric has {n_win} windows; "
                                              f"give 'index' (0 to {n_win - 1})"))
@@ -247,7 +271,7 @@ def _case(path: Path, case, cloc) -> CaseSpec:
                 isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
             raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'seed' (the seed's printed figure) must "
                                              f"be a number, got {fig['seed']!r}"))
-    return CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"]))
+    return CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"]), windows)
 
 
 def _claim(spec, cloc, names: dict) -> ClaimSpec:
@@ -316,7 +340,9 @@ def _plot(spec, ploc, names: dict) -> PlotSpec:
     if unknown:
         raise DiagramError(Problem(ploc, f"plot '{spec['title']}': unknown key '{sorted(unknown)[0]}' (allowed: "
                                          f"title, seed_figure, note, cases, panels, window)"))
-    cases = [str(c) for c in (spec.get("cases") or [next(iter(names))])]
+    cases = [str(c) for c in (spec.get("cases") or list(names)[:1])]
+    if not cases:
+        raise DiagramError(Problem(ploc, f"plot '{spec['title']}': the section has no case to draw"))
     for c in cases:
         if c not in names:
             raise DiagramError(Problem(ploc, f"plot '{spec['title']}': no case '{c}' (cases: {', '.join(names)})"))
@@ -351,7 +377,8 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
         sec = _section(Path(path))
         plotted = {c: {s for p in sec.plots if c in p.cases for panel in p.panels for s in panel}
                    for c in {c for p in sec.plots for c in p.cases}}
-        rows: dict[tuple[str, str], Row] = {}
+        rows: dict[tuple[str, str], Row] = {}  # (case, figure name) -> row, for the claims
+        raw: dict[tuple[str, str], float | None] = {}  # (case, key) -> the metric's value
         status_of: dict[str, str] = {}
         traces: dict[str, object] = {}
         relative: list[tuple[Row, str, str]] = []
@@ -372,20 +399,21 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
             except CoordsimError as exc:
                 problems = getattr(exc, "problems", None)
                 status = "failed: " + ("; ".join(str(p) for p in problems) if problems else str(exc).splitlines()[0])
-                metrics = getattr(getattr(exc, "results", None), "metrics", {}) or {}
+                res = getattr(exc, "results", None)  # the samples before a failing tick, drawn but not measured
+                metrics = {}
             dt = time.perf_counter() - t0
             status_of[case.label] = status
             if case.label in plotted:
                 traces[case.label] = _keep_signals(res, plotted[case.label])
             for fig in case.figures:
                 row = _figure_row(sec.experiment, case, fig, metrics, status, dt)
-                rows[(case.label, row.key)] = row
-                if "label" in fig:
-                    rows[(case.label, str(fig["label"]))] = row
+                raw.setdefault((case.label, row.key), row.ours)  # the metric's value, for relative_to
+                rows[(case.label, row.figure)] = row
                 if "relative_to" in fig:  # a reduction against another case, in percent
                     relative.append((row, str(fig["relative_to"]), row.key))
+                else:
+                    rows[(case.label, row.key)] = row
                 rep.rows.append(row)
-        raw = {k: r.ours for k, r in rows.items()}
         for row, other, key in relative:
             base = raw.get((other, key))
             if (other, key) not in raw:
@@ -404,33 +432,34 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
     return rep
 
 
-def _pick(name, value, fig):
-    """(the number a figure names in a metric's value, or None, and why not)."""
-    for key in ("index", "element"):  # a window of a windowed metric, then an element
-        if key not in fig:
-            continue
+def _pick(name, value, fig, n_win: int):
+    """(the number a figure names in a metric's value, or None, and why not). The value is a
+    list over the windows when there are several, and each window's value a list over the
+    elements of a vector signal."""
+    if n_win > 1:
+        if not isinstance(value, list) or fig.get("index", n_win) >= len(value):
+            return None, f"metric '{name}' has no window {fig.get('index')}"
+        value = value[fig["index"]]
+    if "element" in fig:
         if not isinstance(value, list):
-            return None, f"metric '{name}' is a single number: '{key}: {fig[key]}' does not apply"
-        if fig[key] >= len(value):
-            return None, f"'{key}: {fig[key]}' is out of range: metric '{name}' has {len(value)} values"
-        value = value[fig[key]]
+            return None, f"metric '{name}' is of a signal of size 1: 'element: {fig['element']}' does not apply"
+        if fig["element"] >= len(value):
+            return None, f"'element: {fig['element']}' is out of range: metric '{name}' has {len(value)} elements"
+        value = value[fig["element"]]
     if isinstance(value, list):
-        return None, (f"metric '{name}' has {len(value)} values (windows or elements of a vector): "
-                      f"give 'index' (and 'element')")
+        return None, f"metric '{name}' is of a vector signal of {len(value)} elements: give 'element'"
     return value, ""
 
 
 def _figure_row(experiment, case: CaseSpec, fig, metrics, status, dt) -> Row:
     name = fig["metric"]
-    value, why = (None, f"metric '{name}' not computed") if name not in metrics else _pick(name, metrics[name], fig)
+    value, why = ((None, f"metric '{name}' not computed") if name not in metrics
+                  else _pick(name, metrics[name], fig, case.windows.get(name, 1)))
     if value is not None and not isinstance(value, (int, float)):
         value, why = None, f"metric '{name}' is not a number"
     key = _figure_key(fig)
     row_status = status if value is not None or status != "ok" else why
-    label = fig.get("label", key)
-    if "relative_to" in fig:
-        label = fig.get("label", f"reduction of {key} vs '{fig['relative_to']}' [%]")
-    return Row(experiment, case.label, str(label), value, fig.get("seed"), str(fig.get("source", "")),
+    return Row(experiment, case.label, _figure_label(fig), value, fig.get("seed"), str(fig.get("source", "")),
                str(fig.get("note", "")), row_status, str(case.diagram.name), dt, key)
 
 
@@ -445,7 +474,10 @@ def _evaluate(experiment: str, claim: ClaimSpec, rows: dict, status_of: dict) ->
         v = None if row is None else row.ours
         if v is not None and not math.isfinite(v):
             v = None
-        return v, f"{x.figure} = {_num(v)}" + ("" if x.case == claim.case else f" ({x.case})")
+        where = "" if x.case == claim.case else f" ({x.case})"
+        if row is not None and row.diverged:  # a metric of the samples before the divergence proves nothing
+            return None, f"{x.figure}{where}: the run {row.status}"
+        return v, f"{x.figure} = {_num(v)}{where}"
 
     for lhs, op, rhs in claim.comparisons:
         (a, ta), (b, tb) = value(lhs), value(rhs)
@@ -644,12 +676,14 @@ def check_section(path: Path) -> int:
         for m in d.metrics:  # a window index or element of a metric that is a single number
             width = 1 if m.signal.index is not None else system.out_size(m.signal.block, m.signal.port)
             for fig in (f for f in case.figures if f["metric"] == m.name):
-                picks = [k for k in ("index", "element") if k in fig]
-                if len(picks) > (len(m.windows) > 1) + (width > 1):
-                    problems.append(Problem(getattr(fig, "loc", SourceLocation(str(path))),
-                                            f"figure '{_figure_key(fig)}' of case '{case.label}': metric '{m.name}' "
-                                            f"has {len(m.windows)} window(s) of a signal of size {width}; "
-                                            f"'{picks[-1]}' does not apply"))
+                what = f"figure '{_figure_key(fig)}' of case '{case.label}': metric '{m.name}' is of a signal of size"
+                floc = getattr(fig, "loc", SourceLocation(str(path)))
+                if "element" in fig and width == 1:
+                    problems.append(Problem(floc, f"{what} 1; 'element' does not apply"))
+                elif "element" in fig and fig["element"] >= width:
+                    problems.append(Problem(floc, f"{what} {width}; 'element: {fig['element']}' is out of range"))
+                elif "element" not in fig and width > 1:
+                    problems.append(Problem(floc, f"{what} {width}; give 'element' (0 to {width - 1})"))
         names = set()
         for ref in system.log:
             size = system.out_size(ref.block, ref.port)

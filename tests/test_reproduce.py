@@ -21,7 +21,7 @@ reproduce:
       figures: [{metric: m, index: 1, seed: 2.5, source: "Table 0"}]
     - label: half
       set: {r.slope: 1.0}
-      figures: [{metric: m, index: 1, relative_to: base, seed: 40}]
+      figures: [{metric: m, index: 1, relative_to: base, seed: 40, label: peak reduction}]
     - label: broken
       set: {r.slope: fast}
       figures: [{metric: m, index: 0}]
@@ -33,8 +33,8 @@ reproduce:
       source: "Sec. 0"
       case: half
       holds_if:
-        - ["m[1]", ">", 49.0]
-        - ["m[1]", "<", 51.0]
+        - [peak reduction, ">", 49.0]
+        - [peak reduction, "<", 51.0]
     - claim: "the base peak is below the steep one"
       holds_if: [[{case: base, figure: "m[1]"}, "<", {case: steep, figure: "m, whole run"}]]
     - claim: "a steep ramp leaves the divergence bound"
@@ -42,7 +42,7 @@ reproduce:
       runs_through: [base]
     - claim: "the half ramp peaks above 60 %"
       case: half
-      holds_if: [["m[1]", ">", 60]]
+      holds_if: [[peak reduction, ">", 60]]
       note: "it cannot"
     - claim: "the broken case is quick"
       holds_if: [[{case: broken, figure: "m[0]"}, "<", 1]]
@@ -70,16 +70,16 @@ def test_claims_are_tested_on_the_figures(write_text, tmp_path):
     rep = reproduce([write_text(TEXT)])
     got = {c.claim: c for c in rep.claims}
     assert got["halving the slope halves the peak"].holds is True
-    assert "m[1] = 50 > 49" in got["halving the slope halves the peak"].evidence
-    # the steep run diverged; its metrics cover the run up to the divergence
-    assert got["the base peak is below the steep one"].holds is True
-    assert "m, whole run = 1e+12 (steep)" in got["the base peak is below the steep one"].evidence
+    assert "peak reduction = 50 > 49" in got["halving the slope halves the peak"].evidence
+    # the steep run diverged: a metric of the samples before the divergence proves nothing
+    assert got["the base peak is below the steep one"].holds is None
+    assert "m, whole run (steep): the run diverged at t = " in got["the base peak is below the steep one"].evidence
     assert got["a steep ramp leaves the divergence bound"].holds is True
     assert got["the half ramp peaks above 60 %"].holds is False
     assert "(fails)" in got["the half ramp peaks above 60 %"].evidence
     assert got["the broken case is quick"].holds is None  # a failed run proves nothing
     table = format_table(rep)
-    assert "The seed's claims: 3 of 5 hold in our runs, 1 does not, 1 could not be evaluated." in table
+    assert "The seed's claims: 2 of 5 hold in our runs, 1 does not, 2 could not be evaluated." in table
     assert "does not hold: the half ramp peaks above 60 % (ramps) -- it cannot" in table
     out = tmp_path / "r.md"
     write_markdown(rep, out)
@@ -115,10 +115,11 @@ def test_only_keeps_the_claims_and_plots_whose_cases_ran(write_text):
 
 
 @pytest.mark.parametrize("old,new,phrase", [
-    ("[\"m[1]\", \">\", 49.0]", "[\"m[1]\", \"~\", 49.0]", "each 'holds_if' entry is [figure, op, figure or number]"),
-    ("[\"m[1]\", \">\", 49.0]", "[\"m[9]\", \">\", 49.0]", "case 'half' has no figure 'm[9]' (figures: m[1])"),
-    ("case: half\n      holds_if:\n        - [\"m[1]\"", "holds_if:\n        - [\"m[1]\"",
-     "figure 'm[1]' names no case"),
+    ("[peak reduction, \">\", 49.0]", "[peak reduction, \"~\", 49.0]", "each 'holds_if' entry is [figure, op, figure or number]"),
+    ("[peak reduction, \">\", 49.0]", "[\"m[1]\", \">\", 49.0]",
+     "case 'half' has no figure 'm[1]' (figures: peak reduction)"),
+    ("case: half\n      holds_if:\n        - [peak reduction", "holds_if:\n        - [peak reduction",
+     "figure 'peak reduction' names no case"),
     ("diverges: [steep]", "diverges: [stee]", "'diverges' names no case 'stee'"),
     ("cases: [base, half], panels: [r.y, [r.y]]", "cases: [base, hal], panels: [r.y]", "no case 'hal'"),
     ("panels: [r.z]", "panels: [rz]", "a panel is a signal 'block.port'"),
@@ -147,7 +148,7 @@ def test_an_element_of_a_number_is_an_error_not_the_number(write_text):
     rep = reproduce([write_text(TEXT.replace("figures: [{metric: m, index: 1, seed: 2.5, source: \"Table 0\"}]",
                                              "figures: [{metric: m, index: 1}, {metric: m, index: 1, element: 0}]"))])
     row = next(r for r in rep.rows if r.case == "base" and r.key == "m[1][0]")
-    assert row.ours is None and row.status == "metric 'm' is a single number: 'element: 0' does not apply"
+    assert row.ours is None and row.status == "metric 'm' is of a signal of size 1: 'element: 0' does not apply"
 
 
 def test_validation_builds_every_case_and_checks_the_plotted_signals(write_text):
@@ -162,6 +163,29 @@ def test_validation_builds_every_case_and_checks_the_plotted_signals(write_text)
     assert check_section(write_text(fixed)) == 4
     element = fixed.replace("figures: [{metric: m, index: 0}]", "figures: [{metric: m, index: 0}, "
                                                                  "{metric: m, index: 0, element: 0}]")
-    with pytest.raises(DiagramError, match=r"figure 'm\[0\]\[0\]' of case 'broken': metric 'm' has 2 window\(s\) "
-                                           r"of a signal of size 1; 'element' does not apply"):
+    with pytest.raises(DiagramError, match=r"figure 'm\[0\]\[0\]' of case 'broken': metric 'm' is of a signal of "
+                                           r"size 1; 'element' does not apply"):
         check_section(write_text(element))
+
+
+def test_a_key_means_the_absolute_figure_and_a_name_one_figure(write_text):
+    """A case listing a metric plainly and as a reduction: the key names the plain value, the
+    reduction is named by its label; two figures of one name are an error."""
+    text = TEXT.replace("figures: [{metric: m, index: 1, relative_to: base, seed: 40, label: peak reduction}]",
+                        "figures: [{metric: m, index: 1, relative_to: base, label: peak reduction}, "
+                        "{metric: m, index: 1}]").replace(
+        "  plots:", "    - claim: the half peak is lower\n      case: half\n"
+                    "      holds_if: [[\"m[1]\", \"<\", {case: base, figure: \"m[1]\"}]]\n  plots:")
+    rep = reproduce([write_text(text)])
+    got = next(c for c in rep.claims if c.claim == "the half peak is lower")
+    assert got.holds is True and got.evidence.startswith("m[1] = 1 < m[1] = 2 (base)")
+    twice = TEXT.replace("label: peak reduction}]", "label: peak reduction}, {metric: m, index: 1, label: peak reduction}]")
+    with pytest.raises(DiagramError, match="reproduce case 'half': two figures are named 'peak reduction'"):
+        reproduce([write_text(twice)])
+
+
+def test_index_is_a_window_and_element_an_element(write_text):
+    text = TEXT.replace("figures: [{metric: m, index: 0}]", "figures: [{metric: m1, index: 0}]").replace(
+        "metrics:\n", "metrics:\n  - {name: m1, kind: max_abs, signal: r.y}\n")
+    with pytest.raises(DiagramError, match="the metric has one window, so 'index' \\(a window\\) does not apply"):
+        reproduce([write_text(text)])
