@@ -98,9 +98,10 @@ class CompiledSystem:
                             S_next, lg = self.builder.numeric_tick(S, k, W[:, k])
                         except SimulationError as exc:
                             stopped = (k, exc)
-                            break
                         except RuntimeError as exc:  # the integrator gave up (CVODES, IDAS)
                             stopped = (k, self._solver_failure(k, S, exc))
+                        if stopped is not None:
+                            states = states[:, :j]
                             break
                         logs[:, k] = lg
                         states[:, j] = S_next
@@ -108,8 +109,6 @@ class CompiledSystem:
                         if not (np.all(np.isfinite(lg)) and np.all(np.isfinite(S_next))):
                             states = states[:, :j + 1]
                             break
-                    if stopped is not None:
-                        break
                     count = states.shape[1]
                     chunk_logs = logs[:, done:done + count]
                 elif self.path == "native":
@@ -130,15 +129,20 @@ class CompiledSystem:
                     try:
                         with quiet_stderr(sim.solver != "rk4"):
                             out_S, out_log = self._chunk_fn(m)(S, ks.reshape(1, -1), w, np.zeros((0, m)))
+                        states = np.asarray(out_S, dtype=float).reshape(lay.n_state, m)[:, :count]
+                        chunk_logs = np.asarray(out_log, dtype=float).reshape(lay.n_log, m)[:, :count]
+                        logs[:, done:done + count] = chunk_logs
                     except RuntimeError:  # the integrator gave up: find the tick, keep what came before
-                        stopped = self._locate_failure(S, done, count, W, logs)
-                        break
-                    states = np.asarray(out_S, dtype=float).reshape(lay.n_state, m)[:, :count]
-                    chunk_logs = np.asarray(out_log, dtype=float).reshape(lay.n_log, m)[:, :count]
-                    logs[:, done:done + count] = chunk_logs
-                    S = states[:, -1].copy()
+                        k_fail, err, states = self._locate_failure(S, done, count, W, logs)
+                        if k_fail is not None:
+                            stopped = (k_fail, err)
+                        count = states.shape[1]
+                        chunk_logs = logs[:, done:done + count]
+                    if states.shape[1]:
+                        S = states[:, -1].copy()
+                # a divergence before a failing tick is the finding, not the failure it caused
                 failure = self._check(chunk_logs, states, done, sim.divergence_bound)
-                if failure is not None:
+                if failure is not None or stopped is not None:
                     break
                 done += count
                 if bar is not None:
@@ -153,7 +157,7 @@ class CompiledSystem:
         info = {"path": self.path, "compile_time_s": self.compile_time, "run_time_s": wall,
                 "base_tick_s": lay.h, "ticks": n, "seed": seed, "notes": list(self.notes),
                 "substeps": self.builder.substeps, "solver": sim.solver}
-        if stopped is not None:
+        if stopped is not None and failure is None:
             k_bad, err = stopped
             res = Results.from_logs(sys_, lay, logs[:, :k_bad], {**info, "ticks": k_bad}, final_state=None)
             res.info["status"] = "failed"
@@ -171,19 +175,21 @@ class CompiledSystem:
         return Results.from_logs(sys_, lay, logs, info, final_state=S)
 
     def _locate_failure(self, S, k0, count, W, logs):
-        """Re-run a chunk that raised tick by tick: (failing tick, SimulationError); the logs of
-        the ticks before it are filled in."""
+        """Re-run a chunk that raised tick by tick: (failing tick or None, its SimulationError or
+        None, the states after each tick that ran); the logs of those ticks are filled in."""
         S = np.asarray(S, dtype=float)
         P = np.zeros((0, 1))
+        states = []
         for k in range(k0, k0 + count):
             try:
                 with quiet_stderr(self.system.diagram.sim.solver != "rk4"):
                     S_next, lg = self.tick(S, float(k), W[:, k], P)
             except RuntimeError as exc:
-                return k, self._solver_failure(k, S, exc)
+                return k, self._solver_failure(k, S, exc), _columns(states, S.size)
             logs[:, k] = np.asarray(lg, dtype=float).ravel()
             S = np.asarray(S_next, dtype=float).ravel()
-        return k0 + count, SimulationError("a chunk of ticks failed but no single tick did")
+            states.append(S)
+        return None, None, _columns(states, S.size)
 
     def _solver_failure(self, k, S, exc) -> SimulationError:
         """The error of a tick whose integration failed, naming the time and the largest state."""
@@ -239,6 +245,11 @@ def native_flags(tick: ca.Function) -> tuple[str, ...]:
     except Exception:  # not an SX function
         return ("-O1",)
     return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-O1",)
+
+
+def _columns(vectors: list, n: int) -> np.ndarray:
+    """The vectors as the columns of an n x len(vectors) array."""
+    return np.stack(vectors, axis=1) if vectors else np.zeros((n, 0))
 
 
 def _all_within(values: np.ndarray, bound: float) -> bool:
@@ -309,9 +320,12 @@ def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, se
     from .metrics import compute_metrics
     try:
         res = compiled.run(seed=seed, progress=progress)
-    except DivergenceError as err:
+    except SimulationError as err:  # diverged or failed: the metrics of the samples before
         if err.results is not None:
-            err.results.metrics = compute_metrics(d, err.results)
+            try:
+                err.results.metrics = compute_metrics(d, err.results)
+            except SimulationError:
+                pass  # e.g. no sample at all: the results stay without metrics
         raise
     res.metrics = compute_metrics(d, res)
     return res

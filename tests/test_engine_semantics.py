@@ -295,3 +295,22 @@ def test_adaptive_solver_failure_names_the_tick_and_keeps_the_samples_before(run
     assert res.info["status"] == "failed" and res.t[-1] == pytest.approx(0.8)
     np.testing.assert_allclose(res["p.x"][:, 0], 1.0 / (1.0 - res.t), rtol=1e-7)
     assert "Input 0" not in capfd.readouterr().err
+
+
+def test_a_divergence_before_a_solver_failure_is_reported_as_the_divergence(run_text):
+    """x = 1 / (1 - t) passes the bound 3 at t = 0.7, before CVODES gives up on (0.9, 1.0]."""
+    from coordsim.engine.errors import DivergenceError
+
+    with pytest.raises(DivergenceError) as info:
+        run_text("""
+            simulation: {duration: 3.0, dt: 0.1, solver: cvodes, divergence_bound: 3.0}
+            blocks:
+              c: {type: constant, value: 0.0, sample_time: 0.1}
+              p: {type: ode, states: [x], inputs: [u], rhs: ["x**2 + u"], x0: [1.0], outputs: {y: ["x"]}}
+            connections:
+              - c.y -> p.u
+            metrics:
+              - {name: peak, kind: max_abs, signal: p.y}
+            """)
+    assert info.value.time == pytest.approx(0.7) and info.value.block == "p"
+    assert info.value.results.metrics["peak"] == pytest.approx(1.0 / (1.0 - 0.6), rel=1e-7)
