@@ -215,16 +215,12 @@ def _expand_vectors(values: Mapping[str, Any], settable: Mapping[str, Any]) -> d
     out: dict[str, Any] = {}
     for name, value in values.items():
         if name not in settable and f"{name}[1]" in settable:
-            try:
-                vals = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-            except (TypeError, ValueError):
-                raise ParameterError(f"parameter 'start_values': '{name}' expects a list of numbers, got {value!r}",
-                                     "start_values") from None
-            names = [f"{name}[{i + 1}]" for i in range(vals.size)]
-            if f"{name}[{vals.size + 1}]" in settable or not all(n in settable for n in names):
+            vals = list(np.asarray(value, dtype=object).ravel()) if isinstance(value, (list, tuple)) else [value]
+            names = [f"{name}[{i + 1}]" for i in range(len(vals))]
+            if f"{name}[{len(vals) + 1}]" in settable or not all(n in settable for n in names):
                 raise ParameterError(f"parameter 'start_values': '{name}' has a different number of "
-                                     f"elements than the {vals.size} given", "start_values")
-            out.update(zip(names, vals.tolist()))
+                                     f"elements than the {len(vals)} given", "start_values")
+            out.update(zip(names, vals))  # each element's type is checked against its variable
         else:
             out[name] = value
     return out

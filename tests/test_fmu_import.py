@@ -191,7 +191,7 @@ def test_parameter_errors(fmus, tmp_path):
                        ([1.0, 2.0], "'kp' needs 1 value\\(s\\), got 2")):
         with pytest.raises(ParameterError, match=msg):  # found at setup, before the FMU runs
             FmuBlock.from_params("b", {"path": str(fmus["pi2"]), "start_values": {"kp": value}})
-    with pytest.raises(ParameterError, match="'z' expects a list of numbers"):
+    with pytest.raises(ParameterError, match=r"'z\[1\]' is a Real variable; expected a number, got 'a'"):
         FmuBlock.from_params("b", {"path": str(fmus["lp2"]), "start_values": {"z": ["a", "b", "c"]}})
     with pytest.raises(ParameterError, match="must divide the sample time"):
         FmuBlock.from_params("b", {"path": str(fmus["pi2"]), "step": 0.03}, TS)
@@ -544,3 +544,17 @@ def test_third_party_fmu_in_a_diagram(third_party, tmp_path):
     res = simulate(path)
     np.testing.assert_allclose(res["add.y"], res["a.y"] + res["b.y"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(res["g.y"], 3.0 * res["add.y"], rtol=0, atol=1e-12)
+
+
+def test_vector_start_values_keep_their_element_types():
+    """Booleans and texts of an FMU's scalar array variables are checked as such, not as floats."""
+    from coordsim.blocks.fmu import _expand_vectors, _start_value_problem
+
+    settable = {"b[1]": ("Boolean", 1, 1), "b[2]": ("Boolean", 2, 1), "s": ("String", 3, 1),
+                "n[1]": ("Integer", 4, 1), "n[2]": ("Integer", 5, 1)}
+    values = _expand_vectors({"b": [True, False], "s": "on", "n": [3, 4.0]}, settable)
+    assert values == {"b[1]": True, "b[2]": False, "s": "on", "n[1]": 3, "n[2]": 4.0}
+    assert all(_start_value_problem(v, settable[k][0], settable[k][2]) is None for k, v in values.items())
+    bad = _expand_vectors({"b": [1.0, 0.0], "n": [3, 4.5]}, settable)
+    assert "expected true or false, got 1.0" in _start_value_problem(bad["b[1]"], "Boolean", 1)
+    assert "expected a whole number, got 4.5" in _start_value_problem(bad["n[2]"], "Integer", 1)
