@@ -175,6 +175,11 @@ def cmd_reproduce(args) -> int:
 
     root = Path(coordsim.__file__).resolve().parent
     paths = [Path(p) for p in args.diagrams] or seed_diagrams(root)
+    out = Path(args.output)
+    _check_output_folder(out.parent)  # before the runs, not after them
+    if out.is_dir():
+        from coordsim.engine.errors import DiagramError, Problem
+        raise DiagramError(Problem(None, f"-o: '{out}' is a folder; give the report's file name (.md)"))
     rep = reproduce(paths, only=args.only,
                     progress=(lambda msg: print(f"running {msg}", file=sys.stderr)) if not args.quiet else None)
     if not rep.rows:
@@ -183,7 +188,6 @@ def cmd_reproduce(args) -> int:
         raise DiagramError(Problem(None, f"no reproduce case{why} in {', '.join(map(str, paths))} "
                                          f"(a diagram needs a 'reproduce:' section)"))
     print(format_table(rep))
-    out = Path(args.output)
     plots = write_markdown(rep, out)
     print(f"\nreport: {out}" + (f" (plots in {out.parent / (out.stem + '_figures')})" if plots else ""))
     failed = rep.failed
@@ -280,6 +284,9 @@ def cmd_sweep(args) -> int:
         csv_path, out = out, out.with_suffix("")
     if args.csv is not None:
         csv_path = Path(args.csv) if args.csv else out / "sweep.csv"
+    _check_output_folder(out)
+    if csv_path is not None:
+        _check_output_folder(csv_path.parent)
     show = not args.quiet and (args.progress or sys.stderr.isatty())
     ex = None
     if args.executor or args.scheduler:

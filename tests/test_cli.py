@@ -261,3 +261,14 @@ def test_a_sub_diagram_file_validates_on_its_own_and_its_ports_are_checked(tmp_p
                    "  ax: {type: diagram, file: part.yaml}\nconnections:\n  - ref.y -> ax.r\n")
     proc = cli("validate", top)
     assert proc.returncode == 1 and "part.yaml:8:23: sub-diagram output 'ax.z' -> 'ax/nope.y': no block" in proc.stderr
+
+
+@pytest.mark.parametrize("argv", [["reproduce", str(ROOT / "diagrams" / "ch3_linear_kbc.yaml")],
+                                  ["sweep", str(ROOT / "diagrams" / "examples" / "pi_first_order.yaml"),
+                                   "--grid", "ctrl.kp=1,2"]])
+def test_an_output_under_a_file_is_refused_before_any_run(tmp_path, argv):
+    blocker = tmp_path / "afile"
+    blocker.write_text("")
+    proc = cli(*argv, "-o", blocker / "out")
+    assert proc.returncode == 1 and f"-o: '{blocker}' exists and is not a folder" in proc.stderr
+    assert "running" not in proc.stderr
