@@ -489,7 +489,13 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
             exposed = subs[ref.block][0].exposed_outputs
             inner = exposed.get(ref.port)
             if inner is not None:
-                return replace(inner, block=f"{ref.block}/{inner.block}", index=ref.index, loc=ref.loc)
+                index = ref.index
+                if inner.index is not None:  # the sub-diagram exposes one element: a signal of size 1
+                    if ref.index not in (None, 0):
+                        problems.append(Problem(ref.loc, f"'{ref}': sub-diagram output '{ref.block}.{ref.port}' is "
+                                                         f"the single element '{inner}'; only [0] exists"))
+                    index = inner.index
+                return replace(inner, block=f"{ref.block}/{inner.block}", index=index, loc=ref.loc)
             problems.append(Problem(ref.loc, f"'{ref}': sub-diagram '{ref.block}' exposes no output '{ref.port}' "
                                              f"(it has: {', '.join(exposed) or 'none'}; inner signals are "
                                              f"'{ref.block}/<block>.<port>')"))

@@ -692,7 +692,10 @@ def check_section(path: Path) -> int:
                 names.update(f"{ref.block}.{ref.port}[{i}]" for i in range(size))
         for alias, ref in d.output_aliases.items():
             inner = f"{ref.block}.{ref.port}"
-            if inner in names:
+            if ref.index is not None:  # an exposed element: a signal of size 1
+                if f"{inner}[{ref.index}]" in names:
+                    names.update({alias, f"{alias}[0]"})
+            elif inner in names:
                 names.add(alias)
                 names.update(alias + n[len(inner):] for n in list(names) if n.startswith(inner + "["))
         logged[case.label] = names

@@ -60,7 +60,9 @@ class Results:
         alias = getattr(self.diagram, "output_aliases", {}).get(base)
         if alias is not None:
             base = f"{alias.block}.{alias.port}"
-            if alias.index is not None and idx is None:
+            if alias.index is not None:  # an exposed element: a signal of size 1
+                if idx not in (None, "0"):
+                    raise KeyError(f"signal '{name}': '{name.split('[')[0]}' is the single element '{alias}'")
                 idx = str(alias.index)
         if base in self.signals:
             arr = self.signals[base]

@@ -314,3 +314,33 @@ def test_a_divergence_before_a_solver_failure_is_reported_as_the_divergence(run_
             """)
     assert info.value.time == pytest.approx(0.7) and info.value.block == "p"
     assert info.value.results.metrics["peak"] == pytest.approx(1.0 / (1.0 - 0.6), rel=1e-7)
+
+
+def test_an_exposed_element_is_a_signal_of_size_one(write_text):
+    """outputs: {y: "c.y[1]"}: the sub-diagram's y is that element in metrics, logs and results."""
+    from coordsim.engine.errors import DiagramError
+    from coordsim.engine.simulate import simulate
+
+    write_text("""
+        blocks:
+          c: {type: constant, value: [1.0, 2.0], sample_time: 0.1}
+        connections: []
+        outputs: {y: "c.y[1]"}
+        """, "sub.yaml")
+    top = """
+        simulation: {duration: 0.2}
+        blocks:
+          s: {type: diagram, file: sub.yaml}
+        connections: []
+        log: [s/c.y]
+        metrics:
+          - {name: m, kind: final, signal: s.y}
+        """
+    res = simulate(write_text(top, "top.yaml"))
+    assert res.metrics["m"] == 2.0
+    np.testing.assert_array_equal(res["s.y"], res["s/c.y"][:, 1:2])
+    np.testing.assert_array_equal(res["s.y[0]"], res["s/c.y"][:, 1:2])
+    with pytest.raises(KeyError, match="'s.y' is the single element 's/c.y\\[1\\]'"):
+        res["s.y[1]"]
+    with pytest.raises(DiagramError, match=r"'s.y\[1\]': sub-diagram output 's.y' is the single element 'c.y\[1\]'"):
+        simulate(write_text(top.replace("signal: s.y}", "signal: \"s.y[1]\"}"), "top2.yaml"))
