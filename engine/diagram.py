@@ -457,8 +457,14 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
 
     # Flatten sub-diagrams: prefix inner names, rewire connections through exposed ports.
     for sname, (sub, sloc) in subs.items():
+        taken = {b.name: b.loc for b in blocks}
         for b in sub.blocks:
-            blocks.append(replace(b, name=f"{sname}/{b.name}"))
+            name = f"{sname}/{b.name}"
+            if name in taken:  # only a flattened file can name a block this way
+                problems.append(Problem(taken[name], f"block '{name}' is also the inner block '{b.name}' of "
+                                                     f"sub-diagram '{sname}'", name))
+                continue
+            blocks.append(replace(b, name=name))
         for c in sub.connections:
             connections.append(Connection(replace(c.src, block=f"{sname}/{c.src.block}"),
                                           replace(c.dst, block=f"{sname}/{c.dst.block}"), c.loc))

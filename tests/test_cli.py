@@ -272,3 +272,13 @@ def test_an_output_under_a_file_is_refused_before_any_run(tmp_path, argv):
     proc = cli(*argv, "-o", blocker / "out")
     assert proc.returncode == 1 and f"-o: '{blocker}' exists and is not a folder" in proc.stderr
     assert "running" not in proc.stderr
+
+
+def test_a_flattened_name_cannot_shadow_a_sub_diagram_block(tmp_path):
+    path = tmp_path / "flat.yaml"
+    path.write_text("coordsim: {flattened: true}\nsimulation: {duration: 1.0}\nblocks:\n"
+                    "  ax/ctrl: {type: constant, value: 1.0, sample_time: 0.1}\n"
+                    f"  ax: {{type: diagram, file: {ROOT / 'diagrams' / 'examples' / 'parts' / 'servo_loop.yaml'}}}\n"
+                    "  ref: {type: constant, value: 1.0}\nconnections:\n  - ref.y -> ax.r\n")
+    proc = cli("validate", path)
+    assert proc.returncode == 1 and "block 'ax/ctrl' is also the inner block 'ctrl' of sub-diagram 'ax'" in proc.stderr
