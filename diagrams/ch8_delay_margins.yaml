@@ -119,15 +119,15 @@ reproduce:
         - {metric: J, note: "seed: unstable at 7 ms (Sec. 8.4)"}
         - {metric: e2_max_late}
   claims:
-    - claim: "group 1 (Kp 157.90, KD 18.85) can tolerate a delay of 5 Ts and becomes unstable if 6 Ts of extra delay are introduced"
+    - claim: "group 1 (Kp 157.90, KD 18.85) can tolerate a delay of 5 Ts and becomes unstable if 6 Ts of extra delay are introduced (here: the run stays bounded, resp. diverges; the exact margins are in coordsim report)"
       source: "Sec. 8.4, Table 8.1, Fig. 8.2"
       runs_through: ["group 1, xi = 5 Ts"]
       diverges: ["group 1, xi = 6 Ts"]
-    - claim: "group 2 (Kp 986.96, KD 47.12) becomes unstable if two sampling-interval delays are introduced (one is tolerated)"
+    - claim: "group 2 (Kp 986.96, KD 47.12) becomes unstable if two sampling-interval delays are introduced (one is tolerated; here: bounded run vs diverging run)"
       source: "Sec. 8.4, Table 8.1, Fig. 8.3"
       runs_through: ["group 2, xi = 1 Ts"]
       diverges: ["group 2, xi = 2 Ts"]
-    - claim: "group 3 (Kp 3947.84, KD 94.25) becomes unstable at xi = 7 ms (6 ms is tolerated)"
+    - claim: "group 3 (Kp 3947.84, KD 94.25) becomes unstable at xi = 7 ms (6 ms is tolerated; here: bounded run vs diverging run)"
       source: "Sec. 8.4, Table 8.1, Fig. 8.4"
       runs_through: ["group 3, xi = 6 ms"]
       diverges: ["group 3, xi = 7 ms"]
