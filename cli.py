@@ -194,8 +194,8 @@ def cmd_reproduce(args) -> int:
     if failed:
         print(f"{len(failed)} figure(s) could not be computed", file=sys.stderr)
         return EXIT_RUNTIME
-    if args.check and any(c.holds is not True for c in rep.claims):
-        print("--check: not every claim of the seed holds in our runs", file=sys.stderr)
+    if args.check and not all(c.as_recorded for c in rep.claims):
+        print("--check: a claim's verdict differs from the one its diagram records", file=sys.stderr)
         return EXIT_RUNTIME
     return EXIT_OK
 
@@ -378,7 +378,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", help="only experiments, cases or files whose name contains this text")
     p.add_argument("-o", "--output", default="results/reproduce.md",
                    help="Markdown report (default %(default)s); its plots go to <stem>_figures/ beside it")
-    p.add_argument("--check", action="store_true", help="exit 2 unless every claim of the seed holds")
+    p.add_argument("--check", action="store_true",
+                   help="exit 2 unless every claim's verdict is the one its diagram records (holds, or "
+                        "'expected: fails' with the reason)")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
 

@@ -128,6 +128,7 @@ reproduce:
       source: "Sec. 3.5, Figs. 3.4-3.5"
       holds_if: [[{case: "d = 3", figure: rmse_kbc}, "<", {case: "d = 1 (default)", figure: rmse_no_kbc}]]
     - claim: "the KBC lowers the RMS tracking error (horizon d = 2)"
+      expected: fails
       source: "Sec. 3.5, Figs. 3.4-3.5"
       holds_if: [[{case: "d = 2", figure: rmse_kbc}, "<", {case: "d = 1 (default)", figure: rmse_no_kbc}]]
       note: "an even horizon: each correction excites the closed loop's oscillatory pole at -0.924"

@@ -227,6 +227,7 @@ reproduce:
         - ["rel_y2_d4 [4500-5000]", "<", 5.0]
         - ["rel_y2_d5 [4500-5000]", "<", 5.0]
     - claim: "the same with the update rule of Eq. 4.8-4.11 as printed (the current activations in place of those that made the prediction)"
+      expected: fails
       source: "Sec. 4.5, Table 4.1; Eq. 4.8-4.11"
       case: "training-operation, Eq. 4.8-4.11 read literally (gradient: literal)"
       holds_if:

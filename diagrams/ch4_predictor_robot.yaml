@@ -187,6 +187,7 @@ reproduce:
         - ["updating_q2_d1 [7000-8000]", "<", "trained_q2_d1 [7000-8000]"]
         - ["updating_q2_d5 [7000-8000]", "<", "trained_q2_d5 [7000-8000]"]
     - claim: "in updating mode 'the system-output prediction converges to its true value within 200 sampling intervals': it predicts better than repeating the newest measured angle q(k-1)"
+      expected: fails
       source: "Sec. 4.5, Figs. 4.8-4.9"
       case: "updating vs training-operation (switch at 4000 samples), stored gradient"
       holds_if:
@@ -196,6 +197,7 @@ reproduce:
         - ["updating_q2_d5 [7000-8000]", "<", "hold_q2_d5 [7000-8000]"]
       note: "the updating network follows the swing by continual weight changes rather than by a learned map (see the description); no gain tried (0.1-5) beats q(k-1)"
     - claim: "updating mode beats training-operation mode after the switch, with the update rule of Eq. 4.8-4.11 as printed"
+      expected: fails
       source: "Sec. 4.5, Figs. 4.6-4.9; Eq. 4.8-4.11"
       case: "Eq. 4.8-4.11 read literally (gradient: literal)"
       note: "read literally, the rule pairs the error of a prediction made d samples ago with today's activations"

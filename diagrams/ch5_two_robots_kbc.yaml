@@ -252,11 +252,13 @@ reproduce:
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if: [["f_I,x reduction 2001-3000 (%)", ">=", 63.0]]
     - claim: "the KBC lowers the X internal force already in samples 0-1000 (Table 5.1: 9.58 -> 3.85 N)"
+      expected: fails
       source: "Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if: [["f_I,x RMS 0-1000 (N)", "<", {case: "without KBC", figure: "f_I,x RMS 0-1000 (N)"}]]
       note: "window 1 holds our 3 s warm-up (excitation, c = 0) and the KBC's start-up at 3 s, whose first decisions hit the search bounds for ~0.5 s (design.md 4)"
     - claim: "the position tracking error is kept almost the same as without the KBC (here: at most 10 % worse, samples 2001-3000)"
+      expected: fails
       source: "Sec. 5.5, Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if:
@@ -264,6 +266,7 @@ reproduce:
         - ["y error reduction 2001-3000 (%)", ">", -10.0]
       note: "our uncoordinated X error is 2.7 mm (the seed's 35 mm is not reproduced), so the KBC's ~2 mm of extra X error is a large relative change"
     - claim: "the external force error is kept almost the same as without the KBC (here: at most 10 % worse, samples 2001-3000)"
+      expected: fails
       source: "Sec. 5.5, Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if:

@@ -252,6 +252,7 @@ reproduce:
         - {metric: final_master, note: "robot that is master at the end (1 or 2)"}
   claims:
     - claim: "with R4-7/R4-8 as printed (phi_s 0.2 rad, P_s 0.05 m, 2-step predictions) robot 2 slows down and the collision is avoided, where without the KBC the robots collide"
+      expected: fails
       source: "Sec. 6.4.4, Figs. 6.10-6.11"
       case: "printed R4-7/R4-8, NN predictor (seed's set-up)"
       holds_if:
@@ -271,6 +272,7 @@ reproduce:
         - [master_delay, "<", 0.01]
         - [slave_delay, ">", 0.0]
     - claim: "the general rules R4-1..R4-6 as printed detect the collision, and holding the slave avoids it"
+      expected: fails
       source: "Sec. 6.4.2"
       case: "printed general rules R4-1..R4-6, NN predictor"
       holds_if:

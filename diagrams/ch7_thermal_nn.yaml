@@ -108,10 +108,12 @@ reproduce:
       case: "NN with -D(G) (wrong direction)"
       holds_if: [[rmse_y, ">", "RMS error of no control (u = 0)"]]
     - claim: "adding HIDDEN nodes (6 instead of 3) does not improve the performance"
+      expected: fails
       source: "Sec. 7.5, Fig. 7.11"
       holds_if: [[{case: "NN, 6 hidden nodes, dead zone 5, R = 0", figure: rmse_y}, ">=", {case: "NN, dead zone 5, R = 0", figure: rmse_y}]]
       note: "here the 6-node network learns the set-point changes faster in the first half; over samples 2000-4000 the two are close (1.92 vs 1.96)"
     - claim: "the NN controller tracks better than the PI controller, with its inputs scaled to (0, 1) as Ch. 4.3.2 scales the predictor's"
+      expected: fails
       source: "Sec. 7.5; Sec. 4.3.2"
       holds_if: [[{case: "NN, inputs scaled to (0, 1), dead zone 5, R = 0", figure: rmse_y}, "<", {case: "PI (Kp 2.2, KI 0.3), dead zone 5, R = 0", figure: rmse_y}]]
       note: "scaled, the command stays within +-5.7 and inside the dead zone 78 % of the time, so the actuator mostly passes nothing; the seed does not say whether the controller's inputs are scaled"

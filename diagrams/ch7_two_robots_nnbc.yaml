@@ -397,6 +397,7 @@ reproduce:
       case: "10 kg, NNBC 20 hidden, internal D (default)"
       holds_if: [["f_int_x[1] reduction (%)", ">=", 89.8]]
     - claim: "with the direction matrix D as printed in Sec. 7.7 the NNBC reduces the X internal force by 94.6 % (5 kg) and 89.8 % (10 kg)"
+      expected: fails
       source: "Sec. 7.7, Tables 7.1-7.2"
       holds_if:
         - [{case: "5 kg, NNBC 15 hidden, D as printed", figure: "f_int_x[1] reduction (%)"}, ">=", 94.6]

@@ -22,6 +22,8 @@ A diagram may carry a ``reproduce`` section::
             - [rmse_q1, "<", {case: "inexact H, no KBC", figure: rmse_q1}]
           diverges: ["-D(G)"]                  # and/or: these cases' runs diverge
           runs_through: ["D(G)"]               # and/or: these cases' runs do not diverge
+          expected: fails                      # optional: recorded as not holding here (needs a note)
+          note: "why it does not hold"
       plots:                                   # drawn into the Markdown report
         - title: "joint 1 with and without the KBC"
           seed_figure: "Fig. 3.8"
@@ -32,7 +34,9 @@ A diagram may carry a ``reproduce`` section::
 ``seed`` is the figure printed in the seed (a reference to compare with, never used in a
 computation); leave it out where the seed gives only a plot. A figure is named in a claim by its
 ``label`` or by its key (``metric[index][element]``), as the table prints it. A claim that
-cannot be evaluated (a figure not computed, a case not run) says so instead of holding.
+cannot be evaluated (a figure not computed, a case not run, a diverged run's figure) says so
+instead of holding. ``coordsim reproduce --check`` fails when a verdict differs from the one
+the diagram records, so the reproduction can guard against regressions.
 :func:`reproduce` runs every case and returns a :class:`Reproduction`; :func:`format_table` and
 :func:`write_markdown` present it.
 """
@@ -110,6 +114,7 @@ class ClaimSpec:
     diverges: list
     runs_through: list
     case: str | None = None  # where plain figure names are looked up
+    expected: bool = True    # False: recorded as not holding in our runs (the note says why)
 
     def cases(self) -> set[str]:
         refs = [x for c in self.comparisons for x in (c[0], c[2]) if isinstance(x, FigureRef)]
@@ -134,10 +139,19 @@ class ClaimResult:
     holds: bool | None  # None: could not be evaluated
     evidence: str
     note: str = ""
+    expected: bool = True
 
     @property
     def verdict(self) -> str:
-        return {True: "yes", False: "NO", None: "not evaluated"}[self.holds]
+        text = {True: "yes", False: "NO", None: "not evaluated"}[self.holds]
+        if self.holds is not None and self.holds != self.expected:
+            text += " (unexpected)" if self.holds is False else " (recorded as NO)"
+        return text
+
+    @property
+    def as_recorded(self) -> bool:
+        """The verdict is the one the diagram records (holds, or a recorded failure)."""
+        return self.holds is not None and self.holds == self.expected
 
 
 @dataclass
@@ -278,10 +292,16 @@ def _claim(spec, cloc, names: dict) -> ClaimSpec:
     if not isinstance(spec, dict) or "claim" not in spec:
         raise DiagramError(Problem(cloc, "a claim needs 'claim' (the seed's statement) and 'holds_if', "
                                          "'diverges' or 'runs_through'"))
-    unknown = set(spec) - {"claim", "source", "note", "case", "holds_if", "diverges", "runs_through"}
+    unknown = set(spec) - {"claim", "source", "note", "case", "holds_if", "diverges", "runs_through", "expected"}
     if unknown:
         raise DiagramError(Problem(cloc, f"claim '{spec['claim']}': unknown key '{sorted(unknown)[0]}' (allowed: "
-                                         f"claim, source, note, case, holds_if, diverges, runs_through)"))
+                                         f"claim, source, note, case, holds_if, diverges, runs_through, expected)"))
+    if spec.get("expected", "holds") not in ("holds", "fails"):
+        raise DiagramError(Problem(cloc, f"claim '{spec['claim']}': 'expected' is 'holds' (default) or 'fails', "
+                                         f"got {spec['expected']!r}"))
+    if spec.get("expected") == "fails" and not spec.get("note"):
+        raise DiagramError(Problem(cloc, f"claim '{spec['claim']}': a claim recorded as failing needs a 'note' "
+                                         f"with the reason"))
     what = f"claim '{spec['claim']}'"
     default = spec.get("case")
     if default is not None and str(default) not in names:
@@ -328,7 +348,8 @@ def _claim(spec, cloc, names: dict) -> ClaimSpec:
     if not comparisons and not runs["diverges"] and not runs["runs_through"]:
         raise DiagramError(Problem(cloc, f"{what}: nothing to test; give 'holds_if', 'diverges' or 'runs_through'"))
     return ClaimSpec(str(spec["claim"]), str(spec.get("source", "")), str(spec.get("note", "")), comparisons,
-                     runs["diverges"], runs["runs_through"], None if default is None else str(default))
+                     runs["diverges"], runs["runs_through"], None if default is None else str(default),
+                     spec.get("expected", "holds") == "holds")
 
 
 def _plot(spec, ploc, names: dict) -> PlotSpec:
@@ -503,7 +524,7 @@ def _evaluate(experiment: str, claim: ClaimSpec, rows: dict, status_of: dict) ->
         failing = [p for p in parts if "(fails)" in p or "not computed" in p]
         shown = (failing or parts)[:3]
         parts = shown + [f"... {len(verdicts)} tests, {verdicts.count(True)} hold"]
-    return ClaimResult(experiment, claim.claim, claim.source, holds, "; ".join(parts), claim.note)
+    return ClaimResult(experiment, claim.claim, claim.source, holds, "; ".join(parts), claim.note, claim.expected)
 
 
 def _keep_signals(res, names: set[str]) -> dict:
@@ -573,6 +594,14 @@ def _claims_summary(rep: Reproduction) -> str:
     if na:
         text += f", {na} could not be evaluated"
     text += "."
+    off = [c for c in rep.claims if not c.as_recorded]
+    recorded = sum(not c.expected for c in rep.claims)
+    if recorded:
+        text += (f" {recorded} {'is' if recorded == 1 else 'are'} recorded in the diagrams as not holding, "
+                 f"with the reason.")
+    text += (" Every verdict is as recorded." if not off else
+             f" {len(off)} verdict(s) differ from what the diagrams record: "
+             + "; ".join(f"'{c.claim}' {c.verdict}" for c in off) + ".")
     for c in no:
         text += f"\n  does not hold: {c.claim} ({c.experiment})" + (f" -- {c.note}" if c.note else "")
     return text

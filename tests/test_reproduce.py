@@ -43,6 +43,7 @@ reproduce:
     - claim: "the half ramp peaks above 60 %"
       case: half
       holds_if: [[peak reduction, ">", 60]]
+      expected: fails
       note: "it cannot"
     - claim: "the broken case is quick"
       holds_if: [[{case: broken, figure: "m[0]"}, "<", 1]]
@@ -80,6 +81,9 @@ def test_claims_are_tested_on_the_figures(write_text, tmp_path):
     assert got["the broken case is quick"].holds is None  # a failed run proves nothing
     table = format_table(rep)
     assert "The seed's claims: 2 of 5 hold in our runs, 1 does not, 2 could not be evaluated." in table
+    assert "1 is recorded in the diagrams as not holding" in table
+    assert "2 verdict(s) differ from what the diagrams record" in table  # the two not evaluated
+    assert got["the half ramp peaks above 60 %"].as_recorded and not got["the broken case is quick"].as_recorded
     assert "does not hold: the half ramp peaks above 60 % (ramps) -- it cannot" in table
     out = tmp_path / "r.md"
     write_markdown(rep, out)
@@ -121,6 +125,8 @@ def test_only_keeps_the_claims_and_plots_whose_cases_ran(write_text):
     ("case: half\n      holds_if:\n        - [peak reduction", "holds_if:\n        - [peak reduction",
      "figure 'peak reduction' names no case"),
     ("diverges: [steep]", "diverges: [stee]", "'diverges' names no case 'stee'"),
+    ("expected: fails\n      note: \"it cannot\"", "expected: fails", "recorded as failing needs a 'note'"),
+    ("expected: fails\n", "expected: no\n", "'expected' is 'holds' (default) or 'fails'"),
     ("cases: [base, half], panels: [r.y, [r.y]]", "cases: [base, hal], panels: [r.y]", "no case 'hal'"),
     ("panels: [r.z]", "panels: [rz]", "a panel is a signal 'block.port'"),
     ("window: [0, 0.5]", "window: [0.5, 0]", "'window' is [start, stop]"),

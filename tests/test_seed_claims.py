@@ -1,10 +1,10 @@
-"""The seed's qualitative claims of Ch. 3, 4 and 7.5 that issue 3 sets as the bar, as the
-reproduction report tests them on our runs (engine/reproduce.py, the diagrams' ``claims:``).
+"""The seed's qualitative claims as the reproduction report tests them on our runs
+(engine/reproduce.py, the diagrams' ``claims:``): a regression guard over every bundled
+experiment.
 
-Every claim of these diagrams must be evaluated (no figure missing); the ones named here must
-hold. Claims that the diagrams record as failing (the literal readings of the seed, the
-trivial-predictor comparison, the scaled-input controller) are reported by
-``coordsim reproduce`` and are not asserted either way here.
+Every claim must get the verdict its diagram records: it holds, or it is recorded as
+failing (``expected: fails``, with the reason: the seed's literal readings, set-ups the seed
+leaves open). The claims that issue 3 sets as the bar are named here and must hold.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from coordsim.engine.reproduce import reproduce
+from coordsim.engine.reproduce import reproduce, seed_diagrams
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 
@@ -29,13 +29,22 @@ BAR = {
 }
 
 
+ALL = [p.name for p in seed_diagrams(DIAGRAMS.parent)]
+
+
+def test_the_bar_names_bundled_diagrams():
+    assert set(BAR) <= set(ALL) and len(ALL) == 12
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(BAR))
-def test_the_seeds_claims_hold(name):
+@pytest.mark.parametrize("name", ALL)
+def test_every_claim_gets_its_recorded_verdict(name):
     rep = reproduce([DIAGRAMS / name])
     assert not rep.failed, [r.status for r in rep.failed]
-    assert rep.claims and all(c.holds is not None for c in rep.claims), [c.evidence for c in rep.claims]
-    for prefix in BAR[name]:
+    assert rep.claims
+    off = [(c.claim, c.verdict, c.evidence) for c in rep.claims if not c.as_recorded]
+    assert not off, off
+    for prefix in BAR.get(name, []):
         match = [c for c in rep.claims if c.claim.startswith(prefix)]
         assert len(match) == 1, prefix
         assert match[0].holds is True, (match[0].claim, match[0].evidence)
