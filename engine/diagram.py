@@ -291,6 +291,14 @@ def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, sour
     if diagram is not None:
         overridden = {k.split(".", 1)[1] for k in (overrides or {}) if k.startswith("parameters.")}
         diagram = _resolve_parameters(diagram, problems, overridden, source)
+    if problems and diagram is not None:
+        # report the blocks' own parameter problems too, not only after these are fixed
+        from .build import instantiate
+
+        named = {p.block for p in problems}
+        for spec in diagram.blocks:
+            if spec.name not in named:
+                instantiate(spec, problems)
     if problems:
         raise DiagramError(problems)
     assert diagram is not None

@@ -161,3 +161,13 @@ def test_yaml_merge_keys_and_overrides(tmp_path):
     path.write_text(text.replace("ctrl2: {<<: *pi, kp: 3.0}", "ctrl2: {<<: *pi, kp: 3.0, kp: 4.0}"))
     with pytest.raises(DiagramError, match="duplicate key 'kp'"):
         load_diagram(path)
+
+
+def test_block_problems_are_reported_with_the_diagram_problems(tmp_path):
+    """A bad parameter value is not hidden behind a wiring or sub-diagram problem of the same file."""
+    path = tmp_path / "d.yaml"
+    path.write_text(GOOD.replace("kp: 2.0", "kp: fast").replace("ref.y -> ctrl.r", "ref.y[x] -> ctrl.r"))
+    with pytest.raises(DiagramError) as info:
+        build_system(load_diagram(path))
+    text = str(info.value)
+    assert "2 problems" in text and "parameter 'kp' expects" in text and "'ref.y[x]' is not of the form" in text
