@@ -16,7 +16,8 @@ description: >
   starting at rest on it, RK4 with 1 ms substeps, and the single-arm cost
   J = (1/N) sum_k e(k)^T e(k), e = q - q_d [rad^2], over samples 1000-1999 (the window of the
   seed's J, Eq. 8.24, which there sums internal-force and external-force errors of two arms);
-  e2_max_late is the largest e^T e of the last 5 s (a run that diverges has neither).
+  e2_max_late is the largest e^T e of the last 5 s, e2_max_early of the first 5 s (a run that
+  diverges has no e2_max_late).
   For the report's cross-check the arm regulates at q = (0, 0) from a 1e-4 rad offset with
   gravity off (in the arm and in the servo's model): the delayed outputs start at zero torque,
   which is then the equilibrium, and with C(q, 0) = 0 the linearised loop is exactly the
@@ -57,6 +58,7 @@ log: [trajectory.y, arm.q, servo.tau, cdelay.y, cdelay.lost, error.y, cost.y]
 metrics:
   - {name: J, kind: mean, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
   - {name: e2_max_late, kind: max_abs, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[1500, 2001]]}
+  - {name: e2_max_early, kind: max_abs, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[0, 500]]}
 analysis:
   loops:
     - {name: "group 1", block: servo, set: {servo.kp: 157.90, servo.kd: 18.85}, alpha: 0.1,
@@ -92,6 +94,7 @@ reproduce:
       set: {servo.kp: 157.90, servo.kd: 18.85, hold.n: 5}
       figures:
         - {metric: J, note: "seed: stable with 5 Ts (Sec. 8.4)"}
+        - {metric: e2_max_early}
         - {metric: e2_max_late}
     - label: "group 1, xi = 6 Ts"
       set: {servo.kp: 157.90, servo.kd: 18.85, hold.n: 6}
@@ -102,6 +105,7 @@ reproduce:
       set: {servo.kp: 986.96, servo.kd: 47.12, hold.n: 1}
       figures:
         - {metric: J}
+        - {metric: e2_max_early}
         - {metric: e2_max_late}
     - label: "group 2, xi = 2 Ts"
       set: {servo.kp: 986.96, servo.kd: 47.12, hold.n: 2}
@@ -112,6 +116,7 @@ reproduce:
       set: {servo.kp: 3947.84, servo.kd: 94.25, cdelay.delay: 0.006}
       figures:
         - {metric: J}
+        - {metric: e2_max_early}
         - {metric: e2_max_late}
     - label: "group 3, xi = 7 ms"
       set: {servo.kp: 3947.84, servo.kd: 94.25, cdelay.delay: 0.007}
@@ -119,17 +124,20 @@ reproduce:
         - {metric: J, note: "seed: unstable at 7 ms (Sec. 8.4)"}
         - {metric: e2_max_late}
   claims:
-    - claim: "group 1 (Kp 157.90, KD 18.85) can tolerate a delay of 5 Ts and becomes unstable if 6 Ts of extra delay are introduced (here: the run stays bounded, resp. diverges; the exact margins are in coordsim report)"
+    - claim: "group 1 (Kp 157.90, KD 18.85) can tolerate a delay of 5 Ts and becomes unstable if 6 Ts of extra delay are introduced (here: the tolerated run's error decays, max e'e of the last 5 s below that of the first 5 s, and the other run diverges; the exact margins are in coordsim report)"
       source: "Sec. 8.4, Table 8.1, Fig. 8.2"
       runs_through: ["group 1, xi = 5 Ts"]
+      holds_if: [[{case: "group 1, xi = 5 Ts", figure: e2_max_late}, "<", {case: "group 1, xi = 5 Ts", figure: e2_max_early}]]
       diverges: ["group 1, xi = 6 Ts"]
-    - claim: "group 2 (Kp 986.96, KD 47.12) becomes unstable if two sampling-interval delays are introduced (one is tolerated; here: bounded run vs diverging run)"
+    - claim: "group 2 (Kp 986.96, KD 47.12) becomes unstable if two sampling-interval delays are introduced (one is tolerated; here: a decaying against a diverging run)"
       source: "Sec. 8.4, Table 8.1, Fig. 8.3"
       runs_through: ["group 2, xi = 1 Ts"]
+      holds_if: [[{case: "group 2, xi = 1 Ts", figure: e2_max_late}, "<", {case: "group 2, xi = 1 Ts", figure: e2_max_early}]]
       diverges: ["group 2, xi = 2 Ts"]
-    - claim: "group 3 (Kp 3947.84, KD 94.25) becomes unstable at xi = 7 ms (6 ms is tolerated; here: bounded run vs diverging run)"
+    - claim: "group 3 (Kp 3947.84, KD 94.25) becomes unstable at xi = 7 ms (6 ms is tolerated; here: a decaying against a diverging run)"
       source: "Sec. 8.4, Table 8.1, Fig. 8.4"
       runs_through: ["group 3, xi = 6 ms"]
+      holds_if: [[{case: "group 3, xi = 6 ms", figure: e2_max_late}, "<", {case: "group 3, xi = 6 ms", figure: e2_max_early}]]
       diverges: ["group 3, xi = 7 ms"]
   plots:
     - title: "group 1: joint errors without delay, with 5 Ts and with 6 Ts"
