@@ -11,49 +11,11 @@ import numpy as np
 
 from ..engine.block import Block, Param, Port, register
 from ..engine.errors import ParameterError
-from .robots import (ArmParams, ArmParamsError, coriolis, end_effector_velocity, forward_kinematics,
+from .robots import (ArmParams, arm_from_parameter, coriolis, end_effector_velocity, forward_kinematics,
                      gravity, inertia, inverse_kinematics, jacobian, jacobian_dot)
 
 _ARM_KEYS = ("L1", "L2", "Lc1", "Lc2", "m1", "m2", "I1", "I2")
 _Arm = ArmParams  # Table 3.1 defaults
-
-
-def _arm_from_param(value, name: str, g: float = ArmParams.g) -> ArmParams:
-    """Table 3.1 overridden by the keys given in ``value`` (a mapping or None), with gravity ``g``."""
-    if value is None:
-        return ArmParams(g=g)
-    if not isinstance(value, dict):
-        raise ParameterError(
-            f"parameter '{name}' expects a mapping with some of the keys {', '.join(_ARM_KEYS)}", name)
-    unknown = sorted(set(value) - set(_ARM_KEYS))
-    if unknown:
-        raise ParameterError(
-            f"parameter '{name}': unknown key '{unknown[0]}' (expected {', '.join(_ARM_KEYS)})", name)
-    defaults = ArmParams()
-    vals = {key: getattr(defaults, key) for key in _ARM_KEYS}
-    for key, v in value.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ParameterError(f"parameter '{name}': '{key}' must be a finite number, got {v!r}", name)
-        vals[key] = float(v)
-    for key in ("L1", "L2"):
-        if vals[key] <= 0:
-            raise ParameterError(f"parameter '{name}': link length '{key}' must be > 0, got {vals[key]}", name)
-    for key in ("Lc1", "Lc2", "m1", "m2", "I1", "I2"):
-        if vals[key] < 0:
-            raise ParameterError(f"parameter '{name}': '{key}' must be >= 0, got {vals[key]}", name)
-    # H(q) = [[a + 2b c2, d + b c2], [d + b c2, d]] is positive definite for every q2 iff
-    # d > 0 and det H = d (a - d) - b^2 c2^2 > 0 at c2^2 = 1.
-    b = vals["m2"] * vals["L1"] * vals["Lc2"]
-    d = vals["m2"] * vals["Lc2"]**2 + vals["I2"]
-    a_minus_d = vals["m1"] * vals["Lc1"]**2 + vals["m2"] * vals["L1"]**2 + vals["I1"]
-    message = (f"parameter '{name}': the inertia matrix H(q) is not positive definite for every q2 "
-               "(give the links inertias I1, I2 > 0 or masses away from the joints)")
-    if d <= 0 or d * a_minus_d - b**2 <= 0:
-        raise ParameterError(message, name)
-    try:
-        return ArmParams(**vals, g=g)
-    except ArmParamsError:  # its own (numerical) H check, at the margin of the one above
-        raise ParameterError(message, name) from None
 
 
 # (q, arm)-ordered views of the robots helpers, used by this block's tests.
@@ -150,8 +112,8 @@ class TwoArmObject(Block):
         for key in ("base_distance", "g"):
             if not math.isfinite(p[key]):
                 raise ParameterError(f"parameter '{key}' must be finite, got {p[key]}", key)
-        self.arm1 = _arm_from_param(p["arm1"], "arm1", p["g"])
-        self.arm2 = _arm_from_param(p["arm2"], "arm2", p["g"])
+        self.arm1 = arm_from_parameter(p["arm1"], "arm1", p["g"])
+        self.arm2 = arm_from_parameter(p["arm2"], "arm2", p["g"])
         self.base2 = np.array([p["base_distance"], 0.0])
         self.n_cstate = 8
         self._x0 = self._initial_configuration()

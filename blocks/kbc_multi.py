@@ -34,26 +34,9 @@ from ..engine.errors import ParameterError
 from .closed_chain import TwoArmObject
 from .kbc import INACTIVE, search_iteration_bound, tree_search
 from .predictors import NNPredictor
-from .robots import ArmParams, ArmParamsError, inertia, jacobian
+from .robots import ArmParams, arm_from_parameter, inertia, jacobian
 
 ELEMENTS = ("arm 1 X", "arm 1 Y", "arm 2 X", "arm 2 Y")
-_ARM_KEYS = ("L1", "L2", "Lc1", "Lc2", "m1", "m2", "I1", "I2")
-
-
-def _servo_arm(value, name: str, g: float) -> ArmParams:
-    if value is None:
-        return ArmParams(g=g)
-    if not isinstance(value, dict):
-        raise ParameterError(f"parameter '{name}' expects a mapping with some of the keys {', '.join(_ARM_KEYS)}",
-                             name)
-    unknown = sorted(set(value) - set(_ARM_KEYS))
-    if unknown:
-        raise ParameterError(f"parameter '{name}': unknown key '{unknown[0]}' (expected {', '.join(_ARM_KEYS)})",
-                             name)
-    try:
-        return ArmParams.from_mapping({**value, "g": g})
-    except (ArmParamsError, TypeError, ValueError) as exc:
-        raise ParameterError(f"parameter '{name}': {exc}", name) from None
 
 
 def _per_element(name: str, value, n: int = 4) -> np.ndarray:
@@ -246,8 +229,8 @@ class MultiSystemKBC(Block):
                 f"{'; the perfect predictor gives the force of this sample only' if self.mode == 'perfect' else ''}),"
                 f" got {p['use_horizon']}", "use_horizon")
         self.stop_exc = p["start_time"] if p["excitation_stop"] is None else p["excitation_stop"]
-        self.servo1 = _servo_arm(p["servo_arm1"], "servo_arm1", p["g"])
-        self.servo2 = _servo_arm(p["servo_arm2"], "servo_arm2", p["g"])
+        self.servo1 = arm_from_parameter(p["servo_arm1"], "servo_arm1", p["g"])
+        self.servo2 = arm_from_parameter(p["servo_arm2"], "servo_arm2", p["g"])
         pts = np.asarray(p["sign_points"], dtype=float)
         if pts.shape[0] < 1:
             raise ParameterError("parameter 'sign_points' needs at least one row [x, y]", "sign_points")

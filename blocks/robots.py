@@ -100,6 +100,32 @@ def _arm_param_specs(prefix_doc: str = "") -> tuple[Param, ...]:
     )
 
 
+ARM_KEYS = ("L1", "L2", "Lc1", "Lc2", "m1", "m2", "I1", "I2")
+
+
+def arm_from_parameter(value: Any, name: str, g: float = ArmParams.g) -> ArmParams:
+    """An arm given as one block parameter (``arm1: {m2: 15.0}``): Table 3.1 overridden by the
+    keys of ``value`` (a mapping, or None for Table 3.1), with gravity ``g``. Raises
+    :class:`ParameterError` naming ``name`` for anything but finite numbers under known keys,
+    or an arm that is not physical (lengths, masses, an inertia matrix singular at some q2)."""
+    if value is None:
+        return ArmParams(g=g)
+    if not isinstance(value, Mapping):
+        raise ParameterError(f"parameter '{name}' expects a mapping with some of the keys {', '.join(ARM_KEYS)}",
+                             name)
+    unknown = sorted(set(value) - set(ARM_KEYS))
+    if unknown:
+        raise ParameterError(f"parameter '{name}': unknown key '{unknown[0]}' (expected {', '.join(ARM_KEYS)})",
+                             name)
+    for key, v in value.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise ParameterError(f"parameter '{name}': '{key}' must be a finite number, got {v!r}", name)
+    try:
+        return ArmParams.from_mapping({**value, "g": g})
+    except ArmParamsError as exc:
+        raise ParameterError(f"parameter '{name}': {exc}", name) from None
+
+
 def _arm_from_block_params(p: Mapping[str, Any]) -> ArmParams:
     try:
         return ArmParams.from_mapping(p)

@@ -20,31 +20,7 @@ import numpy as np
 
 from ..engine.block import Block, Param, Port, register
 from ..engine.errors import ParameterError
-from .robots import ArmParams, ArmParamsError, inverse_kinematics, jacobian, jacobian_dot
-
-_ARM_KEYS = ("L1", "L2", "Lc1", "Lc2", "m1", "m2", "I1", "I2")
-
-
-def arm_from_mapping(value: Any, name: str) -> ArmParams:
-    """Table 3.1 overridden by the keys of ``value`` (a mapping or None), as ``two_arm_object``'s
-    ``arm1``/``arm2`` parameters; raises :class:`ParameterError` naming ``name``."""
-    if value is None:
-        return ArmParams()
-    if not isinstance(value, Mapping):
-        raise ParameterError(
-            f"parameter '{name}' expects a mapping with some of the keys {', '.join(_ARM_KEYS)}", name)
-    unknown = sorted(set(value) - set(_ARM_KEYS))
-    if unknown:
-        raise ParameterError(
-            f"parameter '{name}': unknown key '{unknown[0]}' (expected {', '.join(_ARM_KEYS)})", name)
-    for key, v in value.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ParameterError(f"parameter '{name}': '{key}' must be a finite number, got {v!r}", name)
-    try:
-        return ArmParams.from_mapping(value)
-    except ArmParamsError as exc:
-        raise ParameterError(f"parameter '{name}': {exc}", name) from None
-
+from .robots import ArmParams, arm_from_parameter, inverse_kinematics, jacobian, jacobian_dot
 
 def joint_trajectory(a: ArmParams, rel, vel, acc, elbow: int, ik: str = "atan2", jdot: str = "corrected"):
     """(q_d, q_d', q_d'') of one arm from its end-effector's desired (position in the arm's base
@@ -101,8 +77,8 @@ class ObjectTrajectoryIK(Block):
         if not math.isfinite(self.p["base_distance"]):
             raise ParameterError(f"parameter 'base_distance' must be finite, got {self.p['base_distance']}",
                                  "base_distance")
-        self.arm1 = arm_from_mapping(self.p["arm1"], "arm1")
-        self.arm2 = arm_from_mapping(self.p["arm2"], "arm2")
+        self.arm1 = arm_from_parameter(self.p["arm1"], "arm1")
+        self.arm2 = arm_from_parameter(self.p["arm2"], "arm2")
         self.base2 = np.array([self.p["base_distance"], 0.0])
 
     def input_ports(self):
