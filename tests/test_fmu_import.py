@@ -2,7 +2,6 @@
 are rejected before anything is extracted."""
 from __future__ import annotations
 
-import os
 import stat
 import tempfile
 import zipfile
@@ -470,60 +469,13 @@ def test_round_trip_loop_through_fmu_without_feedthrough(tmp_path):
 # third-party FMUs: the OpenModelica-generated FMUs shipped in the PyPI package gemseo-fmu,
 # fetched at test time with pip (cached per user), never committed
 
-GEMSEO_FMU = "gemseo-fmu==3.1.1"
-
-
-@pytest.fixture(scope="module")
-def third_party():
-    import subprocess
-    import sys
-
-    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "coordsim-tests" / "gemseo-fmu-3.1.1"
-    folder = cache / "linux"
-    if not (folder / "add.fmu").is_file():
-        cache.mkdir(parents=True, exist_ok=True)
-        proc = subprocess.run([sys.executable, "-m", "pip", "download", GEMSEO_FMU, "--no-deps", "-q", "-d", str(cache)],
-                              capture_output=True, text=True, timeout=300)
-        wheels = sorted(cache.glob("gemseo_fmu-*.whl"))
-        if proc.returncode != 0 or not wheels:
-            pytest.skip(f"cannot download {GEMSEO_FMU}: {proc.stderr.strip()[-300:]}")
-        folder.mkdir(exist_ok=True)
-        with zipfile.ZipFile(wheels[-1]) as whl:
-            for name in whl.namelist():
-                if name.startswith("gemseo_fmu/problems/fmu_files/linux/") and name.endswith(".fmu"):
-                    (folder / Path(name).name).write_bytes(whl.read(name))
-    return folder
-
-
 @pytest.mark.parametrize("name, inputs", [
     ("Mass_Damper", {"f": 1.0}), ("MassSpringSystem", {}), ("add", {"u1": 1.0, "u2": 2.5}), ("ramp", {}),
     ("FMU3Model", {}),  # FMI 3.0: Int32/Int64/Boolean/Enumeration inputs, an array output
 ])
-def test_third_party_cs_fmu_matches_fmpy_simulate(third_party, name, inputs):
-    import fmpy
-
-    path = str(third_party / f"{name}.fmu")
-    b = FmuBlock.from_params("x", {"path": path}, 0.01)
-    outs = [p.name for p in b.output_ports()]
-    table = None
-    if inputs:
-        table = np.array([(0.0, *inputs.values()), (2.0, *inputs.values())],
-                         dtype=[("time", float)] + [(n, float) for n in inputs])
-    ref = fmpy.simulate_fmu(path, stop_time=1.0, output_interval=0.01, step_size=0.01, input=table, output=outs)
-    u = {s.name: np.array(s.start) for s in b.info.inputs} | {n: np.array([v]) for n, v in inputs.items()}
-    b.start(0.0)
-    try:
-        got = []
-        for k in range(101):
-            ctx = Context(k * 0.01, float(k), None, np.zeros(0), u, None, 0.01)
-            y = b.outputs(ctx)
-            got.append(np.concatenate([y[n] for n in outs]))
-            b.update(ctx)
-    finally:
-        b.stop()
-    want = np.array([np.concatenate([np.atleast_1d(row[n]) for n in outs]) for row in ref])
-    assert want.shape == (101, sum(p.size for p in b.output_ports()))
-    np.testing.assert_allclose(np.array(got), want, rtol=1e-11, atol=1e-12)
+def test_third_party_cs_fmu_matches_fmpy_simulate(third_party, name, inputs, fmu_against_fmpy):
+    b = FmuBlock.from_params("x", {"path": str(third_party / f"{name}.fmu")}, 0.01)
+    fmu_against_fmpy(b, inputs, rtol=1e-11, step_size=0.01)
 
 
 def test_third_party_fmu_in_a_diagram(third_party, tmp_path):

@@ -759,58 +759,10 @@ def test_interface_choice(balls):
 # third-party model-exchange FMUs (OpenModelica, from gemseo-fmu), against fmpy's simulate_fmu
 
 
-GEMSEO_FMU = "gemseo-fmu==3.1.1"
-
-
-@pytest.fixture(scope="module")
-def third_party():
-    """The Linux FMUs of the PyPI package gemseo-fmu, fetched with pip at test time (cached per
-    user; the same cache as test_fmu_import.py), never committed."""
-    import os
-    import sys
-
-    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "coordsim-tests" / "gemseo-fmu-3.1.1"
-    folder = cache / "linux"
-    if not (folder / "ramp.fmu").is_file():
-        cache.mkdir(parents=True, exist_ok=True)
-        proc = subprocess.run([sys.executable, "-m", "pip", "download", GEMSEO_FMU, "--no-deps", "-q",
-                               "-d", str(cache)], capture_output=True, text=True, timeout=300)
-        wheels = sorted(cache.glob("gemseo_fmu-*.whl"))
-        if proc.returncode != 0 or not wheels:
-            pytest.skip(f"cannot download {GEMSEO_FMU}: {proc.stderr.strip()[-300:]}")
-        folder.mkdir(exist_ok=True)
-        with zipfile.ZipFile(wheels[-1]) as whl:
-            for name in whl.namelist():
-                if name.startswith("gemseo_fmu/problems/fmu_files/linux/") and name.endswith(".fmu"):
-                    (folder / Path(name).name).write_bytes(whl.read(name))
-    return folder
-
-
 @pytest.mark.parametrize("name, inputs", [("Mass_Damper", {"f": 1.0}), ("MassSpringSystem", {}), ("ramp", {})])
-def test_third_party_me_fmu_matches_fmpy_simulate(third_party, name, inputs):
-    import fmpy
-
+def test_third_party_me_fmu_matches_fmpy_simulate(third_party, name, inputs, fmu_against_fmpy):
     path = str(third_party / f"{name}.fmu")
     b = FmuBlock.from_params("x", {"path": path, "interface": "model-exchange", "rel_tol": 1e-8, "max_step": 0.02},
                              0.01)
     assert b.info.interface == "model-exchange"
-    outs = [p.name for p in b.output_ports()]
-    table = None
-    if inputs:
-        table = np.array([(0.0, *inputs.values()), (2.0, *inputs.values())],
-                         dtype=[("time", float)] + [(n, float) for n in inputs])
-    ref = fmpy.simulate_fmu(path, fmi_type="ModelExchange", stop_time=1.0, output_interval=0.01, input=table,
-                            output=outs, relative_tolerance=1e-8)
-    u = {s.name: np.array(s.start) for s in b.info.inputs} | {n: np.array([v]) for n, v in inputs.items()}
-    b.start(0.0)
-    try:
-        got = []
-        for k in range(101):
-            ctx = Context(k * 0.01, float(k), None, np.zeros(0), u, None, 0.01)
-            y = b.outputs(ctx)
-            got.append(np.concatenate([y[n] for n in outs]))
-            b.update(ctx)
-    finally:
-        b.stop()
-    want = np.array([np.concatenate([np.atleast_1d(row[n]) for n in outs]) for row in ref])
-    np.testing.assert_allclose(np.array(got), want, rtol=1e-9, atol=1e-12)
+    fmu_against_fmpy(b, inputs, rtol=1e-9, fmi_type="ModelExchange", relative_tolerance=1e-8)
