@@ -25,6 +25,7 @@ from .compiler import TickBuilder, _Algebra, draw_noise, initial_state, make_lay
 from .diagram import Diagram
 from .errors import DiagramError, Problem, SimulationError
 from .metrics import compute_metrics
+from .timebase import tick_count
 from .native import build_native, compiler
 from .results import Results
 
@@ -190,7 +191,7 @@ class BatchSystem:
         self.compile_time = time.perf_counter() - t0
         self.nominal = np.concatenate([np.asarray(numeric.blocks[t.block].p[t.param], dtype=float).ravel()
                                        for t in self.tunables]) if self.tunables else np.zeros(0)
-        self.n_ticks = int(np.floor(sim.duration / self.layout.h + 1e-9)) + 1
+        self.n_ticks = tick_count(sim.duration, self.layout.h)
 
     def param_vector(self, values: dict) -> np.ndarray:
         """P for a mapping ``{"block.param": value}`` (missing ones at their nominal values)."""

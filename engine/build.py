@@ -9,7 +9,6 @@ whose edges are the connections and each block's direct-feedthrough pairs.
 from __future__ import annotations
 
 import difflib
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +21,7 @@ from .. import blocks as _blocks  # noqa: F401  (registers the built-in block ty
 from .block import REGISTRY, Block, Context
 from .diagram import Diagram, SignalRef
 from .errors import DiagramError, ParameterError, Problem, SourceLocation
-from .timebase import common_tick
+from .timebase import common_tick, tick_count
 
 
 @dataclass
@@ -88,7 +87,7 @@ MAX_PORT_SIZE = 10_000
 MAX_STATE_SIZE = 1_000_000
 
 
-def _resolve_path(value: str, spec) -> str:
+def resolve_path(value: str, spec) -> str:
     """A relative path in a diagram is relative to the file that wrote it (not the cwd)."""
     path = Path(value).expanduser()
     if path.is_absolute():
@@ -122,7 +121,7 @@ def instantiate(spec, problems: list) -> Block | None:
             try:
                 params[p.name] = p.coerce(spec.params[p.name])
                 if p.kind == "path" and params[p.name] is not None:
-                    params[p.name] = _resolve_path(params[p.name], spec)
+                    params[p.name] = resolve_path(params[p.name], spec)
             except ParameterError as exc:
                 problems.append(Problem(spec.param_locs.get(p.name, spec.loc), str(exc), spec.name))
                 ok = False
@@ -341,7 +340,7 @@ def _physical_memory() -> int | None:
 def _check_log_memory(diagram: Diagram, blocks: dict, log: list) -> None:
     """The logged samples of the whole run (float64) must fit in half the machine's memory."""
     h = common_tick(blocks, diagram.sim)
-    ticks = math.floor(diagram.sim.duration / h + 1e-9) + 1
+    ticks = tick_count(diagram.sim.duration, h)
     width = sum(1 if r.index is not None else blocks[r.block].port(r.port, inputs=False).size for r in log)
     need, have = 8.0 * ticks * max(width, 1), _physical_memory()
     if have and need > 0.5 * have:

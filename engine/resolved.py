@@ -11,7 +11,7 @@ def diagram_dict(d) -> dict:
     their ``sub/`` prefixes (allowed by the ``coordsim: {flattened: true}`` marker) and file
     parameters are written as absolute paths."""
     from .block import REGISTRY
-    from .build import _resolve_path
+    from .build import resolve_path
 
     out = {"coordsim": {"flattened": True}, "name": d.name}
     if d.parameters:
@@ -32,7 +32,7 @@ def diagram_dict(d) -> dict:
         cls = REGISTRY.get(b.type)
         for p in getattr(cls, "PARAMS", ()):
             if p.kind == "path" and isinstance(params.get(p.name), str):
-                params[p.name] = _resolve_path(params[p.name], b)
+                params[p.name] = resolve_path(params[p.name], b)
         body.update(_plain(params))
         blocks[b.name] = body
     out["blocks"] = blocks

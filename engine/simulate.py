@@ -8,7 +8,6 @@ up to that tick travel with the error.
 """
 from __future__ import annotations
 
-import math
 import re
 import sys
 import time
@@ -34,6 +33,7 @@ from .errors import DivergenceError, SimulationError
 from .native import NativeTick, build_native, compiler
 from .results import Results
 from .stdio import quiet_stderr
+from .timebase import tick_count
 
 
 @dataclass
@@ -53,7 +53,7 @@ class CompiledSystem:
     @property
     def n_ticks(self) -> int:
         sim = self.system.diagram.sim
-        return int(math.floor(sim.duration / self.layout.h + 1e-9)) + 1
+        return tick_count(sim.duration, self.layout.h)
 
     def chunk_size(self) -> int:
         sim = self.system.diagram.sim
@@ -272,7 +272,7 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
     t0 = time.perf_counter()
     lay = make_layout(system)
     notes = []
-    end = (int(math.floor(sim.duration / lay.h + 1e-9))) * lay.h
+    end = (tick_count(sim.duration, lay.h) - 1) * lay.h
     if sim.duration - end > 1e-9 * max(1.0, sim.duration):
         notes.append(f"duration {sim.duration:g} s is not a multiple of the base tick {lay.h:g} s: "
                      f"the run ends at the last tick, t = {end:.12g} s")

@@ -293,7 +293,7 @@ def _sha(files: Sequence[tuple[str, bytes]]) -> str:
 
 def _diagram_files(path: Path) -> list[Path]:
     """The diagram file, the sub-diagram files it includes and the files its blocks name."""
-    from .build import REGISTRY
+    from .build import REGISTRY, resolve_path
     from .diagram import load_diagram
 
     files = [path.resolve()]
@@ -309,9 +309,9 @@ def _diagram_files(path: Path) -> list[Path]:
         for p in (cls.PARAMS if cls else ()):
             v = b.params.get(p.name)
             if p.kind == "path" and isinstance(v, str):
-                q = Path(v) if Path(v).is_absolute() else (f.parent if f else path.parent) / v
+                q = Path(resolve_path(v, b))
                 if q.is_file():
-                    files.append(q.resolve())
+                    files.append(q)
     return list(dict.fromkeys(files))
 
 

@@ -34,3 +34,9 @@ def common_tick(blocks: dict, sim) -> float:
                                             f"1/{MAX_TICKS_PER_SAMPLE} of the smallest one (their greatest common "
                                             f"divisor is {float(g):.3g} s): make them multiples of one base tick"))
     return float(g)
+
+
+def tick_count(duration: float, h: float) -> int:
+    """Number of base ticks of a run: t_k = k h for k = 0 .. floor(duration / h) (the last tick
+    at or before ``duration``; a relative 1e-9 absorbs the rounding of decimal durations)."""
+    return int(math.floor(duration / h + 1e-9)) + 1
