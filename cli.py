@@ -26,13 +26,23 @@ if __package__ in (None, ""):  # `python cli.py ...` from a checkout: make the p
 EXIT_OK, EXIT_INVALID, EXIT_RUNTIME = 0, 1, 2
 
 
-def _print_metrics(metrics: dict, out) -> None:
+def _print_metrics(metrics: dict, out, specs=()) -> None:
+    """The metrics, each with what it measures (kind, signal, reference, windows) when known."""
     if not metrics:
         return
-    width = max(len(k) for k in metrics)
+    about = {}
+    for m in specs:
+        text = f"{m.kind} of {m.signal}" + (f" against {m.reference}" if m.reference is not None else "")
+        wins = [w for w in m.windows if w != (None, None)]
+        if wins:
+            text += ", windows " + ", ".join(f"[{a:g}, {b:g})" for a, b in wins) + f" {m.unit}"
+        about[m.name] = text
+    values = {name: _fmt(value) for name, value in metrics.items()}
+    width, vwidth = max(len(k) for k in metrics), max(len(v) for v in values.values())
     print("metrics:", file=out)
-    for name, value in metrics.items():
-        print(f"  {name:<{width}}  {_fmt(value)}", file=out)
+    for name, value in values.items():
+        line = f"  {name:<{width}}  {value:<{vwidth}}"
+        print((line + f"  ({about[name]})" if name in about else line).rstrip(), file=out)
 
 
 def _fmt(value) -> str:
@@ -78,10 +88,12 @@ def cmd_run(args) -> int:
     info = res.info
     print(f"{diagram.name}: {info['ticks']} samples every {info['base_tick_s']:g} s, "
           f"t = 0 to {(info['ticks'] - 1) * info['base_tick_s']:g} s")
-    print(f"  path: {info['path']}, compile {info['compile_time_s']:.3f} s, run {info['run_time_s']:.3f} s")
+    how = {"native": "compiled to native C", "vm": "on the CasADi virtual machine",
+           "interpreted": "interpreted (plain-Python blocks)"}.get(info["path"], info["path"])
+    print(f"  path: {info['path']} ({how}), compile {info['compile_time_s']:.3f} s, run {info['run_time_s']:.3f} s")
     for note in info.get("notes", []):
         print(f"  note: {note}")
-    _print_metrics(res.metrics, sys.stdout)
+    _print_metrics(res.metrics, sys.stdout, diagram.metrics)
     print(f"results: {out_dir}/")
     if args.json:
         from coordsim.engine.results import to_plain
