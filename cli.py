@@ -66,7 +66,7 @@ def _check_output_folder(path: Path) -> None:
 
 
 def cmd_run(args) -> int:
-    from coordsim.engine.diagram import load_diagram, parse_overrides
+    from coordsim.engine.diagram.reader import load_diagram, parse_overrides
     from coordsim.engine.errors import SimulationError
     from coordsim.engine.simulate import simulate
 
@@ -96,18 +96,18 @@ def cmd_run(args) -> int:
     _print_metrics(res.metrics, sys.stdout, diagram.metrics)
     print(f"results: {out_dir}/")
     if args.json:
-        from coordsim.engine.results import to_plain
+        from coordsim.engine.plain import to_plain
         print(json.dumps(to_plain(res.metrics, json_safe=True)))
     return EXIT_OK
 
 
 def cmd_validate(args) -> int:
     from coordsim.engine.build import build_system
-    from coordsim.engine.diagram import load_diagram, parse_overrides
+    from coordsim.engine.diagram.reader import load_diagram, parse_overrides
 
     from coordsim.engine.compiler import make_layout
     from coordsim.engine.errors import CoordsimError
-    from coordsim.engine.reproduce import check_section
+    from coordsim.engine.reproduce.reproduce import check_section
 
     ok = True
     for path in args.diagrams:
@@ -133,8 +133,8 @@ def cmd_validate(args) -> int:
 
 def cmd_graph(args) -> int:
     from coordsim.engine.build import build_system
-    from coordsim.engine.diagram import load_diagram
-    from coordsim.engine.graph import draw_system
+    from coordsim.engine.diagram.reader import load_diagram
+    from coordsim.engine.report.graph import draw_system
 
     system = build_system(load_diagram(args.diagram))
     out = Path(args.output or Path(args.diagram).with_suffix(".svg").name)
@@ -144,7 +144,7 @@ def cmd_graph(args) -> int:
 
 
 def cmd_schema(args) -> int:
-    from coordsim.engine.schema import diagram_schema
+    from coordsim.engine.diagram.schema import diagram_schema
 
     text = json.dumps(diagram_schema(), indent=2)
     if args.output:
@@ -183,7 +183,7 @@ def cmd_blocks(args) -> int:
 
 def cmd_reproduce(args) -> int:
     import coordsim
-    from coordsim.engine.reproduce import format_table, reproduce, seed_diagrams, write_markdown
+    from coordsim.engine.reproduce.reproduce import format_table, reproduce, seed_diagrams, write_markdown
 
     root = Path(coordsim.__file__).resolve().parent
     paths = [Path(p) for p in args.diagrams] or seed_diagrams(root)
@@ -251,9 +251,9 @@ def _parse_seeds(text: str | None) -> list[int] | None:
 
 
 def cmd_sweep(args) -> int:
-    from coordsim.engine.diagram import parse_overrides
+    from coordsim.engine.diagram.reader import parse_overrides
     from coordsim.engine.errors import DiagramError, Problem
-    from coordsim.engine.sweep import (
+    from coordsim.engine.sweep.sweep import (
         combine,
         grid,
         make_executor,
@@ -285,7 +285,7 @@ def cmd_sweep(args) -> int:
             quantiles = [float(q) for q in args.quantiles.split(",") if q.strip()]
         except ValueError:
             raise DiagramError(Problem(None, f"--quantiles expects numbers in [0, 1], got '{args.quantiles}'")) from None
-        from coordsim.engine.diagram import load_diagram
+        from coordsim.engine.diagram.reader import load_diagram
         names = [m.name for m in load_diagram(args.diagram).metrics]
         if args.metric not in names:
             raise DiagramError(Problem(None, f"--metric: the diagram has no metric '{args.metric}' "
@@ -338,8 +338,8 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from coordsim.engine.report import report
-    from coordsim.engine.sweep import make_executor
+    from coordsim.engine.report.report import report
+    from coordsim.engine.sweep.sweep import make_executor
 
     say = None if args.quiet else (lambda msg: print(f"report: {msg}", file=sys.stderr))
     with make_executor(args.executor, args.workers) as ex:
@@ -454,7 +454,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="delay margins, poles, cost versus delay, loss tables and a cross-check",
                        description="Write a Markdown and HTML report with plots as the diagram's 'analysis' "
-                                   "section declares (see coordsim.engine.report).")
+                                   "section declares (see coordsim.engine.report.report).")
     p.add_argument("diagram")
     p.add_argument("-o", "--output", help="report folder (default results/<diagram>/report)")
     p.add_argument("--workers", type=_positive_int, help="parallel workers for the simulations (default: all cores)")

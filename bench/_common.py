@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 os.environ["COORDSIM_CACHE_DIR"] = tempfile.mkdtemp(prefix="coordsim-bench-")
 
 from coordsim.engine.build import build_system  # noqa: E402
-from coordsim.engine.diagram import load_diagram  # noqa: E402
+from coordsim.engine.diagram.reader import load_diagram  # noqa: E402
 from coordsim.engine.simulate import compile_system  # noqa: E402
 
 

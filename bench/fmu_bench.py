@@ -34,7 +34,7 @@ os.environ.setdefault("COORDSIM_CACHE_DIR", tempfile.mkdtemp(prefix="coordsim-fm
 
 from coordsim.engine.block import REGISTRY  # noqa: E402
 from coordsim.engine.build import build_system  # noqa: E402
-from coordsim.engine.diagram import BlockSpec, Connection, SignalRef, SimSpec, load_diagram  # noqa: E402
+from coordsim.engine.diagram.reader import BlockSpec, Connection, SignalRef, SimSpec, load_diagram  # noqa: E402
 from coordsim.engine.errors import SourceLocation  # noqa: E402
 from coordsim.engine.simulate import compile_system  # noqa: E402
 from coordsim.fmus.export import export_fmu  # noqa: E402

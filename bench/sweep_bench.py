@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Measure compilation honestly: no compiled library from an earlier run.
 os.environ["COORDSIM_CACHE_DIR"] = tempfile.mkdtemp(prefix="coordsim-bench-")
 
-from coordsim.engine import sweep as sw
+from coordsim.engine.sweep import sweep as sw
 from coordsim.engine.errors import DivergenceError
 from coordsim.engine.simulate import simulate
 

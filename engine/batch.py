@@ -22,7 +22,7 @@ import numpy as np
 from .block import Context
 from .build import System, build_system
 from .compiler import TickBuilder, _Algebra, draw_noise, initial_state, make_layout
-from .diagram import Diagram
+from .diagram.reader import Diagram
 from .errors import DiagramError, Problem, SimulationError
 from .metrics import compute_metrics
 from .timebase import tick_count

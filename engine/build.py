@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import blocks as _blocks  # noqa: F401  (registers the built-in block types)
 from .block import REGISTRY, Block, Context
-from .diagram import Diagram, SignalRef
+from .diagram.reader import Diagram, SignalRef
 from .errors import DiagramError, ParameterError, Problem, SourceLocation
 from .timebase import common_tick, tick_count
 

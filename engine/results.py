@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .plain import to_plain
+
 
 def versions() -> dict:
     import casadi
@@ -98,7 +100,7 @@ class Results:
             run["diagram"] = self.diagram.path
         (folder / "run.json").write_text(json.dumps(run, indent=2) + "\n")
         if self.diagram is not None:
-            from .resolved import resolved_yaml
+            from .diagram.writer import resolved_yaml
             (folder / "diagram.resolved.yaml").write_text(resolved_yaml(self.diagram, run["versions"]))
         if plot and self.signals:
             self.plot(folder / "signals.png")
@@ -131,19 +133,6 @@ class Results:
         plt.close(fig)
 
 
-def to_plain(obj, json_safe: bool = False):
-    """numpy arrays/scalars -> lists/floats recursively; ``json_safe`` also turns inf/nan into strings."""
-    if isinstance(obj, dict):
-        return {str(k): to_plain(v, json_safe) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_plain(v, json_safe) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_plain(obj.tolist(), json_safe)
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        obj = obj.item()
-    if json_safe and isinstance(obj, float) and not np.isfinite(obj):
-        return str(obj)
-    return obj
 
 
 def _jsonable(obj):

@@ -28,7 +28,7 @@ from .compiler import (
     initial_state,
     make_layout,
 )
-from .diagram import Diagram, load_diagram
+from .diagram.reader import Diagram, load_diagram
 from .errors import DivergenceError, SimulationError
 from .native import NativeTick, build_native, compiler
 from .results import Results

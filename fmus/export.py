@@ -599,7 +599,7 @@ def export_block(diagram_path_or_block, block_name: str | None, output_path, fmi
     if not isinstance(diagram_path_or_block, (str, os.PathLike)):
         raise TypeError(f"export_block expects a diagram path or a Block, got {type(diagram_path_or_block).__name__}")
     from ..engine.build import build_system
-    from ..engine.diagram import load_diagram
+    from ..engine.diagram.reader import load_diagram
 
     system = build_system(load_diagram(diagram_path_or_block))
     if block_name not in system.blocks:

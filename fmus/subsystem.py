@@ -121,7 +121,7 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
     """
     from ..engine.build import build_system, instantiate
     from ..engine.compiler import TickBuilder, _Algebra, initial_state, make_layout
-    from ..engine.diagram import Connection, SignalRef, SimSpec, load_diagram
+    from ..engine.diagram.reader import Connection, SignalRef, SimSpec, load_diagram
 
     path = Path(diagram_path)
     parent = load_diagram(path, dict(overrides or {}))

@@ -17,7 +17,7 @@ import scipy.linalg as sla
 from hypothesis import given, settings, strategies as st
 from scipy import integrate, optimize
 
-from coordsim.engine import analysis as an
+from coordsim.engine.analysis import computing_delay as an
 from coordsim.engine.errors import ParameterError
 
 TS = 0.01

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from coordsim.engine.batch import BatchSystem
-from coordsim.engine.diagram import load_diagram
+from coordsim.engine.diagram.reader import load_diagram
 from coordsim.engine.errors import DiagramError
 from coordsim.engine.simulate import simulate
 

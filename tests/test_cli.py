@@ -9,7 +9,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from coordsim.engine.yamlsrc import load_marked
+from coordsim.engine.diagram.yamlsrc import load_marked
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -20,9 +20,9 @@ pytest.importorskip("distributed")
 
 import coordsim
 from coordsim.cli import main as cli_main
-from coordsim.engine import results_store as rs
-from coordsim.engine import sweep as sw
-from coordsim.engine.dask_executor import DaskExecutor
+from coordsim.engine.sweep import results_store as rs
+from coordsim.engine.sweep import sweep as sw
+from coordsim.engine.sweep.dask_executor import DaskExecutor
 from coordsim.engine.errors import DiagramError
 from coordsim.engine.simulate import simulate
 

@@ -5,7 +5,7 @@ import control
 import numpy as np
 import pytest
 
-from coordsim.engine.delay_margins import fractional_delay_c2d
+from coordsim.engine.analysis.delay_margins import fractional_delay_c2d
 from coordsim.engine.errors import DiagramError
 
 LOOP = """

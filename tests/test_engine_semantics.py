@@ -252,7 +252,7 @@ def test_diagram_parameters_and_their_overrides(run_text, write_text):
     assert a["ctrl.u"][0, 0] == pytest.approx(2.0 * (5.0 + 0.1))
     b = run_text(text, {"parameters.gain": 1.0})
     assert b["ctrl.u"][0, 0] == pytest.approx(2.0 * (1.0 + 0.1))
-    from coordsim.engine.diagram import load_diagram
+    from coordsim.engine.diagram.reader import load_diagram
     from coordsim.engine.errors import DiagramError
     with pytest.raises(DiagramError, match=r"refers to no diagram parameter \(did you mean '\$gain'"):
         load_diagram(write_text(text.replace("kp: $gain", "kp: $gian")))

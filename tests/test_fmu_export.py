@@ -331,7 +331,7 @@ def library_coordinators():
     import coordsim.blocks  # noqa: F401  (registers the library)
     from coordsim.engine.block import REGISTRY
     from coordsim.engine.build import build_system
-    from coordsim.engine.diagram import load_diagram
+    from coordsim.engine.diagram.reader import load_diagram
 
     diagram = Path(coordsim.__file__).parent / "diagrams" / "ch7_thermal_nn.yaml"
     nn = build_system(load_diagram(diagram)).blocks["nn"]
@@ -708,7 +708,7 @@ def engine_io(path, name, duration, subsystem=False):
     from dataclasses import replace
 
     from coordsim.engine.build import build_system
-    from coordsim.engine.diagram import SignalRef, load_diagram
+    from coordsim.engine.diagram.reader import SignalRef, load_diagram
     from coordsim.engine.simulate import simulate
 
     d = load_diagram(path, {"simulation.duration": duration})

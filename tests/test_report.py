@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import yaml
 from coordsim.cli import main as cli_main
-from coordsim.engine import report as rp
-from coordsim.engine.analysis import computed_torque_margins
+from coordsim.engine.report import report as rp
+from coordsim.engine.analysis.computing_delay import computed_torque_margins
 from coordsim.engine.errors import DiagramError
 from coordsim.engine.simulate import simulate
-from coordsim.engine.sweep import InlineExecutor, ProcessExecutor
+from coordsim.engine.sweep.sweep import InlineExecutor, ProcessExecutor
 
 ROOT = Path(__file__).resolve().parents[1]
 CH8 = ROOT / "diagrams" / "ch8_delay_margins.yaml"
@@ -271,7 +271,7 @@ def test_report_shows_eq_8_23_and_table_8_3(margins_only_report):
 @pytest.mark.parametrize("xi", [0.0, 0.25, 0.5, 0.6, 0.3, 0.999, 1.0, 1.7])
 def test_pulse_transfer_function_of_the_fractional_delay_model(xi):
     import control
-    from coordsim.engine.delay_margins import fractional_delay_c2d
+    from coordsim.engine.analysis.delay_margins import fractional_delay_c2d
     got = rp.pulse_transfer_function(fractional_delay_c2d(control.tf([1.0], [1.0, 1.0]), 1.0, delay=1.5 + xi))
     g, zs, ps = _analytic_fractional(xi)
     assert got["gain"] == pytest.approx(g, rel=1e-10)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from coordsim.engine.errors import DiagramError
-from coordsim.engine.reproduce import check_section, format_table, reproduce, write_markdown
+from coordsim.engine.reproduce.reproduce import check_section, format_table, reproduce, write_markdown
 
 TEXT = """
 simulation: {duration: 1.0}

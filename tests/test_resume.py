@@ -15,7 +15,7 @@ from pathlib import Path
 
 import coordsim
 import pytest
-from coordsim.engine import results_store as rs
+from coordsim.engine.sweep import results_store as rs
 from coordsim.engine.simulate import simulate
 
 MC = Path(coordsim.__file__).parent / "diagrams" / "ch8_monte_carlo.yaml"

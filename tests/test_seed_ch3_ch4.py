@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordsim.engine.diagram import load_diagram
-from coordsim.engine.reproduce import _cases
+from coordsim.engine.diagram.reader import load_diagram
+from coordsim.engine.reproduce.reproduce import _cases
 from coordsim.engine.simulate import simulate
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"

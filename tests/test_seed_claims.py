@@ -1,5 +1,5 @@
 """The seed's qualitative claims as the reproduction report tests them on our runs
-(engine/reproduce.py, the diagrams' ``claims:``): a regression guard over every bundled
+(engine/reproduce/, the diagrams' ``claims:``): a regression guard over every bundled
 experiment.
 
 Every claim must get the verdict its diagram records: it holds, or it is recorded as
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from coordsim.engine.reproduce import reproduce, seed_diagrams
+from coordsim.engine.reproduce.reproduce import reproduce, seed_diagrams
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from coordsim.cli import main as cli_main
 from coordsim.engine import simulate as simulate_mod
-from coordsim.engine import sweep as sw
+from coordsim.engine.sweep import sweep as sw
 from coordsim.engine.errors import DiagramError, DivergenceError
 from coordsim.engine.simulate import simulate
 
@@ -362,7 +362,7 @@ def test_a_worker_without_the_diagram_file_rebuilds_it_from_the_batch(tmp_path):
 
 def test_results_folder_holds_one_part_per_batch_and_reads_back_as_the_table(delay_loop, tmp_path):
     import pyarrow.parquet as pq
-    from coordsim.engine import results_store as rs
+    from coordsim.engine.sweep import results_store as rs
 
     out = tmp_path / "res"
     res = sw.sweep(delay_loop, sw.grid({"delay.high": [0.0, 0.05], "plant.A": [[[0.0, 1.0], [-2.0, -0.5]]]}),
@@ -382,7 +382,7 @@ def test_results_folder_holds_one_part_per_batch_and_reads_back_as_the_table(del
 
 
 def test_an_interrupted_sweep_resumes_without_redoing_or_duplicating_runs(delay_loop, tmp_path):
-    from coordsim.engine import results_store as rs
+    from coordsim.engine.sweep import results_store as rs
 
     pts = sw.grid({"delay.high": [0.0, 0.03, 0.06]})
     full = sw.sweep(delay_loop, pts, seeds=range(8), batch_size=4)

@@ -6,7 +6,7 @@ import textwrap
 import pytest
 
 from coordsim.engine.build import build_system
-from coordsim.engine.diagram import load_diagram
+from coordsim.engine.diagram.reader import load_diagram
 from coordsim.engine.errors import DiagramError
 
 GOOD = """\

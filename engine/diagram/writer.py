@@ -3,15 +3,15 @@ from __future__ import annotations
 
 import yaml
 
-from .results import to_plain as _plain
+from ..plain import to_plain as _plain
 
 
 def diagram_dict(d) -> dict:
     """The flattened diagram as a mapping that loads back to the same diagram: block names keep
     their ``sub/`` prefixes (allowed by the ``coordsim: {flattened: true}`` marker) and file
     parameters are written as absolute paths."""
-    from .block import REGISTRY
-    from .build import resolve_path
+    from ..block import REGISTRY
+    from ..build import resolve_path
 
     out = {"coordsim": {"flattened": True}, "name": d.name}
     if d.parameters:

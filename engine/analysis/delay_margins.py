@@ -36,7 +36,7 @@ import scipy.linalg as sla
 import scipy.signal as ssig
 from scipy import optimize
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 __all__ = [
     "AnalysisFigure",

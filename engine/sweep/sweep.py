@@ -66,8 +66,8 @@ from typing import Any
 
 import numpy as np
 
-from .diagram import split_assignment
-from .errors import (
+from ..diagram.reader import split_assignment
+from ..errors import (
     CoordsimError,
     DiagramError,
     DivergenceError,
@@ -232,8 +232,8 @@ def parse_assignment(text: str) -> tuple[str, str]:
 def check_names(diagram_path: str | Path, keys: Iterable[str]) -> None:
     """Raise a :class:`DiagramError` listing every key that names no block parameter of the
     diagram (unknown block, unknown parameter, unknown simulation key), with suggestions."""
-    from .build import REGISTRY
-    from .diagram import SIM_KEYS, load_diagram
+    from ..build import REGISTRY
+    from ..diagram.reader import SIM_KEYS, load_diagram
 
     d = load_diagram(diagram_path)
     blocks = {b.name: b for b in d.blocks}
@@ -293,8 +293,8 @@ def _sha(files: Sequence[tuple[str, bytes]]) -> str:
 
 def _diagram_files(path: Path) -> list[Path]:
     """The diagram file, the sub-diagram files it includes and the files its blocks name."""
-    from .build import REGISTRY, resolve_path
-    from .diagram import load_diagram
+    from ..build import REGISTRY, resolve_path
+    from ..diagram.reader import load_diagram
 
     files = [path.resolve()]
     try:
@@ -435,9 +435,9 @@ def _compiled(diagram: str, overrides: Mapping, jit: str, auto: str = "off", sou
     """Load, build and compile a configuration, reusing this process's recent ones.
 
     ``jit="auto"`` takes the diagram's own ``simulation.jit`` when it says on or off, else ``auto``."""
-    from .build import build_system
-    from .diagram import load_diagram
-    from .simulate import compile_system
+    from ..build import build_system
+    from ..diagram.reader import load_diagram
+    from ..simulate import compile_system
 
     with _CACHE_LOCK:
         local, content = _where(diagram, source)
@@ -459,8 +459,8 @@ def _compiled(diagram: str, overrides: Mapping, jit: str, auto: str = "off", sou
 def _batch_system(diagram: str, overrides: Mapping, tunable: Sequence[str], source: DiagramSource | None = None):
     """The :class:`~.batch.BatchSystem` of a structural configuration and tunable set, cached
     per process (keyed by the diagram's content, the overrides and the tunable names)."""
-    from .batch import BatchSystem
-    from .diagram import load_diagram
+    from ..batch import BatchSystem
+    from ..diagram.reader import load_diagram
 
     with _CACHE_LOCK:
         local, content = _where(diagram, source)
@@ -514,7 +514,7 @@ def run_batch(batch: Batch) -> list[dict]:
 
 
 def _run_compiled(batch: Batch) -> list[dict]:
-    from .metrics import compute_metrics
+    from ..metrics import compute_metrics
 
     rows = []
     auto = "on" if len(batch.runs) >= NATIVE_MIN_RUNS else "off"
@@ -682,7 +682,7 @@ class Plan:
 
 def _tunable_keys(system, keys: Sequence[str]) -> tuple[list[str], dict[str, str]]:
     """Which of ``keys`` (``block.param``) batched runs can take as symbols; reasons for the rest."""
-    from .batch import (
+    from ..batch import (
         _symbolic_block,  # the check BatchSystem itself applies, without compiling
     )
 
@@ -733,9 +733,9 @@ def plan_sweep(path: str, pts: Sequence[Mapping], runs: Sequence[tuple[int, int]
     into one batched group per configuration of them; ``auto`` batches when that leaves at
     least :data:`NATIVE_MIN_RUNS` runs per compilation (fewer run cheaper on the CasADi VM,
     which needs no C compilation). ``runs``: (point index, seed)."""
-    from .build import build_system
-    from .diagram import load_diagram
-    from .native import compiler
+    from ..build import build_system
+    from ..diagram.reader import load_diagram
+    from ..native import compiler
 
     keys = list(dict.fromkeys(k for p in pts for k in p if k != SEED_KEY))
     varying = [k for k in keys if len({_freeze(p[k]) if k in p else "\0absent" for p in pts}) > 1]
@@ -1103,7 +1103,7 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     :class:`~.errors.SimulationError`). Afterwards a run's failure is a row with status
     ``diverged`` or ``error`` and the sweep goes on.
     """
-    from .diagram import load_diagram
+    from ..diagram.reader import load_diagram
     from .results_store import ResultsStore, param_kind, run_id
 
     t_start = time.perf_counter()
@@ -1323,7 +1323,7 @@ def monte_carlo(diagram: str | Path, points: Sequence[Mapping[str, Any]], seeds:
     """Monte-Carlo over ``seeds`` at each point (e.g. the parameters of a computing delay's
     distribution: ``cdelay.high``, ``cdelay.mean``/``cdelay.std``): the sweep's table and its
     :func:`monte_carlo_summary`. The metric is checked against the diagram before any run."""
-    from .diagram import load_diagram
+    from ..diagram.reader import load_diagram
 
     names = [m.name for m in load_diagram(diagram).metrics]
     if metric not in names:

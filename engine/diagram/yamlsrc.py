@@ -11,7 +11,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import DiagramError, Problem, SourceLocation
+from ..errors import DiagramError, Problem, SourceLocation
 
 
 class MarkedDict(dict):

@@ -25,7 +25,7 @@ def draw_system(system, path: str | Path) -> None:
 
     suffix = Path(path).suffix.lower()
     if suffix not in (".svg", ".png", ".pdf"):
-        from .errors import DiagramError, Problem
+        from ..errors import DiagramError, Problem
         raise DiagramError(Problem(None, f"graph output '{path}': use a .svg, .png or .pdf file name"))
     g = block_graph(system)
     try:

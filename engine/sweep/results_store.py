@@ -32,7 +32,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import DiagramError, Problem, SourceLocation
+from ..errors import DiagramError, Problem, SourceLocation
 
 META_NAME = "_sweep.json"
 FORMAT = 1

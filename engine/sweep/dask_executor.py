@@ -21,7 +21,7 @@ import os
 import re
 import uuid
 
-from .errors import DiagramError, Problem, SimulationError
+from ..errors import DiagramError, Problem, SimulationError
 from .sweep import Completed, Executor
 
 

@@ -51,9 +51,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .diagram import load_diagram
-from .errors import CoordsimError, DiagramError, DivergenceError, Problem, SourceLocation
-from .simulate import simulate
+from ..diagram.reader import load_diagram
+from ..errors import CoordsimError, DiagramError, DivergenceError, Problem, SourceLocation
+from ..simulate import simulate
 
 OPERATORS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
@@ -689,7 +689,7 @@ def check_section(path: Path) -> int:
     """Validate the reproduce section of ``path`` (DiagramError listing every problem found):
     its structure, and for every case that the diagram builds with the case's ``set`` and that
     the signals its plots draw are logged. Returns the number of cases."""
-    from .build import build_system
+    from ..build import build_system
 
     sec = _section(Path(path))
     problems: list[Problem] = []

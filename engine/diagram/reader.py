@@ -33,7 +33,8 @@ from typing import Any
 
 import yaml
 
-from .errors import DiagramError, Problem, SourceLocation
+from ..errors import DiagramError, Problem, SourceLocation
+from ..plain import to_plain
 from .yamlsrc import MarkedDict, MarkedList, load_marked, load_value
 
 TOP_KEYS = ("coordsim", "name", "description", "parameters", "simulation", "blocks", "connections",
@@ -246,16 +247,7 @@ def _coerce_override(text: str) -> Any:
         value = load_value(text)
     except (yaml.YAMLError, DiagramError):
         return text
-    return _plain(value)
-
-
-def _plain(value):
-    """MarkedDict/MarkedList -> dict/list (overrides carry no source locations)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    return value
+    return to_plain(value)
 
 
 def split_assignment(text: str, what: str = "--set expects block.param=value",
@@ -293,7 +285,7 @@ def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, sour
         diagram = _resolve_parameters(diagram, problems, overridden, source)
     if problems and diagram is not None:
         # report the blocks' own parameter problems too, not only after these are fixed
-        from .build import instantiate
+        from ..build import instantiate
 
         named = {p.block for p in problems}
         for spec in diagram.blocks:

@@ -48,7 +48,7 @@ from .delay_margins import (  # noqa: F401  (re-exported API)
     _positive,
     _positive_array,
 )
-from .errors import ParameterError
+from ..errors import ParameterError
 
 
 # --------------------------------------------------------------------------- Eq. 8.17-8.21

@@ -99,7 +99,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DiagramError, Problem, SourceLocation
+from ..errors import DiagramError, Problem, SourceLocation
+from ..plain import to_plain
 
 LOOP_KEYS = ("name", "block", "kp", "kd", "Ts", "set", "alpha", "seed_bound", "observations", "doc")
 SECTION_KEYS = ("loops", "delay", "cost", "losses", "cross_check", "realtime", "doc")
@@ -111,14 +112,6 @@ REALTIME_KEYS = ("examples", "blocks", "timing", "jit", "repeat", "batch", "oper
 
 
 # --------------------------------------------------------------------------- the section
-
-
-def _plain(v):
-    if isinstance(v, dict):
-        return {str(k): _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
 
 
 def _loc(node, fallback: SourceLocation) -> SourceLocation:
@@ -162,7 +155,7 @@ class _Checker:
             self.problems.append(Problem(_loc(v, _loc(node, fallback)),
                                          f"{where}: '{key}' must map block.param to a value"))
             return {}
-        return _plain(v)
+        return to_plain(v)
 
     def fail(self):
         if self.problems:
@@ -219,8 +212,8 @@ class AnalysisSpec:
 def read_analysis(path: str | Path) -> AnalysisSpec:
     """Load the diagram, parse and check its ``analysis:`` section; gains of loops given by a
     block are read from the diagram with the loop's overrides applied."""
-    from .build import build_system
-    from .diagram import load_diagram
+    from ..build import build_system
+    from ..diagram.reader import load_diagram
 
     path = str(path)
     d = load_diagram(path)
@@ -351,7 +344,7 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
                 ck.problems.append(Problem(_loc(cnode, top), "analysis 'cost' needs 'metric'"))
             if delay is None and "delay" not in sec:
                 ck.problems.append(Problem(_loc(cnode, top), "analysis 'cost' needs the 'delay' mapping"))
-            cost = {"metric": str(cnode.get("metric", "")), "delays": _plain(cnode.get("delays")),
+            cost = {"metric": str(cnode.get("metric", "")), "delays": to_plain(cnode.get("delays")),
                     "variants": variants(cnode, "analysis 'cost'"), "seeds": seeds(cnode, "analysis 'cost'")}
             _check_delays(cost["delays"], ck, _loc(cnode, top))
     losses = None
@@ -571,7 +564,7 @@ def sim_verdict(row: Mapping) -> bool | None:
 
 def loop_margins(loop: LoopSpec) -> dict:
     """Every delay figure of a loop (AnalysisFigure values; see the module docstring)."""
-    from .analysis import (
+    from ..analysis.computing_delay import (
         _min_over_joints,
         computed_torque_loop,
         computed_torque_margins,
@@ -729,12 +722,12 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
     """Analyse ``diagram`` as its ``analysis:`` section asks and write the report folder
     (default ``results/<diagram>/report``). Simulations run through :func:`~.sweep.sweep` on
     ``executor`` (default: local processes, ``workers`` of them). Returns a :class:`Report`."""
-    from .sweep import make_executor
+    from ..sweep.sweep import make_executor
 
     t0 = time.perf_counter()
     path = str(diagram)
     spec = read_analysis(path)
-    from .diagram import load_diagram
+    from ..diagram.reader import load_diagram
     d = load_diagram(path)
     folder = Path(out_dir) if out_dir else Path("results") / Path(path).stem / "report"
     folder.mkdir(parents=True, exist_ok=True)
@@ -843,7 +836,7 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .analysis import (
+    from ..analysis.computing_delay import (
         computed_torque_loop,
         computed_torque_sampled_loop,
         continuous_poles,
@@ -918,7 +911,7 @@ def _mean_metric(rows, metric):
 
 
 def _cost_section(doc, spec, margins, ex, jit, folder, files, say) -> list:
-    from .sweep import sweep
+    from ..sweep.sweep import sweep
 
     c = spec.cost
     points, tags = [], []
@@ -1010,7 +1003,7 @@ def _cost_plot(spec, margins, rows, metric, path: Path) -> Path:
 
 
 def _loss_section(doc, spec, ex, jit, folder, files) -> list:
-    from .sweep import sweep
+    from ..sweep.sweep import sweep
 
     L = spec.losses
     loop_set = next((lp.set for lp in spec.loops if lp.name == L["loop"]), {}) if L["loop"] else {}
@@ -1062,8 +1055,8 @@ def _loss_section(doc, spec, ex, jit, folder, files) -> list:
 
 
 def _check_section(doc, spec, margins, ex, jit, folder, files) -> list:
-    from .analysis import computed_torque_sampled_loop, sampled_spectral_radius
-    from .sweep import sweep
+    from ..analysis.computing_delay import computed_torque_sampled_loop, sampled_spectral_radius
+    from ..sweep.sweep import sweep
 
     X = spec.cross_check
     checks: list[CheckResult] = []
@@ -1239,7 +1232,7 @@ def fractional_delay_examples() -> list[dict]:
     (gain, zeros, poles) and the printed reference."""
     import control
 
-    from .delay_margins import fractional_delay_c2d
+    from ..analysis.delay_margins import fractional_delay_c2d
 
     ex = SEED_WORKED_EXAMPLES["fractional_delay"]
     plant = control.tf(list(ex["num"]), list(ex["den"]))
@@ -1279,7 +1272,7 @@ def kbc_block_iterations(block) -> KbcIterations:
     Eq. 8.23 as printed (K = 0.5 only) and the general form of
     :func:`~.analysis.kbc_worst_case_iterations` for each distinct search, and the block's own
     unrolled worst case per sample (its symbolic search runs exactly that many iterations)."""
-    from .analysis import kbc_worst_case_iterations
+    from ..analysis.computing_delay import kbc_worst_case_iterations
 
     p = block.p
     K, delta = float(p["K"]), float(p["delta"])
@@ -1357,7 +1350,7 @@ def nn_block_counts(block) -> NetworkCount | None:
     dimension d with uncoupled weights (d times that; exact for diagonal coupling, the seed's
     lower bound "at least d times" for full coupling); and the equivalent scalar network of a
     fully coupled vector-node network (exact for the table's algorithm)."""
-    from .analysis import perceptron_operation_count
+    from ..analysis.computing_delay import perceptron_operation_count
 
     st = _network_structure(block)
     if st is None:
@@ -1401,7 +1394,7 @@ def block_step_function(block):
     ``u`` all input ports stacked, ``y`` all output ports stacked."""
     import casadi as ca
 
-    from .block import Context
+    from ..block import Context
 
     Ts = block.sample_time
     k = ca.SX.sym("k")
@@ -1431,8 +1424,8 @@ def time_block(block, *, jit: str = "auto", repeat: int = 200, batch: int = 50,
     (``batch`` steps per call through ``mapaccum``, and one step per Function call)."""
     import casadi as ca
 
-    from .analysis import ExecutionTime, measure_execution_time
-    from .native import build_native, compiler
+    from ..analysis.computing_delay import ExecutionTime, measure_execution_time
+    from ..native import build_native, compiler
 
     if block.sample_time is None or block.n_cstate or not block.SYMBOLIC:
         raise ValueError(f"block '{block.name}' is not a discrete symbolic block")
@@ -1496,9 +1489,9 @@ def hard_deadlines(spec: AnalysisSpec, margins: Mapping) -> list[tuple[str, str,
 
 
 def _realtime_section(doc, spec, margins, folder, files, jit_default, say) -> dict:
-    from .analysis import kbc_worst_case_iterations, perceptron_operation_count
-    from .build import build_system
-    from .diagram import load_diagram
+    from ..analysis.computing_delay import kbc_worst_case_iterations, perceptron_operation_count
+    from ..build import build_system
+    from ..diagram.reader import load_diagram
 
     R = spec.realtime
     result: dict = {"examples": {}, "kbc": [], "nn": [], "timing": [], "deadlines": [], "errors": []}
@@ -1639,8 +1632,8 @@ def operating_inputs(path: str, system, blocks, t_op: float) -> tuple[dict, str]
     description of the point."""
     from dataclasses import replace
 
-    from .diagram import SignalRef, load_diagram
-    from .simulate import simulate
+    from ..diagram.reader import SignalRef, load_diagram
+    from ..simulate import simulate
 
     srcs = {}
     for b in blocks:

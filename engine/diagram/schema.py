@@ -1,8 +1,8 @@
 """JSON Schema (draft 2020-12) of the diagram format, generated from the block registry."""
 from __future__ import annotations
 
-from .block import REGISTRY, Param
-from .diagram import METRIC_KINDS, SOLVERS
+from ..block import REGISTRY, Param
+from .reader import METRIC_KINDS, SOLVERS
 
 _SIGNAL = {"type": "string", "pattern": r"^[A-Za-z_][\w/]*\.[A-Za-z_]\w*(\[\d+\])?$"}
 _NUMBER = {"type": "number"}

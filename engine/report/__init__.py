@@ -1,0 +1,2 @@
+"""Reports a user reads: the stability-margin report (:mod:`.report`) and the picture of a
+diagram (:mod:`.graph`)."""
