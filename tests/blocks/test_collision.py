@@ -18,7 +18,7 @@ from coordsim.engine.block import REGISTRY, Context
 from coordsim.engine.errors import ParameterError
 from coordsim.engine.simulate import simulate
 
-DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 PI = math.pi
 
 

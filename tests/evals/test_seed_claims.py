@@ -14,7 +14,7 @@ import pytest
 
 from coordsim.engine.reproduce.reproduce import reproduce, seed_diagrams
 
-DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 
 BAR = {
     "ch3_linear_kbc.yaml": ["the KBC lowers the RMS tracking error of the P-controlled linear plant"],

@@ -16,7 +16,7 @@ from coordsim.engine.blocktest import evaluate, make
 from coordsim.engine.errors import ParameterError
 from coordsim.engine.simulate import simulate
 
-DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "ch7_two_robots_nnbc.yaml"
+DIAGRAM = Path(__file__).resolve().parents[2] / "diagrams" / "ch7_two_robots_nnbc.yaml"
 L1 = L2 = 1.0
 BASE2 = np.array([2.0, 0.0])
 

@@ -24,7 +24,7 @@ from coordsim.blocks.kbc_multi import internal_force_sensitivity
 from coordsim.engine.block import REGISTRY, Context
 from coordsim.engine.errors import ParameterError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SERVO_PART = ROOT / "diagrams" / "parts" / "two_arm_servo.yaml"
 ARM = robots.ArmParams()
 KP, KD = 157.90, 18.85

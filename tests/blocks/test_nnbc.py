@@ -18,7 +18,7 @@ from coordsim.engine.blocktest import make
 from coordsim.engine.errors import ParameterError
 from coordsim.engine.simulate import simulate
 
-DIAGRAM = Path(__file__).resolve().parents[1] / "diagrams" / "ch7_two_robots_nnbc.yaml"
+DIAGRAM = Path(__file__).resolve().parents[2] / "diagrams" / "ch7_two_robots_nnbc.yaml"
 INPUTS = ("q1", "q2", "f1", "f2", "f1d", "f2d", "tau1", "tau2")
 TAU0 = np.array([30.0, -20.0, 10.0, 40.0])  # the force map is affine: any base torque
 

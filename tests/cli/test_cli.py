@@ -11,7 +11,7 @@ import pytest
 
 from coordsim.engine.diagram.yamlsrc import load_marked
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def cli(*args, cwd=None):

@@ -17,7 +17,7 @@ from coordsim.engine.diagram.reader import load_diagram
 from coordsim.engine.reproduce.reproduce import _cases
 from coordsim.engine.simulate import simulate
 
-DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
+DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 LINEAR_KBC = DIAGRAMS / "ch3_linear_kbc.yaml"
 ROBOT_KBC = DIAGRAMS / "ch3_robot_kbc.yaml"
 PRED_LINEAR = DIAGRAMS / "ch4_predictor_linear.yaml"

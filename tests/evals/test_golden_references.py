@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 from coordsim.engine.simulate import simulate
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_discrete_lti_equals_forced_response(run_text):

@@ -13,7 +13,7 @@ from coordsim.engine.errors import DiagramError
 from coordsim.engine.simulate import simulate
 from coordsim.engine.sweep.sweep import InlineExecutor, ProcessExecutor
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CH8 = ROOT / "diagrams" / "ch8_delay_margins.yaml"
 
 
