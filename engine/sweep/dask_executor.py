@@ -1,4 +1,4 @@
-"""Dask as the distributed engine of sweeps: an :class:`~.sweep.Executor` over a ``distributed.Client``.
+"""Dask as the distributed engine of sweeps: an :class:`~.executors.Executor` over a ``distributed.Client``.
 
 ``DaskExecutor("tcp://host:port")`` sends the sweep's work units (:class:`~.sweep.Batch`) to an
 existing Dask cluster; ``DaskExecutor()`` starts a local cluster of worker processes on
@@ -22,7 +22,7 @@ import re
 import uuid
 
 from ..errors import DiagramError, Problem, SimulationError
-from .sweep import Completed, Executor
+from .executors import Completed, Executor
 
 
 class DaskExecutor(Executor):
