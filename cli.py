@@ -357,7 +357,10 @@ def cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    import coordsim
+
     ap = _Parser(prog="coordsim", description="Block-diagram co-simulation for coordinated systems.")
+    ap.add_argument("--version", action="version", version=f"coordsim {coordsim.__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("run", help="simulate a diagram, print its metrics and write a results folder")

@@ -6,8 +6,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .. import blocks as _blocks  # noqa: F401  (registers the built-in block types)
 from .block import REGISTRY, Context
+from .plugins import load_plugins
+
+load_plugins()
 
 
 def make(type_: str, sample_time: float | None = None, **params):

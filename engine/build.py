@@ -17,11 +17,13 @@ import casadi as ca
 import networkx as nx
 import numpy as np
 
-from .. import blocks as _blocks  # noqa: F401  (registers the built-in block types)
 from .block import REGISTRY, Block, Context
 from .diagram.reader import Diagram, SignalRef
 from .errors import DiagramError, ParameterError, Problem, SourceLocation
+from .plugins import load_plugins
 from .timebase import common_tick, tick_count
+
+load_plugins()  # the bundled block types and those of installed plugins
 
 
 @dataclass

@@ -17,15 +17,22 @@ from .plain import to_plain
 
 
 def versions() -> dict:
-    import casadi
-    import control
-    import networkx
-    import scipy
-    import yaml
+    """Versions of Python and the packages a run depends on, read from their installed
+    metadata (importing python-control and SciPy only for their version took seconds)."""
+    from importlib.metadata import PackageNotFoundError, version
+
     from .. import __version__
-    return {"coordsim": __version__, "python": platform.python_version(), "casadi": casadi.__version__,
-            "numpy": np.__version__, "scipy": scipy.__version__, "networkx": networkx.__version__,
-            "control": control.__version__, "pyyaml": yaml.__version__}
+
+    def installed(dist: str) -> str:
+        try:
+            return version(dist)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return {"coordsim": __version__, "python": platform.python_version(),
+            **{key: installed(dist) for key, dist in (("casadi", "casadi"), ("numpy", "numpy"),
+                                                      ("scipy", "scipy"), ("networkx", "networkx"),
+                                                      ("control", "control"), ("pyyaml", "PyYAML"))}}
 
 
 @dataclass
@@ -108,12 +115,31 @@ class Results:
             (folder / "signals.png").unlink()
         return folder
 
-    def plot(self, path: str | Path, max_panels: int = 8) -> None:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+    def to_pandas(self):
+        """The logged signals as a :class:`pandas.DataFrame` indexed by ``t`` [s], one column
+        per signal element (names as in ``signals.csv``). Needs pandas (``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError:  # pandas is optional: say how to get it
+            raise ImportError("Results.to_pandas() needs pandas: pip install 'coordsim[pandas]'") from None
+        names, data = self.columns()
+        frame = pd.DataFrame(data[:, 1:], columns=names[1:], index=pd.Index(self.t, name="t"))
+        frame.attrs["metrics"] = dict(self.metrics)
+        return frame
+
+    def plot(self, path: str | Path | None = None, max_panels: int = 8):
+        """One panel per logged signal (the first ``max_panels``) against t [s]; return the
+        matplotlib Figure. With ``path`` the figure is written there (no window is opened and
+        the user's matplotlib backend is left alone); without, it is a pyplot figure to show."""
         names = list(self.signals)[:max_panels]
-        fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.9 * len(names) + 0.6), sharex=True, squeeze=False)
+        size = (9, 1.9 * max(len(names), 1) + 0.6)
+        if path is None:
+            import matplotlib.pyplot as plt
+            fig = plt.figure(figsize=size)
+        else:
+            from matplotlib.figure import Figure
+            fig = Figure(figsize=size)
+        axes = fig.subplots(max(len(names), 1), 1, sharex=True, squeeze=False)
         for ax, name in zip(axes[:, 0], names):
             arr = self.signals[name]
             step = arr.shape[0] > 1 and arr.shape[0] < 2000
@@ -129,10 +155,9 @@ class Results:
         title = getattr(self.diagram, "name", "")
         fig.suptitle(title + ("" if len(self.signals) <= max_panels else f" (first {max_panels} signals)"), fontsize=9)
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-
-
+        if path is not None:
+            fig.savefig(path, dpi=110)
+        return fig
 
 
 def _jsonable(obj):

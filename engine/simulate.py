@@ -329,3 +329,12 @@ def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, se
         raise
     res.metrics = compute_metrics(d, res)
     return res
+
+
+def compile_diagram(diagram: str | Path | Diagram, overrides: dict | None = None, *,
+                    jit: str | None = None) -> CompiledSystem:
+    """Load (if a path), build and compile a diagram once; run it as often as needed with
+    :meth:`CompiledSystem.run` (each run gives :class:`Results`; metrics are not computed —
+    :func:`simulate` does that)."""
+    d = diagram if isinstance(diagram, Diagram) else load_diagram(diagram, overrides)
+    return compile_system(build_system(d), jit)

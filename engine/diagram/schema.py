@@ -42,7 +42,9 @@ def block_schema(type_name: str) -> dict:
 
 
 def diagram_schema() -> dict:
-    from .. import blocks  # noqa: F401 - register built-in blocks
+    from ..plugins import load_plugins
+
+    load_plugins()  # the bundled block types and those of installed plugins
 
     block_defs = {f"block_{t}": block_schema(t) for t in sorted(REGISTRY)}
     block_defs["block_diagram"] = {
