@@ -456,7 +456,7 @@ class TimeScaledPlan(Block):
         Param("moves", "matrix", None, doc="rows [channel, delta, t0, t1] (t in plan time, s)"),
         Param("profile", "str", "cycloidal", choices=("cycloidal", "quintic")),
         Param("horizon", "int", 3, doc="number of previewed samples", minimum=1),
-        Param("unit", "str", ""),
+        Param("unit", "str", "", doc="unit of the planned signal, for logs and plots"),
     )
 
     def setup(self):
@@ -550,7 +550,7 @@ class MasterSlaveCoordinator(Block):
     TYPE = "master_slave_coordinator"
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("enabled", "bool", True),
+        Param("enabled", "bool", True, doc="false: never hold a slave (the uncoordinated case)"),
         Param("master", "int", 1, doc="initial master robot", choices=(1, 2)),
         Param("resume_slope", "float", math.inf, doc="rate recovery slope", unit="1/s", minimum=0.0),
         Param("max_delay", "float", math.inf, doc="largest delay a slave may take", unit="s", minimum=0.0),
@@ -627,7 +627,7 @@ class ClosedLoopPredictor(Block):
         Param("kp", "vector", doc="proportional gains (1 or 2 numbers)"),
         Param("kd", "vector", doc="derivative gains in s (1 or 2 numbers)"),
         Param("bias", "vector", 0.0, doc="constant added to the servo output (1 or 2 numbers)"),
-        Param("horizon", "int", 3, minimum=1),
+        Param("horizon", "int", 3, doc="prediction horizon d in samples", minimum=1),
         Param("substeps", "int", 1, doc="RK4 steps per sample", minimum=1),
         Param("k_phi", "float", 0.7027, doc="cylindrical: phi'' per unit torque"),
         Param("k_P", "float", 0.1379, doc="cylindrical: P'' per unit force"),
@@ -703,12 +703,14 @@ class CollisionDistance(Block):
     TIME_DOMAIN = "discrete"
     PARAMS = (
         Param("robots", "str", doc="kind of both robots", choices=("cylindrical", "revolute")),
-        Param("base1", "vector", (0.0, 0.0), unit="m", shape=(2,)),
+        Param("base1", "vector", (0.0, 0.0), doc="robot 1's base", unit="m", shape=(2,)),
         Param("base2", "vector", doc="robot 2's base, (d12, 0) in the seed's arrangement", unit="m", shape=(2,)),
         Param("radius1", "float", 0.0, doc="half-thickness of robot 1's links", unit="m", minimum=0.0),
         Param("radius2", "float", 0.0, doc="half-thickness of robot 2's links", unit="m", minimum=0.0),
-        Param("L11", "float", 1.0, unit="m"), Param("L12", "float", 1.0, unit="m"),
-        Param("L21", "float", 1.0, unit="m"), Param("L22", "float", 1.0, unit="m"),
+        Param("L11", "float", 1.0, doc="robot 1 link 1 length", unit="m"),
+        Param("L12", "float", 1.0, doc="robot 1 link 2 length", unit="m"),
+        Param("L21", "float", 1.0, doc="robot 2 link 1 length", unit="m"),
+        Param("L22", "float", 1.0, doc="robot 2 link 2 length", unit="m"),
     )
 
     def setup(self):

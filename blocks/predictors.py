@@ -290,7 +290,7 @@ class NNPredictor(Block):
         Param("eta1", "float", 0.5, doc="gain of the HIDDEN->OUTPUT weights (Eq. 4.31)", minimum=0.0),
         Param("eta_theta", "float", 0.5, doc="gain of the HIDDEN thresholds (Eq. 4.47)", minimum=0.0),
         Param("eta1_theta", "float", 0.5, doc="gain of the OUTPUT thresholds (Eq. 4.44)", minimum=0.0),
-        Param("mode", "str", "updating", choices=("updating", "training_operation")),
+        Param("mode", "str", "updating", doc="trained online throughout, or only until switch_time", choices=("updating", "training_operation")),
         Param("switch_time", "float", None, doc="end of training in training_operation mode", unit="s"),
         Param("gradient", "str", "stored", doc="activations used by the update", choices=("stored", "literal")),
         Param("seed", "int", 0, doc="seed of the initial weights"),
