@@ -246,8 +246,8 @@ class Ode(Block):
 class Expression(Block):
     """A source y(t) given by expressions in the time ``t`` (s).
 
-    ``outputs``: mapping port -> expression or list of expressions (a bare expression or list
-    means one port ``y``); ``parameters``: mapping name -> number usable in them;
+    Ports: no inputs; outputs named by the user. ``outputs``: mapping port -> expression or
+    list of expressions (a bare expression or list means one port ``y``); ``parameters``: mapping name -> number usable in them;
     ``derivatives``: 0, 1 or 2 adds, for every port ``name``, ``name_dot`` = dy/dt and with 2
     also ``name_ddot`` = d2y/dt2, differentiated symbolically (so a desired trajectory
     q_d(t) also gives q_d' and q_d'' to a computed-torque servo). ``units``: mapping port ->
