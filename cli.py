@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -65,26 +66,37 @@ def _check_output_folder(path: Path) -> None:
             break
 
 
+def _record_invocation(res, args) -> None:
+    """What ``run.json`` says about how the run was asked for: the command line and overrides."""
+    res.info["command"] = ["coordsim", *sys.argv[1:]]
+    res.info["overrides"] = list(args.set or [])
+
+
 def cmd_run(args) -> int:
     from coordsim.engine.diagram.reader import load_diagram, parse_overrides
     from coordsim.engine.errors import SimulationError
     from coordsim.engine.simulate import simulate
 
+    from coordsim.engine.results import results_lock
+
     overrides = parse_overrides(args.set or [])
     diagram = load_diagram(args.diagram, overrides)
     out_dir = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem
     _check_output_folder(out_dir)
-    try:
-        res = simulate(diagram, seed=args.seed, progress=True if args.progress else None,
-                       jit=args.jit)
-    except SimulationError as err:  # divergence, a failing block or solver: keep what was computed
-        if err.results is not None:
-            err.results.write(out_dir, plot=not args.no_plot)
-            n = err.results.info.get("ticks", 0)
-            upto = f"up to t = {(n - 1) * err.results.info['base_tick_s']:.6g} s" if n else "(none: the first tick failed)"
-            print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
-        raise
-    res.write(out_dir, plot=not args.no_plot)
+    with results_lock(out_dir):  # held for the whole run: a second run into the folder is refused now
+        try:
+            res = simulate(diagram, seed=args.seed, progress=True if args.progress else None,
+                           jit=args.jit)
+        except SimulationError as err:  # divergence, a failing block or solver: keep what was computed
+            if err.results is not None:
+                _record_invocation(err.results, args)
+                err.results.write(out_dir, plot=not args.no_plot)
+                n = err.results.info.get("ticks", 0)
+                upto = f"up to t = {(n - 1) * err.results.info['base_tick_s']:.6g} s" if n else "(none: the first tick failed)"
+                print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
+            raise
+        _record_invocation(res, args)
+        res.write(out_dir, plot=not args.no_plot)
     info = res.info
     print(f"{diagram.name}: {info['ticks']} samples every {info['base_tick_s']:g} s, "
           f"t = 0 to {(info['ticks'] - 1) * info['base_tick_s']:g} s")
@@ -102,31 +114,24 @@ def cmd_run(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from coordsim.engine.build import build_system
-    from coordsim.engine.diagram.reader import load_diagram, parse_overrides
+    from coordsim.engine.diagram.reader import parse_overrides
+    from coordsim.engine.errors import DiagramError
+    from coordsim.engine.validate import check
 
-    from coordsim.engine.compiler import make_layout
-    from coordsim.engine.errors import CoordsimError
-    from coordsim.engine.reproduce.reproduce import check_section
-
+    overrides = parse_overrides(args.set or [])
     ok = True
     for path in args.diagrams:
-        try:
-            d = load_diagram(path, parse_overrides(args.set or []))
-            part = d.sim is None and bool(d.exposed_inputs or d.exposed_outputs)
-            system = build_system(d, part=part)
-            if not part:
-                make_layout(system)  # base tick, sample-time multiples, initial-state sizes
-                check_section(Path(path))
-        except CoordsimError as exc:  # report every file, then fail
-            print(f"{path}: {exc}", file=sys.stderr)
+        v = check(path, overrides)
+        if v.problems:  # report every file, then fail
+            print(f"{path}: {DiagramError(v.problems)}", file=sys.stderr)
             ok = False
             continue
-        kind = "compiled" if system.symbolic else "interpreted"
-        if part:
+        d, system = v.diagram, v.system
+        if v.part:
             print(f"{path}: ok, a sub-diagram ({len(system.blocks)} blocks, inputs: "
                   f"{', '.join(d.exposed_inputs) or 'none'}; outputs: {', '.join(d.exposed_outputs) or 'none'})")
         else:
+            kind = "compiled" if system.symbolic else "interpreted"
             print(f"{path}: ok ({len(system.blocks)} blocks, {len(system.source)} connections, {kind} path)")
     return EXIT_OK if ok else EXIT_INVALID
 
@@ -498,17 +503,41 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
-def main(argv: list[str] | None = None) -> int:
-    from coordsim.engine.errors import CoordsimError, DiagramError
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that ``finally`` blocks and context managers run."""
 
+
+def _terminate(signum, frame):
+    raise _Terminated()
+
+
+def main(argv: list[str] | None = None) -> int:
+    import threading
+
+    from coordsim.engine.errors import CoordsimError, DiagramError
+    from coordsim.engine.results import ResultsFolderBusy
     from coordsim.fmus.errors import FmuNotExportable
 
     args = build_parser().parse_args(argv)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
+    try:
+        return _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable)
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable) -> int:
+    """Run the command; every failure becomes a message and an exit code."""
     try:
         return args.func(args)
-    except (DiagramError, FmuNotExportable) as exc:  # invalid diagrams, arguments or requests
+    except (DiagramError, FmuNotExportable, ResultsFolderBusy) as exc:  # invalid diagrams, arguments or requests
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
+    except _Terminated:  # cleanup (temporary files, locks) has run on the way out
+        print("terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except CoordsimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_RUNTIME

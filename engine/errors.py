@@ -5,7 +5,17 @@ callers may also catch ``ValueError`` / ``RuntimeError`` as usual.
 """
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 from dataclasses import dataclass
+
+
+def did_you_mean(word, choices: Iterable, otherwise: str = "", form: str = "'{}'", cutoff: float = 0.6) -> str:
+    """The tail of an "unknown name" message: `` (did you mean 'x'?)`` with the closest of
+    ``choices`` to ``word`` (written through ``form``, e.g. ``"'simulation.{}'"``), or
+    ``otherwise`` (e.g. ``"; allowed: a, b"``) when none is close enough."""
+    hint = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=cutoff)
+    return f" (did you mean {form.format(hint[0])}?)" if hint else otherwise
 
 
 @dataclass(frozen=True)
@@ -79,3 +89,16 @@ class DivergenceError(SimulationError):
         super().__init__(
             f"simulation diverged at t = {time:.6g} s: block '{block}', signal '{signal}' = {value!r}"
         )
+
+
+class RunEnded(CoordsimError):
+    """A block ended the run before its duration, normally (not a failure): e.g. an FMU that
+    requested termination. ``time`` [s] is when it ended, ``block`` who ended it, ``status``
+    the run's status (run.json) and ``reason`` the block's words. The interpreted engine keeps
+    every sample computed before it was raised (``log``: the samples of the tick whose update
+    raised it, when its outputs were complete) and returns the results normally (exit 0)."""
+
+    def __init__(self, time: float, block: str, reason: str, status: str = "terminated"):
+        self.time, self.block, self.reason, self.status = float(time), block, reason, status
+        self.log = None
+        super().__init__(f"block '{block}' ended the run at t = {self.time:.9g} s ({reason})")

@@ -24,7 +24,6 @@ Reading resolves sub-diagrams (blocks of type ``diagram``) by flattening them: a
 """
 from __future__ import annotations
 
-import difflib
 import math
 import re
 from dataclasses import dataclass, field, replace
@@ -33,29 +32,35 @@ from typing import Any
 
 import yaml
 
-from ..errors import DiagramError, Problem, SourceLocation
+from ..errors import DiagramError, Problem, SourceLocation, did_you_mean
+from ..metrics import METRIC_PARAMS
+from ..metrics import read_params as read_metric_params
 from ..plain import to_plain
+from . import grammar
+from .grammar import BLOCK_RESERVED, METRIC_KINDS, SOLVERS, check_keys, diagram_grammar, known_keys
 from .yamlsrc import MarkedDict, MarkedList, load_marked, load_value
 
-TOP_KEYS = ("coordsim", "name", "description", "parameters", "simulation", "blocks", "connections",
-            "inputs", "outputs", "log", "metrics", "analysis", "reproduce")
+# the keys of the sections, as the grammar declares them (engine/diagram/grammar.py)
+SIM_KEYS = known_keys(grammar.SIMULATION)
+SUBDIAGRAM_KEYS = known_keys(grammar.SUBDIAGRAM)
+METRIC_KEYS = known_keys(grammar.METRIC)
 RESERVED_BLOCK_NAMES = ("simulation", "parameters")
 _REF_RE = re.compile(r"^\$([A-Za-z_]\w*)$")
-SIM_KEYS = ("duration", "dt", "solver", "max_step", "seed", "divergence_bound", "jit", "chunk")
-BLOCK_RESERVED = ("type", "sample_time", "doc")
-SUBDIAGRAM_KEYS = ("type", "file", "set", "doc")
-METRIC_KEYS = ("name", "kind", "signal", "reference", "windows", "unit", "sample_time", "doc")
-METRIC_KINDS = ("rmse", "mean_square", "max_abs", "mean", "final")
-SOLVERS = ("rk4", "cvodes", "idas")
+__all__ = ["BLOCK_RESERVED", "METRIC_KINDS", "SOLVERS", "SIM_KEYS", "Diagram", "BlockSpec", "Connection",
+           "MetricSpec", "SimSpec", "SignalRef", "load_diagram", "read_diagram", "parse_overrides",
+           "parse_signal", "split_assignment"]
 
-_SIGNAL_RE = re.compile(r"^\s*([A-Za-z_][\w/]*)\.([A-Za-z_]\w*)\s*(?:\[\s*(\d+)\s*\])?\s*$")
+# block.port, block.port[i], or block."any port name" (an FMU's own variable names: consumerFeed.p, f[0])
+_SIGNAL_RE = re.compile(r'^\s*([A-Za-z_][\w/]*)\.(?:([A-Za-z_]\w*)|"([^"]+)")\s*(?:\[\s*(\d+)\s*\])?\s*$')
 _NAME_RE = re.compile(r"^[A-Za-z_]\w*$")
 _FLAT_NAME_RE = re.compile(r"^[A-Za-z_]\w*(?:/[A-Za-z_]\w*)*$")  # names in a flattened (resolved) file
 
 
 @dataclass(frozen=True)
 class SignalRef:
-    """``block.port`` or ``block.port[i]`` (0-based element)."""
+    """``block.port`` or ``block.port[i]`` (0-based element); a port name that is not an
+    identifier (an FMU variable such as ``consumerFeed.p`` or ``f[0]``) is written quoted,
+    ``block."consumerFeed.p"``, in diagrams, messages and result columns."""
 
     block: str
     port: str
@@ -63,7 +68,8 @@ class SignalRef:
     loc: SourceLocation | None = field(default=None, compare=False)
 
     def __str__(self) -> str:
-        return f"{self.block}.{self.port}" + ("" if self.index is None else f"[{self.index}]")
+        port = self.port if _NAME_RE.match(self.port) else f'"{self.port}"'
+        return f"{self.block}.{port}" + ("" if self.index is None else f"[{self.index}]")
 
 
 @dataclass(frozen=True)
@@ -97,6 +103,7 @@ class MetricSpec:
     unit: str  # "s" or "samples"
     sample_time: float | None
     loc: SourceLocation
+    params: tuple = ()  # ((key, value), ...): the kind's extra keys (engine/metrics.py METRIC_PARAMS)
 
 
 @dataclass(frozen=True)
@@ -143,7 +150,8 @@ def parse_signal(text: Any, loc: SourceLocation, problems: list, what: str = "si
                  element: bool = True) -> SignalRef | None:
     """``block.port`` (or ``block.port[i]`` where ``element``) as a :class:`SignalRef`; None and a
     problem if malformed."""
-    forms = "'block.port' or 'block.port[i]'" if element else "'block.port' (whole ports)"
+    forms = ("'block.port', 'block.port[i]' or 'block.\"port name\"'" if element
+             else "'block.port' or 'block.\"port name\"' (whole ports)")
     if not isinstance(text, str):
         problems.append(Problem(loc, f"{what} must be a string {forms}, got {text!r}"))
         return None
@@ -151,13 +159,11 @@ def parse_signal(text: Any, loc: SourceLocation, problems: list, what: str = "si
     if not m:
         problems.append(Problem(loc, f"{what} '{text}' is not of the form {forms}"))
         return None
-    return SignalRef(m.group(1), m.group(2), None if m.group(3) is None else int(m.group(3)), loc)
+    return SignalRef(m.group(1), m.group(2) or m.group(3), None if m.group(4) is None else int(m.group(4)), loc)
 
 
 def _unknown_key(key: str, allowed, loc: SourceLocation, where: str) -> Problem:
-    hint = difflib.get_close_matches(str(key), list(allowed), n=1)
-    tip = f" (did you mean '{hint[0]}'?)" if hint else f"; allowed: {', '.join(allowed)}"
-    return Problem(loc, f"unknown key '{key}' in {where}{tip}")
+    return Problem(loc, f"unknown key '{key}' in {where}" + did_you_mean(key, allowed, f"; allowed: {', '.join(allowed)}"))
 
 
 def _number(value, loc, problems, what, positive=False, allow_none=False):
@@ -181,9 +187,6 @@ def _read_sim(raw, problems) -> SimSpec | None:
     if not isinstance(raw, MarkedDict):
         problems.append(Problem(getattr(raw, "loc", None), "'simulation' must be a mapping"))
         return None
-    for key in raw:
-        if key not in SIM_KEYS:
-            problems.append(_unknown_key(key, SIM_KEYS, raw.loc_of(key), "simulation"))
     if "duration" not in raw:
         problems.append(Problem(raw.loc, "simulation: missing 'duration' (simulated time in s)"))
         duration = None
@@ -221,7 +224,7 @@ def _parse_connection(item, loc, problems) -> list[Connection]:
             problems.append(Problem(loc, f"connection '{item}' must read 'src.port -> dst.port'"))
             return []
         src_text, dst_text = item.split("->", 1)
-        dsts = [d for d in dst_text.split(",")]
+        dsts = re.split(r',(?=(?:[^"]*"[^"]*")*[^"]*$)', dst_text)  # commas outside quoted port names
     elif isinstance(item, MarkedDict) and set(item) <= {"from", "to"} and "from" in item and "to" in item:
         src_text = item["from"]
         dsts = item["to"] if isinstance(item["to"], list) else [item["to"]]
@@ -269,13 +272,12 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, source: str = "--set") -> Diagram:
-    """Read, locate and flatten the diagram at ``path``; raise :class:`DiagramError` listing every problem.
-
-    ``overrides`` maps ``"block.param"`` (or ``"simulation.key"``) to a value; inner blocks of
-    sub-diagrams are addressed as ``"sub/inner.param"``. ``source`` names where the overrides
-    came from in messages (``--set``, a sweep point, ...).
-    """
+def read_diagram(path: str | Path, overrides: dict[str, Any] | None = None,
+                 source: str = "--set") -> tuple[Diagram | None, list[Problem]]:
+    """Read, locate and flatten the diagram at ``path``: the diagram (None when it could not be
+    read at all) and every problem the reader found, without raising. A diagram returned with
+    problems is only good for further checks (e.g. of its blocks' parameters), not for a run.
+    ``overrides`` and ``source`` as in :func:`load_diagram`."""
     problems: list[Problem] = []
     diagram = _read(Path(path), problems, stack=())
     if diagram is not None and overrides:
@@ -283,14 +285,20 @@ def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, sour
     if diagram is not None:
         overridden = {k.split(".", 1)[1] for k in (overrides or {}) if k.startswith("parameters.")}
         diagram = _resolve_parameters(diagram, problems, overridden, source)
-    if problems and diagram is not None:
-        # report the blocks' own parameter problems too, not only after these are fixed
-        from ..build import instantiate
+    return diagram, problems
 
-        named = {p.block for p in problems}
-        for spec in diagram.blocks:
-            if spec.name not in named:
-                instantiate(spec, problems)
+
+def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, source: str = "--set") -> Diagram:
+    """Read, locate and flatten the diagram at ``path``; raise :class:`DiagramError` listing every
+    problem the reader finds (the file's structure, keys of every section, signals, overrides,
+    diagram parameters; block types and parameters are the build's:
+    :func:`coordsim.engine.validate.load` reports both at once).
+
+    ``overrides`` maps ``"block.param"`` (or ``"simulation.key"``) to a value; inner blocks of
+    sub-diagrams are addressed as ``"sub/inner.param"``. ``source`` names where the overrides
+    came from in messages (``--set``, a sweep point, ...).
+    """
+    diagram, problems = read_diagram(path, overrides, source)
     if problems:
         raise DiagramError(problems)
     assert diagram is not None
@@ -306,10 +314,9 @@ def _apply_overrides(d: Diagram, overrides: dict, problems: list, source: str = 
         bname, _, pname = key.rpartition(".")
         if bname == "parameters":
             if pname not in parameters:
-                hint = difflib.get_close_matches(pname, list(parameters), n=1)
                 problems.append(Problem(cli, f"{key}: the diagram has no parameter '{pname}'"
-                                             + (f" (did you mean '{hint[0]}'?)" if hint else
-                                                f"; its parameters: {', '.join(parameters) or 'none'}")))
+                                        + did_you_mean(pname, parameters,
+                                                       f"; its parameters: {', '.join(parameters) or 'none'}")))
                 continue
             parameters[pname] = value
             continue
@@ -328,8 +335,7 @@ def _apply_overrides(d: Diagram, overrides: dict, problems: list, source: str = 
             sim = new or sim
             continue
         if bname not in blocks:
-            hint = difflib.get_close_matches(bname, list(blocks), n=1)
-            problems.append(Problem(cli, f"{key}: no block '{bname}'" + (f" (did you mean '{hint[0]}'?)" if hint else "")))
+            problems.append(Problem(cli, f"{key}: no block '{bname}'" + did_you_mean(bname, blocks)))
             continue
         b = blocks[bname]
         if pname == "sample_time":
@@ -351,9 +357,8 @@ def _resolve_value(value, params: dict, loc, problems: list, block: str | None):
             return value
         name = m.group(1)
         if name not in params:
-            hint = difflib.get_close_matches(name, list(params), n=1)
-            problems.append(Problem(loc, f"'{value}' refers to no diagram parameter" + (
-                f" (did you mean '${hint[0]}'?)" if hint else f"; declared: {', '.join(params) or 'none'}"), block))
+            problems.append(Problem(loc, f"'{value}' refers to no diagram parameter" + did_you_mean(
+                name, params, f"; declared: {', '.join(params) or 'none'}", form="'${}'"), block))
             return value
         return params[name]
     if isinstance(value, list):
@@ -389,9 +394,7 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
     if not isinstance(raw, MarkedDict):
         problems.append(Problem(SourceLocation(fname, 1, 1), "a diagram file must be a YAML mapping with 'blocks' and 'connections'"))
         return None
-    for key in raw:
-        if key not in TOP_KEYS:
-            problems.append(_unknown_key(key, TOP_KEYS, raw.loc_of(key), "the diagram"))
+    check_keys(raw, diagram_grammar(), problems)  # every section's keys, by the grammar
     sim = _read_sim(raw.get("simulation"), problems)
     parameters = {}
     if "parameters" in raw:
@@ -585,9 +588,6 @@ def _read_exposed(raw: MarkedDict, problems: list):
 
 
 def _read_subdiagram(path: Path, bname: str, body: MarkedDict, problems: list, stack: tuple) -> Diagram | None:
-    for key in body:
-        if key not in SUBDIAGRAM_KEYS:
-            problems.append(_unknown_key(key, SUBDIAGRAM_KEYS, body.loc_of(key), f"sub-diagram block '{bname}'"))
     if "file" not in body or not isinstance(body["file"], str):
         problems.append(Problem(body.loc, "a block of type 'diagram' needs 'file: path/to/sub.yaml'", bname))
         return None
@@ -632,9 +632,6 @@ def _read_metric(m, problems) -> MetricSpec | None:
     if not isinstance(m, MarkedDict):
         problems.append(Problem(getattr(m, "loc", None), "a metric is a mapping {name, kind, signal, ...}"))
         return None
-    for key in m:
-        if key not in METRIC_KEYS:
-            problems.append(_unknown_key(key, METRIC_KEYS, m.loc_of(key), "a metric"))
     name = m.get("name")
     if not isinstance(name, str):
         problems.append(Problem(m.loc, "metric needs a 'name'"))
@@ -668,6 +665,9 @@ def _read_metric(m, problems) -> MetricSpec | None:
     ts = m.get("sample_time")
     if ts is not None:
         ts = _number(ts, m.value_loc("sample_time"), problems, f"metric '{name}': sample_time", positive=True)
+    params, bad = read_metric_params(kind, {k: m[k] for k in METRIC_PARAMS if k in m})
+    for key, message in bad:
+        problems.append(Problem(m.value_loc(key), f"metric '{name}': {message}"))
     if signal is None:
         return None
-    return MetricSpec(name, kind, signal, reference, tuple(parsed), unit, ts, m.loc)
+    return MetricSpec(name, kind, signal, reference, tuple(parsed), unit, ts, m.loc, tuple(sorted(params.items())))

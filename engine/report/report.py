@@ -1697,3 +1697,36 @@ def _timing_tables(doc, timings, deadlines, system, R, errors, op_text="all inpu
                  "The diagram declares no analysis loop: only the sample time bounds the delay."))
         doc.table(["block", "implementation", "hard deadline", "what it is", "deadline", "median / deadline",
                    "worst / deadline", "worst < deadline"], rows)
+
+
+def _analysis_grammar():
+    """The keys of the ``analysis:`` section, from the key lists above (its values are checked
+    by :func:`read_analysis`); registered so that every diagram read checks them."""
+    from ..diagram.grammar import Either, Items, Key, Mapping, Value
+
+    overrides = Value({"type": "object"}, "overrides, as with --set: block.param: value")
+    variant = Mapping({k: Key(overrides if k == "set" else Value()) for k in ("label", "set")},
+                      where="an analysis variant")
+
+    def mapping(keys, where, **nested):
+        return Mapping({k: Key(nested.get(k, overrides if k == "set" else Value())) for k in keys}, where=where)
+
+    observation = mapping(("delay", "stable", "source"), "an analysis loop observation")
+    case = mapping(("label", "set", "seed"), "an analysis 'losses' case")
+    return mapping(SECTION_KEYS, "the analysis section",
+                   loops=Items(mapping(LOOP_KEYS, "an analysis loop", observations=Items(observation))),
+                   delay=mapping(DELAY_KEYS, "analysis 'delay'"),
+                   cost=mapping(COST_KEYS, "analysis 'cost'", variants=Items(variant)),
+                   losses=mapping(LOSS_KEYS, "analysis 'losses'", variants=Items(variant), cases=Items(case)),
+                   cross_check=mapping(CHECK_KEYS, "analysis 'cross_check'"),
+                   realtime=Either((Value({"type": "boolean"}), mapping(REALTIME_KEYS, "analysis 'realtime'"))))
+
+
+def _register_section():
+    from ..diagram.grammar import Section, register_section
+
+    return register_section(Section("analysis", _analysis_grammar(), read_analysis,
+                                    "what `coordsim report` computes: loops, delay, cost, losses, cross-check"))
+
+
+ANALYSIS_SECTION = _register_section()

@@ -51,11 +51,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..diagram.grammar import Items, Key, Mapping, Value, register_section
+from ..diagram.grammar import Section as SectionGrammar
 from ..diagram.reader import load_diagram
 from ..errors import CoordsimError, DiagramError, DivergenceError, Problem, SourceLocation
 from ..simulate import simulate
 
 OPERATORS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+SECTION_KEYS = ("experiment", "cases", "claims", "plots")
+CASE_KEYS = ("label", "set", "diagram", "figures", "note")
+FIGURE_KEYS = ("metric", "seed", "index", "element", "relative_to", "source", "note", "label")
+CLAIM_KEYS = ("claim", "source", "note", "case", "holds_if", "diverges", "runs_through", "expected")
+PLOT_KEYS = ("title", "seed_figure", "note", "cases", "panels", "window")
 
 
 @dataclass
@@ -202,10 +209,10 @@ def _section(path: Path) -> Section:
     loc = SourceLocation(str(path))
     if not isinstance(section, dict) or not isinstance(section.get("cases"), list):
         raise DiagramError(Problem(getattr(section, "loc", loc), "'reproduce' needs 'experiment' and a list of 'cases'"))
-    unknown = set(section) - {"experiment", "cases", "claims", "plots"}
+    unknown = set(section) - set(SECTION_KEYS)
     if unknown:
         raise DiagramError(Problem(getattr(section, "loc", loc), f"unknown key '{sorted(unknown)[0]}' in 'reproduce' "
-                                                                 f"(allowed: experiment, cases, claims, plots)"))
+                                                                 f"(allowed: {', '.join(SECTION_KEYS)})"))
     cases = [_case(path, case, getattr(case, "loc", loc)) for case in section["cases"]]
     names = {c.label: _figure_names(c, getattr(section, "loc", loc)) for c in cases}
     claims = [_claim(c, getattr(c, "loc", loc), names) for c in _list(section, "claims", loc)]
@@ -244,10 +251,10 @@ def _list(section, key, loc):
 def _case(path: Path, case, cloc) -> CaseSpec:
     if not isinstance(case, dict) or "label" not in case or not isinstance(case.get("figures"), list):
         raise DiagramError(Problem(cloc, "a reproduce case needs 'label' and a list of 'figures'"))
-    unknown = set(case) - {"label", "set", "diagram", "figures", "note"}
+    unknown = set(case) - set(CASE_KEYS)
     if unknown:
         raise DiagramError(Problem(cloc, f"unknown key '{sorted(unknown)[0]}' in a reproduce case "
-                                         f"(allowed: label, set, diagram, figures, note)"))
+                                         f"(allowed: {', '.join(CASE_KEYS)})"))
     if "diagram" in case and not isinstance(case["diagram"], str):
         raise DiagramError(Problem(cloc, f"reproduce case '{case['label']}': 'diagram' must be a file name"))
     target = path.parent / case["diagram"] if "diagram" in case else path
@@ -292,10 +299,10 @@ def _claim(spec, cloc, names: dict) -> ClaimSpec:
     if not isinstance(spec, dict) or "claim" not in spec:
         raise DiagramError(Problem(cloc, "a claim needs 'claim' (the seed's statement) and 'holds_if', "
                                          "'diverges' or 'runs_through'"))
-    unknown = set(spec) - {"claim", "source", "note", "case", "holds_if", "diverges", "runs_through", "expected"}
+    unknown = set(spec) - set(CLAIM_KEYS)
     if unknown:
         raise DiagramError(Problem(cloc, f"claim '{spec['claim']}': unknown key '{sorted(unknown)[0]}' (allowed: "
-                                         f"claim, source, note, case, holds_if, diverges, runs_through, expected)"))
+                                         f"{', '.join(CLAIM_KEYS)})"))
     if spec.get("expected", "holds") not in ("holds", "fails"):
         raise DiagramError(Problem(cloc, f"claim '{spec['claim']}': 'expected' is 'holds' (default) or 'fails', "
                                          f"got {spec['expected']!r}"))
@@ -357,10 +364,10 @@ def _plot(spec, ploc, names: dict) -> PlotSpec:
             or not spec["panels"]:
         raise DiagramError(Problem(ploc, "a plot needs 'title' and a non-empty list of 'panels' (signal names, or "
                                          "lists of them to overlay)"))
-    unknown = set(spec) - {"title", "seed_figure", "note", "cases", "panels", "window"}
+    unknown = set(spec) - set(PLOT_KEYS)
     if unknown:
         raise DiagramError(Problem(ploc, f"plot '{spec['title']}': unknown key '{sorted(unknown)[0]}' (allowed: "
-                                         f"title, seed_figure, note, cases, panels, window)"))
+                                         f"{', '.join(PLOT_KEYS)})"))
     cases = [str(c) for c in (spec.get("cases") or list(names)[:1])]
     if not cases:
         raise DiagramError(Problem(ploc, f"plot '{spec['title']}': the section has no case to draw"))
@@ -744,3 +751,31 @@ def check_section(path: Path) -> int:
 def seed_diagrams(root: Path) -> list[Path]:
     """The bundled diagrams that carry a reproduce section, in chapter order."""
     return sorted(p for p in (root / "diagrams").glob("*.yaml") if "reproduce:" in p.read_text())
+
+
+def _grammar() -> Mapping:
+    """The keys of the ``reproduce:`` section (its values are checked by :func:`check_section`)."""
+    text, number, any_ = Value({"type": "string"}), Value({"type": ["number", "null"]}), Value()
+    index = Value({"type": "integer", "minimum": 0})
+    overrides = Value({"type": "object"}, "overrides, as with --set: block.param: value")
+    labels = Value({"type": "array", "items": {"type": "string"}})
+    types = {"experiment": text, "label": text, "set": overrides, "diagram": text, "note": text, "metric": text,
+             "seed": number, "index": index, "element": index, "relative_to": text, "source": text,
+             "claim": text, "case": text, "holds_if": Value({"type": "array"}), "diverges": labels,
+             "runs_through": labels, "expected": Value({"enum": ["holds", "fails"]}), "title": text,
+             "seed_figure": text, "cases": labels, "panels": Value({"type": "array"}),
+             "window": Value({"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2})}
+
+    def mapping(keys, where, **nested):
+        return Mapping({k: Key(nested.get(k, types.get(k, any_))) for k in keys}, where=where)
+
+    figure = mapping(FIGURE_KEYS, "a reproduce figure")
+    case = mapping(CASE_KEYS, "a reproduce case", figures=Items(figure))
+    return mapping(SECTION_KEYS, "the reproduce section", cases=Items(case),
+                   claims=Items(mapping(CLAIM_KEYS, "a reproduce claim")),
+                   plots=Items(mapping(PLOT_KEYS, "a reproduce plot")))
+
+
+REPRODUCE_SECTION = register_section(SectionGrammar(
+    "reproduce", _grammar(), check_section,
+    "the seed's experiments: cases run, figures beside the seed's, claims tested (coordsim reproduce)"))

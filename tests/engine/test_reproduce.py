@@ -130,7 +130,7 @@ def test_only_keeps_the_claims_and_plots_whose_cases_ran(write_text):
     ("cases: [base, half], panels: [r.y, [r.y]]", "cases: [base, hal], panels: [r.y]", "no case 'hal'"),
     ("panels: [r.z]", "panels: [rz]", "a panel is a signal 'block.port'"),
     ("window: [0, 0.5]", "window: [0.5, 0]", "'window' is [start, stop]"),
-    ("  plots:", "  plotz:", "unknown key 'plotz' in 'reproduce'"),
+    ("  plots:", "  plotz:", "unknown key 'plotz' in the reproduce section (did you mean 'plots'?)"),
     ("figures: [{metric: m, index: 0}]", "figures: [{metric: m}]", "the metric has 2 windows; give 'index' (0 to 1)"),
     ("figures: [{metric: m, index: 0}]", "figures: [{metric: m, index: 2}]", "'index: 2' is out of range (the metric has 2"),
     ("figures: [{metric: m, index: 0}]", "figures: [{metric: mm, index: 0}]", "has no metric 'mm' (metrics: m)"),
@@ -146,7 +146,7 @@ def test_bad_claims_and_plots_are_located(write_text, old, new, phrase):
 
 def test_bad_reproduce_section_is_located(write_text):
     path = write_text(TEXT.replace("figures: [{metric: m, index: 1, seed: 2.5, source: \"Table 0\"}]", "figurez: []"))
-    with pytest.raises(DiagramError, match=r"d.yaml:11:7: a reproduce case needs 'label' and a list of 'figures'"):
+    with pytest.raises(DiagramError, match=r"d.yaml:12:7: unknown key 'figurez' in a reproduce case \(did you mean 'figures'\?\)"):
         reproduce([path])
 
 

@@ -8,6 +8,7 @@ import pytest
 from coordsim.engine.build import build_system
 from coordsim.engine.diagram.reader import load_diagram
 from coordsim.engine.errors import DiagramError
+from coordsim.engine.validate import load, validate
 
 GOOD = """\
 name: good
@@ -33,7 +34,7 @@ CASES = [
     ("duplicate metric name", GOOD + "metrics:\n  - {name: e, kind: rmse, signal: plant.y, reference: ref.y}\n"
      "  - {name: e, kind: max_abs, signal: ctrl.u}\n", "kind: max_abs", None, "metric name 'e' is used twice (first at"),
     ("malformed connection", GOOD.replace("ref.y -> ctrl.r", "ref.y[-1] -> ctrl.r"), "ref.y[-1]", None,
-     "connection source 'ref.y[-1]' is not of the form 'block.port' (whole ports)"),
+     "connection source 'ref.y[-1]' is not of the form 'block.port'"),
     ("unknown block in connection", GOOD.replace("ref.y -> ctrl.r", "reff.y -> ctrl.r"), "reff.y", None, "no block 'reff'"),
     ("unconnected input", GOOD.replace("  - plant.y -> ctrl.y\n", ""), "ctrl:", "ctrl", "input 'ctrl.y' is not connected"),
     ("input wired twice", GOOD + "  - ref.y -> ctrl.y\n", "- ref.y -> ctrl.y", "ctrl", "wired twice"),
@@ -168,6 +169,7 @@ def test_block_problems_are_reported_with_the_diagram_problems(tmp_path):
     path = tmp_path / "d.yaml"
     path.write_text(GOOD.replace("kp: 2.0", "kp: fast").replace("ref.y -> ctrl.r", "ref.y[x] -> ctrl.r"))
     with pytest.raises(DiagramError) as info:
-        build_system(load_diagram(path))
+        build_system(load(path))
     text = str(info.value)
     assert "2 problems" in text and "parameter 'kp' expects" in text and "'ref.y[x]' is not of the form" in text
+    assert {p.message for p in info.value.problems} == {p.message for p in validate(path)}
