@@ -6,13 +6,18 @@ logged signal element), ``metrics.json``, ``run.json`` (paths, timings, status, 
 """
 from __future__ import annotations
 
+import contextlib
+import datetime
+import fcntl
 import json
+import os
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .errors import CoordsimError
 from .plain import to_plain
 
 
@@ -95,24 +100,45 @@ class Results:
         return names, np.hstack(cols) if cols else np.zeros((0, 0))
 
     def write(self, folder: str | Path, plot: bool = True) -> Path:
-        """Write the results folder (see the module docstring) and return its path."""
+        """Write the results folder (see the module docstring) and return its path.
+
+        Safe against interruption and concurrent writers: the folder is locked for the write
+        (another process writing into it is refused, :class:`ResultsFolderBusy`); ``run.json``
+        is first replaced by one with ``status: incomplete``, every file is written to a
+        temporary name and renamed into place, files of an earlier run that this one does not
+        write are removed, and the final ``run.json`` comes last. An interrupted write thus
+        leaves a folder whose ``run.json`` says ``incomplete``, never a mix that says ``ok``.
+        An error writing a file (a full disk) names the file."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        names, data = self.columns()
-        np.savetxt(folder / "signals.csv", data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
-        np.savez_compressed(folder / "signals.npz", t=self.t, **self.signals)
-        (folder / "metrics.json").write_text(json.dumps(_jsonable(self.metrics), indent=2) + "\n")
-        run = {**_jsonable(self.info), "versions": versions()}
-        if self.diagram is not None:
-            run["diagram"] = self.diagram.path
-        (folder / "run.json").write_text(json.dumps(run, indent=2) + "\n")
-        if self.diagram is not None:
-            from .diagram.writer import resolved_yaml
-            (folder / "diagram.resolved.yaml").write_text(resolved_yaml(self.diagram, run["versions"]))
-        if plot and self.signals:
-            self.plot(folder / "signals.png")
-        elif (folder / "signals.png").exists():  # never leave a picture of another run
-            (folder / "signals.png").unlink()
+        with results_lock(folder):
+            run = {**_jsonable(self.info), "versions": versions()}
+            if self.diagram is not None:
+                run["diagram"] = str(Path(self.diagram.path).resolve()) if self.diagram.path else None
+            run["written_at"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+            _write_atomic(folder / "run.json", json.dumps(
+                {"status": "incomplete", "reason": "the results are being written (an interrupted write "
+                 "leaves this)", "written_at": run["written_at"]}, indent=2) + "\n")
+            names, data = self.columns()
+            written = {"run.json"}
+
+            def put(name, write):
+                _write_atomic(folder / name, write)
+                written.add(name)
+
+            put("signals.csv", lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(names),
+                                                    comments="", fmt="%.17g"))
+            put("signals.npz", lambda fh: np.savez_compressed(fh, t=self.t, **self.signals))
+            put("metrics.json", json.dumps(_jsonable(self.metrics), indent=2) + "\n")
+            if self.diagram is not None:
+                from .diagram.writer import resolved_yaml
+                put("diagram.resolved.yaml", resolved_yaml(self.diagram, run["versions"]))
+            if plot and self.signals:
+                fig = self._figure(pyplot=False)
+                put("signals.png", lambda fh: fig.savefig(fh, dpi=110, format="png"))
+            for name in RESULT_FILES - written:  # never leave a file of another run
+                (folder / name).unlink(missing_ok=True)
+            _write_atomic(folder / "run.json", json.dumps(run, indent=2) + "\n")
         return folder
 
     def to_pandas(self):
@@ -131,9 +157,15 @@ class Results:
         """One panel per logged signal (the first ``max_panels``) against t [s]; return the
         matplotlib Figure. With ``path`` the figure is written there (no window is opened and
         the user's matplotlib backend is left alone); without, it is a pyplot figure to show."""
+        fig = self._figure(pyplot=path is None, max_panels=max_panels)
+        if path is not None:
+            fig.savefig(path, dpi=110)
+        return fig
+
+    def _figure(self, pyplot: bool, max_panels: int = 8):
         names = list(self.signals)[:max_panels]
         size = (9, 1.9 * max(len(names), 1) + 0.6)
-        if path is None:
+        if pyplot:
             import matplotlib.pyplot as plt
             fig = plt.figure(figsize=size)
         else:
@@ -155,9 +187,63 @@ class Results:
         title = getattr(self.diagram, "name", "")
         fig.suptitle(title + ("" if len(self.signals) <= max_panels else f" (first {max_panels} signals)"), fontsize=9)
         fig.tight_layout()
-        if path is not None:
-            fig.savefig(path, dpi=110)
         return fig
+
+
+RESULT_FILES = frozenset({"signals.csv", "signals.npz", "metrics.json", "run.json",
+                          "diagram.resolved.yaml", "signals.png"})
+LOCK_NAME = ".coordsim.lock"
+_held_locks: set[str] = set()
+
+
+class ResultsFolderBusy(CoordsimError, ValueError):
+    """Another process is writing results into the same folder."""
+
+
+@contextlib.contextmanager
+def results_lock(folder: str | Path):
+    """Hold the results folder's lock (``folder/.coordsim.lock``, an advisory ``flock``) for
+    the block; re-entrant within a process. Another process holding it: :class:`ResultsFolderBusy`."""
+    folder = Path(folder)
+    key = str(folder.resolve())
+    if key in _held_locks:
+        yield
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    fh = open(folder / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ResultsFolderBusy(f"another coordsim process is writing results into '{folder}'; "
+                                    f"wait for it or choose another folder with -o") from None
+        _held_locks.add(key)
+        try:
+            yield
+        finally:
+            _held_locks.discard(key)
+            fcntl.flock(fh, fcntl.LOCK_UN)
+    finally:
+        fh.close()
+
+
+def _write_atomic(path: Path, content) -> None:
+    """Write ``content`` (text, or a function writing to a binary file handle) to a temporary
+    sibling and rename it over ``path``; an OSError (e.g. a full disk) names ``path``."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            if callable(content):
+                content(fh)
+            else:
+                fh.write(content.encode())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _jsonable(obj):
