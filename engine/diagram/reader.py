@@ -296,7 +296,8 @@ def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, sour
 
     ``overrides`` maps ``"block.param"`` (or ``"simulation.key"``) to a value; inner blocks of
     sub-diagrams are addressed as ``"sub/inner.param"``. ``source`` names where the overrides
-    came from in messages (``--set``, a sweep point, ...).
+    came from in messages (``--set``, a sweep point, ...), or is the :class:`SourceLocation` of
+    the mapping that holds them in a file (a reproduce case's ``set``).
     """
     diagram, problems = read_diagram(path, overrides, source)
     if problems:
@@ -308,7 +309,7 @@ def load_diagram(path: str | Path, overrides: dict[str, Any] | None = None, sour
 def _apply_overrides(d: Diagram, overrides: dict, problems: list, source: str = "--set") -> Diagram:
     blocks = {b.name: b for b in d.blocks}
     sim = d.sim
-    cli = SourceLocation(source)
+    cli = source if isinstance(source, SourceLocation) else SourceLocation(source)
     parameters = dict(d.parameters)
     for key, value in overrides.items():
         bname, _, pname = key.rpartition(".")

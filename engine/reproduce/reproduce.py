@@ -101,6 +101,7 @@ class CaseSpec:
     overrides: dict
     figures: list = field(default_factory=list)
     windows: dict = field(default_factory=dict)  # metric name -> number of windows
+    set_loc: SourceLocation | None = None  # where the case's 'set' is written (problems of an override)
 
 
 @dataclass(frozen=True)
@@ -292,7 +293,9 @@ def _case(path: Path, case, cloc) -> CaseSpec:
                 isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
             raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'seed' (the seed's printed figure) must "
                                              f"be a number, got {fig['seed']!r}"))
-    return CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"]), windows)
+    set_loc = case.value_loc("set") if "set" in case and hasattr(case, "value_loc") else cloc
+    return CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"]), windows,
+                    set_loc)
 
 
 def _claim(spec, cloc, names: dict) -> ClaimSpec:
@@ -418,7 +421,7 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
             t0 = time.perf_counter()
             status, metrics, res = "ok", {}, None
             try:
-                res = simulate(case.diagram, case.overrides)
+                res = simulate(load_diagram(case.diagram, case.overrides, source=case.set_loc or "--set"))
                 metrics = res.metrics
             except DivergenceError as exc:  # a result, not a failure: the seed may say "unstable"
                 status = f"diverged at t = {exc.time:.4g} s ({exc.block}.{exc.signal})"
@@ -703,7 +706,7 @@ def check_section(path: Path) -> int:
     logged: dict[str, set] = {}
     for case in sec.cases:
         try:
-            d = load_diagram(case.diagram, case.overrides)
+            d = load_diagram(case.diagram, case.overrides, source=case.set_loc or "--set")
             system = build_system(d)
         except DiagramError as exc:
             problems += [Problem(p.location, f"reproduce case '{case.label}': {p.message}", p.block)

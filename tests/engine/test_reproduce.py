@@ -2,6 +2,8 @@
 claims tested on the figures, and the plots drawn into the Markdown report."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from coordsim.engine.errors import DiagramError
@@ -163,7 +165,7 @@ def test_validation_builds_every_case_and_checks_the_plotted_signals(write_text)
         check_section(write_text(TEXT))
     text = str(info.value)
     assert "2 problems" in text
-    assert "--set: block 'r': reproduce case 'broken': parameter 'slope' expects" in text
+    assert re.search(r"d.yaml:\d+:\d+: block 'r': reproduce case 'broken': parameter 'slope' expects", text)
     assert "plot 'not logged': signal 'r.z' is not logged by case 'base' (add it to 'log:')" in text
     fixed = TEXT.replace("set: {r.slope: fast}", "set: {r.slope: 3.0}").replace("panels: [r.z]", "panels: [\"r.y[0]\"]")
     assert check_section(write_text(fixed)) == 4
