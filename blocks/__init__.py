@@ -3,7 +3,7 @@ from importlib import import_module
 
 _MODULES = (
     "math", "sources", "nonlinear", "linear", "controllers", "robots", "ode", "pyblock",
-    "predictors", "kbc", "nncontrol", "closed_chain", "cylindrical", "fmu", "delay_loss",
+    "predictors", "kbc", "nncontrol", "closed_chain", "cylindrical", "fmu", "delay_loss", "transport",
     "two_arm_servo", "nnbc", "kbc_multi", "collision",
 )
 

@@ -14,6 +14,7 @@ from ..engine.block import Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 DISTRIBUTIONS = ("constant", "uniform", "normal", "histogram")
+OVERRUN = ("lose", "error")
 
 
 def _phi(w):
@@ -38,6 +39,13 @@ class ComputingDelay(Block):
     independently with probability ``loss_probability``. A lost output is not updated: the
     previous value is held (the seed's loss problem). Otherwise y switches from its previous
     value to u(t_k) exactly at t_k + xi_k (with xi_k = 0, at t_k itself).
+
+    ``on_overrun`` says what a delay xi >= Ts means. ``lose``: the output is lost (above).
+    ``error``: refused when the block is built (``coordsim validate``): a constant delay
+    >= Ts, a uniform ``high`` >= Ts, a histogram reaching Ts, or any normal delay (unbounded).
+    Not given: a constant delay >= Ts is refused -- a controller that is never heard is almost
+    never what a constant delay that long means; that is a transport delay (the
+    ``transport_delay`` block) -- while random draws >= Ts are lost, per draw.
     """
 
     TYPE = "computing_delay"
@@ -59,6 +67,8 @@ class ComputingDelay(Block):
         Param("loss_threshold", "float", 0.0, doc="threshold of the trigger input"),
         Param("loss_probability", "float", 0.0, minimum=0.0, doc="independent loss probability per sample"),
         Param("initial", "vector", 0.0, doc="output before the first value arrives"),
+        Param("on_overrun", "str", None, choices=OVERRUN,
+              doc="xi >= Ts: lose the output, or refuse it (not given: refuse a constant xi >= Ts, lose random draws)"),
     )
 
     def setup(self):
@@ -81,12 +91,41 @@ class ComputingDelay(Block):
                 raise ParameterError("'edges' must be increasing, >= 0, one more than 'weights'", "edges")
             if np.any(weights < 0) or weights.sum() <= 0:
                 raise ParameterError("'weights' must be >= 0 and not all zero", "weights")
+        self._check_overrun()
         if p["loss_trigger"] and p["loss_start"] is not None:
             raise ParameterError("give either 'loss_start' or 'loss_trigger', not both", "loss_trigger")
         self.n = n
         # z = [before (n), after (n), t_switch, losses_left, run_started]
         self.n_dstate = 2 * n + 3
         self.n_noise = 2  # one draw for xi, one for independent losses
+
+    def _check_overrun(self):
+        """Refuse a delay that reaches the sample time unless loss was asked for (``on_overrun``)."""
+        p, ts = self.p, self.sample_time
+        mode = p["on_overrun"]
+        if mode == "lose" or ts is None:
+            return
+        dist = p["distribution"]
+        if dist == "constant":
+            d = p["delay"]
+            if not isinstance(d, (int, float)) or d < ts:  # (a symbol: a batched, tunable delay)
+                return
+            what, param = f"the constant delay {d:g} s is >= the sample time {ts:g} s", "delay"
+        elif mode is None:
+            return  # random draws >= Ts: the loss problem, per draw
+        elif dist == "uniform" and p["high"] >= ts:
+            what, param = f"the uniform delay reaches {p['high']:g} s >= the sample time {ts:g} s", "high"
+        elif dist == "histogram" and p["edges"][-1] > ts:
+            what, param = f"the histogram delay reaches {p['edges'][-1]:g} s > the sample time {ts:g} s", "edges"
+        elif dist == "normal":
+            what, param = "a normal delay exceeds any sample time with some probability", "on_overrun"
+        else:
+            return
+        raise ParameterError(
+            f"{what}: every such output would be lost (the plant would keep the previous value). "
+            f"For a delay longer than a sample use a transport_delay block (type: transport_delay, "
+            f"a sample_time dividing the delay); to model lost outputs say on_overrun: lose",
+            param)
 
     def input_ports(self):
         ports = (Port("u", self.n),)

@@ -43,7 +43,8 @@ def diagram_dict(d) -> dict:
         out["metrics"] = [{"name": m.name, "kind": m.kind, "signal": str(m.signal),
                            **({"reference": str(m.reference)} if m.reference else {}),
                            "windows": [list(w) for w in m.windows if w != (None, None)] or None,
-                           "unit": m.unit, **({"sample_time": m.sample_time} if m.sample_time else {})}
+                           "unit": m.unit, **({"sample_time": m.sample_time} if m.sample_time else {}),
+                           **{k: list(v) if isinstance(v, tuple) else v for k, v in m.params}}
                           for m in d.metrics]
         for m in out["metrics"]:
             if m["windows"] is None:

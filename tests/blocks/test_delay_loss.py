@@ -49,11 +49,51 @@ def test_constant_delay_equals_fractional_zoh(run_text, xi):
     assert np.all(res["delay.lost"] == 0)
 
 
-def test_delay_beyond_sample_time_loses_every_output(run_text):
-    res = run_text(LOOP.format(duration=1.0, kp=4.0, delay="delay: 0.1"))
+def test_delay_beyond_sample_time_loses_every_output_when_asked(run_text):
+    res = run_text(LOOP.format(duration=1.0, kp=4.0, delay="delay: 0.1, on_overrun: lose"))
     assert np.all(res["delay.lost"] == 1)
     np.testing.assert_array_equal(res["delay.y"], 0.0)  # nothing ever arrives
     np.testing.assert_allclose(res["plant.y"], 0.0)
+
+
+@pytest.mark.parametrize("delay", ["delay: 0.1", "delay: 0.25", "delay: 0.1, on_overrun: error"])
+def test_constant_delay_beyond_sample_time_is_refused_naming_transport_delay(write_text, capsys, delay):
+    """Through validate and through run: a located parameter problem pointing at transport_delay."""
+    from coordsim.cli import main as cli_main
+    from coordsim.engine.simulate import simulate
+
+    path = write_text(LOOP.format(duration=1.0, kp=4.0, delay=delay))
+    assert cli_main(["validate", str(path)]) == 1
+    text = capsys.readouterr()
+    text = text.out + text.err
+    print(text)
+    assert "d.yaml:6:" in text and "block 'delay'" in text
+    assert ">= the sample time 0.1 s" in text and "transport_delay" in text and "on_overrun: lose" in text
+    with pytest.raises(DiagramError, match="transport_delay") as err:
+        simulate(path)
+    assert "d.yaml:6:" in str(err.value)
+    assert cli_main(["run", str(path), "-o", str(path.parent / "out")]) == 1
+    assert "transport_delay" in "".join(capsys.readouterr())
+
+
+@pytest.mark.parametrize("delay, message", [
+    ("distribution: uniform, low: 0.0, high: 0.1, on_overrun: error", "uniform delay reaches 0.1 s"),
+    ("distribution: normal, mean: 0.01, std: 0.001, on_overrun: error", "normal delay exceeds"),
+    ("distribution: histogram, edges: [0.0, 0.05, 0.2], weights: [1, 1], on_overrun: error", "histogram delay reaches 0.2 s"),
+])
+def test_on_overrun_error_refuses_random_delays_that_can_reach_the_sample_time(write_text, delay, message):
+    from coordsim.engine.simulate import simulate
+
+    with pytest.raises(DiagramError, match=message):
+        simulate(write_text(LOOP.format(duration=1.0, kp=4.0, delay=delay)))
+
+
+def test_on_overrun_error_accepts_delays_below_the_sample_time(run_text):
+    res = run_text(LOOP.format(duration=1.0, kp=4.0,
+                               delay="distribution: uniform, low: 0.0, high: 0.09, on_overrun: error"))
+    assert np.all(res["delay.lost"] == 0)
+    res = run_text(LOOP.format(duration=3.9, kp=4.0, delay="delay: 0.05, on_overrun: error"))
+    np.testing.assert_allclose(res["plant.y"][:, 0], _reference(0.05), rtol=0, atol=1e-9)
 
 
 def test_run_of_lost_outputs_holds_the_previous_value(run_text):
