@@ -105,6 +105,12 @@ def cmd_run(args) -> int:
     print(f"  path: {info['path']} ({how}), compile {info['compile_time_s']:.3f} s, run {info['run_time_s']:.3f} s")
     for note in info.get("notes", []):
         print(f"  note: {note}")
+    if info.get("unwired_inputs"):  # inputs left unconnected run at their defaults (an FMU's start values)
+        print("  unwired inputs at their start values: " + ", ".join(
+            f"{k} = {', '.join(f'{v:g}' for v in vals)}" for k, vals in info["unwired_inputs"].items()))
+    if info.get("terminated"):  # a normal end before the duration
+        end = info["terminated"]
+        print(f"  ended: {info['status']} (block '{end['block']}') at t = {end['time']:.9g} s: {end['reason']}")
     _print_metrics(res.metrics, sys.stdout, diagram.metrics)
     print(f"results: {out_dir}/")
     if args.json:

@@ -7,25 +7,42 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..engine.block import Block, Param, Port, register
-from ..engine.errors import ParameterError
+from ..engine.errors import ParameterError, RunEnded
 from ..fmus.archive import MIB, ArchiveLimits
 from ..fmus.errors import FmuError
-from ..fmus.importer import INTERFACES, SOLVERS, FmuRunner, inspect_fmu
+from ..fmus.importer import INTERFACES, SOLVERS, FmuRunner, FmuTerminated, inspect_fmu
 
 
 @register
 class FmuBlock(Block):
     """An FMU (FMI 2.0 or 3.0, co-simulation or model exchange) run through fmpy as a sampled block.
 
-    Ports: from the model description. Numeric and Boolean inputs/outputs become ports (String,
-    Binary and Clock variables do not; such inputs keep their start values);
-    scalar variables ``y[1]`` ... ``y[n]`` form one port ``y`` of size n, an FMI 3 array variable
-    one port of its total size; units are the variables' units. Feedthrough pairs come from
-    ``ModelStructure/Outputs`` (no ``dependencies`` attribute: depends on every input).
+    Ports: from the model description, named by the FMU's own variables. Numeric and Boolean
+    inputs/outputs become ports (String, Binary and Clock variables do not; such inputs keep
+    their start values); scalar variables ``y[1]`` ... ``y[n]`` form one port ``y`` of size n
+    (index i in a diagram is ``y[i+1]``), an FMI 3 array variable one port of its total size;
+    any other name is a port of its own, so a port may be called ``consumerFeed.p`` or ``f[0]``:
+    a diagram quotes such names, ``fmu."consumerFeed.p"`` (connections, logs, metrics; result
+    columns are named the same way). ``ports`` (port name -> variable name, or a list of names
+    for one vector port) renames variables, and also makes an output port of any variable the
+    FMU computes (a local, a parameter, a state), read after every step like an output; a list
+    of variable names (``ports: [mass.v, spring.f]``) makes such ports under the FMU's names.
+    Units are the variables' units. Feedthrough pairs come from ``ModelStructure/Outputs`` (no
+    ``dependencies`` attribute, or a variable that is not an output: depends on every input).
+
+    Unwired inputs take their start values (``start_values`` overrides them): the engine feeds
+    them as constants and lists them in the run summary (run.json ``unwired_inputs``).
 
     Sample time Ts: the block's ``sample_time``, else ``step``, else the FMU's ``DefaultExperiment
-    stepSize``. Communication step h: ``step``, else the FMU's stepSize when it divides Ts, else
-    Ts; h must divide Ts.
+    stepSize`` (an error when none is given). Communication step h: ``step``, else the FMU's
+    stepSize when it divides Ts, else Ts; h must divide Ts.
+
+    Initialisation: ``start`` instantiates the FMU, sets ``start_values`` and enters
+    initialisation mode at t0; the first ``outputs`` at t0 sets the inputs of t0 *in
+    initialisation mode* and leaves it once all of them are known, so an FMU that reads its
+    inputs at initialisation starts from the connected values (as ``fmpy.simulate_fmu`` does
+    with its ``input``); outputs read before that (a loop through an output without
+    dependencies) are the FMU's initial values.
 
     Semantics at each sample instant t_k (ZOH, like a native discrete block): ``outputs`` sets
     all inputs of t_k (one call per variable type; inputs missing from ``ctx.u`` keep their
@@ -42,6 +59,12 @@ class FmuBlock(Block):
     with dependencies are read with the inputs not yet set, i.e. those of the previous sample.
     ``outputs`` may safely be called again at the same instant with more inputs
     (``OUTPUTS_REEVALUABLE``), for an engine that re-evaluates such blocks.
+
+    Termination: an FMU that requests the end of the simulation (FMI 2 ``fmi2Discard`` with
+    ``fmi2Terminated``, FMI 3 ``terminateSimulation``, model exchange's terminate flags) ends
+    the run normally (:class:`~coordsim.engine.errors.RunEnded`, status ``terminated by FMU``,
+    with its time): the samples up to the last instant before it are kept, the FMU is
+    terminated and freed.
 
     Model exchange (``interface: model-exchange``, or ``auto`` for an FMU without a
     co-simulation interface): the block integrates the FMU itself, with the same sampled
@@ -64,22 +87,27 @@ class FmuBlock(Block):
     Parameters: ``path`` (the .fmu, relative to the diagram), ``instance_name`` (default: the
     block name), ``start_values`` (variable name -> value set before initialisation: parameters,
     inputs, variables with initial exact/approx, and for model exchange the continuous states;
-    a vector for ``y`` sets ``y[1]`` ... ``y[n]``),
+    a vector for ``y`` sets ``y[1]`` ... ``y[n]``), ``ports``,
     ``step`` [s] (0: the default above), ``max_member_mb`` (largest uncompressed archive member),
     ``interface`` (auto: co-simulation when offered), ``solver``, ``rel_tol``, ``max_step``.
 
     The archive is checked when the block is built and extracted, at ``start``, into a private
-    temporary folder that ``stop`` removes.
+    temporary folder that ``stop`` removes. A source-only FMU (C sources, no binary for this
+    platform) is compiled when the block is built, into a cached copy (the user's file is not
+    changed; see :func:`coordsim.fmus.importer.compiled_archive`).
     """
 
     TYPE = "fmu"
-    TIME_DOMAIN = "discrete"
+    TIME_DOMAIN = "any"  # sampled; without a sample_time the FMU's DefaultExperiment stepSize is used
     SYMBOLIC = False
     OUTPUTS_REEVALUABLE = True  # outputs() only sets inputs and reads outputs: repeatable at an instant
     PARAMS = (
         Param("path", "path", doc="FMU file (.fmu); relative to the diagram file"),
         Param("instance_name", "str", "", doc="instance name passed to the FMU (default: block name)"),
         Param("start_values", "any", None, doc="mapping variable name -> start value"),
+        Param("ports", "any", None, doc="mapping port name -> FMU variable name (or a list of names: one vector "
+              "port), or a list of variable names kept as port names; renames a variable, or reads any "
+              "computed variable (a local, a state) as an output"),
         Param("step", "float", 0.0, doc="communication step size (0: the FMU's stepSize if it divides the "
               "sample time, else the sample time)", unit="s", minimum=0.0),
         Param("max_member_mb", "float", 256.0, doc="largest uncompressed archive member accepted",
@@ -95,15 +123,15 @@ class FmuBlock(Block):
 
     def setup(self):
         self.limits = ArchiveLimits(max_member_bytes=int(self.p["max_member_mb"] * MIB))
-        self.info = inspect_fmu(self.p["path"], self.limits, self.p["interface"])
+        self.info = inspect_fmu(self.p["path"], self.limits, self.p["interface"], self.p["ports"])
         if self.p["rel_tol"] <= 0:
             raise ParameterError(f"parameter 'rel_tol' must be > 0, got {self.p['rel_tol']}", "rel_tol")
         step = self.p["step"] or None
         ts = self.sample_time or step or self.info.default_step
         if not ts or not math.isfinite(ts) or ts <= 0:
             raise ParameterError(
-                f"no sample time for FMU '{self.p['path']}': give the block a sample_time or 'step' "
-                "(the FMU has no DefaultExperiment stepSize)", "step")
+                f"no sample time for FMU '{self.p['path']}': give the block a sample_time (s) or a 'step' "
+                "(the FMU has no DefaultExperiment stepSize to fall back to)")
         if self.sample_time is None:
             self.sample_time = float(ts)
         default = self.info.default_step
@@ -130,11 +158,22 @@ class FmuBlock(Block):
             if problem:
                 raise ParameterError(f"parameter 'start_values': '{name}' {problem}", "start_values")
         self.start_values = dict(values)
-        self._in_ports = tuple(Port(s.name, s.size, s.unit) for s in self.info.inputs)
+        self._in_ports = tuple(Port(s.name, s.size, s.unit, default=self._input_default(s)) for s in self.info.inputs)
         self._out_ports = tuple(Port(s.name, s.size, s.unit) for s in self.info.outputs)
         self.n_dstate = 0
         self.runner: FmuRunner | None = None
         self._partial_at: float | None = None
+
+    def _input_default(self, sig) -> tuple[float, ...]:
+        """An input port's value when unwired: its variables' start values, or ``start_values``."""
+        out: list[float] = []
+        pos = 0
+        for var, (_, _, n) in zip(sig.variables, sig.segments):
+            given = self.start_values.get(var)
+            out += (sig.start[pos:pos + n] if given is None
+                    else [float(v) for v in np.atleast_1d(np.asarray(given, dtype=float)).ravel()])
+            pos += n
+        return tuple(out)
 
     def input_ports(self):
         return self._in_ports
@@ -153,7 +192,7 @@ class FmuBlock(Block):
         self.stop()
         runner = FmuRunner(self.info, self.p["instance_name"] or self.name, self.limits,
                            solver=self.p["solver"], rel_tol=self.p["rel_tol"], max_step=self.p["max_step"] or None)
-        runner.start(float(t0), self.start_values)
+        runner.start(float(t0), self.start_values, initialize=False)  # left at the first outputs(), inputs set
         self.runner = runner
         self._partial_at = None  # instant whose outputs() lacked inputs, until update() runs
 
@@ -162,6 +201,9 @@ class FmuBlock(Block):
             raise FmuError(f"block '{self.name}': FMU '{self.p['path']}' is not started (call start(t0) first)",
                            file=self.info.file)
         return self.runner
+
+    def _ended(self, term: FmuTerminated) -> RunEnded:
+        return RunEnded(term.time, self.name, f"FMU {self.info.file}: {term.reason}", status="terminated by FMU")
 
     def _catch_up(self, runner: FmuRunner, t: float) -> None:
         """Advance the FMU to ``t`` (inputs held) when no update reached it there."""
@@ -181,22 +223,31 @@ class FmuBlock(Block):
                 "outputs() got only some inputs there; the FMU cannot advance without the inputs of that "
                 "instant (the engine must call update() of Python blocks at their sample hits)",
                 file=self.info.file)
-        self._catch_up(runner, t)
-        self._partial_at = t if any(p.name not in ctx.u for p in self.input_ports()) else None
-        runner.set_inputs(ctx.u)
-        return runner.get_outputs()
+        complete = all(p.name in ctx.u for p in self._in_ports)
+        try:
+            self._catch_up(runner, t)
+            self._partial_at = None if complete else t
+            runner.set_inputs(ctx.u)
+            if complete:
+                runner.exit_initialization()  # the first instant: the FMU initialises with these inputs
+            return runner.get_outputs()
+        except FmuTerminated as term:
+            raise self._ended(term) from None
 
     def update(self, ctx):
         runner = self._running()
         t = float(ctx.t)
         self._partial_at = None
-        self._catch_up(runner, t)
-        runner.set_inputs(ctx.u)  # no FMI call when unchanged since outputs()
-        if abs(runner.time - t) <= 1e-9 * self.step:
-            t = runner.time  # the FMU's own accumulated time
-        for _ in range(self.n_sub):
-            runner.do_step(t, self.step)
-            t += self.step
+        try:
+            self._catch_up(runner, t)
+            runner.set_inputs(ctx.u)  # no FMI call when unchanged since outputs()
+            if abs(runner.time - t) <= 1e-9 * self.step:
+                t = runner.time  # the FMU's own accumulated time
+            for _ in range(self.n_sub):
+                runner.do_step(t, self.step)
+                t += self.step
+        except FmuTerminated as term:
+            raise self._ended(term) from None
         return np.zeros(0)
 
     def stop(self) -> None:

@@ -38,12 +38,16 @@ REQUIRED = object()  # sentinel: the parameter has no default
 
 @dataclass(frozen=True)
 class Port:
-    """A block port: name, size (a column vector of ``size`` elements) and unit."""
+    """A block port: name, size (a column vector of ``size`` elements) and unit.
+
+    ``default`` (inputs only): ``size`` numbers an unwired input takes (e.g. an FMU input's
+    start value); an input without one must be connected."""
 
     name: str
     size: int = 1
     unit: str = ""
     doc: str = ""
+    default: tuple | None = None
 
 
 @dataclass(frozen=True)

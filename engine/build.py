@@ -53,6 +53,11 @@ class System:
     def is_discrete(self, name: str) -> bool:
         return self.blocks[name].sample_time is not None
 
+    def unwired_inputs(self) -> dict[str, list[float]]:
+        """``"block.port"`` -> the default values of every input left unwired (see ``Port.default``)."""
+        return {str(SignalRef(n, p.name)): [float(v) for v in p.default] for n, b in self.blocks.items()
+                for p in b.input_ports() if (n, p.name) not in self.source and p.default is not None}
+
 
 def _derive_feedthrough(block: Block) -> set[tuple[str, str]]:
     """Exact feedthrough of a symbolic block from its output expressions."""
@@ -264,7 +269,8 @@ def build_system(diagram: Diagram, part: bool = False) -> System:
                 problems.append(Problem(ref.loc, msg))
     for name, b in blocks.items():
         for p in b.input_ports():
-            if (name, p.name) not in source and (name, p.name) not in rejected and (name, p.name) not in exposed_in:
+            if (name, p.name) not in source and (name, p.name) not in rejected and (name, p.name) not in exposed_in \
+                    and p.default is None:
                 problems.append(Problem(specs[name].loc, f"input '{name}.{p.name}' is not connected", name))
 
     log: list[SignalRef] = []

@@ -32,7 +32,7 @@ import numpy as np
 from .block import Block, Context
 from .build import System, check_initial_state
 from .timebase import common_tick
-from .errors import DiagramError, ParameterError, Problem, SimulationError
+from .errors import DiagramError, ParameterError, Problem, RunEnded, SimulationError
 from .stdio import quiet_stderr
 
 
@@ -272,8 +272,10 @@ class TickBuilder:
     def _inputs(self, name: str, vals: dict) -> dict:
         out = {}
         for p in self.sys.blocks[name].input_ports():
-            src = self.sys.source[(name, p.name)]
-            if src in vals:
+            src = self.sys.source.get((name, p.name))
+            if src is None:  # an unwired input with a default (validated in build_system)
+                out[p.name] = self.alg.concat([np.asarray(p.default, dtype=float)])
+            elif src in vals:
                 out[p.name] = vals[src]
         return out
 
@@ -459,7 +461,11 @@ class TickBuilder:
         """The same tick evaluated numerically (interpreted path); returns (S_next, log)."""
         vals, hits = self.outputs_at(S, k, W)
         log = self.log_vector(vals)
-        z_parts, held = self.updates(S, k, W, vals, hits)
+        try:
+            z_parts, held = self.updates(S, k, W, vals, hits)
+        except RunEnded as end:  # a block ended the run in its update: the outputs of t_k stand
+            end.log = log
+            raise
         disc = self.alg.concat(z_parts + held)
         if self.lay.n_x:
             with quiet_stderr(self.solver != "rk4"):

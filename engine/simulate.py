@@ -29,7 +29,7 @@ from .compiler import (
     make_layout,
 )
 from .diagram.reader import Diagram, load_diagram
-from .errors import DivergenceError, SimulationError
+from .errors import DivergenceError, RunEnded, SimulationError
 from .native import NativeTick, build_native, compiler
 from .results import Results
 from .stdio import quiet_stderr
@@ -87,6 +87,7 @@ class CompiledSystem:
             for b in sys_.blocks.values():
                 b.start(0.0)
         stopped = None  # (tick, SimulationError) when a tick could not be computed
+        ended = None  # RunEnded: a block ended the run normally before its duration
         try:
             m = self.chunk_size()
             while done < n:
@@ -96,6 +97,13 @@ class CompiledSystem:
                         k = done + j
                         try:
                             S_next, lg = self.builder.numeric_tick(S, k, W[:, k])
+                        except RunEnded as exc:  # a normal end (an FMU's termination request)
+                            ended = exc
+                            if exc.log is not None:  # the outputs of tick k were computed
+                                logs[:, k] = exc.log
+                            states = states[:, :j]
+                            count = j + (exc.log is not None)
+                            break
                         except SimulationError as exc:
                             stopped = (k, exc)
                         except RuntimeError as exc:  # the integrator gave up (CVODES, IDAS)
@@ -109,7 +117,8 @@ class CompiledSystem:
                         if not (np.all(np.isfinite(lg)) and np.all(np.isfinite(S_next))):
                             states = states[:, :j + 1]
                             break
-                    count = states.shape[1]
+                    if ended is None:
+                        count = states.shape[1]
                     chunk_logs = logs[:, done:done + count]
                 elif self.path == "native":
                     count = min(m, n - done)
@@ -144,6 +153,9 @@ class CompiledSystem:
                 failure = self._check(chunk_logs, states, done, sim.divergence_bound)
                 if failure is not None or stopped is not None:
                     break
+                if ended is not None:
+                    done += count
+                    break
                 done += count
                 if bar is not None:
                     bar.update(count)
@@ -157,6 +169,9 @@ class CompiledSystem:
         info = {"path": self.path, "compile_time_s": self.compile_time, "run_time_s": wall,
                 "base_tick_s": lay.h, "ticks": n, "seed": seed, "notes": list(self.notes),
                 "substeps": self.builder.substeps, "solver": sim.solver}
+        unwired = sys_.unwired_inputs()
+        if unwired:
+            info["unwired_inputs"] = unwired
         if stopped is not None and failure is None:
             k_bad, err = stopped
             res = Results.from_logs(sys_, lay, logs[:, :k_bad], {**info, "ticks": k_bad}, final_state=None)
@@ -171,6 +186,10 @@ class CompiledSystem:
             err = DivergenceError(k_bad * lay.h, block, signal, value, results=res)
             res.info["error"] = str(err)
             raise err
+        if ended is not None:  # results up to the last sample before the end
+            info.update(ticks=done, status=ended.status,
+                        terminated={"time": ended.time, "block": ended.block, "reason": ended.reason})
+            return Results.from_logs(sys_, lay, logs[:, :done], info, final_state=None)
         info["status"] = "ok"
         return Results.from_logs(sys_, lay, logs, info, final_state=S)
 

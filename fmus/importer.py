@@ -23,9 +23,14 @@ are set in event mode, followed by the same event iteration.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import re
+import shutil
+import subprocess
+import tempfile
+import zipfile
 import xml.etree.ElementTree as ET
 from collections import deque
 from contextlib import contextmanager
@@ -38,6 +43,7 @@ import numpy as np
 
 from . import archive
 from .archive import ArchiveLimits
+from ..engine.errors import ParameterError
 from .errors import FmuArchiveError, FmuError, status_name
 
 _NUMERIC_2 = {"Real", "Integer", "Enumeration", "Boolean"}
@@ -46,6 +52,16 @@ INTERFACES = ("auto", CO_SIMULATION, MODEL_EXCHANGE)
 SOLVERS = ("cvode", "rk4")
 _NUMERIC_3 = {"Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
               "UInt64", "Boolean", "Enumeration"}
+
+
+class FmuTerminated(Exception):
+    """The FMU requested the end of the simulation at ``time`` [s] (not an error): FMI 2
+    ``fmi2Discard`` with ``fmi2Terminated``, FMI 3 ``terminateSimulation``, or model exchange's
+    terminate flags. ``reason`` says which call said so."""
+
+    def __init__(self, time: float, reason: str):
+        self.time, self.reason = float(time), reason
+        super().__init__(f"the FMU requested termination at t = {self.time:.17g} s ({reason})")
 
 
 @dataclass(frozen=True)
@@ -57,6 +73,7 @@ class FmuSignal:
     unit: str
     segments: tuple[tuple[str, int, int], ...]
     start: tuple[float, ...]
+    variables: tuple[str, ...] = ()  # the FMU variables in element order
 
 
 @dataclass(frozen=True)
@@ -79,6 +96,8 @@ class FmuInfo:
     n_states: int = 0  # model exchange: continuous states
     n_event_indicators: int = 0  # model exchange: event indicators
     needs_completed_integrator_step: bool = False  # model exchange
+    archive: str = ""  # the archive extracted at start: ``file``, or its cached copy with a compiled binary
+    compiled_from_sources: bool = False  # the binary was built from the FMU's sources/ on import
 
     @property
     def major(self) -> int:
@@ -158,14 +177,18 @@ def _signals(variables, major: int, file: str, causality: str) -> list[FmuSignal
     usable = [v for v in variables if v.type in numeric]
     out = []
     for name, vs in _group_ports(usable, file):
-        segs, start = [], []
-        for v in vs:
-            n = _count(v)
-            segs.append((v.type, int(v.valueReference), n))
-            start += _start_values(v, n)
-        unit = next((v.unit for v in vs if v.unit), "") or ""
-        out.append(FmuSignal(name, sum(s[2] for s in segs), unit, tuple(segs), tuple(start)))
+        out.append(_signal(name, vs))
     return out
+
+
+def _signal(name: str, vs) -> FmuSignal:
+    segs, start = [], []
+    for v in vs:
+        n = _count(v)
+        segs.append((v.type, int(v.valueReference), n))
+        start += _start_values(v, n)
+    unit = next((v.unit for v in vs if v.unit), "") or ""
+    return FmuSignal(name, sum(s[2] for s in segs), unit, tuple(segs), tuple(start), tuple(v.name for v in vs))
 
 
 def _check_xml(data: bytes, file: str) -> None:
@@ -192,13 +215,17 @@ def _choose_interface(md, interface: str, file: str) -> str:
 
 
 def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits(),
-                interface: str = "auto") -> FmuInfo:
+                interface: str = "auto", ports: Mapping[str, Any] | None = None) -> FmuInfo:
     """Check an FMU archive and its model description; return its :class:`FmuInfo`.
 
     ``interface``: ``"auto"`` (co-simulation when the FMU offers it, else model exchange),
-    ``"co-simulation"`` or ``"model-exchange"``. Raises :class:`FmuArchiveError` for unsafe
-    members, a missing or unparsable model description, unsupported FMI versions, a missing
-    interface, and missing or wrong-platform binaries.
+    ``"co-simulation"`` or ``"model-exchange"``. ``ports``: port name -> FMU variable name (or
+    a list of names, one vector port in that element order), see :func:`_mapped_ports`.
+    A source-only FMU (no binary for this platform, C sources in ``sources/``) is compiled
+    once, see :func:`compiled_archive`. Raises :class:`FmuArchiveError` for unsafe members, a
+    missing or unparsable model description, unsupported FMI versions, a missing interface,
+    missing or wrong-platform binaries without sources, and sources that do not compile;
+    :class:`ParameterError` (parameter ``ports``) for a bad port table.
     """
     from fmpy import read_model_description
 
@@ -229,13 +256,17 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
         raise FmuArchiveError(f"{file}: modelIdentifier {mid!r} is not a valid identifier", file)
     plat = _platform(major)
     binary = f"binaries/{plat}/{mid}.so"
+    run_archive, compiled = file, False
     if binary not in names:
-        found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
-                        and not n.endswith("/")})
-        raise FmuArchiveError(
-            f"{file}: no binary for {plat} ({binary} is missing); the archive has binaries for: "
-            f"{', '.join(found) if found else 'none'}", file)
-    head = archive.read_head(file, binary, 64)
+        if any(n.startswith("sources/") and n.endswith((".c", ".cpp", ".cc")) for n in names):
+            run_archive, compiled = str(compiled_archive(file, md, mid, binary, limits)), True
+        else:
+            found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
+                            and not n.endswith("/")})
+            raise FmuArchiveError(
+                f"{file}: no binary for {plat} ({binary} is missing) and no C sources to build one from; "
+                f"the archive has binaries for: {', '.join(found) if found else 'none'}", file)
+    head = archive.read_head(run_archive, binary, 64)
     ok, what = archive.describe_binary(head)
     if not ok:
         raise FmuArchiveError(
@@ -243,8 +274,17 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
             "(wrong-platform binary)", file)
 
     variables = [v for v in md.modelVariables if getattr(v, "alias", None) is None]
-    inputs = _signals([v for v in variables if v.causality == "input"], major, file, "input")
-    outputs = _signals([v for v in variables if v.causality == "output"], major, file, "output")
+    mapped_in, mapped_out, taken = _mapped_ports(md.modelVariables, ports or {}, major, file)
+    inputs = mapped_in + [s for s in _signals([v for v in variables if v.causality == "input" and v.name not in taken],
+                                               major, file, "input")]
+    outputs = mapped_out + [s for s in _signals([v for v in variables if v.causality == "output"
+                                                 and v.name not in taken], major, file, "output")]
+    names_used: dict[str, str] = {}
+    for sig in inputs + outputs:
+        if sig.name in names_used:
+            raise ParameterError(f"parameter 'ports': port '{sig.name}' of FMU {file} would be both "
+                                 f"{names_used[sig.name]} and {', '.join(sig.variables)}: choose another name", "ports")
+        names_used[sig.name] = ", ".join(sig.variables)
     # FMI 2 value references are unique per type only: key variables by (type, vr)
     in_port = {(t, vr): s.name for s in inputs for t, vr, _ in s.segments}
     out_port = {(t, vr): s.name for s in outputs for t, vr, _ in s.segments}
@@ -289,7 +329,121 @@ def inspect_fmu(path: str | os.PathLike, limits: ArchiveLimits = ArchiveLimits()
         n_states=int(md.numberOfContinuousStates or 0) if kind == MODEL_EXCHANGE else 0,
         n_event_indicators=int(md.numberOfEventIndicators or 0) if kind == MODEL_EXCHANGE else 0,
         needs_completed_integrator_step=bool(kind == MODEL_EXCHANGE and md.modelExchange.needsCompletedIntegratorStep),
+        archive=run_archive, compiled_from_sources=compiled,
     )
+
+
+def _mapped_ports(all_variables, ports: Mapping[str, Any], major: int, file: str):
+    """The ports of a ``ports:`` table: port name -> an FMU variable name, or a list of names
+    (one vector port, elements in that order); or a list of variable names, each a port of
+    its own name (``fmu."mass.v"`` in a diagram). Inputs make an input port; any other variable
+    with a numeric value (an output, or a local, parameter or state the FMU computes) makes an
+    output port, read like an output after every step. Returns (input ports, output ports,
+    the names of the variables taken)."""
+    if isinstance(ports, (list, tuple)) and all(isinstance(n, str) for n in ports):
+        ports = {n: n for n in ports}  # exposed under the FMU's own names
+    elif not isinstance(ports, Mapping):
+        raise ParameterError("parameter 'ports' expects a mapping port name -> FMU variable name(s), or a list "
+                             "of variable names exposed under their own names", "ports")
+    own = {n for n, spec in ports.items() if spec == n}
+    numeric = _NUMERIC_2 if major == 2 else _NUMERIC_3
+    by_name = {v.name: v for v in all_variables}
+    ins, outs, taken = [], [], set()
+    for port, spec in ports.items():
+        port = str(port)
+        if port not in own and not re.fullmatch(r"[A-Za-z_]\w*", port):
+            raise ParameterError(f"parameter 'ports': port name '{port}' is not an identifier (letters, digits, "
+                                 "'_'); quote the FMU's own name in connections instead (fmu.\"a.b\")", "ports")
+        names = [spec] if isinstance(spec, str) else list(spec) if isinstance(spec, (list, tuple)) else None
+        if not names or not all(isinstance(n, str) for n in names):
+            raise ParameterError(f"parameter 'ports': '{port}' must name an FMU variable or list of them, "
+                                 f"got {spec!r}", "ports")
+        vs = []
+        for n in names:
+            v = by_name.get(n)
+            if v is None:
+                import difflib
+
+                hint = difflib.get_close_matches(n, list(by_name), n=1)
+                raise ParameterError(f"parameter 'ports': FMU {file} has no variable '{n}'"
+                                     + (f" (did you mean '{hint[0]}'?)" if hint else ""), "ports")
+            if v.type not in numeric:
+                raise ParameterError(f"parameter 'ports': '{n}' is a {v.type} variable; ports carry numbers", "ports")
+            if n in taken:
+                raise ParameterError(f"parameter 'ports': variable '{n}' is mapped twice", "ports")
+            taken.add(n)
+            vs.append(v)
+        kinds = {v.causality == "input" for v in vs}
+        if len(kinds) > 1:
+            raise ParameterError(f"parameter 'ports': '{port}' mixes inputs and other variables", "ports")
+        (ins if kinds == {True} else outs).append(_signal(port, vs))
+    return ins, outs, taken
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("COORDSIM_CACHE_DIR") or Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}")
+
+
+def compiled_archive(file: str, md, mid: str, binary: str, limits: ArchiveLimits = ArchiveLimits()) -> Path:
+    """A copy of a source-only FMU with a binary for this platform, built from its ``sources/``.
+
+    The sources are those of the FMU's build description (FMI 3 ``sources/buildDescription.xml``,
+    FMI 2 ``<SourceFiles>``; without one, every ``sources/*.c``), compiled with the system C
+    compiler (``cc -O2 -shared -fPIC``, include folders ``sources/``, the build description's
+    own and fmpy's FMI headers, its preprocessor definitions) into ``binary``. The user's file is
+    never written: the copy lives in the compile cache (``$COORDSIM_CACHE_DIR``, else
+    ``$TMPDIR/coordsim-native-<uid>``) under the hash of the FMU's bytes, the compiler and the
+    flags, so a second import loads it without compiling. Raises :class:`FmuArchiveError` when no
+    compiler is found or the sources do not compile (with the compiler's last messages).
+    """
+    import fmpy
+
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise FmuArchiveError(f"{file}: the FMU has sources only (no {binary}) and no C compiler (cc/gcc) was found "
+                              "to build it", file)
+    headers = Path(fmpy.__file__).parent / "c-code"
+    flags = ["-O2", "-shared", "-fPIC"]
+    digest = hashlib.sha256(Path(file).read_bytes() + f"|{cc}|{' '.join(flags)}|{binary}".encode()).hexdigest()[:24]
+    cache = _cache_dir()
+    cache.mkdir(mode=0o700, parents=True, exist_ok=True)
+    target = cache / f"fmu_{digest}.fmu"
+    if target.is_file():
+        return target
+    work = archive.private_tempdir("coordsim-fmu-build-")
+    try:
+        (work / "fmu").mkdir(mode=0o700)
+        archive.extract(file, work / "fmu", limits)
+        src = work / "fmu" / "sources"
+        configs = [c for c in md.buildConfigurations if not c.modelIdentifier or c.modelIdentifier == mid]
+        files, includes, defines = [], [src], []
+        for fs in (configs[0].sourceFileSets if configs else []):
+            files += [src / f for f in fs.sourceFiles if f.endswith((".c", ".cpp", ".cc"))]
+            includes += [src / d for d in fs.includeDirectories]
+            defines += [f"-D{d.name}" + (f"={d.value}" if d.value is not None else "") for d in fs.preprocessorDefinitions]
+        if not files:
+            files = sorted(src.glob("*.c"))
+        for f in files:
+            if not f.is_file():
+                raise FmuArchiveError(f"{file}: the build description lists sources/{f.relative_to(src)}, which the "
+                                      "archive does not contain", file)
+        out = work / f"{mid}.so"
+        cmd = [cc, *flags, *defines, *(f"-I{d}" for d in includes), f"-I{headers}",
+               *map(str, files), "-o", str(out), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise FmuArchiveError(f"{file}: building {binary} from the FMU's sources failed: "
+                                  f"{proc.stderr.strip()[-1500:]}", file)
+        copy = work / "compiled.fmu"
+        shutil.copyfile(file, copy)
+        with zipfile.ZipFile(copy, "a") as zf:
+            zf.write(out, binary)
+        part = cache / f".{target.name}.{os.getpid()}.part"
+        shutil.copyfile(copy, part)
+        os.replace(part, target)  # atomic: a concurrent import never reads a half-written file
+        return target
+    finally:
+        archive.remove_tree(work)
 
 
 @lru_cache(maxsize=None)
@@ -360,6 +514,7 @@ class FmuRunner:
         self.dir: Path | None = None
         self.slave = None
         self.initialized = False
+        self.in_initialization = False
         self.failed = False
         self.time = None
         self._in = _IO(info.inputs, info.major)
@@ -367,6 +522,7 @@ class FmuRunner:
         self._last_flat: np.ndarray | None = None  # all input values last set, stacked
         self._in_names = [sig.name for sig in info.inputs]
         self._out = _IO(info.outputs, info.major)
+        self._bufs: dict = {}  # (get|set, kind) -> value references, buffer, pointer, FMI function
 
     # -- messages -----------------------------------------------------------------------------
     def _record(self, status: int, category, message) -> None:
@@ -395,12 +551,16 @@ class FmuRunner:
             raise self._fail(exc.function, exc.status) from None
 
     # -- lifecycle ----------------------------------------------------------------------------
-    def start(self, t0: float, start_values: Mapping[str, Any] | None = None) -> None:
-        """Extract, load, instantiate, apply start values and initialise at ``t0``."""
+    def start(self, t0: float, start_values: Mapping[str, Any] | None = None, *, initialize: bool = True) -> None:
+        """Extract, load, instantiate, apply start values and enter initialisation at ``t0``;
+        with ``initialize`` also leave it (:meth:`exit_initialization`). Without, the FMU stays in
+        initialisation mode: inputs set there (:meth:`set_inputs`) are those it initialises
+        with, outputs read there (:meth:`get_outputs`) are its initial values, and the first
+        :meth:`do_step` or an explicit :meth:`exit_initialization` leaves it."""
         info = self.info
         self.dir = archive.private_tempdir()
         try:
-            archive.extract(info.file, self.dir, self.limits)
+            archive.extract(info.archive or info.file, self.dir, self.limits)
             try:
                 if info.major == 2:
                     from fmpy.fmi2 import FMU2Model, FMU2Slave
@@ -422,13 +582,29 @@ class FmuRunner:
                 self._call("enterInitializationMode")
             else:
                 self._call("enterInitializationMode", startTime=float(t0))
-            self._call("exitInitializationMode")
             self.time = float(t0)
+            self.in_initialization = True
+            if initialize:
+                self.exit_initialization()
+        except BaseException:
+            self.stop()
+            raise
+
+    def exit_initialization(self) -> None:
+        """Leave initialisation mode (model exchange: the event iteration, continuous-time
+        mode, the integrator). Does nothing when already done."""
+        if not self.in_initialization:
+            return
+        try:
+            self._call("exitInitializationMode")
+            self.in_initialization = False
+            self.initialized = True
             if self.me:  # the model is in event mode now
                 self._event_iteration(self.time)
                 self._call("enterContinuousTimeMode")
                 self.integrator = self._make_integrator(self.time)
-            self.initialized = True
+        except FmuTerminated:
+            raise
         except BaseException:
             self.stop()
             raise
@@ -515,7 +691,7 @@ class FmuRunner:
             return
         with self._input_event():
             for kind, vrs, values in changed:
-                self._call("set" + kind, vrs, values)
+                self._set(kind, vrs, values)
                 self._last_inputs[kind] = values
         self._last_flat = flat
 
@@ -544,13 +720,48 @@ class FmuRunner:
         self._last_inputs.clear()
         self._last_flat = None
 
+    # Float64 values of the inputs and outputs go through the FMU's own fmi2GetReal/fmi2SetReal
+    # (fmi3GetFloat64/...) with value-reference arrays and buffers built once per instance;
+    # other types through fmpy's accessors.
+    _FLOAT_GET = {"Real": "fmi2GetReal", "Float64": "fmi3GetFloat64"}
+    _FLOAT_SET = {"Real": "fmi2SetReal", "Float64": "fmi3SetFloat64"}
+
+    def _buffers(self, key, vrs, total):
+        found = self._bufs.get(key)
+        if found is None:
+            from ctypes import POINTER, c_double, c_uint32
+
+            buf = np.zeros(total)
+            found = self._bufs[key] = ((c_uint32 * len(vrs))(*vrs), buf, buf.ctypes.data_as(POINTER(c_double)),
+                                       getattr(self.slave.dll, (self._FLOAT_GET if key[0] == "get" else
+                                                                self._FLOAT_SET)[key[1]]))
+        return found
+
+    def _get(self, kind: str, vrs: list[int], total: int) -> np.ndarray:
+        if kind in self._FLOAT_GET and self.slave is not None:
+            refs, buf, ptr, fn = self._buffers(("get", kind), vrs, total)
+            args = (self.slave.component, refs, len(vrs), ptr) + ((total,) if self.info.major == 3 else ())
+            status = fn(*args)
+            if status > 1:  # worse than a warning
+                raise self._fail(self._FLOAT_GET[kind], status)
+            return buf.copy()
+        vals = self._call("get" + kind, vrs) if self.info.major == 2 else self._call("get" + kind, vrs, nValues=total)
+        return np.asarray(vals, dtype=float)
+
+    def _set(self, kind: str, vrs: list[int], values: list) -> None:
+        if kind in self._FLOAT_SET and self.slave is not None:
+            refs, buf, ptr, fn = self._buffers(("set", kind), vrs, len(values))
+            buf[:] = values
+            args = (self.slave.component, refs, len(vrs), ptr) + ((len(values),) if self.info.major == 3 else ())
+            status = fn(*args)
+            if status > 1:
+                raise self._fail(self._FLOAT_SET[kind], status)
+            return
+        self._call("set" + kind, vrs, values)
+
     def get_outputs(self) -> dict[str, np.ndarray]:
         """Read every output with one call per variable type: port name -> 1-D array."""
-        got = {}
-        for kind, (vrs, total) in self._out.groups.items():
-            getter = "get" + kind
-            vals = self._call(getter, vrs) if self.info.major == 2 else self._call(getter, vrs, nValues=total)
-            got[kind] = np.asarray(vals, dtype=float)
+        got = {kind: self._get(kind, vrs, total) for kind, (vrs, total) in self._out.groups.items()}
         out = {}
         for sig in self.info.outputs:
             parts = [got[kind][off:off + n] for kind, off, n in self._out.slices[sig.name]]
@@ -564,10 +775,48 @@ class FmuRunner:
             if self.time is not None and abs(float(t) - self.time) > 1e-9 * max(abs(self.time), float(h)):
                 raise FmuError(f"{self.info.file}: step from t = {float(t):.17g} s, but the model is at "
                                f"t = {self.time:.17g} s", file=self.info.file)
+            self.exit_initialization()
             self._integrate(float(t), float(t) + float(h))
         else:
-            self._call("doStep", float(t), float(h))
+            self.exit_initialization()
+            self._co_simulation_step(float(t), float(h))
         self.time = float(t) + float(h)
+
+    def _co_simulation_step(self, t: float, h: float) -> None:
+        """``doStep``; a termination request raises :class:`FmuTerminated` at the FMU's last
+        successful time (FMI 2: ``fmi2Discard`` with ``fmi2Terminated`` true; FMI 3:
+        ``terminateSimulation``)."""
+        if self.info.major == 3:
+            _, terminate, _, last = self._call("doStep", t, h)
+            if terminate:
+                self.time = float(last) if last and math.isfinite(last) and last >= t else t + h
+                raise FmuTerminated(self.time, "fmi3DoStep returned terminateSimulation = true"
+                                    + self._log_tail())
+            return
+        if self.slave is None:
+            self._call("doStep", t, h)  # raises "not running"
+        try:
+            self.slave.doStep(t, h)
+        except _fmi_call_exception() as exc:
+            if exc.status != 2:  # not fmi2Discard
+                raise self._fail(exc.function, exc.status) from None
+            try:
+                terminated = self.slave.getBooleanStatus(3)  # fmi2Terminated
+            except Exception:
+                terminated = False
+            if not terminated:
+                raise self._fail(exc.function, exc.status, "and fmi2GetBooleanStatus(fmi2Terminated) is not true: "
+                                 "the step was discarded") from None
+            try:
+                last = float(self.slave.getRealStatus(2))  # fmi2LastSuccessfulTime
+            except Exception:
+                last = t
+            self.time = last if math.isfinite(last) and t <= last <= t + h * (1 + 1e-12) else t
+            raise FmuTerminated(self.time, "fmi2DoStep returned fmi2Discard and fmi2Terminated is true"
+                                + self._log_tail()) from None
+
+    def _log_tail(self) -> str:
+        return "; FMU log: " + " | ".join(self.log) if self.log else ""
 
     # -- model exchange -----------------------------------------------------------------------
     @contextmanager
@@ -590,7 +839,7 @@ class FmuRunner:
         for _ in range(max_iterations):
             needed, terminate, _, _, defined, next_time = self._call(update)
             if terminate:
-                raise self._fail(function, None, f"the FMU requested termination at t = {t:.17g} s")
+                raise FmuTerminated(t, f"{function} returned terminateSimulation = true" + self._log_tail())
             if not needed:
                 self.next_event_time = float(next_time) if defined else None
                 return
@@ -691,8 +940,9 @@ class FmuRunner:
             if self.info.needs_completed_integrator_step:
                 step_event, terminate = self._call("completedIntegratorStep")
                 if terminate:
-                    raise self._fail("fmi%dCompletedIntegratorStep" % self.info.major, None,
-                                     f"the FMU requested termination at t = {time:.17g} s")
+                    self.time = time
+                    raise FmuTerminated(time, "fmi%dCompletedIntegratorStep returned terminateSimulation = true"
+                                        % self.info.major + self._log_tail())
             if time_event or state_event or step_event:
                 events += 1
                 if events > max_events:
@@ -708,10 +958,11 @@ class FmuRunner:
     def stop(self) -> None:
         """Terminate (if running cleanly) and free the instance; remove the temporary folder."""
         self.integrator = None  # CVode's memory is freed by its finaliser
+        self._bufs = {}
         slave, self.slave = self.slave, None
         try:
             if slave is not None and getattr(slave, "component", None):
-                if self.initialized and not self.failed:
+                if (self.initialized or self.in_initialization) and not self.failed:
                     try:
                         slave.terminate()
                     except Exception:
@@ -726,7 +977,7 @@ class FmuRunner:
                 except Exception:
                     pass
         finally:
-            self.initialized = False
+            self.initialized = self.in_initialization = False
             archive.remove_tree(self.dir)
             self.dir = None
 

@@ -223,6 +223,7 @@ def test_start_value_of_fixed_parameter_is_applied_before_initialisation(fmus):
     b = FmuBlock.from_params("pi_fmu", {"path": str(fmus["pi3"]), "start_values": {"ki": 2.0}})
     b.start(0.0)
     try:
+        b.runner.exit_initialization()  # start() leaves the FMU in initialisation mode
         with pytest.raises(FmuError, match="fmi3SetFloat64 returned fmi3Error.*'ki' is fixed"):
             b.runner._apply_start_values({"ki": 1.0})
     finally:
@@ -279,7 +280,8 @@ CASES = {
                   "'resources/big.bin' is oversized: 1048576 bytes"),
     "no model description": ([("binaries/linux64/m.so", ELF_X86_64)], "no modelDescription.xml"),
     "no binary": ([("modelDescription.xml", md())],
-                  "no binary for linux64 \\(binaries/linux64/m.so is missing\\); the archive has binaries for: none"),
+                  "no binary for linux64 \\(binaries/linux64/m.so is missing\\) and no C sources to build one from; "
+                  "the archive has binaries for: none"),
     "only windows binary": ([("modelDescription.xml", md()), ("binaries/win64/m.dll", b"MZ" + b"\0" * 62)],
                             "no binary for linux64 .*binaries for: win64"),
     "windows dll named .so": ([("modelDescription.xml", md()), ("binaries/linux64/m.so", b"MZ" + b"\0" * 62)],
@@ -510,3 +512,378 @@ def test_vector_start_values_keep_their_element_types():
     bad = _expand_vectors({"b": [1.0, 0.0], "n": [3, 4.5]}, settable)
     assert "expected true or false, got 1.0" in _start_value_problem(bad["b[1]"], "Boolean", 1)
     assert "expected a whole number, got 4.5" in _start_value_problem(bad["n[2]"], "Integer", 1)
+
+
+# --------------------------------------------------------------------------------------------
+# a vendor-style FMU written here in C (FMI 2.0 and 3.0 co-simulation), shipped as sources only:
+# variables named like a Modelica tool names them (consumerFeed.p, tank.level, y.sum) and 0-based
+# array elements (f[0], f[1]); it reads an input at initialisation (level(t0) = 10 p(t0)), and it
+# requests termination when a step passes its parameter t_stop.
+#   level' = f[0] - f[1] (explicit Euler inside doStep, exact for inputs held over the step)
+#   y.sum  = gain (p + f[0] + f[1]) + level
+
+TANK_MODEL = r"""
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+enum { P, F0, F1, GAIN, LEVEL, YSUM, TSTOP, NREAL };
+enum { M_INST, M_INIT, M_STEP, M_TERMINATED };
+static const double START[NREAL] = {1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 1e300};
+typedef struct { double r[NREAL]; double time; int mode; int terminated; } Tank;
+static void tank_reset(Tank *m) { memcpy(m->r, START, sizeof START); m->time = 0.0; m->mode = M_INST; m->terminated = 0; }
+static void tank_calc(Tank *m) {
+    if (m->mode == M_INIT) m->r[LEVEL] = 10.0 * m->r[P];  /* the initial level reads the input */
+    m->r[YSUM] = m->r[GAIN] * (m->r[P] + m->r[F0] + m->r[F1]) + m->r[LEVEL];
+}
+static int tank_set(Tank *m, unsigned vr, double v) {
+    if (vr <= GAIN) { m->r[vr] = v; return 0; }
+    if (vr == TSTOP && (m->mode == M_INST || m->mode == M_INIT)) { m->r[vr] = v; return 0; }
+    return 1;
+}
+/* 0: done; 1: stopped at t_stop (time and state there) */
+static int tank_step(Tank *m, double t, double h) {
+    double end = t + h;
+    int stop = end > m->r[TSTOP] + 1e-12 * (1.0 + fabs(end));
+    if (stop) end = m->r[TSTOP];
+    m->r[LEVEL] += (end - t) * (m->r[F0] - m->r[F1]);
+    m->time = end;
+    if (stop) m->terminated = 1;
+    tank_calc(m);
+    return stop;
+}
+"""
+
+TANK_FMI2 = r"""
+#include "fmi2Functions.h"
+typedef struct { Tank m; fmi2CallbackFunctions cb; } Inst;
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
+    (void)c; (void)on; (void)n; (void)cat; return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
+    Inst *in; (void)name; (void)res; (void)visible; (void)logging;
+    if (type != fmi2CoSimulation || strcmp(guid, GUID) != 0) return NULL;
+    in = (Inst *)calloc(1, sizeof(Inst)); in->cb = *cb; tank_reset(&in->m); return in; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean a, fmi2Real b, fmi2Real t0, fmi2Boolean d, fmi2Real e) {
+    (void)a; (void)b; (void)d; (void)e; ((Inst *)c)->m.time = t0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((Inst *)c)->m.mode = M_INIT; return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Tank *m = &((Inst *)c)->m; tank_calc(m); m->mode = M_STEP; return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { ((Inst *)c)->m.mode = M_TERMINATED; return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { tank_reset(&((Inst *)c)->m); return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Tank *m = &((Inst *)c)->m; size_t i; tank_calc(m);
+    for (i = 0; i < n; i++) { if (vr[i] >= NREAL) return fmi2Error; v[i] = m->r[vr[i]]; }
+    return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    Tank *m = &((Inst *)c)->m; size_t i;
+    for (i = 0; i < n; i++) if (tank_set(m, vr[i], v[i])) return fmi2Error;
+    return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
+    Tank *m = &((Inst *)c)->m; (void)noSet;
+    if (m->terminated) return fmi2Error;
+    return tank_step(m, t, h) ? fmi2Discard : fmi2OK; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) {
+    if (s != fmi2Terminated) return fmi2Discard; *v = ((Inst *)c)->m.terminated; return fmi2OK; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v) {
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard; *v = ((Inst *)c)->m.time; return fmi2OK; }
+"""
+
+TANK_FMI3 = r"""
+#include "fmi3Functions.h"
+typedef struct { Tank m; } Inst;
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) {
+    (void)c; (void)on; (void)n; (void)cat; return fmi3OK; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+    fmi3Boolean logging, fmi3Boolean eventMode, fmi3Boolean early, const fmi3ValueReference req[], size_t nreq,
+    fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback upd) {
+    Inst *in; (void)name; (void)res; (void)visible; (void)logging; (void)eventMode; (void)early; (void)req;
+    (void)nreq; (void)env; (void)log; (void)upd;
+    if (strcmp(token, GUID) != 0) return NULL;
+    in = (Inst *)calloc(1, sizeof(Inst)); tank_reset(&in->m); return in; }
+void fmi3FreeInstance(fmi3Instance c) { free(c); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean a, fmi3Float64 b, fmi3Float64 t0,
+                                       fmi3Boolean d, fmi3Float64 e) {
+    (void)a; (void)b; (void)d; (void)e; ((Inst *)c)->m.time = t0; ((Inst *)c)->m.mode = M_INIT; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    Tank *m = &((Inst *)c)->m; tank_calc(m); m->mode = M_STEP; return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance c) { ((Inst *)c)->m.mode = M_TERMINATED; return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance c) { tank_reset(&((Inst *)c)->m); return fmi3OK; }
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
+    Tank *m = &((Inst *)c)->m; size_t i; (void)nv; tank_calc(m);
+    for (i = 0; i < n; i++) { if (vr[i] >= NREAL) return fmi3Error; v[i] = m->r[vr[i]]; }
+    return fmi3OK; }
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
+    Tank *m = &((Inst *)c)->m; size_t i; (void)nv;
+    for (i = 0; i < n; i++) if (tank_set(m, vr[i], v[i])) return fmi3Error;
+    return fmi3OK; }
+fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean *event,
+                      fmi3Boolean *terminate, fmi3Boolean *early, fmi3Float64 *last) {
+    Tank *m = &((Inst *)c)->m; (void)noSet;
+    if (m->terminated) return fmi3Error;
+    *terminate = tank_step(m, t, h); *event = fmi3False; *early = fmi3False; *last = m->time;
+    return fmi3OK; }
+"""
+
+_TANK_VARS = [  # name, causality, variability, initial, start (None: calculated)
+    ("consumerFeed.p", "input", "continuous", None, "1.0"), ("f[0]", "input", "continuous", None, "0.0"),
+    ("f[1]", "input", "continuous", None, "0.0"), ("gain", "input", "continuous", None, "2.0"),
+    ("tank.level", "output", "continuous", "calculated", None), ("y.sum", "output", "continuous", "calculated", None),
+    ("t_stop", "parameter", "fixed", "exact", "1e300"),
+]
+
+
+def _tank_description(version: str, mid: str, guid: str) -> str:
+    three = version.startswith("3")
+    rows = []
+    for vr, (name, causality, variability, initial, start) in enumerate(_TANK_VARS):
+        attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
+        attrs += f' initial="{initial}"' if initial else ""
+        if three:
+            rows.append(f"<Float64 {attrs}" + (f' start="{start}"' if start else "") + "/>")
+        else:
+            rows.append(f"<ScalarVariable {attrs}><Real" + (f' start="{start}"' if start else "") + "/></ScalarVariable>")
+    if three:
+        rows.append('<Float64 name="time" valueReference="7" causality="independent" variability="continuous"/>')
+        structure = ('<Output valueReference="4" dependencies=""/><Output valueReference="5" dependencies="0 1 2 3"/>'
+                     '<InitialUnknown valueReference="4" dependencies="0"/>'
+                     '<InitialUnknown valueReference="5" dependencies="0 1 2 3"/>')
+        return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription fmiVersion="3.0" modelName="tank" '
+                f'instantiationToken="{guid}" variableNamingConvention="structured">'
+                f'<CoSimulation modelIdentifier="{mid}" canHandleVariableCommunicationStepSize="true"/>'
+                '<DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>'
+                f'<ModelVariables>{"".join(rows)}</ModelVariables><ModelStructure>{structure}</ModelStructure>'
+                '</fmiModelDescription>')
+    structure = ('<Outputs><Unknown index="5" dependencies=""/><Unknown index="6" dependencies="1 2 3 4"/></Outputs>'
+                 '<InitialUnknowns><Unknown index="5" dependencies="1"/><Unknown index="6" dependencies="1 2 3 4"/>'
+                 '</InitialUnknowns>')
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription fmiVersion="2.0" modelName="tank" '
+            f'guid="{guid}" variableNamingConvention="structured">'
+            f'<CoSimulation modelIdentifier="{mid}" canHandleVariableCommunicationStepSize="true">'
+            '<SourceFiles><File name="tank.c"/><File name="stubs.c"/></SourceFiles></CoSimulation>'
+            '<DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>'
+            f'<ModelVariables>{"".join(rows)}</ModelVariables><ModelStructure>{structure}</ModelStructure>'
+            '</fmiModelDescription>')
+
+
+def _fmi_stubs(header: Path, prefix: str, implemented: str) -> str:
+    """Every FMI function of the header not defined in ``implemented``: present, returning Error."""
+    import re
+
+    names = re.findall(rf"{prefix}_Export\s+{prefix.lower()}(\w+)TYPE\s+{prefix.lower()}\w+;", header.read_text())
+    have = set(re.findall(rf"\b({prefix.lower()}\w+)\s*\(", implemented))
+    return "".join(f'__attribute__((visibility("default"))) int {prefix.lower()}{n}(void) {{ return 3; }}\n'
+                   for n in names if f"{prefix.lower()}{n}" not in have)
+
+
+def build_tank(folder: Path, version: str) -> Path:
+    """The tank FMU as a source-only archive (no binaries/): modelDescription.xml and
+    sources/tank.c and stubs.c (FMI 2 names them in <SourceFiles>, FMI 3 in
+    sources/buildDescription.xml)."""
+    import shutil
+
+    import fmpy
+
+    if not (shutil.which("cc") or shutil.which("gcc")):
+        pytest.skip("no C compiler")
+    three = version.startswith("3")
+    mid = "tank3" if three else "tank2"
+    guid = "{5b0c2a4e-7d0e-4c55-9d7e-3f1e2a6b7c%s}" % ("03" if three else "02")
+    body = TANK_MODEL + (TANK_FMI3 if three else TANK_FMI2)
+    header = Path(fmpy.__file__).parent / "c-code" / ("fmi3Functions.h" if three else "fmi2Functions.h")
+    path = folder / f"{mid}.fmu"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", _tank_description(version, mid, guid))
+        zf.writestr("sources/tank.c", f'#define GUID "{guid}"\n' + body)
+        zf.writestr("sources/stubs.c", _fmi_stubs(header, "FMI3" if three else "FMI2", body))
+        if three:
+            zf.writestr("sources/buildDescription.xml",
+                        '<?xml version="1.0" encoding="UTF-8"?><fmiBuildDescription fmiVersion="3.0">'
+                        f'<BuildConfiguration modelIdentifier="{mid}"><SourceFileSet language="C99">'
+                        '<SourceFile name="tank.c"/><SourceFile name="stubs.c"/></SourceFileSet>'
+                        '</BuildConfiguration></fmiBuildDescription>')
+    return path
+
+
+@pytest.fixture(scope="module")
+def tanks(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tank_fmus")
+    return {v: build_tank(d, v) for v in ("2.0", "3.0")}
+
+
+TANK_DIAGRAM = """
+name: tank_loop
+simulation: {{duration: {duration}}}
+blocks:
+  feed: {{type: constant, value: 3.0}}
+  inflow: {{type: constant, value: 0.7}}
+  tank: {{type: fmu, path: {fmu}{extra}}}
+  g: {{type: gain, k: 2.0}}
+connections:
+  - feed.y -> tank."consumerFeed.p"
+  - inflow.y -> tank."f[0]"
+  - tank."tank.level" -> g.u
+log:
+  - tank."tank.level"
+  - tank."y.sum"
+  - g.y
+"""
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_source_only_fmu_is_compiled_once_into_the_cache(tanks, version, tmp_path):
+    src = tanks[version]
+    before = src.read_bytes()
+    b = FmuBlock.from_params("tank", {"path": str(src)})
+    assert b.info.compiled_from_sources and b.info.archive != str(src)
+    with zipfile.ZipFile(b.info.archive) as zf:
+        assert b.info.binary in zf.namelist()
+    assert src.read_bytes() == before  # the user's FMU is not written
+    stamp = Path(b.info.archive).stat().st_mtime_ns
+    again = FmuBlock.from_params("tank2", {"path": str(src)})
+    assert again.info.archive == b.info.archive and Path(again.info.archive).stat().st_mtime_ns == stamp
+    # ports under the FMU's own names; sample time from DefaultExperiment stepSize
+    assert [p.name for p in b.input_ports()] == ["consumerFeed.p", "f[0]", "f[1]", "gain"]
+    assert [p.name for p in b.output_ports()] == ["tank.level", "y.sum"]
+    assert b.sample_time == 0.1 and b.feedthrough() == {(i, "y.sum") for i in ("consumerFeed.p", "f[0]", "f[1]", "gain")}
+    assert [p.default for p in b.input_ports()] == [(1.0,), (0.0,), (0.0,), (2.0,)]
+
+
+def test_broken_sources_give_the_compiler_message(tmp_path):
+    path = tmp_path / "broken.fmu"
+    md = _tank_description("2.0", "broken", "{1}")
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", md)
+        zf.writestr("sources/tank.c", "int this is not C;\n")
+    with pytest.raises(FmuArchiveError, match=r"lists sources/stubs.c, which the archive does not contain"):
+        FmuBlock.from_params("b", {"path": str(path)})
+    with zipfile.ZipFile(path, "a") as zf:
+        zf.writestr("sources/stubs.c", "\n")
+    with pytest.raises(FmuArchiveError, match=r"building binaries/linux64/broken.so from the FMU's sources failed: .*error"):
+        FmuBlock.from_params("b", {"path": str(path)})
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_quoted_fmu_names_wired_logged_unwired_inputs_at_start_and_inputs_applied_at_initialisation(
+        tanks, version, tmp_path, fmu_against_fmpy):
+    """The FMU's level starts at 10 p(t0): it reads the wired input p = 3 at initialisation
+    (level(0) = 30; 10 with p's start value 1, the offset of an importer that sets inputs only
+    after initialisation). Compared with fmpy.simulate_fmu given the same inputs."""
+    import fmpy
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "tank.fmu").write_bytes(tanks[version].read_bytes())
+    d = tmp_path / "tank.yaml"
+    d.write_text(TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=""))
+    res = simulate(d)
+    assert res.info["path"] == "interpreted" and res.info["status"] == "ok"
+    assert res.info["unwired_inputs"] == {'tank."f[1]"': [0.0], "tank.gain": [2.0]}
+    level, ysum = res['tank."tank.level"'][:, 0], res['tank."y.sum"'][:, 0]
+    t = res.t
+    np.testing.assert_allclose(level, 30.0 + 0.7 * t, rtol=0, atol=1e-12)  # analytic
+    np.testing.assert_allclose(ysum, 2.0 * (3.0 + 0.7) + level, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["g.y"][:, 0], 2.0 * level, rtol=0, atol=0)
+    # fmpy with the same inputs (its own co-simulation loop, inputs applied before exitInitializationMode)
+    block = FmuBlock.from_params("tank", {"path": str(tmp_path / "tank.fmu")})
+    inputs = np.array([(0.0, 3.0, 0.7), (2.0, 3.0, 0.7)], dtype=[("time", float), ("consumerFeed.p", float),
+                                                                  ("f[0]", float)])
+    ref = fmpy.simulate_fmu(block.info.archive, stop_time=1.0, output_interval=0.1, step_size=0.1, input=inputs,
+                            output=["tank.level", "y.sum"])
+    np.testing.assert_allclose(level, ref["tank.level"], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(ysum, ref["y.sum"], rtol=1e-14, atol=1e-14)
+    # the columns name the quoted ports unambiguously; the resolved diagram runs again
+    out = res.write(tmp_path / "out", plot=False)
+    header = (out / "signals.csv").read_text().splitlines()[0].split(",")
+    assert header == ["t", 'tank."tank.level"', 'tank."y.sum"', "g.y"]
+    again = simulate(out / "diagram.resolved.yaml")
+    np.testing.assert_array_equal(again['tank."tank.level"'], res['tank."tank.level"'])
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_termination_request_ends_the_run_cleanly(tanks, version, tmp_path):
+    """t_stop = 0.45 s: the step from 0.4 s stops there and the FMU requests termination
+    (FMI 2: fmi2Discard + fmi2Terminated; FMI 3: terminateSimulation). coordsim run exits 0,
+    run.json says 'terminated by FMU' at 0.45 s, and the samples up to 0.4 s are kept."""
+    import json
+    import subprocess
+    import sys
+
+    import coordsim
+
+    (tmp_path / "tank.fmu").write_bytes(tanks[version].read_bytes())
+    d = tmp_path / "tank.yaml"
+    d.write_text(TANK_DIAGRAM.format(duration=2.0, fmu="tank.fmu", extra=", start_values: {t_stop: 0.45}"))
+    cli = Path(coordsim.__file__).parent / "cli.py"
+    proc = subprocess.run([sys.executable, str(cli), "run", str(d), "-o", str(tmp_path / "out"), "--no-plot"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "terminated by FMU" in proc.stdout and "t = 0.45 s" in proc.stdout
+    assert 'tank."f[1]" = 0' in proc.stdout and "tank.gain = 2" in proc.stdout  # unwired inputs listed
+    run = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert run["status"] == "terminated by FMU"
+    assert run["terminated"]["time"] == pytest.approx(0.45, abs=1e-12) and run["terminated"]["block"] == "tank"
+    data = np.loadtxt(tmp_path / "out" / "signals.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(data[:, 0], np.arange(5) * 0.1, rtol=0, atol=1e-12)  # t = 0 ... 0.4 s
+    np.testing.assert_allclose(data[:, 1], 30.0 + 0.7 * data[:, 0], rtol=0, atol=1e-12)
+
+
+def test_sample_time_falls_back_to_default_experiment_or_a_located_error(tanks, tmp_path):
+    from coordsim.engine.build import build_system
+    from coordsim.engine.diagram.reader import load_diagram
+    from coordsim.engine.errors import DiagramError
+
+    text = (tmp_path / "nostep.fmu")
+    with zipfile.ZipFile(tanks["2.0"]) as zin, zipfile.ZipFile(text, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b'<DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>', b"")
+            zout.writestr(info, data)
+    d = tmp_path / "d.yaml"
+    d.write_text(TANK_DIAGRAM.format(duration=1.0, fmu="nostep.fmu", extra=""))
+    with pytest.raises(DiagramError) as info:
+        build_system(load_diagram(d))
+    msg = str(info.value)
+    assert f"{d}:7:" in msg and "block 'tank'" in msg and "no sample time" in msg and "DefaultExperiment" in msg
+
+
+def test_port_table_renames_and_reads_computed_variables(tanks, third_party):
+    b = FmuBlock.from_params("tank", {"path": str(tanks["2.0"]), "ports": {"p": "consumerFeed.p", "f": ["f[0]", "f[1]"],
+                                                                           "level": "tank.level"}})
+    assert [(p.name, p.size) for p in b.input_ports()] == [("p", 1), ("f", 2), ("gain", 1)]
+    assert [p.name for p in b.output_ports()] == ["level", "y.sum"]
+    assert b.feedthrough() == {(i, "y.sum") for i in ("p", "f", "gain")}
+    for ports, message in (({"p": "consumerFeed.q"}, "no variable 'consumerFeed.q' \\(did you mean 'consumerFeed.p'\\?\\)"),
+                           ({"x": ["f[0]", "tank.level"]}, "mixes inputs and other variables"),
+                           ({"a.b": "gain"}, "'a.b' is not an identifier"),
+                           ({"a": "gain", "b": "gain"}, "'gain' is mapped twice"),
+                           ({"gain": "f[0]"}, "port 'gain' .* both")):
+        with pytest.raises(ParameterError, match=message):
+            FmuBlock.from_params("tank", {"path": str(tanks["2.0"]), "ports": ports})
+
+
+def test_modelica_fmu_dotted_names_wired_and_logged(third_party, tmp_path):
+    """OpenModelica's Mass_Damper: its dotted variables mass.v and spring.f (locals of the Modelica
+    model) exposed under their own names, wired and logged; equal to fmpy.simulate_fmu."""
+    import fmpy
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "md.fmu").write_bytes((third_party / "Mass_Damper.fmu").read_bytes())
+    d = tmp_path / "md.yaml"
+    d.write_text("name: mass_damper\nsimulation: {duration: 0.5}\nblocks:\n"
+                 "  force: {type: constant, value: 2.0}\n"
+                 "  md: {type: fmu, path: md.fmu, sample_time: 0.01, ports: [mass.v, spring.f]}\n"
+                 "  g: {type: gain, k: -1.0}\n"
+                 "connections:\n  - force.y -> md.f\n  - md.\"mass.v\" -> g.u\n"
+                 "log:\n  - md.\"mass.v\"\n  - md.\"spring.f\"\n  - md.y\n  - g.y\n")
+    res = simulate(d)
+    inputs = np.array([(0.0, 2.0), (1.0, 2.0)], dtype=[("time", float), ("f", float)])
+    ref = fmpy.simulate_fmu(str(tmp_path / "md.fmu"), stop_time=0.5, output_interval=0.01, step_size=0.01,
+                            input=inputs, output=["mass.v", "spring.f", "y"])
+    for ours, theirs in (('md."mass.v"', "mass.v"), ('md."spring.f"', "spring.f"), ("md.y", "y")):
+        np.testing.assert_allclose(res[ours][:, 0], ref[theirs], rtol=1e-11, atol=1e-12, err_msg=ours)
+    np.testing.assert_allclose(res["g.y"][:, 0], -ref["mass.v"], rtol=1e-11, atol=1e-12)
+    assert np.ptp(ref["mass.v"]) > 0.01  # the mass moves: the comparison is not of constants
