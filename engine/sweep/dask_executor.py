@@ -8,6 +8,15 @@ module-level cache (:func:`~.sweep.run_batch`), keyed by the diagram's content a
 structural overrides, so it compiles a configuration once however many units of it it gets;
 the unit carries the diagram's files, so workers need coordsim installed but not the diagram.
 
+Security: the local cluster is private. It talks TLS with mutual authentication, using a
+certificate and key generated for this executor and held only in this process's memory and
+handed to its workers (``distributed.security.Security.temporary``); a client without them —
+another user on the machine, or any process of this user that was not given them — cannot
+connect, so cannot submit work. An external scheduler is reached with the security settings of
+Dask's configuration (``distributed.comm.tls.*``, from ``~/.config/dask`` or ``DASK_*``
+environment variables; see Dask's documentation on TLS), or with a ``security`` object given
+here; an address ``tls://HOST:PORT`` needs such settings.
+
 Failures: a task whose worker dies is rescheduled by the scheduler on another worker (up to
 the cluster's ``distributed.scheduler.allowed-failures`` deaths per task; ``allowed_failures``
 sets it for a local cluster); a task that raises is resubmitted ``retries`` times. What still
@@ -25,6 +34,18 @@ from ..errors import DiagramError, Problem, SimulationError
 from .executors import Completed, Executor
 
 
+def private_security():
+    """A ``distributed.Security`` with a freshly generated self-signed certificate and key, in
+    memory only, requiring TLS with peer verification on every connection."""
+    try:
+        from distributed.security import Security
+
+        return Security.temporary()
+    except ImportError as exc:  # Security.temporary needs the 'cryptography' package
+        raise SimulationError(f"a private Dask cluster needs the 'cryptography' package ({exc}); "
+                              f"pip install 'cryptography'") from None
+
+
 class DaskExecutor(Executor):
     """Run sweep units on a Dask cluster.
 
@@ -32,10 +53,12 @@ class DaskExecutor(Executor):
     local cluster of ``workers`` processes (default: all cores) with ``threads_per_worker``
     threads each. ``client``: an existing ``distributed.Client`` instead (not closed here).
     ``retries``: resubmissions of a task that raised. ``timeout``: seconds to reach the
-    scheduler."""
+    scheduler. ``security``: a ``distributed.Security`` for an external scheduler (default:
+    Dask's configuration); a local cluster always gets its own private one."""
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None, *, retries: int = 3,
-                 threads_per_worker: int = 1, allowed_failures: int = 3, timeout: float = 30.0, client=None):
+                 threads_per_worker: int = 1, allowed_failures: int = 3, timeout: float = 30.0, client=None,
+                 security=None):
         import dask
         import distributed
 
@@ -49,17 +72,20 @@ class DaskExecutor(Executor):
                 raise DiagramError(Problem(None, f"--scheduler expects an address tcp://HOST:PORT (or HOST:PORT), "
                                                  f"got '{scheduler}'"))
             try:
-                self.client = distributed.Client(scheduler, timeout=timeout, set_as_default=False)
+                self.client = distributed.Client(scheduler, timeout=timeout, set_as_default=False,
+                                                 **({"security": security} if security is not None else {}))
             except (OSError, TimeoutError) as exc:
                 raise SimulationError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         else:
             n = max(1, int(workers or os.cpu_count() or 1))
+            self.security = private_security()
             with dask.config.set({"distributed.scheduler.allowed-failures": int(allowed_failures)}):
                 self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=threads_per_worker,
                                                          processes=True, host="127.0.0.1", scheduler_port=0,
+                                                         protocol="tls://", security=self.security,
                                                          dashboard_address="127.0.0.1:0",
                                                          worker_dashboard_address="127.0.0.1:0")
-            self.client = distributed.Client(self._cluster, set_as_default=False)
+            self.client = distributed.Client(self._cluster, security=self.security, set_as_default=False)
         self.address = self.client.scheduler.address
 
     @property

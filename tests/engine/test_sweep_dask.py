@@ -157,7 +157,7 @@ def test_killing_a_worker_mid_sweep_loses_no_run_and_duplicates_none(scheduler, 
 def test_local_cluster_when_no_scheduler_is_given(write_text, delay_loop_text):
     path = write_text(delay_loop_text, "delay_loop.yaml")
     with sw.make_executor("dask", 2) as ex:
-        assert isinstance(ex, DaskExecutor) and ex.address.startswith("tcp://127.0.0.1:")
+        assert isinstance(ex, DaskExecutor) and ex.address.startswith("tls://127.0.0.1:")
         res = sw.sweep(path, sw.grid({"delay.high": [0.0, 0.09]}), seeds=range(4), executor=ex)
     assert res.counts()["ok"] == 8 and all(_pid(r) != os.getpid() for r in res.rows)
 
@@ -166,3 +166,54 @@ def test_local_cluster_when_no_scheduler_is_given(write_text, delay_loop_text):
 def test_a_malformed_scheduler_address_is_an_argument_error(address):
     with pytest.raises(DiagramError, match=f"--scheduler expects an address tcp://HOST:PORT .*got '{address}'"):
         DaskExecutor(address)
+
+
+def _try_task(address: str, security) -> str:
+    """'ran' if a client with ``security`` (None: plain) ran a task on the cluster at ``address``."""
+    import distributed
+
+    kwargs = {"security": security} if security is not None else {}
+    try:
+        with distributed.Client(address, timeout=5, set_as_default=False, **kwargs) as c:
+            return "ran" if c.submit(os.getpid).result(timeout=10) else "no result"
+    except Exception as exc:  # noqa: BLE001 - any refusal will do; the test only needs it not to run
+        return f"refused ({type(exc).__name__})"
+
+
+def test_the_local_cluster_is_private():
+    """Only holders of the executor's in-memory certificate reach its scheduler: a plain TCP
+    client, a TLS client with another certificate and a client of another user are refused."""
+    from distributed.security import Security
+
+    with DaskExecutor(workers=1) as ex:
+        assert ex.address.startswith("tls://")
+        assert ex.client.submit(os.getpid).result(timeout=30) != os.getpid()  # its own client works
+        assert _try_task(ex.address.replace("tls://", "tcp://"), None).startswith("refused")
+        assert _try_task(ex.address, Security.temporary()).startswith("refused")
+
+
+def test_another_local_user_cannot_submit_work():
+    if os.geteuid() != 0:
+        pytest.skip("needs root to run a client as another user")
+    probe = subprocess.run([sys.executable, "-c", "import distributed"], user=65534, cwd="/",
+                           capture_output=True, text=True) if _runnable_as_nobody() else None
+    if probe is None or probe.returncode != 0:
+        pytest.skip("this interpreter cannot be run by another user here (installed under a private home)")
+    code = ("import sys, distributed; from distributed.security import Security\n"
+            "try:\n"
+            "    c = distributed.Client(sys.argv[1], timeout=5, security=Security.temporary())\n"
+            "    print('ran', c.submit(sum, [1, 2]).result(timeout=10))\n"
+            "except Exception as e:\n"
+            "    print('refused', type(e).__name__)\n")
+    with DaskExecutor(workers=1) as ex:
+        out = subprocess.run([sys.executable, "-c", code, ex.address], user=65534, cwd="/",
+                             capture_output=True, text=True, timeout=60)
+    assert out.stdout.startswith("refused"), (out.stdout, out.stderr[-2000:])
+
+
+def _runnable_as_nobody() -> bool:
+    try:
+        subprocess.run([sys.executable, "-c", "pass"], user=65534, cwd="/", capture_output=True, timeout=30)
+    except PermissionError:
+        return False
+    return True
