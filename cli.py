@@ -224,21 +224,36 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_export_fmu(args) -> int:
-    from coordsim.fmus.export import export_block, export_subsystem
+    from coordsim.engine.diagram.reader import parse_overrides
+    from coordsim.fmus.export import export_block, export_diagram, export_subsystem
 
-    name = args.block or args.subsystem
+    overrides = parse_overrides(args.set or [])
+    name = args.block or args.subsystem or Path(args.diagram).stem
     out = Path(args.output or f"{name.replace('/', '_')}.fmu")
     if out.is_dir():
         from coordsim.engine.errors import DiagramError, Problem
         raise DiagramError(Problem(None, f"-o: '{out}' is a folder; give the FMU file name"))
     _check_output_folder(out.parent)
-    if args.block:
-        export_block(args.diagram, args.block, out, args.fmi)
+    interface = "model exchange" if args.me else "co-simulation"
+    if args.me:
+        from coordsim.engine.errors import DiagramError, Problem
+        from coordsim.fmus.me_export import export_model_exchange
+
+        if args.subsystem:
+            raise DiagramError(Problem(None, "--me: export a whole diagram or a --block as model exchange, "
+                                             "not a --subsystem"))
+        export_model_exchange(args.diagram, out, args.fmi, block=args.block, overrides=overrides)
+        what = f"block '{name}'" if args.block else f"diagram '{name}'"
+    elif args.block:
+        export_block(args.diagram, args.block, out, args.fmi, overrides=overrides)
         what = f"block '{name}'"
-    else:
-        export_subsystem(args.diagram, args.subsystem, out, args.fmi)
+    elif args.subsystem:
+        export_subsystem(args.diagram, args.subsystem, out, args.fmi, overrides=overrides)
         what = f"sub-diagram '{name}'"
-    print(f"wrote {out} (FMI {args.fmi} co-simulation, {what})")
+    else:
+        export_diagram(args.diagram, out, args.fmi, overrides=overrides)
+        what = f"diagram '{name}'"
+    print(f"wrote {out} (FMI {args.fmi} {interface}, {what})")
     return EXIT_OK
 
 
@@ -317,7 +332,8 @@ def cmd_sweep(args) -> int:
     try:
         res = sweep(args.diagram, points, seeds=seeds, base=parse_overrides(args.set or []), executor=ex,
                     workers=args.workers, jit=args.jit or "auto", progress=True if show else None, csv_path=csv_path,
-                    mode=args.path, results_dir=out, resume=args.resume, batch_size=args.batch_size)
+                    mode=args.path, results_dir=out, resume=args.resume, overwrite=args.overwrite,
+                    batch_size=args.batch_size)
     finally:
         if ex is not None:
             ex.close()
@@ -355,10 +371,8 @@ def cmd_report(args) -> int:
     say = None if args.quiet else (lambda msg: print(f"report: {msg}", file=sys.stderr))
     with make_executor(args.executor, args.workers) as ex:
         rep = report(args.diagram, args.output, executor=ex, jit=args.jit or "auto", progress=say)
-    for lp, figs in rep.margins.items():
-        print(f"{lp}:")
-        for key in ("first_order", "continuous", "sampled"):
-            print(f"  {figs[key].describe()}")
+    for line in rep.summary_lines():
+        print(line)
     if rep.checks:
         n_ok = sum(c.agree for c in rep.checks)
         print(f"cross-check: simulation and analysis agree on {n_ok} of {len(rep.checks)} checks"
@@ -410,17 +424,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("export-fmu", help="export a discrete block or sub-diagram as a native FMI co-simulation FMU",
-                       description="Write a discrete symbolic block (--block) or a discrete sub-diagram (--subsystem: "
-                                   "a block of type 'diagram'; its exposed inputs and outputs become the FMU's ports, "
-                                   "its base tick the FMU's sample time) as an FMI co-simulation FMU with a native "
-                                   "binary. Continuous blocks and sub-diagrams are rejected.")
+    p = sub.add_parser("export-fmu", help="export a block, a sub-diagram or a whole diagram as a native FMU",
+                       description="Write a whole diagram (default: the engine's tick inside, continuous states "
+                                   "integrated by its RK4; outputs its logged signals), one block (--block; a "
+                                   "continuous or stateless block gets the diagram's base tick) or a sub-diagram "
+                                   "(--subsystem: a block of type 'diagram'; its exposed inputs and outputs become "
+                                   "the FMU's ports) as an FMI co-simulation FMU with a native binary and its C "
+                                   "sources; --me writes a model-exchange FMU (FMI 2.0) of the diagram or block "
+                                   "instead, with exact directional derivatives.")
     p.add_argument("diagram")
-    what = p.add_mutually_exclusive_group(required=True)
+    what = p.add_mutually_exclusive_group()
     what.add_argument("--block", help="name of the block to export")
     what.add_argument("--subsystem", metavar="NAME", help="name of the sub-diagram block to export")
-    p.add_argument("-o", "--output", help="output .fmu (default <NAME>.fmu)")
+    p.add_argument("-o", "--output", help="output .fmu (default <NAME>.fmu, NAME the block or the diagram file)")
     p.add_argument("--fmi", choices=("2.0", "3.0"), default="2.0", help="FMI version (default %(default)s)")
+    p.add_argument("--me", action="store_true", help="model exchange instead of co-simulation (FMI 2.0)")
+    p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE",
+                   help="override a parameter before exporting (repeatable)")
     p.set_defaults(func=cmd_export_fmu)
 
     p = sub.add_parser("sweep", help="run a diagram over a grid or random sample of parameters; one table",
@@ -456,6 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write the table as CSV (default FILE: <results folder>/sweep.csv)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep stored in the results folder: runs already there are not run again")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results of an earlier sweep in the results folder (refused otherwise)")
     p.add_argument("--monte-carlo", action="store_true",
                    help="summarise per point over the seeds: probability of instability and quantiles of --metric")
     p.add_argument("--metric", default="J", help="Monte-Carlo: the cost metric (default %(default)s)")

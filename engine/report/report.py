@@ -102,8 +102,8 @@ import numpy as np
 from ..errors import DiagramError, Problem, SourceLocation
 from ..plain import to_plain
 
-LOOP_KEYS = ("name", "block", "kp", "kd", "Ts", "set", "alpha", "seed_bound", "observations", "doc")
-SECTION_KEYS = ("loops", "delay", "cost", "losses", "cross_check", "realtime", "doc")
+LOOP_KEYS = ("name", "break_at", "operating_point", "set", "alpha", "seed_bound", "observations", "block", "doc")
+SECTION_KEYS = ("loops", "operating_point", "delay", "cost", "losses", "cross_check", "realtime", "doc")
 DELAY_KEYS = ("fraction", "samples")
 COST_KEYS = ("metric", "delays", "variants", "seeds")
 LOSS_KEYS = ("metric", "loop", "variants", "cases", "seeds")
@@ -169,18 +169,37 @@ class Observation:
     source: str = ""
 
 
-@dataclass(frozen=True)
+@dataclass
 class LoopSpec:
-    """A computed-torque loop declared for analysis: per-joint gains, sample time, overrides."""
+    """A loop declared for analysis: the diagram (with ``set``) linearised at an operating point
+    (``at``: "initial", a time [s] or "steady_state", with ``op_set`` overrides and ``states``)
+    and broken at ``break_at`` (None: the computing_delay block). ``Ts``: the break element's
+    sample time; ``linear``: the :class:`~..analysis.linearize.LinearLoop` (computed when the
+    section is read for an initial operating point, by the report otherwise)."""
 
     name: str
-    kp: np.ndarray
-    kd: np.ndarray
-    Ts: float
     set: dict
+    break_at: str | None
+    Ts: float
+    at: object = "initial"
+    op_set: dict = field(default_factory=dict)
+    states: dict | None = None
     alpha: float | None = None
     seed_bound: float | None = None
     observations: tuple = ()
+    controller: str | None = None
+    loc: SourceLocation | None = None
+    linear: object = None
+
+    def linearize(self, path: str):
+        """The linearised loop (computed once)."""
+        if self.linear is None:
+            from ..analysis.linearize import linearize_loop, operating_point
+
+            ov = {**self.set, **self.op_set}
+            system, lay, op = operating_point(path, ov, self.at, self.states, self.loc)
+            self.linear = linearize_loop(system, lay, op, self.break_at, self.loc, path, ov)
+        return self.linear
 
 
 @dataclass(frozen=True)
@@ -210,8 +229,10 @@ class AnalysisSpec:
 
 
 def read_analysis(path: str | Path) -> AnalysisSpec:
-    """Load the diagram, parse and check its ``analysis:`` section; gains of loops given by a
-    block are read from the diagram with the loop's overrides applied."""
+    """Load the diagram, parse and check its ``analysis:`` section (every problem at once, as
+    a DiagramError); each loop is found in the diagram (with its overrides) and, at an initial
+    operating point, linearised -- a loop that cannot be linearised is a located problem.
+    ``coordsim validate`` calls this (through :func:`check_analysis`)."""
     from ..build import build_system
     from ..diagram.reader import load_diagram
 
@@ -230,6 +251,7 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
         loops_raw = []
     loops = []
     names = set()
+    sec_op = sec.get("operating_point", "initial")
     for i, raw in enumerate(loops_raw):
         where = f"analysis loop {i + 1}"
         raw = ck.mapping(raw, LOOP_KEYS, where, top)
@@ -251,46 +273,23 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
                 continue
             if xi is not None:
                 obs.append(Observation(xi, bool(o["stable"]), str(o.get("source", ""))))
-        if "block" in raw:
-            if any(k in raw for k in ("kp", "kd", "Ts")):
-                ck.problems.append(Problem(_loc(raw, top), f"{where}: give either 'block' or kp, kd, Ts"))
-                continue
-            try:
-                system = build_system(load_diagram(path, sets))
-            except DiagramError as exc:
-                ck.problems.extend(exc.problems)
-                continue
-            bname = str(raw["block"])
-            blk = system.blocks.get(bname)
-            if blk is None or not hasattr(blk, "Kp") or blk.sample_time is None:
-                ck.problems.append(Problem(raw.value_loc("block") if hasattr(raw, "value_loc") else top,
-                                           f"{where}: '{bname}' is not a discrete computed_torque block"))
-                continue
-            Kp, Kd = np.asarray(blk.Kp, float), np.asarray(blk.Kd, float)
-            if np.any(Kp != np.diag(np.diag(Kp))) or np.any(Kd != np.diag(np.diag(Kd))):
-                ck.problems.append(Problem(_loc(raw, top), f"{where}: the analysis needs diagonal gains "
-                                                           f"(decoupled joints, Eq. 8.16)"))
-                continue
-            kp, kd, Ts = np.diag(Kp).copy(), np.diag(Kd).copy(), float(blk.sample_time)
-            if np.any(~np.isfinite(kp)) or np.any(kp <= 0) or np.any(~np.isfinite(kd)) or np.any(kd <= 0):
-                ck.problems.append(Problem(_loc(raw, top), f"{where}: the margins need positive gains; block "
-                                                           f"'{bname}' has kp = {kp.tolist()}, kd = {kd.tolist()}"))
-                continue
-        else:
-            try:
-                kp = np.atleast_1d(np.asarray(raw.get("kp"), dtype=float))
-                kd = np.atleast_1d(np.asarray(raw.get("kd"), dtype=float))
-            except (TypeError, ValueError):
-                kp = kd = np.zeros(0)
-            Ts = ck.number(raw, "Ts", where, top, positive=True, required=True)
-            if kp.size == 0 or kp.shape != kd.shape or np.any(~np.isfinite(kp)) or np.any(kp <= 0) \
-                    or np.any(~np.isfinite(kd)) or np.any(kd <= 0):
-                ck.problems.append(Problem(_loc(raw, top), f"{where}: kp and kd must be positive, one value "
-                                                           f"or one per joint each"))
-                continue
-            if Ts is None:
-                continue
-        loops.append(LoopSpec(name, kp, kd, Ts, sets, alpha, seed_bound, tuple(obs)))
+        lloc = _loc(raw, top)
+        op = _read_operating_point(raw.get("operating_point", sec_op), ck, where, lloc)
+        if op is None:
+            continue
+        break_at = raw.get("break_at")
+        if break_at is not None and not isinstance(break_at, str):
+            ck.problems.append(Problem(raw.value_loc("break_at") if hasattr(raw, "value_loc") else lloc,
+                                       f"{where}: 'break_at' must name a block or 'block.port'"))
+            continue
+        ats = op["at"] if isinstance(op["at"], list) else [op["at"]]
+        for at in ats:
+            lname = name if len(ats) == 1 else f"{name} (t = {at:g} s)"
+            spec_ = LoopSpec(lname, sets, break_at, 0.0, at, op["set"], op["states"], alpha, seed_bound, tuple(obs),
+                             raw.get("block"), lloc)
+            if _check_loop(path, spec_, ck, where):
+                loops.append(spec_)
+
 
     delay = None
     if "delay" in sec:
@@ -398,6 +397,88 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
         ck.problems.append(Problem(top, "analysis 'cost' and 'cross_check' need at least one loop"))
     ck.fail()
     return AnalysisSpec(path, loops, delay, cost, losses, check, realtime)
+
+
+OP_KEYS = ("at", "set", "states")
+
+
+def _read_operating_point(node, ck: _Checker, where: str, loc) -> dict | None:
+    """``operating_point``: "initial", "steady_state", a time t >= 0 [s], a list of times (one
+    analysis per instant of the trajectory), or {at: one of those, set: {overrides for the
+    linearisation only}, states: {block: [state values]}}."""
+    out = {"at": "initial", "set": {}, "states": None}
+    if isinstance(node, dict):
+        node = ck.mapping(node, OP_KEYS, f"{where} 'operating_point'", loc)
+        out["set"] = ck.overrides(node, "set", f"{where} 'operating_point'", loc)
+        st = node.get("states")
+        if st is not None:
+            if not isinstance(st, dict) or not all(isinstance(v, (list, int, float)) for v in st.values()):
+                ck.problems.append(Problem(_loc(st, loc), f"{where}: operating_point 'states' must map a block "
+                                                          f"to its state values"))
+                return None
+            out["states"] = to_plain(st)
+        at = node.get("at", "initial")
+    else:
+        at = node
+    at = to_plain(at)
+
+    def ok(a):
+        return a in ("initial", "steady_state") or (isinstance(a, (int, float)) and not isinstance(a, bool)
+                                                    and math.isfinite(a) and a >= 0)
+    if isinstance(at, list) and at and all(ok(a) and not isinstance(a, str) for a in at):
+        out["at"] = [float(a) for a in at]
+    elif ok(at) and not isinstance(at, list):
+        out["at"] = at if isinstance(at, str) else float(at)
+    else:
+        ck.problems.append(Problem(_loc(node, loc), f"{where}: 'operating_point' must be initial, steady_state, a "
+                                                    f"time >= 0 [s], a list of times, or a mapping with 'at', 'set', "
+                                                    f"'states'; got {at!r}"))
+        return None
+    return out
+
+
+def _check_loop(path: str, lp: LoopSpec, ck: _Checker, where: str) -> bool:
+    """Can the loop be analysed? The break element and the loop through it are found; at an
+    initial operating point the loop is linearised (every block differentiable there), at a
+    later one the blocks must have CasADi equations (the point itself needs a run). Problems
+    are added to ``ck``, located at the loop or at the block."""
+    from ..analysis.linearize import find_break, linearize_loop, operating_point, _loop_blocks
+    from ..build import build_system
+    from ..compiler import make_layout
+    from ..diagram.reader import load_diagram
+
+    ov = {**lp.set, **lp.op_set}
+    n0 = len(ck.problems)
+    try:
+        if lp.at == "initial":
+            system, lay, op = operating_point(path, ov, "initial", lp.states, lp.loc)
+            lp.linear = linearize_loop(system, lay, op, lp.break_at, lp.loc, path, ov)
+            system = lp.linear.system
+            names = list(lp.linear.blocks)
+            lp.Ts = lp.linear.Ts
+        else:
+            system = build_system(load_diagram(path, ov))
+            make_layout(system)
+            element, brk, src, Ts, is_delay = find_break(system, lp.break_at, lp.loc)
+            consumers = {db for (db, _), s_ in system.source.items() if s_ == brk}
+            names = _loop_blocks(system, consumers, src[0] if src else element, element if is_delay else None)
+            if not names:
+                raise DiagramError(Problem(lp.loc, f"analysis loop: no feedback loop through '{element}'"))
+            bad = [n for n in names if not system.blocks[n].SYMBOLIC]
+            if bad:
+                raise DiagramError([Problem(system.diagram.block(n).loc, f"block type '{system.blocks[n].TYPE}' has no "
+                                            f"CasADi equations (plain Python): the loop through it cannot be "
+                                            f"linearised", n) for n in bad])
+            lp.Ts = Ts
+    except DiagramError as exc:
+        for p in exc.problems:
+            msg = p.message if p.message.startswith("analysis loop") else f"{where} '{lp.name}': {p.message}"
+            ck.problems.append(Problem(p.location or lp.loc, msg, p.block))
+        return False
+    if lp.controller is not None and lp.controller not in names:
+        ck.problems.append(Problem(lp.loc, f"{where}: block '{lp.controller}' is not on the loop (its blocks: "
+                                           f"{', '.join(names)})"))
+    return len(ck.problems) == n0
 
 
 def _read_realtime(sec, ck: _Checker, top) -> dict | None:
@@ -562,28 +643,24 @@ def sim_verdict(row: Mapping) -> bool | None:
 # --------------------------------------------------------------------------- margins
 
 
-def loop_margins(loop: LoopSpec) -> dict:
-    """Every delay figure of a loop (AnalysisFigure values; see the module docstring)."""
-    from ..analysis.computing_delay import (
-        _min_over_joints,
-        computed_torque_loop,
-        computed_torque_margins,
-        pade_delay_margin,
-    )
+def loop_margins(loop: LoopSpec, path: str | None = None) -> dict:
+    """Every margin of a loop (AnalysisFigure values, keys of
+    :func:`~..analysis.loop_margins.loop_figures`), from the diagram's linearised loop."""
+    from ..analysis.loop_margins import loop_figures
 
-    # joints with equal gains have equal figures: analyse each distinct pair once
-    pairs = list(dict.fromkeys(zip(loop.kp.tolist(), loop.kd.tolist())))
-    kp = np.array([a for a, _ in pairs])
-    kd = np.array([b for _, b in pairs])
-    figs = computed_torque_margins(kp, kd, loop.Ts, alpha=loop.alpha)
-    figs["pade2"] = _min_over_joints([pade_delay_margin(computed_torque_loop(a, b), 2) for a, b in pairs])
-    return figs
+    lin = loop.linearize(path or "")
+    return loop_figures(lin, alpha=loop.alpha)
 
 
-def _critical_gains(loop: LoopSpec, figs) -> tuple[float, float]:
-    """(Kp, KD) of the joint with the smallest exact sampled-data margin."""
-    pairs = list(dict.fromkeys(zip(loop.kp.tolist(), loop.kd.tolist())))
-    return pairs[int(figs["sampled"].detail.get("critical_joint", 0))]
+def check_analysis(path: str | Path, system=None) -> list[Problem]:
+    """Every problem of the diagram's ``analysis:`` section (none: an empty list), including
+    loops that cannot be linearised at their operating point; ``system`` is not needed (each
+    loop builds the diagram with its own overrides)."""
+    try:
+        read_analysis(path)
+    except DiagramError as exc:
+        return list(exc.problems)
+    return []
 
 
 # --------------------------------------------------------------------------- document
@@ -709,6 +786,18 @@ class Report:
     losses: list                  # rows of the loss table
     seconds: float = 0.0
     realtime: dict = field(default_factory=dict)   # the real-time section's figures (empty when off)
+    models: dict = field(default_factory=dict)     # loop name -> the analysed model, one line
+
+    def summary_lines(self) -> list[str]:
+        """The console summary: per loop the analysed model and its margins."""
+        out = []
+        for name, figs in self.margins.items():
+            out.append(f"{name}:")
+            out.append(f"  model: {self.models.get(name, '')}")
+            for key in FIGURE_ORDER:
+                if key in figs:
+                    out.append(f"  {figs[key].describe()}")
+        return out
 
     @property
     def agree(self) -> bool | None:
@@ -739,17 +828,23 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
     files: dict[str, Path] = {}
 
     say("margins")
-    margins = {lp.name: loop_margins(lp) for lp in spec.loops}
+    margins, models = {}, {}
+    for lp in spec.loops:
+        say(f"linearising {lp.name}")
+        margins[lp.name] = loop_margins(lp, path)
+        models[lp.name] = lp.linear.describe()
+        say(f"{lp.name}: {models[lp.name]}")
     if spec.loops:
         _margins_section(doc, spec, margins)
         say("poles versus delay")
         files["poles"] = _poles_plot(spec, margins, folder / "poles.png")
         doc.h("Poles versus delay")
-        doc.p("Left: the rightmost closed-loop poles of one joint, s^2 + (KD s + Kp) e^{-s xi} = 0, exact "
-              "(roots of the quasi-polynomial) and the seed's first-order model Eq. 8.16, for xi from 0 "
-              "to 1.3 times the exact continuous margin. Middle: eigenvalues of the exact sampled-data "
-              "closed loop (ZOH at Ts, fractional delay) in the z-plane. Right: their spectral radius "
-              "versus xi; the loop is stable below 1.")
+        doc.p("Left: the rightmost closed-loop poles of the continuous loop L(s) e^{-s xi} (exact roots of "
+              "the quasi-polynomial; SISO or decoupled loops, the critical channel), with the seed's "
+              "first-order model Eq. 8.16 where it applies, for xi from 0 to 1.3 times the continuous "
+              "margin. Middle: eigenvalues of the exact sampled-data closed loop (ZOH, fractional delay; "
+              "per sample of the break element) in the z-plane. Right: their spectral radius versus xi; "
+              "the loop is stable below 1.")
         doc.img("poles.png", "Poles versus computing delay xi (colour: xi)")
 
     realtime = {}
@@ -782,43 +877,76 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
     files["html"] = folder / "report.html"
     files["markdown"].write_text(doc.markdown())
     files["html"].write_text(doc.html())
-    return Report(path, folder, files, margins, checks, cost_rows, loss_rows, seconds, realtime)
+    return Report(path, folder, files, margins, checks, cost_rows, loss_rows, seconds, realtime, models)
+
+
+FIGURE_ORDER = ("sampled", "continuous", "pade2", "gain_margin", "phase_margin", "first_order",
+                "displacement", "displacement_literal", "displacement_exact")
+FIGURE_LABELS = {"sampled": "exact sampled-data delay margin", "continuous": "continuous delay margin",
+                 "pade2": "Padé(2) margin", "gain_margin": "gain margin (no delay)",
+                 "phase_margin": "phase margin (no delay)", "first_order": "Eq. 8.17 first-order bound",
+                 "displacement": "Eq. 8.21 pole-displacement bound, corrected",
+                 "displacement_literal": "Eq. 8.21 as printed", "displacement_exact": "exact pole-displacement bound"}
+
+
+def _fig_value(f) -> str:
+    if f.unit == "s":
+        return _ms(f.value)
+    if f.unit == "deg":
+        return "none" if math.isinf(f.value) else f"{f.value:.4g}°"
+    if math.isinf(f.value):
+        return "inf"
+    return f"{f.value:.4g} ({20 * math.log10(f.value):.3g} dB)" if f.value > 0 else f"{f.value:.4g}"
 
 
 def _margins_section(doc: _Doc, spec: AnalysisSpec, margins: dict) -> None:
     doc.h("Delay margins")
-    doc.p("Computed-torque loops, one column per loop. With an exact model every joint is the double "
-          "integrator q'' = u with u = -(KD q' + Kp q) (seed Eq. 8.11-8.14); the computing delay xi "
-          "applies u at kTs + xi. Each figure says whether it is an approximation or exact, and "
-          "whether it treats the controller as continuous or as sampled at Ts with a zero-order hold. "
-          "Figures are the minimum over the joints.")
+    doc.p("Each loop is linearised from the diagram's own equations (CasADi Jacobians of every block on the loop "
+          "at the operating point) and broken at the named element, whose delay xi is the analysed variable: "
+          "the element's consumers see its input sampled at Ts, zero-order held and delayed by xi. Each figure "
+          "says whether it is an approximation or exact, and whether it treats the loop as continuous or as "
+          "sampled (exact ZOH of the continuous part over the base tick, the delayed signal switching inside "
+          "the tick). The seed's bounds (Eq. 8.17, 8.21) appear only where their assumption holds: the "
+          "linearised continuous loop is a set of decoupled double integrators under PD.")
     loops = spec.loops
+    doc.h("Analysed models", 3)
+    for lp in loops:
+        lin = lp.linear
+        doc.p(f"{lp.name}: {lin.describe()}." + (" " + " ".join(lin.notes) if lin.notes else ""))
+        resid = max((b.residual() for b in lin.blocks.values()), default=0.0)
+        doc.p(f"{lp.name}: {len(lin.blocks)} blocks on the loop, {lin.n_state} states in the sampled-data model "
+              f"(base tick {lin.h * 1e3:g} ms, period {lin.P} tick(s)); equilibrium residual at the operating "
+              f"point (largest |dx/dt| or |z(k+1) - z(k)| of a loop block): {resid:.3g}"
+              + ("" if resid < 1e-9 else " (not an equilibrium: the linearisation is frozen at this instant)") + ".")
     header = ["figure", "what it is"] + [lp.name for lp in loops]
-    rows = [["Kp, KD [1/s^2, 1/s]", "gains per joint"]
-            + [", ".join(f"{a:g}/{b:g}" for a, b in zip(lp.kp, lp.kd)) for lp in loops],
-            ["Ts", "controller sample time"] + [_ms(lp.Ts) for lp in loops]]
-    order = [("first_order", "Eq. 8.17 first-order bound"), ("pade2", "Padé(2) margin"),
-             ("continuous", "exact continuous margin"), ("sampled", "exact sampled-data margin")]
-    for key, label in order:
-        f0 = margins[loops[0].name][key]
-        rows.append([label, f0.kind + (f" ({f0.source})" if f0.source else "")]
-                    + [_ms(margins[lp.name][key].value) for lp in loops])
+    rows = [["break point", "element, its sample time"] + [f"{lp.linear.break_at[0]}, {_ms(lp.Ts)}" for lp in loops]]
+    sm = [getattr(lp.linear, "seed_model", {}) for lp in loops]
+    if any(m.get("holds") for m in sm):
+        rows.append(["Kp, KD [1/s^2, 1/s]", "of the linearised loop (seed model)"]
+                    + [", ".join(f"{a:.6g}/{b:.6g}" for a, b in zip(m["kp"], m["kd"])) if m.get("holds") else "—"
+                       for m in sm])
+    for key in FIGURE_ORDER:
+        have = [margins[lp.name].get(key) for lp in loops]
+        f0 = next((f for f in have if f is not None), None)
+        if f0 is None:
+            continue
+        label = FIGURE_LABELS[key]
+        vals = []
+        for lp, f in zip(loops, have):
+            v = "—" if f is None else _fig_value(f)
+            if f is not None and key.startswith("displacement") and lp.alpha is not None:
+                v += f" (alpha {lp.alpha:g})"
+            vals.append(v)
+        rows.append([label, f0.kind + (f" ({f0.source})" if f0.source else "")] + vals)
+        if key == "sampled":
+            rows.append(["sampled-data margin / Ts", "exact, sampled-data"]
+                        + [_g(margins[lp.name]["sampled"].value / lp.Ts) for lp in loops])
         if key == "first_order" and any(lp.seed_bound is not None for lp in loops):
             rows.append(["seed's printed bound (Table 8.1)", "reference, not computed"]
                         + [_ms(lp.seed_bound) for lp in loops])
-    rows.append(["sampled-data margin / Ts", "exact, sampled-data"]
-                + [_g(margins[lp.name]["sampled"].value / lp.Ts) for lp in loops])
-    for key, label in (("displacement", "Eq. 8.21 pole-displacement bound, corrected"),
-                       ("displacement_literal", "Eq. 8.21 as printed"),
-                       ("displacement_exact", "exact pole-displacement bound")):
-        if any(key in margins[lp.name] for lp in loops):
-            kinds = next(margins[lp.name][key].kind for lp in loops if key in margins[lp.name])
-            rows.append([label, kinds] + [
-                (f"{_ms(margins[lp.name][key].value)} (alpha {lp.alpha:g})" if key in margins[lp.name] else "—")
-                for lp in loops])
     doc.table(header, rows)
     notes = []
-    for lp in loops:
+    for lp, m in zip(loops, sm):
         s = margins[lp.name]["sampled"]
         if math.isfinite(s.value) and s.value > 0:
             z = complex(s.detail["critical_eigenvalue"])
@@ -826,66 +954,96 @@ def _margins_section(doc: _Doc, spec: AnalysisSpec, margins: dict) -> None:
                          f"({s.value / lp.Ts:.3g} Ts) with its critical eigenvalue at {abs(z):.4f} "
                          f"∠{math.degrees(math.atan2(z.imag, z.real)):.1f}°, "
                          f"{s.detail['critical_frequency'] / (2 * math.pi):.3g} Hz.")
+        if not m.get("holds"):
+            notes.append(f"{lp.name}: Eq. 8.17/8.21 not shown: {m.get('why', '')}.")
     if notes:
         doc.p(" ".join(notes))
-    doc.p("Methods: " + "; ".join(f"{label}: {margins[loops[0].name][key].method}" for key, label in order) + ".")
+    methods = {}
+    for lp in loops:
+        for key in FIGURE_ORDER:
+            f = margins[lp.name].get(key)
+            if f is not None:
+                methods.setdefault(FIGURE_LABELS[key], f.method)
+    doc.p("Methods: " + "; ".join(f"{label}: {m}" for label, m in methods.items()) + ".")
+
+
+def _seed_channel(lp, figs):
+    """(kp, kd) of the critical channel when the seed's model holds, else None."""
+    m = getattr(lp.linear, "seed_model", {})
+    if not m.get("holds"):
+        return None
+    i = int(figs["continuous"].detail.get("critical_channel", 0))
+    return float(m["kp"][i]), float(m["kd"][i])
 
 
 def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
+    import control
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..analysis.computing_delay import (
-        computed_torque_loop,
-        computed_torque_sampled_loop,
-        continuous_poles,
-        sampled_poles,
-    )
+    from ..analysis.computing_delay import continuous_poles
+    from ..analysis.loop_margins import _tf_coeffs
 
     loops = spec.loops
     fig, axes = plt.subplots(len(loops), 3, figsize=(13, 3.6 * len(loops)), squeeze=False)
     cmap = plt.get_cmap("viridis")
     for r, lp in enumerate(loops):
         figs = margins[lp.name]
-        kp, kd = _critical_gains(lp, figs)
+        lin = lp.linear
         cont = figs["continuous"].value
         samp = figs["sampled"].value
         top = 1.3 * max(v for v in (cont, samp, lp.Ts) if math.isfinite(v))
-        xis = np.linspace(0.0, 1.3 * cont if math.isfinite(cont) else top, 41)
-        poles = continuous_poles(computed_torque_loop(kp, kd), xis, order=12, refine=True, count=4)
         ax = axes[r, 0]
-        for i, xi in enumerate(xis):
-            c = cmap(i / (len(xis) - 1))
-            ax.plot(poles[i].real, poles[i].imag, ".", color=c, ms=3)
-            a, b, cc = 1 - kd * xi, kd - kp * xi, kp
-            if abs(a) > 1e-12:
-                taylor = np.roots([a, b, cc])
-                ax.plot(taylor.real, taylor.imag, "x", color=c, ms=3, alpha=0.5)
-        ax.axvline(0, color="k", lw=0.8)
-        wn = math.sqrt(kp)
-        ax.set_xlim(-1.6 * wn, 1.0 * wn)
-        ax.set_ylim(-2.5 * wn, 2.5 * wn)
-        ax.set_title(f"{lp.name}: s-plane (dots exact, x Eq. 8.16)", fontsize=9)
+        ct = _seed_channel(lp, figs)
+        L0 = None
+        if ct is not None:
+            L0 = control.tf([ct[1], ct[0]], [1.0, 0.0, 0.0])
+        else:
+            Gc, _ = lin.continuous_open_loop()
+            if Gc is not None and Gc.ninputs == 1:
+                L0 = _tf_coeffs(-Gc)
+        if L0 is not None and math.isfinite(cont) and cont > 0:
+            xis = np.linspace(0.0, 1.3 * cont, 41)
+            poles = continuous_poles(L0, xis, order=12, refine=True, count=4)
+            for i, xi in enumerate(xis):
+                c = cmap(i / (len(xis) - 1))
+                ax.plot(poles[i].real, poles[i].imag, ".", color=c, ms=3)
+                if ct is not None:
+                    kp, kd = ct
+                    a, b, cc = 1 - kd * xi, kd - kp * xi, kp
+                    if abs(a) > 1e-12:
+                        taylor = np.roots([a, b, cc])
+                        ax.plot(taylor.real, taylor.imag, "x", color=c, ms=3, alpha=0.5)
+            ax.axvline(0, color="k", lw=0.8)
+            finite = poles[np.isfinite(poles)]
+            if finite.size:
+                span = max(1.0, float(np.max(np.abs(finite[np.abs(finite) < 1e6])) if np.any(np.abs(finite) < 1e6) else 1.0))
+                ax.set_xlim(-1.2 * span, 0.6 * span)
+                ax.set_ylim(-1.2 * span, 1.2 * span)
+            ax.set_title(f"{lp.name}: s-plane (dots exact" + (", x Eq. 8.16)" if ct else ")"), fontsize=9)
+        else:
+            ax.text(0.5, 0.5, "MIMO loop (coupled): see the z-plane", ha="center", va="center", transform=ax.transAxes)
         ax.set_xlabel("Re s [1/s]")
         ax.set_ylabel("Im s [rad/s]")
-        plant, ctrl = computed_torque_sampled_loop(kp, kd, lp.Ts)
         xs = np.linspace(0.0, top, 91)
-        zs = sampled_poles(plant, ctrl, xs)
         ax = axes[r, 1]
         th = np.linspace(0, 2 * np.pi, 200)
         ax.plot(np.cos(th), np.sin(th), "k", lw=0.8)
-        for i in range(len(xs)):
-            z = zs[i][np.isfinite(zs[i])]
+        rho = []
+        for i, xi in enumerate(xs):
+            z = lin.poles(xi)
+            rho.append(float(np.max(np.abs(z))) if z.size else 0.0)
             ax.plot(z.real, z.imag, ".", color=cmap(i / (len(xs) - 1)), ms=2)
         ax.set_aspect("equal")
         ax.set_title(f"{lp.name}: z-plane, sampled-data (Ts = {lp.Ts * 1e3:g} ms)", fontsize=9)
         ax = axes[r, 2]
-        rho = np.nanmax(np.abs(zs), axis=1)
         ax.plot(xs * 1e3, rho, "C0")
         ax.axhline(1.0, color="k", lw=0.8)
-        for val, lab, col in ((figs["first_order"].value, "Eq. 8.17", "C1"), (cont, "exact continuous", "C2"),
-                              (samp, "exact sampled-data", "C3")):
+        lines = [(cont, "continuous", "C2"), (samp, "exact sampled-data", "C3")]
+        if "first_order" in figs:
+            lines.insert(0, (figs["first_order"].value, "Eq. 8.17", "C1"))
+        for val, lab, col in lines:
             if math.isfinite(val) and val <= xs[-1]:
                 ax.axvline(val * 1e3, color=col, ls="--", lw=1, label=f"{lab} {val * 1e3:.3g} ms")
         ax.set_xlabel("xi [ms]")
@@ -987,7 +1145,8 @@ def _cost_plot(spec, margins, rows, metric, path: Path) -> Path:
             if bad:
                 ax.semilogy([r["delay"] * 1e3 for r in bad], [top] * len(bad), "x", color=f"C{j}", ms=7,
                             label=f"{v.label}: diverged")
-        for val, lab, col in ((margins[lp.name]["first_order"].value, "Eq. 8.17", "C1"),
+        for val, lab, col in ((margins[lp.name]["first_order"].value if "first_order" in margins[lp.name]
+                               else math.nan, "Eq. 8.17", "C1"),
                               (margins[lp.name]["sampled"].value, "exact sampled-data margin", "C3")):
             if math.isfinite(val):
                 ax.axvline(val * 1e3, color=col, ls="--", lw=1, label=f"{lab} {val * 1e3:.3g} ms")
@@ -1055,7 +1214,6 @@ def _loss_section(doc, spec, ex, jit, folder, files) -> list:
 
 
 def _check_section(doc, spec, margins, ex, jit, folder, files) -> list:
-    from ..analysis.computing_delay import computed_torque_sampled_loop, sampled_spectral_radius
     from ..sweep.sweep import sweep
 
     X = spec.cross_check
@@ -1081,11 +1239,9 @@ def _check_section(doc, spec, margins, ex, jit, folder, files) -> list:
         for r in res.rows:
             csv_rows.append({"loop": lp.name, **r})
         rows = {r["index"]: r for r in res.rows}
-        # the analysis of every joint: the loop is stable iff all joints are
-        loops_an = [computed_torque_sampled_loop(a, b, lp.Ts) for a, b in zip(lp.kp, lp.kd)]
         for i, (kind, xi, seed_stable, source) in enumerate(cases):
             r = rows[i]
-            rho_an = max(sampled_spectral_radius(p, c, xi) for p, c in loops_an)
+            rho_an = lp.linear.rho(xi)
             checks.append(CheckResult(lp.name, kind, xi, rho_an, bool(rho_an < 1.0), r.get("rho_sim"),
                                       sim_verdict(r), r["status"], seed_stable, source))
     _write_rows(folder / "cross_check.csv", csv_rows)
@@ -1482,9 +1638,10 @@ def hard_deadlines(spec: AnalysisSpec, margins: Mapping) -> list[tuple[str, str,
     Eq. 8.17 first-order bound (the hard deadline of Eq. 8.1 for stability)."""
     out = []
     for lp in spec.loops:
-        s, f = margins[lp.name]["sampled"], margins[lp.name]["first_order"]
+        s, f = margins[lp.name]["sampled"], margins[lp.name].get("first_order")
         out.append((f"{lp.name}: exact sampled-data margin", s.kind, s.value))
-        out.append((f"{lp.name}: Eq. 8.17 first-order bound", f.kind, f.value))
+        if f is not None:
+            out.append((f"{lp.name}: Eq. 8.17 first-order bound", f.kind, f.value))
     return out
 
 

@@ -1,0 +1,843 @@
+"""Linearisation of a diagram's feedback loop from its blocks' CasADi equations.
+
+The loop is broken at a *break element*: by default the diagram's ``computing_delay`` block
+(its input ``u`` is the controller's output, its output ``y`` what the plant receives), or a
+named output port ``block.port`` of a discrete block. The analysis replaces the element by an
+ideal delay xi of a zero-order-held signal: w(t) = u_c(j Ts) for t in [j Ts, (j+1) Ts)
+(Ts the element's sample time) and v(t) = w(t - xi) is what the element's consumers see.
+
+Every block of the loop (the blocks on a path from the element's output back to its input;
+sources upstream and metrics downstream are held at their operating values) is linearised
+at the operating point with CasADi's exact Jacobians of its declared equations:
+
+* continuous block: dx/dt = A dx + B du, dy = C dx + D du;
+* discrete block (sample time N h): z+ = A z + B u, y = C z + D u at its hits, held between.
+
+Each block's equations must be differentiable there: the Jacobian is compared with one-sided
+Jacobians and a central difference along every state and input coordinate; a kink or a jump
+(a dead zone or a saturation exactly at its corner, abs(u) at 0, ...) is a located
+:class:`~coordsim.engine.errors.DiagramError`.
+
+From these, :class:`LinearLoop` builds the exact sampled-data model of the loop over the base
+tick h (the engine's tick semantics: outputs at t_k, discrete updates at their hits, continuous
+states integrated over [t_k, t_k + h] with every discrete output held -- here exactly, by
+matrix exponentials, with the delayed signal switching at t_k + sigma inside the tick), for any
+delay xi = q h + sigma, 0 <= sigma < h (the modified z-transform of the continuous part:
+Eq. 8.6/8.7 generalised). A multirate loop is periodic with the period P h, P the least
+common multiple of the blocks' ticks per sample; its stability is that of the monodromy
+matrix (the product of the P tick maps). It also gives the open loop as python-control
+systems: discrete (lifted over the period, dt = P h; with one break sample per period this is
+the ordinary G(z) from v(j) to u_c(j)) and continuous (discrete blocks replaced by their Tustin
+equivalents).
+
+Units: seconds; the operating point is the state of the engine's layout at time ``t``.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import control
+import numpy as np
+import scipy.linalg as sla
+
+from ..block import Context
+from ..errors import DiagramError, Problem, SourceLocation
+from .delay_margins import _split_delay, _zoh_integral
+
+__all__ = [
+    "BlockLinearization",
+    "OperatingPoint",
+    "LinearLoop",
+    "linearize_block",
+    "operating_point",
+    "linearize_loop",
+    "tustin_d2c",
+]
+
+DIFF_TOL = 1e-4        # relative mismatch of one-sided Jacobians that counts as a kink
+
+
+# --------------------------------------------------------------------------- one block
+
+
+@dataclass(frozen=True)
+class BlockLinearization:
+    """Jacobians of one block at its operating point.
+
+    ``kind`` "continuous": dx/dt = A dx + B du, dy = C dx + D du; "discrete" (sample time
+    ``Ts``): z(k+1) = A z + B u, y = C z + D u at its hits. ``u`` stacks the input ports and
+    ``y`` the output ports in the block's declared order (``inputs``/``outputs``: (port, size)).
+    ``x0``/``u0``/``y0``: the operating values.
+    """
+
+    name: str
+    type: str
+    kind: str
+    Ts: float | None
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    inputs: tuple
+    outputs: tuple
+    x0: np.ndarray
+    u0: np.ndarray
+    y0: np.ndarray
+    n0: np.ndarray = None     # derivatives (continuous) or next state (discrete) at the point
+
+    def residual(self) -> float:
+        """How far the point is from an equilibrium of the block: max |dx/dt| (continuous) or
+        max |z(k+1) - z(k)| (discrete) at the operating values (0 without state)."""
+        if self.n0 is None or not self.n0.size:
+            return 0.0
+        return float(np.max(np.abs(self.n0 - (self.x0 if self.kind == "discrete" else 0.0))))
+
+    def in_slice(self, port: str) -> slice:
+        return _port_slice(self.inputs, port)
+
+    def out_slice(self, port: str) -> slice:
+        return _port_slice(self.outputs, port)
+
+
+def _port_slice(ports, name) -> slice:
+    off = 0
+    for p, n in ports:
+        if p == name:
+            return slice(off, off + n)
+        off += n
+    raise KeyError(name)
+
+
+def _ident(name: str) -> str:
+    return "b_" + re.sub(r"_+", "_", re.sub(r"\W", "_", name)).strip("_")
+
+
+def _block_function(block, h: float):
+    """(F(t, X, U) -> [Y, N], nX, nU): Y the stacked outputs, N the derivatives (continuous)
+    or the update (discrete), X the state; noise at 0."""
+    discrete = block.sample_time is not None
+    nX = block.n_dstate if discrete else block.n_cstate
+    t = ca.SX.sym("t")
+    X = ca.SX.sym("X", nX)
+    u = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
+    e = ca.SX(0, 1)
+    ctx = Context(t, t / h, e if discrete else X, X if discrete else e, u, ca.SX.zeros(block.n_noise), block.sample_time)
+    outs = block.outputs(ctx)
+    Y = ca.vertcat(*[ca.vec(ca.SX(outs[p.name])) for p in block.output_ports()]) if block.output_ports() else ca.SX(0, 1)
+    if nX:
+        N = ca.vec(ca.SX(block.update(ctx) if discrete else block.derivatives(ctx)))
+    else:
+        N = ca.SX(0, 1)
+    U = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
+    return ca.Function(_ident(block.name) + "_lin", [t, X, U], [Y, N, ca.jacobian(Y, X), ca.jacobian(Y, U),
+                                                                 ca.jacobian(N, X), ca.jacobian(N, U)]), nX, U.numel()
+
+
+def _coord_names(block, nX) -> list[str]:
+    names = block.state_names()
+    discrete = block.sample_time is not None
+    if discrete:
+        names = names[block.n_cstate:]
+    names = [names[i] if i < len(names) else f"{'z' if discrete else 'x'}[{i}]" for i in range(nX)]
+    for p in block.input_ports():
+        names += [f"input {p.name}[{i}]" if p.size > 1 else f"input {p.name}" for i in range(p.size)]
+    return names
+
+
+def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceLocation | None = None,
+                    check: bool = True) -> BlockLinearization:
+    """Linearise one symbolic block at time ``t`` [s], state ``state`` (continuous x or
+    discrete z) and input values ``inputs`` {port: array}; ``h`` the base tick (for ctx.k).
+
+    With ``check`` the equations must be differentiable at the point (see the module
+    docstring); otherwise, and for a block without CasADi equations, a DiagramError located at
+    ``loc`` is raised.
+    """
+    if not block.SYMBOLIC:
+        raise DiagramError(Problem(loc, f"block type '{block.TYPE}' has no CasADi equations (plain Python): the "
+                                        f"loop through it cannot be linearised; keep it out of the analysed loop",
+                                   block.name))
+    F, nX, nU = _block_function(block, h)
+    X0 = np.asarray(state, dtype=float).reshape(-1)
+    U0 = np.concatenate([np.asarray(inputs[p.name], dtype=float).reshape(-1) for p in block.input_ports()]) \
+        if block.input_ports() else np.zeros(0)
+
+    def ev(X, U):
+        return [np.array(m, dtype=float).reshape(m.shape) for m in F(float(t), X, U)]
+
+    Y0, N0, CY, DY, AN, BN = ev(X0, U0)
+    if not (np.all(np.isfinite(Y0)) and np.all(np.isfinite(N0))):
+        raise DiagramError(Problem(loc, f"the equations are not finite at the operating point (t = {t:g} s)",
+                                   block.name))
+    for M in (CY, DY, AN, BN):
+        if not np.all(np.isfinite(M)):
+            raise DiagramError(Problem(loc, f"the Jacobian of the equations is not finite at the operating point "
+                                            f"(t = {t:g} s): the loop cannot be linearised there", block.name))
+    if check and nX + nU:
+        _check_differentiable(block, t, X0, U0, nX, ev, (Y0, N0, CY, DY, AN, BN), loc)
+    ins = tuple((p.name, p.size) for p in block.input_ports())
+    outs = tuple((p.name, p.size) for p in block.output_ports())
+    kind = "discrete" if block.sample_time is not None else "continuous"
+    n_y = Y0.size
+    return BlockLinearization(block.name, block.TYPE, kind, block.sample_time,
+                              AN.reshape(nX, nX), BN.reshape(nX, nU), CY.reshape(n_y, nX), DY.reshape(n_y, nU),
+                              ins, outs, X0, U0, Y0.reshape(-1), N0.reshape(-1))
+
+
+def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
+    """One-sided Jacobians and a central difference along every coordinate agree with the
+    Jacobian at the point, or the point lies on a kink/jump: DiagramError."""
+    p0 = np.concatenate([X0, U0])
+    Y0, N0, CY, DY, AN, BN = at0
+    J0 = np.vstack([np.hstack([CY, DY]), np.hstack([AN, BN])]) if (Y0.size + N0.size) else np.zeros((0, p0.size))
+    scale = 1.0 + np.max(np.abs(J0), initial=0.0)
+    names = _coord_names(block, nX)
+    for i in range(p0.size):
+        d = 1e-7 * (1.0 + abs(p0[i]))
+        sides = []
+        for s in (1.0, -1.0):
+            p = p0.copy()
+            p[i] += s * d
+            Y, N, cy, dy, an, bn = ev(p[:nX], p[nX:])
+            J = np.vstack([np.hstack([cy, dy]), np.hstack([an, bn])])
+            sides.append((np.concatenate([Y.reshape(-1), N.reshape(-1)]), J))
+        (fp, Jp), (fm, Jm) = sides
+        fd = (fp - fm) / (2 * d)
+        col = J0[:, i]
+        jump = np.max(np.abs(Jp - Jm), initial=0.0) > DIFF_TOL * scale
+        slope = np.max(np.abs(fd - col), initial=0.0) > DIFF_TOL * (1.0 + np.max(np.abs(col), initial=0.0))
+        if jump or slope:
+            j = int(np.argmax(np.abs(Jp - Jm).max(axis=1))) if jump else int(np.argmax(np.abs(fd - col)))
+            what = ("the slopes on the two sides differ" if jump else
+                    "the function jumps or bends there (central difference "
+                    f"{fd[j]:.4g} against the Jacobian {col[j]:.4g})")
+            sl = (f" ({Jm[j, i]:.4g} below, {Jp[j, i]:.4g} above)" if jump else "")
+            raise DiagramError(Problem(loc, f"the equations of this block are not differentiable at the operating "
+                                            f"point (t = {t:g} s): at {names[i]} = {p0[i]:.6g} {what}{sl}, so the "
+                                            f"Jacobian is not defined and the loop cannot be linearised there; "
+                                            f"choose another operating point or take the nonlinearity out of the loop",
+                                       block.name))
+
+
+# --------------------------------------------------------------------------- operating point
+
+
+@dataclass
+class OperatingPoint:
+    """A point of a diagram's trajectory: time ``t`` [s] (tick ``k``), the engine state ``S``
+    (layout of :func:`~coordsim.engine.compiler.make_layout`), every signal's value
+    ``values[(block, port)]`` at t and a description."""
+
+    t: float
+    k: int
+    S: np.ndarray
+    values: dict
+    description: str
+    residual: float | None = None      # steady state: |change over one period| (None otherwise)
+
+
+def _block_state(block, lay, S):
+    name = block.name
+    if block.sample_time is not None:
+        return S[lay.z[name]] if name in lay.z else np.zeros(0)
+    return S[lay.x[name]] if name in lay.x else np.zeros(0)
+
+
+def _signal_values(system, lay, S, k: int) -> dict:
+    """Every output port's value at tick k from the engine state S (noise 0), the engine's
+    step 1: continuous outputs evaluated, discrete ones at a hit evaluated, else held."""
+    h = lay.h
+    t = k * h
+    vals: dict = {}
+    cache: dict = {}
+    fns: dict = {}
+    for name, port in system.order:
+        b = system.blocks[name]
+        if b.sample_time is not None and k % lay.ticks[name] != 0:
+            vals[(name, port)] = np.asarray(S[lay.held[(name, port)]], dtype=float)
+            continue
+        if name not in cache or port not in cache[name]:
+            u = {}
+            for p in b.input_ports():
+                src = system.source.get((name, p.name))
+                u[p.name] = vals.get(src, np.zeros(p.size)) if src is not None else np.zeros(p.size)
+            if b.SYMBOLIC:
+                if name not in fns:
+                    fns[name] = _block_function(b, h)[0]
+                X = _block_state(b, lay, S)
+                U = np.concatenate([u[p.name].reshape(-1) for p in b.input_ports()]) if b.input_ports() else np.zeros(0)
+                Y = np.asarray(fns[name](float(t), X, U)[0], dtype=float).reshape(-1)
+                out, off = {}, 0
+                for p in b.output_ports():
+                    out[p.name] = Y[off:off + p.size]
+                    off += p.size
+            else:
+                ctx = Context(float(t), float(k), _block_state(b, lay, S) if b.sample_time is None else np.zeros(0),
+                              _block_state(b, lay, S) if b.sample_time is not None else np.zeros(0),
+                              {kk: np.asarray(v, float).reshape(-1) for kk, v in u.items()},
+                              np.zeros(b.n_noise), b.sample_time)
+                out = {kk: np.asarray(v, float).reshape(-1) for kk, v in b.outputs(ctx).items()}
+            complete = all(system.source.get((name, p.name)) in vals for p in b.input_ports())
+            if complete:
+                cache[name] = out
+            vals[(name, port)] = out[port]
+            continue
+        vals[(name, port)] = cache[name][port]
+    return vals
+
+
+def operating_point(path: str | Path, overrides: dict | None = None, at="initial", states: dict | None = None,
+                    loc: SourceLocation | None = None) -> tuple:
+    """(system, layout, OperatingPoint) of the diagram at ``path`` with ``overrides``.
+
+    ``at``: ``"initial"`` (the diagram's initial state at t = 0), a time t >= 0 [s] (the state
+    of a simulation run up to t, rounded down to a base tick), or ``"steady_state"`` (the state
+    at the end of a run of the diagram's duration; ``residual`` says how steady it is).
+    ``states`` {block: values} replaces those blocks' states (continuous x or discrete z) at
+    that point. Runs on the CasADi VM (no C compilation).
+    """
+    from ..build import build_system
+    from ..compiler import initial_state, make_layout
+    from ..simulate import compile_system
+    from ..diagram.reader import load_diagram
+
+    ov = dict(overrides or {})
+    system = build_system(load_diagram(path, ov))
+    lay = make_layout(system)
+    h = lay.h
+    if at == "initial" or (isinstance(at, (int, float)) and not isinstance(at, bool) and at < h / 2):
+        k, S, desc, resid = 0, initial_state(system, lay), "the diagram's initial state at t = 0", None
+    else:
+        if at == "steady_state":
+            T = system.diagram.sim.duration
+        else:
+            T = float(at)
+        k = int(math.floor(T / h + 1e-9))
+        d = load_diagram(path, {**ov, "simulation.duration": (k - 1) * h, "simulation.jit": "off"})
+        from dataclasses import replace
+        d = replace(d, metrics=())
+        sysr = build_system(d)
+        res = compile_system(sysr, "off").run()
+        S = np.asarray(res.final_state, dtype=float)
+        resid = None
+        desc = f"the state of a run at t = {k * h:g} s (frozen there)"
+        if at == "steady_state":
+            desc = f"the state at the end of a run of {k * h:g} s (steady state)"
+    if states:
+        for bname, vals in states.items():
+            b = system.blocks.get(bname)
+            if b is None:
+                raise DiagramError(Problem(loc, f"operating point: no block '{bname}'"))
+            sl = lay.z.get(bname) if b.sample_time is not None else lay.x.get(bname)
+            v = np.atleast_1d(np.asarray(vals, dtype=float)).reshape(-1)
+            if sl is None or v.size != sl.stop - sl.start:
+                n = 0 if sl is None else sl.stop - sl.start
+                raise DiagramError(Problem(loc, f"operating point: block '{bname}' has {n} state values, got {v.size}"))
+            S[sl] = v
+        desc += "; states set: " + ", ".join(f"{b} = {np.round(np.atleast_1d(v), 6).tolist()}" for b, v in states.items())
+    values = _signal_values(system, lay, S, k)
+    op = OperatingPoint(k * h, k, S, values, desc, resid)
+    return system, lay, op
+
+
+# --------------------------------------------------------------------------- Tustin
+
+
+def tustin_d2c(A, B, C, D, Ts: float):
+    """Continuous (A, B, C, D) whose Tustin (bilinear) discretisation at ``Ts`` is the given
+    discrete model; None when the discrete A has an eigenvalue at -1 (no equivalent)."""
+    A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
+    n = A.shape[0]
+    if n == 0:
+        return A, B, C, D
+    I = np.eye(n)
+    M = A + I
+    if np.linalg.cond(M) > 1e12:
+        return None
+    Ac = (2.0 / Ts) * (A - I) @ np.linalg.inv(M)
+    ima = I - (Ts / 2.0) * Ac
+    Bc = ima @ B / Ts
+    Cc = C @ ima
+    Dc = D - 0.5 * Cc @ B
+    return Ac, Bc, Cc, Dc
+
+
+# --------------------------------------------------------------------------- the loop
+
+
+@dataclass
+class LinearLoop:
+    """The linearised loop of a diagram broken at one element (see the module docstring).
+
+    ``break_at``: (block, port) whose consumers see the delayed signal v; ``source``: the
+    signal u_c that the element samples (its input); ``Ts`` the element's sample time, ``h``
+    the base tick, ``P`` the period in ticks, ``NE`` the element's ticks per sample; ``blocks``
+    the loop's block linearisations (in the diagram's order); ``nv`` the size of v.
+    """
+
+    diagram: str
+    system: object
+    op: OperatingPoint
+    break_at: tuple
+    source: tuple
+    element: str
+    Ts: float
+    h: float
+    P: int
+    NE: int
+    blocks: dict
+    nv: int
+    overrides: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+    # ---- description
+    def continuous_blocks(self) -> list[str]:
+        return [n for n, b in self.blocks.items() if b.kind == "continuous"]
+
+    def discrete_blocks(self) -> list[str]:
+        return [n for n, b in self.blocks.items() if b.kind == "discrete"]
+
+    def describe(self) -> str:
+        """One line naming the analysed model: break point, plant and controller blocks,
+        operating point."""
+        def lst(names):
+            out = []
+            for n in names:
+                b = self.blocks[n]
+                out.append(f"{n} ({b.type}" + (f", Ts {b.Ts * 1e3:g} ms" if b.Ts else "") + ")")
+            return ", ".join(out) or "none"
+        brk = f"{self.break_at[0]}.{self.break_at[1]}"
+        src = f"{self.source[0]}.{self.source[1]}"
+        ov = (" with " + ", ".join(f"{k} = {v}" for k, v in self.overrides.items())) if self.overrides else ""
+        return (f"loop broken at {brk} (delayed copy of {src}, sampled every {self.Ts * 1e3:g} ms); "
+                f"continuous part: {lst(self.continuous_blocks())}; discrete part: {lst(self.discrete_blocks())}; "
+                f"operating point: {self.op.description}{ov}")
+
+    # ---- the state of the sampled-data model
+    def _index(self):
+        if hasattr(self, "_idx"):
+            return self._idx
+        xs, zs, hs = {}, {}, {}
+        n = 0
+        for name, b in self.blocks.items():
+            if b.kind == "continuous" and b.A.shape[0]:
+                xs[name] = slice(n, n + b.A.shape[0]); n += b.A.shape[0]
+        nx = n
+        for name, b in self.blocks.items():
+            if b.kind == "discrete" and b.A.shape[0]:
+                zs[name] = slice(n, n + b.A.shape[0]); n += b.A.shape[0]
+        nxz = n
+        for name, b in self.blocks.items():
+            if b.kind == "discrete":
+                for p, size in b.outputs:
+                    hs[(name, p)] = slice(n, n + size); n += size
+        self._idx = (xs, zs, hs, nx, nxz, n)
+        return self._idx
+
+    @property
+    def n_state(self) -> int:
+        return self._index()[5]
+
+    def _eval(self, hits: set):
+        """Every loop signal at one instant as a matrix over [s; v] (s the model state)."""
+        xs, zs, hs, nx, nxz, ns = self._index()
+        ncol = ns + self.nv
+        sysm = self.system
+        vals = {}
+
+        def selector(sl):
+            M = np.zeros((sl.stop - sl.start, ncol))
+            M[:, sl] = np.eye(sl.stop - sl.start)
+            return M
+
+        vsel = np.zeros((self.nv, ncol))
+        vsel[:, ns:] = np.eye(self.nv)
+
+        def input_of(name, port, size):
+            src = sysm.source.get((name, port))
+            if src == self.break_at:
+                return vsel
+            if src is not None and src[0] in self.blocks:
+                return vals.get(src)
+            return np.zeros((size, ncol))
+
+        for name, port in sysm.order:
+            if name not in self.blocks:
+                continue
+            b = self.blocks[name]
+            osl = b.out_slice(port)
+            if b.kind == "discrete" and name not in hits:
+                vals[(name, port)] = selector(hs[(name, port)])
+                continue
+            X = selector(xs[name] if b.kind == "continuous" else zs[name]) if b.A.shape[0] else np.zeros((0, ncol))
+            M = b.C[osl] @ X if X.shape[0] else np.zeros((osl.stop - osl.start, ncol))
+            ft = sysm.feedthrough.get(name, set())
+            for ip, size in b.inputs:
+                if (ip, port) not in ft:
+                    continue
+                isl = b.in_slice(ip)
+                Dp = b.D[osl, isl]
+                if not np.any(Dp):
+                    continue
+                U = input_of(name, ip, size)
+                M = M + Dp @ U
+            vals[(name, port)] = M
+        self._input_of = input_of
+        return vals
+
+    def _inputs(self, name, vals):
+        b = self.blocks[name]
+        xs, zs, hs, nx, nxz, ns = self._index()
+        ncol = ns + self.nv
+        parts = []
+        for ip, size in b.inputs:
+            src = self.system.source.get((name, ip))
+            if src == self.break_at:
+                M = np.zeros((size, ncol)); M[:, ns:] = np.eye(size)
+            elif src is not None and src[0] in self.blocks:
+                M = vals[src]
+            else:
+                M = np.zeros((size, ncol))
+            parts.append(M)
+        return np.vstack(parts) if parts else np.zeros((0, ncol))
+
+    def _hits(self, k: int) -> set:
+        return {n for n, b in self.blocks.items() if b.kind == "discrete" and k % round(b.Ts / self.h) == 0}
+
+    def _phase(self, k: int):
+        """(Nd, Uc, hitE) at tick k: Nd maps [s; v_k] to the next [z; held] (discrete part),
+        Uc to the element's input u_c(t_k)."""
+        if not hasattr(self, "_phases"):
+            self._phases = {}
+        key = k % self.P
+        if key in self._phases:
+            return self._phases[key]
+        xs, zs, hs, nx, nxz, ns = self._index()
+        ncol = ns + self.nv
+        hits = self._hits(key)
+        vals = self._eval(hits)
+        Nd = np.zeros((ns - nx, ncol))
+        for name, b in self.blocks.items():
+            if b.kind != "discrete":
+                continue
+            if name in hits:
+                if name in zs:
+                    U = self._inputs(name, vals)
+                    Z = np.zeros((b.A.shape[0], ncol)); Z[:, zs[name]] = np.eye(b.A.shape[0])
+                    Nd[zs[name].start - nx:zs[name].stop - nx] = b.A @ Z + b.B @ U
+                for p, _ in b.outputs:
+                    sl = hs[(name, p)]
+                    Nd[sl.start - nx:sl.stop - nx] = vals[(name, p)]
+            else:
+                if name in zs:
+                    Nd[zs[name].start - nx:zs[name].stop - nx, zs[name]] = np.eye(b.A.shape[0])
+                for p, _ in b.outputs:
+                    sl = hs[(name, p)]
+                    Nd[sl.start - nx:sl.stop - nx, sl] = np.eye(sl.stop - sl.start)
+        Uc = self._source_expr(vals)
+        hitE = key % self.NE == 0
+        self._phases[key] = (Nd, Uc, hitE)
+        return self._phases[key]
+
+    def _source_expr(self, vals):
+        src = self.source
+        if src in vals:
+            return vals[src]
+        xs, zs, hs, nx, nxz, ns = self._index()
+        return np.zeros((self.nv, ns + self.nv))   # u_c does not depend on the loop (no loop)
+
+    def _flow(self):
+        """(Ac, Bh, Bv): dx/dt = Ac x + Bh held + Bv v between ticks (discrete outputs held)."""
+        if hasattr(self, "_flow_m"):
+            return self._flow_m
+        xs, zs, hs, nx, nxz, ns = self._index()
+        ncol = ns + self.nv
+        vals = self._eval(set())
+        F = np.zeros((nx, ncol))
+        for name, sl in xs.items():
+            b = self.blocks[name]
+            X = np.zeros((sl.stop - sl.start, ncol)); X[:, sl] = np.eye(sl.stop - sl.start)
+            F[sl] = b.A @ X + b.B @ self._inputs(name, vals)
+        self._flow_m = (F[:, :nx], F[:, nxz:ns], F[:, ns:])
+        return self._flow_m
+
+    def _zoh(self, sigma: float):
+        """Exact integrals over one tick: (Phi, Gh, Gbefore, Gafter) with x+ = Phi x + Gh held+
+        + Gbefore v_before + Gafter v_after, v switching at sigma."""
+        Ac, Bh, Bv = self._flow()
+        h = self.h
+        nx = Ac.shape[0]
+        if nx == 0:
+            z = np.zeros((0, 0))
+            return z, np.zeros((0, Bh.shape[1])), np.zeros((0, self.nv)), np.zeros((0, self.nv))
+        Bin = np.hstack([Bh, Bv])
+        Phi, G = _zoh_integral(Ac, Bin, h)
+        Gh = G[:, :Bh.shape[1]]
+        if sigma <= 0:
+            return Phi, Gh, np.zeros((nx, self.nv)), G[:, Bh.shape[1]:]
+        E1, G1 = _zoh_integral(Ac, Bv, h - sigma)      # after the switch
+        _, G0 = _zoh_integral(Ac, Bv, sigma)
+        return Phi, Gh, E1 @ G0, G1
+
+    def tick_matrices(self, xi: float) -> list[np.ndarray]:
+        """The P tick maps a(k+1) = F_k a(k) of the loop closed through the delay xi >= 0 [s];
+        a = [s; w(k-1); ...; w(k-L)], w the element's held input, L = q + 1 (xi = q h + sigma)."""
+        xs, zs, hs, nx, nxz, ns = self._index()
+        nv = self.nv
+        q, sigma = _split_delay(float(xi), self.h)
+        L = q + 1
+        N = ns + L * nv
+        Phi, Gh, Gb, Ga = self._zoh(sigma)
+        lines = lambda j: slice(ns + (j - 1) * nv, ns + j * nv)      # w(k - j)
+        out = []
+        for k in range(self.P):
+            Nd, Uc, hitE = self._phase(k)
+            # v(t_k) in terms of a (or of w_k when xi = 0)
+            Vk = np.zeros((nv, N))
+            S = np.zeros((ns, N)); S[:, :ns] = np.eye(ns)
+            algebraic = sigma == 0 and q == 0
+            if sigma > 0:
+                Vk[:, lines(q + 1)] = np.eye(nv)
+            elif q >= 1:
+                Vk[:, lines(q)] = np.eye(nv)
+            if algebraic:
+                if hitE:
+                    Us, Uv = Uc[:, :ns], Uc[:, ns:]
+                    try:
+                        Wk = np.linalg.solve(np.eye(nv) - Uv, Us @ S)
+                    except np.linalg.LinAlgError:
+                        raise DiagramError(Problem(None, f"the loop through {self.element} is an algebraic loop "
+                                                         f"without delay (singular I - D)")) from None
+                else:
+                    Wk = np.zeros((nv, N)); Wk[:, lines(1)] = np.eye(nv)
+                Vk = Wk
+            else:
+                if hitE:
+                    Wk = Uc @ np.vstack([S, Vk])
+                else:
+                    Wk = np.zeros((nv, N)); Wk[:, lines(1)] = np.eye(nv)
+            Vafter = Wk if q == 0 else np.eye(N)[lines(q)]
+            Vbefore = np.eye(N)[lines(q + 1)] if sigma > 0 else np.zeros((nv, N))
+            SV = np.vstack([S, Vk])
+            F = np.zeros((N, N))
+            disc = Nd @ SV                                            # next [z; held]
+            F[nx:ns] = disc
+            if nx:
+                held_next = disc[nxz - nx:]
+                F[:nx] = Phi @ S[:nx] + Gh @ held_next + Gb @ Vbefore + Ga @ Vafter
+            F[lines(1)] = Wk
+            for j in range(2, L + 1):
+                F[lines(j)] = np.eye(N)[lines(j - 1)]
+            out.append(F)
+        return out
+
+    def monodromy(self, xi: float) -> np.ndarray:
+        Phi = None
+        for F in self.tick_matrices(xi):
+            Phi = F if Phi is None else F @ Phi
+        return Phi
+
+    def rho(self, xi: float) -> float:
+        """Spectral radius of the closed loop per sample of the element (stable iff < 1)."""
+        ev = np.linalg.eigvals(self.monodromy(xi))
+        r = float(np.max(np.abs(ev))) if ev.size else 0.0
+        return r ** (self.NE / self.P)
+
+    def poles(self, xi: float) -> np.ndarray:
+        """Eigenvalues per sample of the element (z-plane at Ts): those of the monodromy over
+        one period, as the NE/P-th power (principal branch) when the period is longer."""
+        ev = np.linalg.eigvals(self.monodromy(xi))
+        if self.P == self.NE:
+            return ev
+        return ev.astype(complex) ** (self.NE / self.P)
+
+    # ---- open loops
+    def discrete_open_loop(self) -> control.StateSpace:
+        """G from v to u_c without delay, lifted over the period (dt = P h): input the r = P/NE
+        held values of v in one period, output u_c at the r samples; r = 1 is the ordinary
+        pulse transfer function of the loop. The loop's open loop in negative feedback is -G."""
+        xs, zs, hs, nx, nxz, ns = self._index()
+        nv = self.nv
+        r = self.P // self.NE
+        Phi, Gh, Gb, Ga = self._zoh(0.0)
+        As = np.eye(ns)
+        Bs = np.zeros((ns, r * nv))
+        Cs, Ds = [], []
+        for k in range(self.P):
+            Nd, Uc, hitE = self._phase(k)
+            j = k // self.NE
+            Vk = np.zeros((nv, ns + r * nv)); Vk[:, ns + j * nv: ns + (j + 1) * nv] = np.eye(nv)
+            cur = np.hstack([As, Bs])                  # s_k = As s_0 + Bs V
+            SV = np.vstack([cur, Vk])
+            if hitE:
+                Y = Uc @ SV
+                Cs.append(Y[:, :ns]); Ds.append(Y[:, ns:])
+            disc = Nd @ SV
+            nxt = np.zeros((ns, ns + r * nv))
+            nxt[nx:] = disc
+            if nx:
+                nxt[:nx] = Phi @ cur[:nx] + Gh @ disc[nxz - nx:] + Ga @ Vk
+            As, Bs = nxt[:, :ns], nxt[:, ns:]
+        return control.ss(As, Bs, np.vstack(Cs), np.vstack(Ds), dt=self.P * self.h)
+
+    def continuous_open_loop(self):
+        """(G_c, exact): G_c the continuous system from v to u_c with every discrete block
+        replaced by its Tustin equivalent (None if one has no equivalent); ``exact`` is True when
+        every discrete block of the loop is static (then the continuous loop is the loop with
+        the sampling ignored, the seed's continuous model)."""
+        names = list(self.blocks)
+        mats = {}
+        exact = True
+        for n in names:
+            b = self.blocks[n]
+            if b.kind == "discrete":
+                if b.A.shape[0]:
+                    exact = False
+                m = tustin_d2c(b.A, b.B, b.C, b.D, b.Ts)
+                if m is None:
+                    return None, False
+                mats[n] = m
+            else:
+                mats[n] = (b.A, b.B, b.C, b.D)
+        nX = sum(m[0].shape[0] for m in mats.values())
+        nY = sum(m[2].shape[0] for m in mats.values())
+        nU = sum(m[1].shape[1] for m in mats.values())
+        A = np.zeros((nX, nX)); B = np.zeros((nX, nU)); C = np.zeros((nY, nX)); D = np.zeros((nY, nU))
+        xo = yo = uo = 0
+        yoff, uoff = {}, {}
+        for n in names:
+            a, b_, c, d = mats[n]
+            nx_, nu_, ny_ = a.shape[0], b_.shape[1], c.shape[0]
+            A[xo:xo + nx_, xo:xo + nx_] = a; B[xo:xo + nx_, uo:uo + nu_] = b_
+            C[yo:yo + ny_, xo:xo + nx_] = c; D[yo:yo + ny_, uo:uo + nu_] = d
+            yoff[n], uoff[n] = yo, uo
+            xo += nx_; yo += ny_; uo += nu_
+        E = np.zeros((nU, nY)); Fv = np.zeros((nU, self.nv))
+        for n in names:
+            b = self.blocks[n]
+            for ip, size in b.inputs:
+                isl = b.in_slice(ip)
+                rows = slice(uoff[n] + isl.start, uoff[n] + isl.stop)
+                src = self.system.source.get((n, ip))
+                if src == self.break_at:
+                    Fv[rows] = np.eye(size)
+                elif src is not None and src[0] in self.blocks:
+                    osl = self.blocks[src[0]].out_slice(src[1])
+                    E[rows, yoff[src[0]] + osl.start: yoff[src[0]] + osl.stop] = np.eye(size)
+        M = np.eye(nY) - D @ E
+        Minv = np.linalg.inv(M)
+        Cy = Minv @ C
+        Dy = Minv @ D @ Fv
+        Acl = A + B @ E @ Cy
+        Bcl = B @ (E @ Dy + Fv)
+        s = self.source
+        osl = self.blocks[s[0]].out_slice(s[1])
+        rows = slice(yoff[s[0]] + osl.start, yoff[s[0]] + osl.stop)
+        return control.ss(Acl, Bcl, Cy[rows], Dy[rows]), exact
+
+
+def _loop_blocks(system, start_consumers: set, end_block: str, exclude: str | None) -> list[str]:
+    """Blocks on a path from the consumers of the break to the block producing its input."""
+    import networkx as nx
+
+    g = nx.DiGraph()
+    g.add_nodes_from(system.blocks)
+    for (db, _), (sb, _) in system.source.items():
+        if exclude is not None and (db == exclude or sb == exclude):
+            continue
+        g.add_edge(sb, db)
+    down = set()
+    for c in start_consumers:
+        down |= {c} | nx.descendants(g, c)
+    up = {end_block} | nx.ancestors(g, end_block)
+    keep = down & up
+    return [n for n in system.blocks if n in keep]
+
+
+def find_break(system, break_at: str | None, loc: SourceLocation | None = None):
+    """(element name, (block, port) read by the loop, (block, port) sampled, Ts, is_delay)."""
+    blocks = system.blocks
+    if break_at is None:
+        cds = [n for n, b in blocks.items() if b.TYPE == "computing_delay"]
+        if len(cds) != 1:
+            raise DiagramError(Problem(loc, "analysis loop: give 'break_at' (a computing_delay block, or a "
+                                            "discrete block's output port 'block.port'): the diagram has "
+                                            + (f"{len(cds)} computing_delay blocks ({', '.join(cds)})" if cds else
+                                               "no computing_delay block")))
+        break_at = cds[0]
+    name, _, port = str(break_at).partition(".")
+    b = blocks.get(name)
+    if b is None:
+        from ..errors import did_you_mean
+        raise DiagramError(Problem(loc, f"analysis loop: 'break_at' names no block '{name}'"
+                                        + did_you_mean(name, blocks)))
+    if b.TYPE == "computing_delay":
+        if port not in ("", "y"):
+            raise DiagramError(Problem(loc, f"analysis loop: break a computing_delay at its output 'y', not '{port}'"))
+        src = system.source.get((name, "u"))
+        return name, (name, "y"), src, float(b.sample_time), True
+    if b.sample_time is None:
+        raise DiagramError(Problem(loc, f"analysis loop: 'break_at' must be a computing_delay block or an output of "
+                                        f"a discrete block; '{name}' ({b.TYPE}) is continuous"))
+    ports = [p.name for p in b.output_ports()]
+    if not port:
+        if len(ports) != 1:
+            raise DiagramError(Problem(loc, f"analysis loop: block '{name}' has outputs {', '.join(ports)}: name one "
+                                            f"as '{name}.<port>'"))
+        port = ports[0]
+    if port not in ports:
+        raise DiagramError(Problem(loc, f"analysis loop: block '{name}' has no output '{port}' (its outputs: "
+                                        f"{', '.join(ports)})"))
+    return name, (name, port), (name, port), float(b.sample_time), False
+
+
+def linearize_loop(system, lay, op: OperatingPoint, break_at: str | None = None,
+                   loc: SourceLocation | None = None, diagram: str = "", overrides: dict | None = None) -> LinearLoop:
+    """Linearise the loop of ``system`` through the break element at ``op`` (see the module
+    docstring). DiagramError (located at the block, or at ``loc``) when there is no loop through
+    the element or a block of it cannot be linearised."""
+    element, brk, src, Ts, is_delay = find_break(system, break_at, loc)
+    consumers = {db for (db, dp), s in system.source.items() if s == brk}
+    if src is None:
+        raise DiagramError(Problem(loc, f"analysis loop: the input of '{element}' is not connected"))
+    end = src[0]
+    names = _loop_blocks(system, consumers, end, element if is_delay else None)
+    if not is_delay:
+        # the element's own block is on the loop when its output comes back to it
+        names = [n for n in names] if element in names else []
+    if not names or (is_delay and end not in names) or not consumers:
+        raise DiagramError(Problem(loc, f"analysis loop: no feedback loop through '{element}': nothing leads from "
+                                        f"{brk[0]}.{brk[1]} back to {src[0]}.{src[1]}"))
+    h = lay.h
+    lins = {}
+    problems = []
+    for n in names:
+        b = system.blocks[n]
+        bloc = system.diagram.block(n).loc
+        X = _block_state(b, lay, op.S)
+        u = {}
+        for p in b.input_ports():
+            s = system.source.get((n, p.name))
+            u[p.name] = op.values.get(s, np.zeros(p.size)) if s is not None else np.zeros(p.size)
+        try:
+            lins[n] = linearize_block(b, op.t, X, u, h, bloc)
+        except DiagramError as exc:
+            problems.extend(exc.problems)
+    if problems:
+        raise DiagramError(problems)
+    ticks = [round(system.blocks[n].sample_time / h) for n in names if system.blocks[n].sample_time is not None]
+    NE = round(Ts / h)
+    P = NE
+    for t_ in ticks:
+        P = P * t_ // math.gcd(P, t_)
+    nv = system.blocks[element].port(brk[1], inputs=False).size
+    notes = []
+    eb = system.blocks[element]
+    if is_delay and (eb.p.get("distribution") != "constant" or eb.p.get("loss_count") or eb.p.get("loss_probability")):
+        notes.append(f"{element}: its random delay and output losses are not part of the linear model "
+                     f"(the delay is the analysed variable xi)")
+    return LinearLoop(diagram, system, op, brk, src, element, Ts, h, P, NE, lins, nv, dict(overrides or {}), notes)
