@@ -1,22 +1,32 @@
-"""modelDescription.xml of an exported block (FMI 2.0 and FMI 3.0 co-simulation).
+"""modelDescription.xml of an exported model (FMI 2.0 and FMI 3.0; co-simulation or model exchange).
 
 Variables, in value-reference order: outputs | inputs | states | parameters (FMI 3 adds the
-independent variable ``time`` with value reference 0 first).
+independent variable ``time`` with value reference 0 first). What each declares is derived
+from the model's symbolic equations (:class:`coordsim.fmus.export.TickMetadata`), never assumed:
 
-* outputs and states: ``variability="discrete" initial="exact"`` with start values (the
-  outputs' start values are g(z0, u_start) at t = 0; when inputs, states or parameters are
-  changed before initialisation, the outputs at t0 follow them);
-* inputs: ``variability="continuous"`` (any signal; the FMU samples it) with start values;
-* parameters: ``fixed`` or ``tunable``, ``initial="exact"`` with start values;
-* ``ModelStructure/Outputs`` lists every output, with ``dependencies=""`` when it has no
-  direct feedthrough (omitting the attribute would mean "depends on every input");
-* ``DefaultExperiment stepSize`` is the block's sample time.
+* outputs: ``variability="discrete"`` (co-simulation; ``continuous`` for model exchange).
+  ``initial="exact"`` with a start value only when the output at t0 depends on nothing the
+  importer can set (no input, state start value or parameter, and not on the start time);
+  otherwise ``initial="calculated"`` (no start value) and the output is listed in
+  ``ModelStructure/InitialUnknowns`` with exactly the inputs, states and parameters its value
+  at t0 depends on (the structural Jacobian of the output expressions);
+* inputs: ``variability="continuous"`` with start values;
+* states: ``causality="local"``, ``initial="exact"`` with their start values (settable before
+  the end of initialisation);
+* parameters: ``causality="parameter"``, ``fixed`` or ``tunable``, ``initial="exact"``;
+* ``ModelStructure/Outputs`` lists every output with its direct feedthrough
+  (``dependencies=""`` when it has none: omitting the attribute would mean "depends on all");
+* ``DefaultExperiment``: start time, stop time (the diagram's duration when exported from a
+  diagram) and ``stepSize`` = the sample time;
+* ``UnitDefinitions``: every unit used, with ``<BaseUnit>`` SI exponents (kg, m, s, A, K, mol,
+  cd, rad), factor and offset when the unit is recognised (:func:`base_unit`).
 
 FMI 2 has no arrays: a port ``y`` of size n > 1 becomes ``y[1]`` ... ``y[n]``, a matrix
 parameter ``K`` becomes ``K[i,j]`` (row-major). FMI 3 uses arrays with ``<Dimension>``.
 """
 from __future__ import annotations
 
+import math
 import re
 import xml.etree.ElementTree as ET
 
@@ -28,9 +38,13 @@ _STRUCTURED = re.compile(
     r"[A-Za-z_][A-Za-z0-9_]*(\[\d+(,\d+)*\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+(,\d+)*\])?)*"
 )
 LOG_CATEGORIES = (
-    ("logStatusError", "errors: illegal calls, wrong GUID, failed evaluations"),
+    ("logStatusError", "errors: illegal calls, wrong GUID, failed or non-finite evaluations"),
     ("logCalls", "one line per successful step (debug logging)"),
 )
+
+
+# --------------------------------------------------------------------------------------------
+# names
 
 
 def port_element_names(name: str, size: int) -> list[str]:
@@ -44,6 +58,19 @@ def parameter_element_names(p) -> list[str]:
     if p.kind == "vector":
         return [f"{p.name}[{i + 1}]" for i in range(rows)]
     return [f"{p.name}[{i + 1},{j + 1}]" for i in range(rows) for j in range(cols)]
+
+
+def element_names(meta) -> list[str]:
+    """FMI 2 scalar names of the elements: outputs | inputs | states | parameters."""
+    names = []
+    for p in meta.outputs:
+        names += port_element_names(p.name, p.size)
+    for p in meta.inputs:
+        names += port_element_names(p.name, p.size)
+    names += list(meta.state_names)
+    for p in meta.parameters:
+        names += parameter_element_names(p)
+    return names
 
 
 def num(x: float) -> str:
@@ -61,26 +88,132 @@ def _naming(names) -> str:
     return "structured" if all(_STRUCTURED.fullmatch(n) for n in names) else "flat"
 
 
+# --------------------------------------------------------------------------------------------
+# units
+
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+# name -> (exponents, factor, offset); value in SI = factor * value + offset
+_UNITS = {
+    "1": ({}, 1.0, 0.0), "kg": ({"kg": 1}, 1.0, 0.0), "g": ({"kg": 1}, 1e-3, 0.0),
+    "m": ({"m": 1}, 1.0, 0.0), "s": ({"s": 1}, 1.0, 0.0), "A": ({"A": 1}, 1.0, 0.0),
+    "K": ({"K": 1}, 1.0, 0.0), "mol": ({"mol": 1}, 1.0, 0.0), "cd": ({"cd": 1}, 1.0, 0.0),
+    "rad": ({"rad": 1}, 1.0, 0.0), "deg": ({"rad": 1}, math.pi / 180.0, 0.0),
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0, 0.0), "J": ({"kg": 1, "m": 2, "s": -2}, 1.0, 0.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0, 0.0), "Pa": ({"kg": 1, "m": -1, "s": -2}, 1.0, 0.0),
+    "Hz": ({"s": -1}, 1.0, 0.0), "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, 1.0, 0.0),
+    "min": ({"s": 1}, 60.0, 0.0), "h": ({"s": 1}, 3600.0, 0.0), "bar": ({"kg": 1, "m": -1, "s": -2}, 1e5, 0.0),
+    "degC": ({"K": 1}, 1.0, 273.15),
+}
+_PREFIX = {"m": 1e-3, "k": 1e3, "c": 1e-2, "u": 1e-6, "M": 1e6, "n": 1e-9, "G": 1e9}
+
+
+def _atom(token: str):
+    m = re.fullmatch(r"([A-Za-z]+|1)(?:\^?(-?\d+))?", token)
+    if not m:
+        return None
+    name, power = m.group(1), int(m.group(2)) if m.group(2) else 1
+    if name in _UNITS:
+        exps, factor, offset = _UNITS[name]
+    elif len(name) > 1 and name[0] in _PREFIX and name[1:] in _UNITS and name[1:] not in ("degC", "1"):
+        exps, factor, offset = _UNITS[name[1:]]
+        factor *= _PREFIX[name[0]]
+    else:
+        return None
+    return {k: v * power for k, v in exps.items()}, factor ** power, offset
+
+
+def _product(text: str):
+    """Exponents, factor and offset of a product ``a.b c*d`` (None if a factor is unknown)."""
+    exps: dict[str, int] = {}
+    factor, offsets = 1.0, []
+    for token in re.split(r"[.*\s]+", text.strip()):
+        if not token:
+            continue
+        atom = _atom(token)
+        if atom is None:
+            return None
+        e, f, o = atom
+        for k, v in e.items():
+            exps[k] = exps.get(k, 0) + v
+        factor *= f
+        offsets.append(o)
+    return exps, factor, offsets
+
+
+def base_unit(unit: str):
+    """``(exponents, factor, offset)`` of ``unit`` in SI base units, or ``None`` if unknown.
+
+    Accepts products (``N.m``, ``N m``, ``kg*m^2``), one division (``m/s^2``, ``N/(N m)``),
+    exponents written ``^2`` or ``2``, and the prefixes m, k, c, u, M, n, G. An offset
+    (``degC``) is kept only for a unit that is that single unit.
+    """
+    text = (unit or "").strip()
+    if not text:
+        return None
+    num_text, _, den_text = text.partition("/")
+    if "/" in den_text:
+        return None
+    den_text = den_text.strip()
+    if den_text.startswith("(") and den_text.endswith(")"):
+        den_text = den_text[1:-1]
+    if "(" in num_text or "(" in den_text:
+        return None
+    top = _product(num_text)
+    bottom = _product(den_text) if den_text else ({}, 1.0, [])
+    if top is None or bottom is None:
+        return None
+    exps = dict(top[0])
+    for k, v in bottom[0].items():
+        exps[k] = exps.get(k, 0) - v
+    offsets = top[2] + bottom[2]
+    offset = offsets[0] if len(offsets) == 1 and not den_text else 0.0
+    if any(offsets) and offset == 0.0:
+        return None  # an offset unit inside a product (degC/s) is ambiguous
+    return {k: v for k, v in exps.items() if v}, top[1] / bottom[1], offset
+
+
+def _unit_definitions(root: ET.Element, units) -> None:
+    if not units:
+        return
+    ud = ET.SubElement(root, "UnitDefinitions")
+    for u in units:
+        el = ET.SubElement(ud, "Unit", {"name": u})
+        base = base_unit(u)
+        if base is None:
+            continue
+        exps, factor, offset = base
+        attrs = {k: str(exps[k]) for k in _BASE if exps.get(k)}
+        if factor != 1.0:
+            attrs["factor"] = num(factor)
+        if offset:
+            attrs["offset"] = num(offset)
+        ET.SubElement(el, "BaseUnit", attrs)
+
+
 def _units(meta) -> list[str]:
     units = [p.unit for p in (*meta.outputs, *meta.inputs)] + [p.unit for p in meta.parameters]
+    units += list(getattr(meta, "state_units", ()) or ())
     return sorted({u for u in units if u})
 
 
-def _root(tag_attrs: dict, meta) -> ET.Element:
-    root = ET.Element("fmiModelDescription", {k: v for k, v in tag_attrs.items() if v is not None})
-    return root
+# --------------------------------------------------------------------------------------------
+# common pieces
+
+
+def _root(tag_attrs: dict) -> ET.Element:
+    return ET.Element("fmiModelDescription", {k: v for k, v in tag_attrs.items() if v is not None})
 
 
 def _common_tail(root: ET.Element, meta) -> None:
-    units = _units(meta)
-    if units:
-        ud = ET.SubElement(root, "UnitDefinitions")
-        for u in units:
-            ET.SubElement(ud, "Unit", {"name": u})
+    _unit_definitions(root, _units(meta))
     lc = ET.SubElement(root, "LogCategories")
     for name, doc in LOG_CATEGORIES:
         ET.SubElement(lc, "Category", {"name": name, "description": doc})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0", "stepSize": num(meta.sample_time)})
+    de = {"startTime": num(meta.start_time)}
+    if meta.stop_time is not None:
+        de["stopTime"] = num(meta.stop_time)
+    de["stepSize"] = num(meta.sample_time)
+    ET.SubElement(root, "DefaultExperiment", de)
 
 
 def _text(root: ET.Element) -> str:
@@ -89,42 +222,90 @@ def _text(root: ET.Element) -> str:
 
 
 def _description(meta) -> str:
-    text = f"coordsim block '{meta.block_name}' (type '{meta.block_type}'), sampled every {num(meta.sample_time)} s"
+    if meta.kind == "diagram":
+        text = f"coordsim diagram '{meta.block_name}', base tick {num(meta.sample_time)} s"
+    elif meta.sampled:
+        text = (f"coordsim block '{meta.block_name}' (type '{meta.block_type}'), sampled every "
+                f"{num(meta.sample_time)} s")
+    else:
+        text = f"coordsim block '{meta.block_name}' (type '{meta.block_type}'), stateless: outputs at every instant"
+    if meta.grid_only:
+        text += "; communication points must lie on the grid startTime + k*stepSize (others are refused)"
     return text + (f": {meta.description}" if meta.description else "")
 
 
-def fmi2_model_description(meta, model_identifier: str, guid: str) -> str:
-    """The FMI 2.0 co-simulation modelDescription.xml of a block's tick (see module doc)."""
-    from .export import element_names
+def output_initial(meta) -> list[bool]:
+    """Per scalar output: True when its value at t0 is a constant (``initial="exact"``)."""
+    return [not deps and not t_dep for deps, t_dep in zip(meta.initial_dependencies, meta.initial_time)]
 
+
+def _source_files(parent: ET.Element, files) -> None:
+    sf = ET.SubElement(parent, "SourceFiles")
+    for f in files:
+        ET.SubElement(sf, "File", {"name": f})
+
+
+def build_description(model_identifier: str, files) -> str:
+    """``sources/buildDescription.xml`` (FMI 3): the C sources that make the binary."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    bc = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": model_identifier})
+    sfs = ET.SubElement(bc, "SourceFileSet", {"language": "C99"})
+    for f in files:
+        ET.SubElement(sfs, "SourceFile", {"name": f})
+    ET.SubElement(sfs, "PreprocessorDefinition", {"name": "CASADI_SYMBOL_EXPORT", "value": ""})
+    ET.SubElement(bc, "Library", {"name": "m"})
+    return _text(root)
+
+
+# --------------------------------------------------------------------------------------------
+# FMI 2.0
+
+
+def fmi2_model_description(meta, model_identifier: str, guid: str, sources=(), interface: str = "cs") -> str:
+    """The FMI 2.0 modelDescription.xml (co-simulation, or model exchange with ``interface="me"``)."""
     names = element_names(meta)
+    me = interface == "me"
     root = _root({
         "fmiVersion": "2.0",
         "modelName": meta.block_name,
         "guid": guid,
         "description": _description(meta),
         "generationTool": f"coordsim {__version__}",
-        "variableNamingConvention": _naming(names),
+        "variableNamingConvention": _naming(names + [f"der({n})" for n in meta.state_names] if me else names),
         "numberOfEventIndicators": "0",
-    }, meta)
-    ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": model_identifier,
-        "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true",
-        "canInterpolateInputs": "false",
-        "maxOutputDerivativeOrder": "0",
-        "canRunAsynchronuously": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false",
-        "canNotUseMemoryManagementFunctions": "false",
-        "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true",
-        "providesDirectionalDerivative": "false",
     })
+    if me:
+        it = ET.SubElement(root, "ModelExchange", {
+            "modelIdentifier": model_identifier,
+            "needsExecutionTool": "false",
+            "completedIntegratorStepNotNeeded": "true",
+            "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "false",
+            "canGetAndSetFMUstate": "false",
+            "canSerializeFMUstate": "false",
+            "providesDirectionalDerivative": "true",
+        })
+    else:
+        it = ET.SubElement(root, "CoSimulation", {
+            "modelIdentifier": model_identifier,
+            "needsExecutionTool": "false",
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "maxOutputDerivativeOrder": "0",
+            "canRunAsynchronuously": "false",
+            "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "false",
+            "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true",
+            "providesDirectionalDerivative": "false",
+        })
+    if sources:
+        _source_files(it, sources)
     _common_tail(root, meta)
     mv = ET.SubElement(root, "ModelVariables")
     vr = 0
 
-    def scalar(name, causality, variability, initial, start, unit="", description=""):
+    def scalar(name, causality, variability, initial, start, unit="", description="", derivative=None):
         nonlocal vr
         attrs = {"name": name, "valueReference": str(vr)}
         if description:
@@ -133,38 +314,95 @@ def fmi2_model_description(meta, model_identifier: str, guid: str) -> str:
         if initial:
             attrs["initial"] = initial
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        real = {"start": num(start)}
+        real = {}
+        if derivative is not None:
+            real["derivative"] = str(derivative)
+        if start is not None:
+            real["start"] = num(start)
         if unit:
             real["unit"] = unit
         ET.SubElement(sv, "Real", real)
         vr += 1
+        return vr  # 1-based index into ModelVariables
 
+    exact = output_initial(meta)
+    out_var = "continuous" if me else "discrete"
     k = 0
+    output_index = []
     for p in meta.outputs:
         for n in port_element_names(p.name, p.size):
-            scalar(n, "output", "discrete", "exact", meta.y_start[k], p.unit, p.doc or f"output port {p.name}")
+            if exact[k]:
+                output_index.append(scalar(n, "output", out_var, "exact", meta.y_start[k], p.unit,
+                                           p.doc or f"output port {p.name}"))
+            else:
+                output_index.append(scalar(n, "output", out_var, "calculated", None, p.unit,
+                                           p.doc or f"output port {p.name}"))
             k += 1
     k = 0
     input_index = []
     for p in meta.inputs:
         for n in port_element_names(p.name, p.size):
-            input_index.append(vr + 1)  # 1-based index into ModelVariables
-            scalar(n, "input", "continuous", None, meta.u_start[k], p.unit, p.doc or f"input port {p.name}")
+            input_index.append(scalar(n, "input", "continuous", None, meta.u_start[k], p.unit,
+                                      p.doc or f"input port {p.name}"))
             k += 1
+    state_index = []
+    units = list(getattr(meta, "state_units", ()) or ())
     for i, n in enumerate(meta.state_names):
-        scalar(n, "local", "discrete", "exact", meta.z0[i], "", "discrete state of the block")
+        cont = me and i < meta.n_cstate
+        state_index.append(scalar(n, "local", "continuous" if cont else "discrete", "exact", meta.z0[i],
+                                  units[i] if i < len(units) else "",
+                                  "continuous state" if cont else "discrete state of the model"))
+    param_index = []
     for p in meta.parameters:
         for n, v in zip(parameter_element_names(p), p.values):
-            scalar(n, "parameter", p.variability, "exact", v, p.unit, p.doc or f"block parameter {p.name}")
+            param_index.append(scalar(n, "parameter", p.variability, "exact", v, p.unit, p.doc or f"parameter {p.name}"))
+    der_index = []
+    if me:
+        for i in range(meta.n_cstate):
+            der_index.append(scalar(f"der({meta.state_names[i]})", "local", "continuous", "calculated", None,
+                                    "", f"time derivative of {meta.state_names[i]}", derivative=state_index[i]))
 
+    known = input_index + state_index + param_index  # columns of the initial dependencies
     ms = ET.SubElement(root, "ModelStructure")
-    outs = ET.SubElement(ms, "Outputs") if meta.dependencies else None
-    for i, deps in enumerate(meta.dependencies):
-        ET.SubElement(outs, "Unknown", {
-            "index": str(i + 1),
-            "dependencies": " ".join(str(input_index[j]) for j in deps),
-        })
+    if meta.dependencies:
+        outs = ET.SubElement(ms, "Outputs")
+        for i, deps in enumerate(meta.dependencies):
+            deps = sorted(set(input_index[j] for j in deps) | (
+                {state_index[j] for j in meta.state_dependencies[i]} if me else set()))
+            ET.SubElement(outs, "Unknown", {"index": str(output_index[i]), "dependencies": " ".join(map(str, deps))})
+    if me and der_index:
+        ders = ET.SubElement(ms, "Derivatives")
+        for i in range(meta.n_cstate):
+            deps = sorted({input_index[j] for j in meta.der_input_dependencies[i]}
+                          | {state_index[j] for j in meta.der_state_dependencies[i]})
+            ET.SubElement(ders, "Unknown", {"index": str(der_index[i]), "dependencies": " ".join(map(str, deps))})
+    initial = [(output_index[i], meta.initial_dependencies[i]) for i in range(len(output_index)) if not exact[i]]
+    if me:
+        initial += [(der_index[i], meta.der_initial_dependencies[i]) for i in range(meta.n_cstate)]
+    if initial:
+        iu = ET.SubElement(ms, "InitialUnknowns")
+        for index, deps in sorted(initial):
+            ET.SubElement(iu, "Unknown", {"index": str(index),
+                                          "dependencies": " ".join(str(known[j]) for j in sorted(deps))})
     return _text(root)
+
+
+# --------------------------------------------------------------------------------------------
+# FMI 3.0
+
+
+def group_elements(names) -> list[tuple[str, int]]:
+    """Runs ``a[1]..a[n]`` of consecutive scalar names -> (``a``, n); others -> (name, 1)."""
+    out: list[tuple[str, int]] = []
+    for name in names:
+        m = re.fullmatch(r"(.+)\[(\d+)\]", name)
+        if m and out and out[-1][0] == m.group(1) and int(m.group(2)) == out[-1][1] + 1 and out[-1][1] > 0:
+            out[-1] = (m.group(1), out[-1][1] + 1)
+        elif m and int(m.group(2)) == 1:
+            out.append((m.group(1), 1))
+        else:
+            out.append((name, 1))
+    return out
 
 
 def _fmi3_variables(meta):
@@ -177,27 +415,13 @@ def _fmi3_variables(meta):
     for p in meta.inputs:
         out.append((p.name, "input", "port", e, p.size, [p.size] if p.size > 1 else [], p.unit, p.doc))
         e += p.size
-    for name, count in _group_elements(meta.state_names):
+    for name, count in group_elements(meta.state_names):
         out.append((name, "local", "state", e, count, [count] if count > 1 else [], "", ""))
         e += count
     for p in meta.parameters:
         dims = [] if p.kind == "float" else ([p.shape[0]] if p.kind == "vector" else list(p.shape))
         out.append((p.name, "parameter", p.variability, e, p.size, dims, p.unit, p.doc))
         e += p.size
-    return out
-
-
-def _group_elements(names) -> list[tuple[str, int]]:
-    """Runs ``a[1]..a[n]`` of consecutive scalar names -> (``a``, n); others -> (name, 1)."""
-    out: list[tuple[str, int]] = []
-    for name in names:
-        m = re.fullmatch(r"(.+)\[(\d+)\]", name)
-        if m and out and out[-1][0] == m.group(1) and int(m.group(2)) == out[-1][1] + 1 and out[-1][1] > 0:
-            out[-1] = (m.group(1), out[-1][1] + 1)
-        elif m and int(m.group(2)) == 1:
-            out.append((m.group(1), 1))
-        else:
-            out.append((name, 1))
     return out
 
 
@@ -223,7 +447,7 @@ def fmi3_model_description(meta, model_identifier: str, token: str) -> str:
         "description": _description(meta),
         "generationTool": f"coordsim {__version__}",
         "variableNamingConvention": _naming([r[0] for r in rows]),
-    }, meta)
+    })
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier,
         "canHandleVariableCommunicationStepSize": "true",
@@ -240,19 +464,28 @@ def fmi3_model_description(meta, model_identifier: str, token: str) -> str:
     ET.SubElement(mv, "Float64", {"name": "time", "valueReference": "0", "causality": "independent",
                                   "variability": "continuous", "description": "simulation time"})
     start = np.concatenate([meta.y_start, meta.u_start, meta.z0, meta.p_start])
+    exact = output_initial(meta)
     vr_of_element = {}
+    output_rows = []
     for vr, (name, causality, kind, first, count, dims, unit, doc) in enumerate(rows, start=1):
         attrs = {"name": name, "valueReference": str(vr)}
         if doc:
             attrs["description"] = doc
         attrs["causality"] = causality
-        if causality == "output" or causality == "local":
+        with_start = True
+        if causality == "output":
+            is_exact = all(exact[first:first + count])
+            attrs.update(variability="discrete", initial="exact" if is_exact else "calculated")
+            with_start = is_exact
+            output_rows.append((vr, first, count, is_exact))
+        elif causality == "local":
             attrs.update(variability="discrete", initial="exact")
         elif causality == "input":
             attrs["variability"] = "continuous"
         else:
             attrs.update(variability=kind, initial="exact")
-        attrs["start"] = " ".join(num(v) for v in start[first:first + count])
+        if with_start:
+            attrs["start"] = " ".join(num(v) for v in start[first:first + count])
         if unit:
             attrs["unit"] = unit
         var = ET.SubElement(mv, "Float64", attrs)
@@ -263,14 +496,25 @@ def fmi3_model_description(meta, model_identifier: str, token: str) -> str:
 
     ms = ET.SubElement(root, "ModelStructure")
     u0 = meta.ny
-    y_first = 0
-    for vr, row in enumerate(rows, start=1):
-        if row[1] != "output":
-            continue
+    for vr, first, count, _ in output_rows:
         deps = set()
-        for i in range(row[3], row[3] + row[4]):
+        for i in range(first, first + count):
             deps |= {vr_of_element[u0 + j] for j in meta.dependencies[i]}
         ET.SubElement(ms, "Output", {"valueReference": str(vr),
                                      "dependencies": " ".join(str(d) for d in sorted(deps))})
-        y_first += row[4]
+    for vr, first, count, is_exact in output_rows:
+        if is_exact:
+            continue
+        deps = set()
+        for i in range(first, first + count):
+            deps |= {vr_of_element[u0 + j] for j in meta.initial_dependencies[i]}
+            if meta.initial_time[i]:
+                deps.add(0)
+        ET.SubElement(ms, "InitialUnknown", {"valueReference": str(vr),
+                                             "dependencies": " ".join(str(d) for d in sorted(deps))})
     return _text(root)
+
+
+def element_names_of(ports) -> list[str]:
+    """FMI 2 scalar names of the elements of ``ports`` (in order)."""
+    return [n for p in ports for n in port_element_names(p.name, p.size)]

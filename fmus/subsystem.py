@@ -1,20 +1,27 @@
-"""A discrete sub-diagram as one block, for FMU export (``coordsim export-fmu --subsystem``).
+"""A sub-diagram or a whole diagram as one block, for FMU export (``coordsim export-fmu``).
 
-:func:`subsystem_block` takes a block of type ``diagram`` of a diagram file, builds the
-sub-diagram with the engine (:func:`~coordsim.engine.build.build_system`, the inner blocks
-configured exactly as the enclosing diagram configures them: its ``set:`` overrides and
-``--set`` overrides included) with each exposed input driven from outside, and wraps the
-engine's own symbolic tick (:class:`~coordsim.engine.compiler.TickBuilder`) into a
-:class:`SubsystemBlock`: a discrete block whose ports are the sub-diagram's exposed
-``inputs``/``outputs`` and whose state is the sub-diagram's state vector plus a tick counter.
+:func:`subsystem_block` takes a block of type ``diagram`` of a diagram file (``--subsystem``),
+:func:`diagram_block` a whole diagram file (no ``--block``/``--subsystem``). Either is built
+with the engine (:func:`~coordsim.engine.build.build_system`, the inner blocks configured
+exactly as the diagram configures them: ``set:`` overrides and ``--set`` overrides included)
+with each exposed input driven from outside, and the engine's own symbolic tick
+(:class:`~coordsim.engine.compiler.TickBuilder`: outputs in topological order, discrete
+updates at their hits, continuous states integrated by fixed-step RK4 with
+``ceil(h / max_step)`` substeps, the computing-delay split included) is wrapped into a
+:class:`SubsystemBlock`: a discrete block whose ports are the exposed ``inputs``/``outputs``
+(for a whole diagram without exposed outputs: every logged signal, named ``block.port``) and
+whose state is the diagram's state vector plus a tick counter.
 
-Semantics (the engine's, design.md §2): the block's sample time is the sub-diagram's base tick
-h (the greatest common divisor of its sample times). At its k-th hit, t_k = t0 + k h, the inner
-blocks see the tick index k and the time k h counted from the start (as in a run of the
-diagram from t = 0); each inner discrete block acts at its own hits (k a multiple of Ts/h),
-stateless blocks without a sample time are evaluated at every tick, and the exposed outputs
-are the inner outputs at t_k for the exposed inputs at t_k, held until t_{k+1}. Only
-sub-diagrams without continuous state, noise and plain-Python blocks can be exported.
+Semantics (the engine's): the block's sample time is the diagram's base tick h (the greatest
+common divisor of its sample times and ``simulation.dt``). At its k-th hit, t_k = t0 + k h,
+the inner blocks see the tick index k and the time k h counted from the start (as in a run of
+the diagram from t = 0); each inner discrete block acts at its own hits, stateless blocks
+without a sample time are evaluated at every tick, the exposed inputs are held over the tick,
+and the exposed outputs are the inner outputs at t_k, held until t_{k+1}. With continuous
+state inside, communication points must lie on the grid t0 + k h (others are refused by the
+FMU). Blocks drawing noise are accepted only when their noise does not reach the equations
+(zero variance); plain-Python and ``fmu`` blocks are refused, and so are the variable-step
+solvers (an FMU carries the fixed-step RK4 only).
 """
 from __future__ import annotations
 
@@ -53,11 +60,14 @@ class SubsystemBlock(Block):
 
     TYPE = "diagram"
     TIME_DOMAIN = "discrete"
+    IS_DIAGRAM = True
 
     def __init__(self, name: str, tick: ca.Function, inputs: tuple[Port, ...], outputs: tuple[Port, ...],
-                 s0: np.ndarray, state_names: list[str], sample_time: float, description: str = ""):
+                 s0: np.ndarray, state_names: list[str], sample_time: float, description: str = "",
+                 n_w: int = 0, grid_only: bool = False, stop_time: float | None = None):
         self._tick, self._in, self._out = tick, inputs, outputs
         self._s0, self._names, self.description = np.asarray(s0, float), list(state_names), description
+        self._n_w, self.GRID_ONLY, self.stop_time = n_w, grid_only, stop_time
         super().__init__(name, {}, sample_time)
 
     def setup(self):
@@ -80,7 +90,7 @@ class SubsystemBlock(Block):
         u = [ctx.u[p.name] for p in self._in]
         P = ca.vertcat(*u) if u else ca.DM.zeros(0, 1)
         S, k = ctx.z[:n], ctx.z[n]
-        return self._tick(S, k, ca.DM.zeros(0, 1), P)
+        return self._tick(S, k, ca.DM.zeros(self._n_w, 1), P)  # noise-free: checked at build
 
     def outputs(self, ctx):
         _, log = self._eval(ctx)
@@ -116,11 +126,11 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
     """Sub-diagram block ``name`` of the diagram file as one :class:`SubsystemBlock`.
 
     Raises :class:`~coordsim.engine.errors.DiagramError` when ``name`` is not a sub-diagram
-    or the sub-diagram is invalid, and :class:`FmuError` when the sub-diagram has continuous
-    state, draws noise or holds plain-Python blocks.
+    or the sub-diagram is invalid, and :class:`FmuNotExportable` when it holds what an FMU
+    cannot carry (see the module docstring). Continuous states are integrated with the
+    enclosing diagram's ``max_step``.
     """
     from ..engine.build import build_system, instantiate
-    from ..engine.compiler import TickBuilder, _Algebra, initial_state, make_layout
     from ..engine.diagram.reader import Connection, SignalRef, SimSpec, load_diagram
 
     path = Path(diagram_path)
@@ -167,32 +177,52 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
         outputs.append(Port(port, 1 if ref.index is not None else p.size, p.unit))
         log.append(ref)
     diagram = replace(parent, path=str(sub_file), name=f"{parent.name}/{name}", description=sub.description,
-                      sim=SimSpec(duration=1.0), blocks=tuple(specs), connections=tuple(conns),
+                      sim=SimSpec(duration=1.0, solver=parent.sim.solver, max_step=parent.sim.max_step), blocks=tuple(specs), connections=tuple(conns),
                       log=tuple(log), metrics=(), exposed_inputs={}, exposed_outputs={}, extras={},
                       output_aliases={k: v for k, v in parent.output_aliases.items() if k.startswith(prefix)})
     system = build_system(diagram)
 
+    description = " ".join(sub.description.split())
+    return _wrap(system, name, where, str(path), placeholders, offset, tuple(inputs), tuple(outputs),
+                 f"sub-diagram {sub_file.name}" + (f": {description}" if description else ""),
+                 stop_time=None)
+
+
+def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inputs, outputs,
+          description: str, stop_time) -> SubsystemBlock:
+    """The engine's tick of ``system`` (inputs from placeholders) as one :class:`SubsystemBlock`."""
+    from ..engine.compiler import TickBuilder, _Algebra, initial_state, make_layout
+
     python = sorted(n for n, b in system.blocks.items() if not b.SYMBOLIC)
     if python:
-        raise FmuNotExportable(f"{where} holds plain-Python block(s) {', '.join(python)}; only symbolic (CasADi) "
-                       "blocks can be exported", file=str(path))
+        raise FmuNotExportable(f"{where} holds plain-Python or FMU block(s) {', '.join(python)}; only symbolic "
+                               "(CasADi) blocks can be exported", file=file)
+    sim = system.diagram.sim
     cont = sorted(n for n, b in system.blocks.items() if b.n_cstate)
-    if cont:
-        raise FmuNotExportable(f"{where} is continuous: block(s) {', '.join(cont)} have continuous state; only discrete "
-                       "sub-diagrams (no continuous state) can be exported as an FMU -- export the discrete part, "
-                       "or discretise the plant", file=str(path))
-    noisy = sorted(n for n, b in system.blocks.items() if b.n_noise)
-    if noisy:
-        raise FmuNotExportable(f"{where}: block(s) {', '.join(noisy)} draw noise; noise blocks are not exportable "
-                       "(the engine draws noise up front, an FMU has no such input)", file=str(path))
-
-    P = ca.SX.sym("u", offset)
+    if cont and sim.solver != "rk4":
+        raise FmuNotExportable(f"{where}: simulation.solver is '{sim.solver}'; an FMU integrates the continuous "
+                               f"states of {', '.join(cont)} with the engine's fixed-step RK4 only (solver: rk4, "
+                               "max_step for the substeps)", file=file)
+    P = ca.SX.sym("u", n_in)
     for ph, off, size, unit in placeholders:
         system.blocks[ph] = _Inport(ph, P[off:off + size], unit)
     lay = make_layout(system)
-    builder = TickBuilder(system, lay, _Algebra(), "rk4", None, params=P)
+    builder = TickBuilder(system, lay, _Algebra(), "rk4", sim.max_step, params=P)
     tick = builder.symbolic_tick()
-    names = [""] * (lay.n_z + lay.n_held)
+    if lay.n_w:
+        S, k, W = ca.SX.sym("S", lay.n_state), ca.SX.sym("k"), ca.SX.sym("W", lay.n_w)
+        S_next, log = tick(S, k, W, P)
+        if ca.depends_on(ca.vertcat(S_next, log), W):
+            noisy = sorted(n for n, sl in lay.w.items()
+                           if ca.depends_on(ca.vertcat(S_next, log), W[sl.start:sl.stop]))
+            raise FmuNotExportable(f"{where}: the noise of block(s) {', '.join(noisy)} reaches the equations; "
+                                   "only noise-free stochastic blocks are exportable (the engine draws noise up "
+                                   "front, an FMU has no such input): set their noise variance to 0", file=file)
+    names = [""] * lay.n_state
+    for bname, sl in lay.x.items():
+        sn = system.blocks[bname].state_names()
+        for i in range(sl.stop - sl.start):
+            names[sl.start + i] = f"{bname}.{sn[i] if i < len(sn) else f'x[{i}]'}"
     for bname, sl in lay.z.items():
         b = system.blocks[bname]
         sn = b.state_names()[b.n_cstate:]
@@ -202,6 +232,100 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
         for i in range(sl.stop - sl.start):
             names[sl.start + i] = f"{bname}.{port}.held[{i + 1}]"
     s0 = initial_state(system, lay)
-    description = " ".join(sub.description.split())
-    return SubsystemBlock(name, tick, tuple(inputs), tuple(outputs), s0, names, lay.h,
-                          f"sub-diagram {sub_file.name}" + (f": {description}" if description else ""))
+    return SubsystemBlock(name, tick, inputs, outputs, s0, names, lay.h, description,
+                          n_w=lay.n_w, grid_only=lay.n_x > 0, stop_time=stop_time)
+
+
+def prepare_diagram(diagram_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None,
+                    block: str | None = None):
+    """Build a diagram file for export with its exposed inputs driven from outside.
+
+    Returns ``(system, placeholders, n_in, inputs, outputs, diagram)``: the built system (the
+    placeholders are ``constant`` blocks to be replaced by the input symbols), the
+    placeholders ``(name, offset, size, unit)``, the number of input elements, the input and
+    output :class:`Port` s. Whole diagram (``block=None``): inputs are the file's exposed
+    ``inputs:``, outputs its exposed ``outputs:`` or else its logged signals (named
+    ``block.port``, ``block.port[i]`` for one element, 1-based). With ``block``: that block
+    alone, each of its input ports an input, each output port an output (same names).
+    """
+    from ..engine.build import build_system, instantiate
+    from ..engine.diagram.reader import Connection, SignalRef, load_diagram
+
+    path = Path(diagram_path)
+    diagram = load_diagram(path, dict(overrides or {}))
+    where = f"{path}"
+    if block is not None:
+        spec = next((b for b in diagram.blocks if b.name == block), None)
+        if spec is None:
+            from difflib import get_close_matches
+
+            hint = get_close_matches(block, [b.name for b in diagram.blocks], n=1)
+            raise DiagramError(Problem(SourceLocation(str(path)), f"--block: no block '{block}'"
+                                       + (f" (did you mean '{hint[0]}'?)" if hint else "")))
+        problems: list = []
+        blk = instantiate(spec, problems)
+        if blk is None:
+            raise DiagramError(problems)
+        specs, conns = [spec], []
+        exposed_in = {p.name: [SignalRef(block, p.name, loc=spec.loc)] for p in blk.input_ports()}
+        exposed_out = {p.name: SignalRef(block, p.name, loc=spec.loc) for p in blk.output_ports()}
+    else:
+        specs, conns = list(diagram.blocks), list(diagram.connections)
+        exposed_in, exposed_out = dict(diagram.exposed_inputs), dict(diagram.exposed_outputs)
+
+    def port_of(block_name: str, port: str, is_input: bool) -> Port:
+        problems: list = []
+        spec = next(b for b in specs if b.name == block_name)
+        blk = instantiate(spec, problems)
+        if blk is None:
+            raise DiagramError(problems)
+        p = blk.port(port, inputs=is_input)
+        if p is None:
+            raise FmuNotExportable(f"{where}: block '{block_name}' has no {'input' if is_input else 'output'} "
+                                   f"'{port}'", file=str(path))
+        return p
+
+    inputs, placeholders, offset = [], [], 0
+    for port, targets in exposed_in.items():
+        ports = [port_of(r.block, r.port, True) for r in targets]
+        size, unit = ports[0].size, next((p.unit for p in ports if p.unit), "")
+        ph = f"__input__{port}"
+        placeholders.append((ph, offset, size, unit))
+        inputs.append(Port(port, size, unit))
+        specs.append(replace(specs[0], name=ph, type="constant", params={"value": [0.0] * size},
+                             sample_time=None, param_locs={}))
+        conns += [Connection(SignalRef(ph, "y"), r, r.loc or specs[0].loc) for r in targets]
+        offset += size
+    base = replace(diagram, blocks=tuple(specs), connections=tuple(conns), exposed_inputs={},
+                   exposed_outputs={}, metrics=())
+    if exposed_out:
+        refs = list(exposed_out.items())
+    else:
+        refs = []
+        for ref in build_system(base).log:
+            label = f"{ref.block}.{ref.port}" + (f"[{ref.index + 1}]" if ref.index is not None else "")
+            refs.append((label, ref))
+    outputs, log = [], []
+    for label, ref in refs:
+        p = port_of(ref.block, ref.port, False)
+        outputs.append(Port(label, 1 if ref.index is not None else p.size, p.unit, p.doc))
+        log.append(ref)
+    system = build_system(replace(base, log=tuple(log)))
+    return system, placeholders, offset, tuple(inputs), tuple(outputs), diagram
+
+
+def diagram_block(diagram_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None) -> SubsystemBlock:
+    """A whole diagram file as one :class:`SubsystemBlock` (see the module docstring).
+
+    Inputs: the file's exposed ``inputs:`` (none for a closed loop); outputs: its exposed
+    ``outputs:`` if it declares any, else its logged signals (``log:``, default every output
+    port), each an output port named ``block.port`` (``block.port[i]`` for one element, 1-based).
+    Raises :class:`~coordsim.engine.errors.DiagramError` for an invalid diagram and
+    :class:`FmuNotExportable` for what an FMU cannot carry (see the module docstring).
+    """
+    path = Path(diagram_path)
+    system, placeholders, n_in, inputs, outputs, diagram = prepare_diagram(path, overrides)
+    description = " ".join(diagram.description.split())
+    return _wrap(system, diagram.name, str(path), str(path), placeholders, n_in, inputs, outputs,
+                 f"diagram {path.name}" + (f": {description}" if description else ""),
+                 stop_time=float(diagram.sim.duration))

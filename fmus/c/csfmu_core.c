@@ -109,8 +109,27 @@ static int cs_pending(const cs_instance *c) {
            cs_sample_time_k(c, c->d.k_next) <= c->d.time + cs_tol(c);
 }
 
+/* Name of a value that must be finite, for messages. */
+static const char *cs_nonfinite(double v) { return isnan(v) ? "NaN" : "infinite"; }
+
+static void cs_inputs_text(const cs_instance *c, char *buf, size_t size) {
+    size_t used = 0;
+    int i;
+    buf[0] = '\0';
+    for (i = 0; i < CS_NU && used + 48 < size; i++) {
+        int n = snprintf(buf + used, size - used, "%s%s = %.6g", i ? ", " : "", CS_NAMES[CS_U0 + i], c->d.u[i]);
+        if (n < 0) break;
+        used += (size_t)n;
+        if (i == 7 && CS_NU > 8) {
+            snprintf(buf + used, size - used, ", ...");
+            break;
+        }
+    }
+}
+
 static int cs_tick(cs_instance *c, const char *fn, double tk, double *znext, double *y) {
     int i;
+    char inputs[256];
     for (i = 0; i < csfmu_tick_SZ_ARG; i++) c->arg[i] = NULL;
     for (i = 0; i < csfmu_tick_SZ_RES; i++) c->res[i] = NULL;
     c->arg[0] = c->d.z;
@@ -120,14 +139,32 @@ static int cs_tick(cs_instance *c, const char *fn, double tk, double *znext, dou
     c->res[0] = znext;
     c->res[1] = y;
     if (csfmu_tick(c->arg, c->res, c->iw, c->w, c->mem) != 0)
-        return cs_fail(c, fn, "evaluation of the block's sample tick failed at t = %.17g", tk);
+        return cs_fail(c, fn, "evaluation of the model's sample tick failed at t = %.17g", tk);
+    /* a non-finite output or state is an error, never a value returned with status OK */
+    for (i = 0; i < CS_NY; i++) {
+        if (!isfinite(y[i])) {
+            cs_inputs_text(c, inputs, sizeof inputs);
+            return cs_fail(c, fn, "output '%s' is %s at t = %.17g (inputs: %s)", CS_NAMES[CS_Y0 + i],
+                           cs_nonfinite(y[i]), tk, CS_NU ? inputs : "none");
+        }
+    }
+    for (i = 0; i < CS_NZ; i++) {
+        if (!isfinite(znext[i])) {
+            cs_inputs_text(c, inputs, sizeof inputs);
+            return cs_fail(c, fn, "state '%s' becomes %s in the sample at t = %.17g (inputs: %s)",
+                           CS_NAMES[CS_Z0 + i], cs_nonfinite(znext[i]), tk, CS_NU ? inputs : "none");
+        }
+    }
     return CS_OK;
 }
 
 static int cs_outputs(cs_instance *c, const char *fn) {
     int i;
     if (c->y_valid) return CS_OK;
-    if (cs_pending(c)) {
+    if (CS_DIRECT && c->d.mode != CS_MODE_INSTANTIATED) {
+        /* stateless model: its outputs at the current time for the current inputs */
+        if (cs_tick(c, fn, c->d.time, c->znext, c->y) != CS_OK) return CS_ERROR;
+    } else if (cs_pending(c)) {
         if (cs_tick(c, fn, cs_sample_time_k(c, c->d.k_next), c->znext, c->y) != CS_OK) return CS_ERROR;
     } else {
         for (i = 0; i < CS_NY; i++) c->y[i] = c->d.z[CS_NZ + i];
@@ -240,6 +277,20 @@ int cs_do_step(cs_instance *c, const char *fn, double t, double h) {
     if ((tend - cs_sample_time_k(c, c->d.k_next)) / CS_SAMPLE_TIME > 1e9)
         return cs_fail(c, fn, "communicationStepSize = %.17g spans more than 1e9 samples of %.17g s",
                        h, CS_SAMPLE_TIME);
+    if (CS_GRID_ONLY) {
+        double n = (tend - c->d.t0) / CS_SAMPLE_TIME;
+        if (fabs(n - floor(n + 0.5)) * CS_SAMPLE_TIME > tol)
+            return cs_fail(c, fn, "communicationStepSize = %.17g ends at t = %.17g, not on the grid "
+                                  "startTime + k*%.17g s: this FMU integrates its continuous states with "
+                                  "the fixed step %.17g s and steps only to multiples of it",
+                           h, tend, CS_SAMPLE_TIME, CS_SAMPLE_TIME);
+    }
+    if (CS_DIRECT) {
+        c->d.time = tend;
+        c->y_valid = 0;
+        cs_debug(c, fn, "t = %.17g, h = %.17g (stateless)", t, h);
+        return CS_OK;
+    }
     while (cs_sample_time_k(c, c->d.k_next) < tend - tol) {
         int i;
         if (cs_tick(c, fn, cs_sample_time_k(c, c->d.k_next), c->znext, c->y) != CS_OK) return CS_ERROR;

@@ -11,6 +11,13 @@
  * the master at a communication point are held over the following step. When the current
  * communication point is itself a sample instant not yet ticked, the outputs are evaluated
  * from the current inputs on request (so direct feedthrough is seen at the instant).
+ * A step that is not a multiple of Ts is integrated exactly in that sense: every sample
+ * instant inside it is taken, with the inputs held from the step's start.
+ * CS_DIRECT (a stateless model): the outputs are evaluated at the current time from the
+ * current inputs at every communication point; any step size. CS_GRID_ONLY (continuous
+ * states integrated inside the tick with the fixed step Ts): a step that does not end on the
+ * grid t0 + k*Ts is refused with a logged reason. A non-finite output or state is an error
+ * (logged, naming the variable and the inputs), never a value returned with status OK.
  *
  * Elements (scalar real values) are indexed 0..CS_NELEM-1 in the order
  * outputs | inputs | states | parameters.

@@ -86,11 +86,16 @@ class DSS(Block):
 
 
 class Noisy(PI):
+    """A PI whose output carries its noise draw: not exportable (the FMU has no noise input)."""
+
     TYPE = "test_export_noisy"
 
     def setup(self):
         self.n_dstate = 1
         self.n_noise = 1
+
+    def outputs(self, ctx):
+        return {"u": self.p["kp"] * ctx.u["e"] + ctx.z[0] + 0.1 * ctx.w[0]}
 
 
 class Continuous(Block):
@@ -363,7 +368,7 @@ def test_isolated_fmpy_matches_library_coordinator(fmpy_only_path, tmp_path, whi
 
 def test_tick_function_matches_block_equations():
     block = make_dss()
-    tick, meta = block_tick_function(block)
+    tick, meta = block_tick_function(block, parameters=())
     g, f = block_functions(block)
     rng = np.random.default_rng(1)
     for _ in range(5):
@@ -402,9 +407,10 @@ def test_matrix_parameter_is_row_major():
 
 @pytest.mark.parametrize("block, message", [
     (PyBlock("py", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, TS), "Python block"),
-    (Noisy("noisy", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, TS), "noise blocks are not exportable"),
-    (Continuous("c", {}, None), "continuous state"),
-    (PI("nots", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, None), "needs a positive sample time"),
+    (Noisy("noisy", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, TS), "noise value\\(s\\) per tick that reach its equations"),
+    (Continuous("c", {}, None), "continuous state: it needs a communication step"),
+    (PI("nots", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, None), "has discrete state but no sample time"),
+    (PI("negts", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, -1.0), "needs a positive sample time"),
 ])
 def test_unexportable_blocks_rejected(block, message, tmp_path):
     with pytest.raises(FmuError, match=message):
@@ -455,13 +461,22 @@ def test_fmi2_model_description(fmus):
     assert float(root.find("DefaultExperiment").get("stepSize")) == TS
     svs = root.find("ModelVariables").findall("ScalarVariable")
     by_name = {sv.get("name"): sv for sv in svs}
-    assert list(by_name) == ["y[1]", "y[2]", "v", "u[1]", "u[2]", "u[3]", "z[1]", "z[2]"]
-    for name in ("y[1]", "y[2]", "v", "z[1]", "z[2]"):
+    # C (used in a CasADi product) and d become parameters; A and B (numeric DM() in update) do not
+    assert list(by_name) == ["y[1]", "y[2]", "v", "u[1]", "u[2]", "u[3]", "z[1]", "z[2]",
+                             "C[1,1]", "C[1,2]", "C[2,1]", "C[2,2]", "d"]
+    for name in ("z[1]", "z[2]"):
         assert (by_name[name].get("variability"), by_name[name].get("initial")) == ("discrete", "exact")
         assert by_name[name].find("Real").get("start") is not None
-    assert float(by_name["y[2]"].find("Real").get("start")) == 0.5 * 1.0 + 2.0 * 2.0
+    # every output at t0 depends on something settable (states, C, d, u): calculated, no start value
+    for name in ("y[1]", "y[2]", "v"):
+        assert (by_name[name].get("variability"), by_name[name].get("initial")) == ("discrete", "calculated")
+        assert by_name[name].find("Real").get("start") is None
+    assert (by_name["d"].get("causality"), by_name["d"].get("variability")) == ("parameter", "fixed")
     unknowns = root.find("ModelStructure/Outputs").findall("Unknown")
     assert [(u.get("index"), u.get("dependencies")) for u in unknowns] == [("1", ""), ("2", ""), ("3", "5")]
+    # y = C z at t0: y[1] = C11 z1 + C12 z2 (structurally), y[2] = C21 z1 + C22 z2, v = d u[2] (+ t)
+    init = {u.get("index"): u.get("dependencies") for u in root.find("ModelStructure/InitialUnknowns")}
+    assert init == {"1": "7 8 9 10", "2": "7 8 11 12", "3": "5 13"}
 
     pi = {sv.get("name"): sv for sv in model_description(fmus["pi2"]).iter("ScalarVariable")}
     assert (pi["kp"].get("causality"), pi["kp"].get("variability")) == ("parameter", "tunable")
@@ -851,9 +866,9 @@ def test_subsystem_errors(tmp_path):
     from coordsim.fmus.export import export_subsystem
 
     path = _diagram("ch3_robot_kbc.yaml")
-    with pytest.raises(FmuError, match="sub-diagram 'arm_exact' \\(ch3_arm_servo.yaml\\) is continuous: block\\(s\\) "
-                                       "arm_exact/arm have continuous state"):
-        export_subsystem(path, "arm_exact", tmp_path / "x.fmu")
+    with pytest.raises(FmuError, match="simulation.solver is 'cvodes'; an FMU integrates the continuous states of "
+                                       "arm_exact/arm with the engine's fixed-step RK4 only"):
+        export_subsystem(path, "arm_exact", tmp_path / "x.fmu", overrides={"simulation.solver": "cvodes"})
     with pytest.raises(DiagramError, match="block 'traj' is not a sub-diagram .*kbc_exact.*use --block"):
         export_subsystem(path, "traj", tmp_path / "x.fmu")
     with pytest.raises(DiagramError, match="block 'nope' does not exist"):
@@ -868,15 +883,15 @@ def test_cli_export_fmu_block_or_subsystem(tmp_path, capsys):
     out = tmp_path / "k.fmu"
     assert main(["export-fmu", str(path), "--subsystem", "kbc_exact", "-o", str(out)]) == 0
     assert "sub-diagram 'kbc_exact'" in capsys.readouterr().out and zipfile.is_zipfile(out)
-    assert main(["export-fmu", str(path), "--subsystem", "arm_exact", "-o", str(out)]) == 1  # not exportable: invalid request
-    assert "is continuous" in capsys.readouterr().err
+    assert main(["export-fmu", str(path), "--subsystem", "arm_exact", "--set", "simulation.solver=cvodes",
+                 "-o", str(out)]) == 1  # not exportable: invalid request
+    assert "an FMU integrates the continuous states" in capsys.readouterr().err
     for argv, msg in ((["--subsystem", "nope"], "--subsystem: block 'nope' does not exist"),
                       (["--block", "trj"], "--block: no block 'trj' (did you mean 'traj'?)")):
         assert main(["export-fmu", str(path), *argv, "-o", str(out)]) == 1  # a name not in the diagram
         err = capsys.readouterr().err
         assert msg in err and str(path) in err
-    for argv in ([], ["--block", "traj", "--subsystem", "kbc_exact"]):
-        with pytest.raises(SystemExit) as info:
-            main(["export-fmu", str(path), *argv])
-        assert info.value.code == 1  # usage errors are invalid arguments
-    assert "one of the arguments --block --subsystem is required" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["export-fmu", str(path), "--block", "traj", "--subsystem", "kbc_exact"])
+    assert info.value.code == 1  # usage errors are invalid arguments
+    assert "not allowed with argument" in capsys.readouterr().err

@@ -1,0 +1,222 @@
+"""Export a diagram (or one block of it) as an FMI 2.0 model-exchange FMU.
+
+The importer integrates; the FMU gives the right-hand side and the outputs, all from the
+engine's own CasADi expressions (:class:`~coordsim.engine.compiler.TickBuilder`):
+
+* derivatives: xdot = f(t, x, D, u), every continuous block's ``derivatives()`` with the
+  stateless blocks evaluated at t and every discrete output held (D: the discrete part of the
+  engine's state vector, discrete states and held outputs);
+* outputs: the logged signals (or the exposed ``outputs:``; for a block: its output ports)
+  at t, discrete outputs held;
+* time events at t0 + k*h (h the diagram's base tick) when the diagram has discrete blocks:
+  at each, every discrete block at its hit computes its outputs from the inputs at that
+  instant and updates its state (``fmi2NewDiscreteStates``) -- the engine's tick without the
+  integration. The inner blocks see the time counted from the start time;
+* ``fmi2GetDirectionalDerivative``: exact forward derivatives (CasADi's algorithmic
+  differentiation, ``jtimes``) of derivatives and outputs with respect to continuous states
+  and inputs (``providesDirectionalDerivative="true"``);
+* ``ModelStructure``: the dependencies of outputs and derivatives on states and inputs from
+  the structural Jacobians; outputs and derivatives ``initial="calculated"`` with their
+  InitialUnknowns dependencies.
+
+Refused (:class:`~coordsim.fmus.errors.FmuNotExportable`): plain-Python and FMU blocks, noise
+that reaches the equations, a computing-delay block whose hold switches inside a tick (the
+switch would need state events). FMI 3 model exchange is not provided.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import uuid
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Mapping
+
+import casadi as ca
+import numpy as np
+
+from .. import __version__
+from . import model_description as md
+from .errors import FmuError, FmuNotExportable
+from .export import (C_DIR, TickMetadata, _GUID_NAMESPACE, _c_double, _c_string, _compile, _compiler,
+                     _identifier, _platform, _sparsity_rows, _validate, _write_zip)
+from .subsystem import _Inport, prepare_diagram
+
+
+class _NoHits:
+    """Mixin for an algebra in which no discrete block is at a hit (outputs between events)."""
+
+    def hit(self, k, n):
+        return False
+
+
+def model_exchange_functions(system, placeholders, n_in: int, where: str):
+    """The five CasADi functions of the ME FMU (see fmus/c/fmi2_me.c) and the layout."""
+    from ..engine.compiler import TickBuilder, _Algebra, make_layout
+
+    python = sorted(n for n, b in system.blocks.items() if not b.SYMBOLIC)
+    if python:
+        raise FmuNotExportable(f"{where} holds plain-Python or FMU block(s) {', '.join(python)}; only symbolic "
+                               "(CasADi) blocks can be exported")
+    U = ca.SX.sym("u", n_in)
+    for ph, off, size, unit in placeholders:
+        system.blocks[ph] = _Inport(ph, U[off:off + size], unit)
+    lay = make_layout(system)
+    builder = TickBuilder(system, lay, _Algebra(), "rk4", None, params=U)
+    if builder.split is not None:
+        raise FmuNotExportable(f"{where}: the computing delay of block '{builder.split}' switches its held output "
+                               "inside a tick; a model-exchange FMU does not carry that switch (export it as a "
+                               "co-simulation FMU)")
+    nohit = TickBuilder(system, lay, type("_NoHitAlgebra", (_NoHits, _Algebra), {})(), "rk4", None, params=U)
+    S = ca.SX.sym("S", lay.n_state)
+    t, k = ca.SX.sym("t"), ca.SX.sym("k")
+    W = ca.SX.sym("W", lay.n_w)
+    x = S[:lay.n_x] if lay.n_x else ca.SX(0, 1)
+    xdot = builder._continuous_rhs(t, x, S) if lay.n_x else ca.SX(0, 1)
+    vals, _ = nohit.outputs_at(S, t / lay.h, W)
+    y = ca.SX(nohit.log_vector(vals))
+    vals_k, hits = builder.outputs_at(S, k, W)
+    y_k = ca.SX(builder.log_vector(vals_k))
+    z_parts, held = builder.updates(S, k, W, vals_k, hits)
+    D = ca.vertcat(*z_parts, *held) if (z_parts or held) else ca.SX(0, 1)
+    every = ca.vertcat(xdot, y, y_k, D)
+    if lay.n_w and ca.depends_on(every, W):
+        noisy = sorted(n for n, sl in lay.w.items() if ca.depends_on(every, W[sl.start:sl.stop]))
+        raise FmuNotExportable(f"{where}: the noise of block(s) {', '.join(noisy)} reaches the equations; only "
+                               "noise-free stochastic blocks are exportable: set their noise variance to 0")
+    zero_w = ca.SX.zeros(lay.n_w)
+    xdot, y, y_k, D = (ca.substitute(e, W, zero_w) if lay.n_w else e for e in (xdot, y, y_k, D))
+    dx, du = ca.SX.sym("dx", lay.n_x), ca.SX.sym("du", n_in)
+    known = ca.vertcat(x, U)
+    seed = ca.vertcat(dx, du)
+    f_all = ca.vertcat(xdot, y)
+    fwd = ca.jtimes(f_all, known, seed) if known.numel() and f_all.numel() else ca.SX.zeros(f_all.numel())
+    opts = {"cse": True}
+    fns = [
+        ca.Function("me_deriv", [t, S, U], [ca.densify(xdot)], ["t", "S", "u"], ["xdot"], opts),
+        ca.Function("me_out", [t, S, U], [ca.densify(y)], ["t", "S", "u"], ["y"], opts),
+        ca.Function("me_pending", [k, S, U], [ca.densify(y_k)], ["k", "S", "u"], ["y"], opts),
+        ca.Function("me_event", [k, S, U], [ca.densify(D)], ["k", "S", "u"], ["D"], opts),
+        ca.Function("me_fwd", [t, S, U, dx, du], [ca.densify(fwd[:lay.n_x]), ca.densify(fwd[lay.n_x:])],
+                    ["t", "S", "u", "dx", "du"], ["dxdot", "dy"], opts),
+    ]
+    exprs = {"xdot": xdot, "y": y, "y_k": y_k, "S": S, "x": x, "U": U, "t": t, "k": k}
+    return fns, lay, exprs
+
+
+def _state_names(system, lay) -> list[str]:
+    names = [""] * lay.n_state
+    for bname, sl in lay.x.items():
+        sn = system.blocks[bname].state_names()
+        for i in range(sl.stop - sl.start):
+            names[sl.start + i] = f"{bname}.{sn[i] if i < len(sn) else f'x[{i}]'}"
+    for bname, sl in lay.z.items():
+        b = system.blocks[bname]
+        sn = b.state_names()[b.n_cstate:]
+        for i in range(sl.stop - sl.start):
+            names[sl.start + i] = f"{bname}.{sn[i] if i < len(sn) else f'z[{i}]'}"
+    for (bname, port), sl in lay.held.items():
+        for i in range(sl.stop - sl.start):
+            names[sl.start + i] = f"{bname}.{port}.held[{i + 1}]"
+    return names
+
+
+def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", block: str | None = None,
+                          overrides: Mapping[str, Any] | None = None, model_identifier: str | None = None,
+                          validate: bool = True, compiler: str | None = None) -> Path:
+    """Write a diagram file (or its block ``block``) as an FMI 2.0 model-exchange FMU.
+
+    Ports: see :func:`coordsim.fmus.subsystem.prepare_diagram`. The DefaultExperiment holds
+    the diagram's duration and base tick. Returns the path written.
+    """
+    from ..engine.compiler import initial_state
+
+    if str(fmi_version) != "2.0":
+        raise FmuNotExportable(f"model-exchange export is provided for FMI 2.0 only, not {fmi_version}")
+    path = Path(diagram_path)
+    system, placeholders, n_in, inputs, outputs, diagram = prepare_diagram(path, overrides, block)
+    where = f"{path}" + (f": block '{block}'" if block else "")
+    fns, lay, ex = model_exchange_functions(system, placeholders, n_in, where)
+    n_x = lay.n_x
+    names = _state_names(system, lay)
+    s0 = initial_state(system, lay)
+
+    # structure from the structural Jacobians
+    y, xdot, U, S, x = ex["y"], ex["xdot"], ex["U"], ex["S"], ex["x"]
+    y0 = ca.substitute(ex["y_k"], ex["k"], ca.SX(0))
+    meta = TickMetadata(
+        block_name=block or diagram.name,
+        block_type=system.blocks[block].TYPE if block else "diagram",
+        description=(f"model exchange of {path.name}" + (f", block '{block}'" if block else "")
+                     + (": " + " ".join(diagram.description.split()) if diagram.description and not block else "")),
+        sample_time=lay.h,
+        inputs=inputs, outputs=outputs,
+        n_dstate=lay.n_state, state_names=tuple(names), z0=s0,
+        u_start=np.zeros(n_in), y_start=np.zeros(sum(p.size for p in outputs)),
+        parameters=(), feedthrough=frozenset(),
+        dependencies=tuple(_sparsity_rows(y, U)),
+        initial_dependencies=tuple(_sparsity_rows(y0, ca.vertcat(U, S))),
+        initial_time=tuple(False for _ in range(y.numel())),
+        kind="diagram", sampled=True, grid_only=False,
+        stop_time=float(diagram.sim.duration), n_cstate=n_x,
+        state_dependencies=tuple(_sparsity_rows(y, x)),
+        der_input_dependencies=tuple(_sparsity_rows(xdot, U)),
+        der_state_dependencies=tuple(_sparsity_rows(xdot, x)),
+        der_initial_dependencies=tuple(_sparsity_rows(xdot, ca.vertcat(U, S))),
+    )
+    exact = md.output_initial(meta)
+    if any(exact):  # outputs that are constants at t0: their start values
+        f0 = ca.Function("y0", [U, S], [y0])
+        meta = replace(meta, y_start=np.asarray(f0(np.zeros(n_in), s0), float).ravel())
+
+    mid = model_identifier or _identifier(block or diagram.name)
+    platform_dir, ext = _platform("2.0")
+    cc = _compiler(compiler)
+    c_files = ["fmi2_me.c", "me_funcs.c"]
+    has_events = bool(lay.ticks)
+    with tempfile.TemporaryDirectory(prefix="coordsim-fmu-") as tmp:
+        work = Path(tmp)
+        gen = ca.CodeGenerator("me_funcs.c", {"with_header": True})
+        for f in fns:
+            gen.add(f)
+        gen.generate(str(work) + os.sep)
+        funcs_c = (work / "me_funcs.c").read_bytes()
+        xml_template = md.fmi2_model_description(meta, mid, "@GUID@", sources=c_files, interface="me")
+        digest = hashlib.sha256()
+        for part in (xml_template.encode(), funcs_c, (C_DIR / "fmi2_me.c").read_bytes(), __version__.encode(),
+                     repr(s0.tolist()).encode()):
+            digest.update(part)
+        guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest.hexdigest())) + "}"
+        xml = xml_template.replace("@GUID@", guid)
+        all_names = md.element_names(meta) + [f"der({names[i]})" for i in range(n_x)]
+        start = np.concatenate([meta.y_start, meta.u_start, s0])
+        sz = [max(int(getattr(f, a)()) for f in fns) for a in ("sz_arg", "sz_res", "sz_iw", "sz_w")]
+        header = "\n".join([
+            f"/* Generated by coordsim {__version__}: model exchange of {_c_string(str(meta.block_name))[1:-1]}. */",
+            "#ifndef ME_MODEL_H", "#define ME_MODEL_H",
+            f"#define ME_GUID {_c_string(guid)}",
+            f"#define ME_NY {meta.ny}", f"#define ME_NU {n_in}", f"#define ME_NX {n_x}", f"#define ME_NS {lay.n_state}",
+            f"#define ME_H {_c_double(lay.h)}", f"#define ME_HAS_EVENTS {1 if has_events else 0}",
+            f"#define ME_SZ_ARG {sz[0]}", f"#define ME_SZ_RES {sz[1]}", f"#define ME_SZ_IW {sz[2]}",
+            f"#define ME_SZ_W {sz[3]}",
+            "static const double ME_START[] = {" + (", ".join(_c_double(v) for v in start) or "0") + "};",
+            "static const char *const ME_NAMES[] = {" + (", ".join(_c_string(n) for n in all_names) or "0") + "};",
+            "#endif", ""])
+        (work / "me_model.h").write_text(header)
+        so = work / (mid + ext)
+        _compile(cc, work, [C_DIR / "fmi2_me.c", work / "me_funcs.c"], so)
+        files = {
+            "modelDescription.xml": xml.encode("utf-8"),
+            f"binaries/{platform_dir}/{mid}{ext}": so.read_bytes(),
+            "sources/fmi2_me.c": (C_DIR / "fmi2_me.c").read_bytes(),
+            "sources/me_funcs.c": funcs_c,
+            "sources/me_funcs.h": (work / "me_funcs.h").read_bytes(),
+            "sources/me_model.h": header.encode(),
+        }
+        out = Path(output_path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        _write_zip(out, files)
+    if validate:
+        _validate(out)
+    return out
