@@ -523,6 +523,10 @@ class FmuRunner:
         self._in_names = [sig.name for sig in info.inputs]
         self._out = _IO(info.outputs, info.major)
         self._bufs: dict = {}  # (get|set, kind) -> value references, buffer, pointer, FMI function
+        self._in_float = self._out_float = None  # see _prepare_fast_io
+        self._last_key = None
+        self._do_step = None
+        self._major3 = info.major == 3
 
     # -- messages -----------------------------------------------------------------------------
     def _record(self, status: int, category, message) -> None:
@@ -575,6 +579,7 @@ class FmuRunner:
             except Exception as exc:
                 raise FmuError(f"{info.file}: cannot load {info.binary} ({exc})", file=info.file) from exc
             self._instantiate()
+            self._prepare_fast_io()
             if info.major == 2:
                 self._call("setupExperiment", startTime=float(t0))
             self._apply_start_values(start_values or {})
@@ -674,13 +679,28 @@ class FmuRunner:
         except KeyError:
             self._set_some_inputs(u)
             return
+        if self._in_float is not None and self.slave is not None:  # one Float64 call, buffers built once
+            flat = np.concatenate(parts) if len(parts) > 1 else np.ravel(parts[0])
+            key = flat.tobytes()
+            if key == self._last_key:
+                return  # nothing changed since the last call
+            refs, buf, ptr, fn, nvr, total = self._in_float
+            if flat.size != total:
+                self._check_sizes(parts)
+            buf[:] = flat
+            if self.me and self.initialized and self.integrator is not None:
+                with self._input_event():  # an input event
+                    status = fn(self.slave.component, refs, nvr, ptr, *self._nvalues(total))
+            else:
+                status = fn(self.slave.component, refs, nvr, ptr, *self._nvalues(total))
+            if status > 1:
+                raise self._fail(self._FLOAT_SET[self._in_kind], status)
+            self._last_key = key
+            return
         flat = np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
         if self._last_flat is not None and flat.size == self._last_flat.size and np.array_equal(flat, self._last_flat):
             return  # nothing changed since the last call
-        for sig, p in zip(self.info.inputs, parts):
-            if np.size(p) != sig.size:
-                raise FmuError(f"{self.info.file}: input '{sig.name}' needs {sig.size} value(s), got {np.size(p)}",
-                               file=self.info.file)
+        self._check_sizes(parts)
         changed = []
         for kind, (vrs, _) in self._in.groups.items():
             values = _convert(kind, flat[self._in.take[kind]].tolist())
@@ -694,6 +714,35 @@ class FmuRunner:
                 self._set(kind, vrs, values)
                 self._last_inputs[kind] = values
         self._last_flat = flat
+
+    def _check_sizes(self, parts) -> None:
+        for sig, p in zip(self.info.inputs, parts):
+            if np.size(p) != sig.size:
+                raise FmuError(f"{self.info.file}: input '{sig.name}' needs {sig.size} value(s), got {np.size(p)}",
+                               file=self.info.file)
+
+    def _nvalues(self, total: int) -> tuple:
+        return (total,) if self._major3 else ()
+
+    def _prepare_fast_io(self) -> None:
+        """When all inputs (outputs) are Float64 variables: their value references, buffer and
+        FMI function, so a step sets (reads) them with one call and no conversions."""
+        self._in_float = self._out_float = None
+        self._last_key = None
+        if len(self._in.groups) == 1:
+            (kind, (vrs, total)), = self._in.groups.items()
+            if kind in self._FLOAT_SET and np.array_equal(self._in.take[kind], np.arange(total)):
+                self._in_kind = kind
+                self._in_float = (*self._buffers(("set", kind), vrs, total), len(vrs), total)
+        if len(self._out.groups) == 1:
+            (kind, (vrs, total)), = self._out.groups.items()
+            if kind in self._FLOAT_GET:
+                refs, buf, ptr, fn = self._buffers(("get", kind), vrs, total)
+                slices = [(sig.name, off, off + n) for sig in self.info.outputs
+                          for (_, off, n) in self._out.slices[sig.name]]
+                if len(slices) == len(self.info.outputs):  # one segment per port
+                    self._out_kind = kind
+                    self._out_float = (refs, buf, ptr, fn, len(vrs), total, slices)
 
     def _set_some_inputs(self, u: Mapping[str, Any]) -> None:
         """Set the inputs present in ``u`` only (the others keep their values)."""
@@ -719,6 +768,7 @@ class FmuRunner:
                 self._call("set" + kind, vrs, _convert(kind, vs))
         self._last_inputs.clear()
         self._last_flat = None
+        self._last_key = None
 
     # Float64 values of the inputs and outputs go through the FMU's own fmi2GetReal/fmi2SetReal
     # (fmi3GetFloat64/...) with value-reference arrays and buffers built once per instance;
@@ -761,6 +811,12 @@ class FmuRunner:
 
     def get_outputs(self) -> dict[str, np.ndarray]:
         """Read every output with one call per variable type: port name -> 1-D array."""
+        if self._out_float is not None and self.slave is not None:
+            refs, buf, ptr, fn, nvr, total, slices = self._out_float
+            status = fn(self.slave.component, refs, nvr, ptr, *self._nvalues(total))
+            if status > 1:
+                raise self._fail(self._FLOAT_GET[self._out_kind], status)
+            return {name: buf[a:b].copy() for name, a, b in slices}
         got = {kind: self._get(kind, vrs, total) for kind, (vrs, total) in self._out.groups.items()}
         out = {}
         for sig in self.info.outputs:
@@ -795,25 +851,26 @@ class FmuRunner:
             return
         if self.slave is None:
             self._call("doStep", t, h)  # raises "not running"
-        try:
-            self.slave.doStep(t, h)
-        except _fmi_call_exception() as exc:
-            if exc.status != 2:  # not fmi2Discard
-                raise self._fail(exc.function, exc.status) from None
+        if self._do_step is None:
+            self._do_step = self.slave.dll.fmi2DoStep  # fmpy declared its argument types
+        status = self._do_step(self.slave.component, t, h, 1)
+        if status > 1:
+            if status != 2:  # not fmi2Discard
+                raise self._fail("fmi2DoStep", status)
             try:
                 terminated = self.slave.getBooleanStatus(3)  # fmi2Terminated
             except Exception:
                 terminated = False
             if not terminated:
-                raise self._fail(exc.function, exc.status, "and fmi2GetBooleanStatus(fmi2Terminated) is not true: "
-                                 "the step was discarded") from None
+                raise self._fail("fmi2DoStep", status, "and fmi2GetBooleanStatus(fmi2Terminated) is not true: "
+                                 "the step was discarded")
             try:
                 last = float(self.slave.getRealStatus(2))  # fmi2LastSuccessfulTime
             except Exception:
                 last = t
             self.time = last if math.isfinite(last) and t <= last <= t + h * (1 + 1e-12) else t
             raise FmuTerminated(self.time, "fmi2DoStep returned fmi2Discard and fmi2Terminated is true"
-                                + self._log_tail()) from None
+                                + self._log_tail())
 
     def _log_tail(self) -> str:
         return "; FMU log: " + " | ".join(self.log) if self.log else ""
@@ -959,6 +1016,8 @@ class FmuRunner:
         """Terminate (if running cleanly) and free the instance; remove the temporary folder."""
         self.integrator = None  # CVode's memory is freed by its finaliser
         self._bufs = {}
+        self._in_float = self._out_float = None
+        self._do_step = None
         slave, self.slave = self.slave, None
         try:
             if slave is not None and getattr(slave, "component", None):
