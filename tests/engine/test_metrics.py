@@ -59,8 +59,12 @@ def test_step_figures_of_a_continuous_loop_match_step_info(run_text):
           - plant.y -> err.u2
           - err.y -> k.u
           - k.y -> plant.u
-        metrics:""") + STEP_METRICS.format(y="plant.y", t0=1.0, t1=16.01))
+        metrics:""") + STEP_METRICS.format(y="plant.y", t0=1.0, t1=16.01)
+        + "  - {name: ise, kind: ise, signal: plant.y, reference: ref.y, windows: [[1.0, 16.01]]}\n")
     _compare_with_step_info(res, 1.0, control.tf([4.0], [1.0, 2.0, 4.0]), 0.01)
+    # the ISE of a standard second-order step response: (1 + 4 zeta^2) / (4 zeta w), zeta = 0.5, w = 2
+    print(f"ise {res.metrics['ise']:.8f}, closed form 0.5")
+    assert res.metrics["ise"] == pytest.approx(0.5, abs=1e-5)
 
 
 def test_step_figures_of_a_sampled_data_pi_loop_match_step_info(run_text):
