@@ -96,9 +96,10 @@ class ResultsStore:
         self.meta: dict = {}
 
     # -- writing ---------------------------------------------------------------------
-    def open(self, meta: Mapping[str, Any], resume: bool) -> list[dict]:
+    def open(self, meta: Mapping[str, Any], resume: bool, overwrite: bool = False) -> list[dict]:
         """Prepare the folder for ``meta`` (with ``fingerprint``, ``params``, ``param_kinds``);
-        return the rows already stored when resuming (none otherwise)."""
+        return the rows already stored when resuming (none otherwise). A fresh sweep into a
+        folder holding results is refused unless ``overwrite`` (then they are removed)."""
         self.folder.mkdir(parents=True, exist_ok=True)
         meta_path = self.folder / META_NAME
         old = None
@@ -119,7 +120,13 @@ class ResultsStore:
         if resume and self.parts():
             raise DiagramError(Problem(_WHERE, f"--resume: '{self.folder}' has part files but no readable "
                                                f"{META_NAME}; cannot tell which sweep they belong to"))
-        for p in self.parts():  # a fresh sweep: earlier results of this folder go
+        if self.parts() and not overwrite:
+            what = (f"the results of an earlier sweep (diagram '{old.get('diagram')}', "
+                    f"{old.get('total_runs')} runs)" if old else "results of an earlier sweep")
+            raise DiagramError(Problem(_WHERE, f"the results folder '{self.folder}' holds {what}; "
+                                               f"--resume continues it, --overwrite replaces it, "
+                                               f"or choose another folder with -o"))
+        for p in self.parts():  # a fresh sweep with overwrite: earlier results of this folder go
             p.unlink()
         for p in self.folder.glob(".part-*.tmp"):
             p.unlink()

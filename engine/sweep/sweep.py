@@ -43,6 +43,7 @@ over seeds into the probability of instability and quantiles of a cost per point
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import difflib
 import hashlib
@@ -961,7 +962,7 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
           workers: int | None = None, jit: str = "auto", probe: Callable | None = None,
           batch_size: int | None = None, progress: Callable[[int, int, dict], None] | bool | None = None,
           csv_path: str | Path | None = None, mode: str = "auto", results_dir: str | Path | None = None,
-          resume: bool = False) -> SweepResult:
+          resume: bool = False, overwrite: bool = False) -> SweepResult:
     """Run ``diagram`` once per point (and per seed of ``seeds``, when given) and collect a table.
 
     ``base``: overrides applied to every point (a point's own value wins). ``seeds``: noise
@@ -983,7 +984,9 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     ``results_dir``: a folder where each finished work unit is written at once as a Parquet
     part (:mod:`.results_store`); with ``resume`` the runs already there (matched by their
     ``run_id``, from point index and seed) are not run again, and the table holds them
-    all. A unit lost with its worker is not stored, so a later ``resume`` runs it again.
+    all. A unit lost with its worker is not stored, so a later ``resume`` runs it again. The
+    folder is locked for the whole sweep (another sweep or run into it is refused); a fresh
+    sweep into a folder that holds an earlier sweep's results is refused unless ``overwrite``.
 
     Before any run: every parameter name is checked (:func:`check_names`) and the first
     configuration is built and compiled; failures raise (:class:`DiagramError`,
@@ -1031,12 +1034,20 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
         _compiled(path, first_overrides, "off" if jit == "auto" else jit, source=source)
 
     store, stored = None, []
+    held = contextlib.ExitStack()
     if results_dir is not None:
+        from ..results import results_lock
+
+        held.enter_context(results_lock(results_dir))
         store = ResultsStore(results_dir)
         meta = {"diagram": path, "fingerprint": _fingerprint(source, pts, all_runs), "total_runs": len(all_runs),
                 "params": params, "param_kinds": {k: param_kind([p.get(k) for p in pts]) for k in params},
                 "path": plan.mode, "seeds": seeds}
-        stored = store.open(meta, resume)
+        try:
+            stored = store.open(meta, resume, overwrite=overwrite)
+        except BaseException:
+            held.close()
+            raise
     done_ids = {r["run_id"] for r in stored}
 
     per_cap = batch_size or (256 if plan.mode == "batched" else 32)
@@ -1085,6 +1096,7 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
             bar.close()
         if executor is None:
             ex.close()
+        held.close()
     table = [r for b in sorted(rows_by_batch) for r in rows_by_batch[b]]
     for r in stored:  # rows of earlier runs of this sweep: parameters as the points give them
         p = pts[r["index"]]

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import csv
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -231,6 +233,9 @@ def test_cli_sweep(loop, tmp_path, capsys):
     rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kpp=1,2", "--executor", "inline", "-o", str(out)])
     assert rc == 1 and "did you mean 'ctrl.kp'" in capsys.readouterr().err
     rc = cli_main(["sweep", str(loop), "--grid", "noise.variance=0,-1", "--executor", "inline", "-o", str(out)])
+    assert rc == 1 and "holds the results of an earlier sweep" in capsys.readouterr().err  # nothing lost
+    rc = cli_main(["sweep", str(loop), "--grid", "noise.variance=0,-1", "--executor", "inline", "-o", str(out),
+                   "--overwrite"])
     assert rc == 2 and "1 error" in capsys.readouterr().out
     for argv, msg in ((["--grid", "ctrl.kp=1,2", "--random", "ctrl.kp=uniform(5, 6)"], "'ctrl.kp' is given by more "
                        "than one --grid/--random axis"),
@@ -408,9 +413,25 @@ def test_an_interrupted_sweep_resumes_without_redoing_or_duplicating_runs(delay_
     assert done.info["resumed"] == 24 and done.info["batches"] == 0 and len(done.rows) == 24
     with pytest.raises(DiagramError, match="holds another sweep"):
         sw.sweep(delay_loop, pts, seeds=range(9), results_dir=out, resume=True)
-    # without --resume the folder starts over
-    fresh = sw.sweep(delay_loop, pts[:1], seeds=[0], results_dir=out)
+    # a fresh sweep into it is refused (its rows would be lost); with overwrite it starts over
+    with pytest.raises(DiagramError, match="holds the results of an earlier sweep .*24 runs.*--overwrite"):
+        sw.sweep(delay_loop, pts[:1], seeds=[0], results_dir=out)
+    assert len(rs.read_rows(out)) == 24
+    fresh = sw.sweep(delay_loop, pts[:1], seeds=[0], results_dir=out, overwrite=True)
     assert len(rs.read_rows(out)) == 1 and fresh.info["resumed"] == 0
+
+
+def test_a_sweep_into_a_folder_in_use_is_refused(delay_loop, tmp_path):
+    from coordsim.engine.results import ResultsFolderBusy, results_lock
+
+    out = tmp_path / "res"
+    with results_lock(out):  # as another sweep or run holds it
+        script = (f"from coordsim.engine.sweep import sweep as sw\n"
+                  f"sw.sweep({str(delay_loop)!r}, [{{}}], seeds=[0], results_dir={str(out)!r})\n")
+        r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert r.returncode != 0 and "ResultsFolderBusy" in r.stderr and "another coordsim process" in r.stderr
+    assert not (out / "_sweep.json").exists()  # refused before it touched the folder
+    assert ResultsFolderBusy.__name__ in r.stderr
 
 
 def test_progress_bar_shows_rate_and_eta(delay_loop, capsys):
