@@ -887,3 +887,25 @@ def test_modelica_fmu_dotted_names_wired_and_logged(third_party, tmp_path):
         np.testing.assert_allclose(res[ours][:, 0], ref[theirs], rtol=1e-11, atol=1e-12, err_msg=ours)
     np.testing.assert_allclose(res["g.y"][:, 0], -ref["mass.v"], rtol=1e-11, atol=1e-12)
     assert np.ptp(ref["mass.v"]) > 0.01  # the mass moves: the comparison is not of constants
+
+
+def test_fmi3_fmu_with_no_input_wired_runs_at_its_start_values(third_party, tmp_path, fmu_against_fmpy):
+    """The FMI 3 FMU3Model (Float64, Int32, Int64, Boolean, Enumeration inputs): a diagram that
+    wires none of them runs, each input at its start value (listed), and matches fmpy.simulate_fmu
+    run without inputs."""
+    import fmpy
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "m3.fmu").write_bytes((third_party / "FMU3Model.fmu").read_bytes())
+    d = tmp_path / "m3.yaml"
+    d.write_text("name: fmu3\nsimulation: {duration: 0.1}\nblocks:\n"
+                 "  m: {type: fmu, path: m3.fmu, sample_time: 0.01}\n")
+    res = simulate(d)
+    block = FmuBlock.from_params("m", {"path": str(tmp_path / "m3.fmu")}, 0.01)
+    assert set(res.info["unwired_inputs"]) == {f"m.{p.name}" for p in block.input_ports()}
+    assert res.info["unwired_inputs"] == {f"m.{p.name}": list(p.default) for p in block.input_ports()}
+    ref = fmpy.simulate_fmu(str(tmp_path / "m3.fmu"), stop_time=0.1, output_interval=0.01, step_size=0.01,
+                            output=[p.name for p in block.output_ports()])
+    for p in block.output_ports():
+        want = np.asarray(ref[p.name], dtype=float).reshape(len(ref), -1)
+        np.testing.assert_allclose(res[f"m.{p.name}"], want, rtol=1e-12, atol=1e-12, err_msg=p.name)
