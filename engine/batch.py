@@ -11,15 +11,13 @@ only in its equations; the block keeps its numeric setup and only the value beco
 """
 from __future__ import annotations
 
-import copy
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from .block import Context
+from . import symbolic
 from .build import System, build_system
 from .compiler import TickBuilder, _Algebra, draw_noise, initial_state, make_layout
 from .diagram.reader import Diagram
@@ -66,55 +64,29 @@ class RunOutcome:
 
 
 def _symbolic_block(system: System, name: str, names: list[str], offset: int):
-    """Rebuild block ``name`` with SX symbols for ``names``; check it behaves like the numeric one."""
+    """Rebuild block ``name`` with SX symbols for ``names``; check it behaves like the numeric one.
+
+    Returns ``(symbolic block, [Tunable], [symbol per parameter], offset after them)``."""
     block = system.blocks[name]
-    cls = type(block)
-    declared = {p.name: p for p in cls.PARAMS}
-    raw = dict(block.p)
-    tunables, syms = [], []
-    for pname in names:
-        spec = declared.get(pname)
-        loc = system.diagram.block(name).loc
-        if spec is None:
-            raise DiagramError(Problem(loc, f"tunable '{name}.{pname}': block type '{cls.TYPE}' has no parameter "
-                                            f"'{pname}'", name))
-        if spec.kind not in _KINDS or raw[pname] is None:
-            raise DiagramError(Problem(loc, f"tunable '{name}.{pname}': only numeric (float, vector, matrix) "
-                                            f"parameters with a value can be tunable", name))
-        value = np.asarray(raw[pname], dtype=float)
-        shape = (1,) if spec.kind == "float" else value.shape
-        sym = ca.SX.sym(f"{name}.{pname}", int(np.prod(shape)))
-        if spec.kind == "float":
-            raw[pname] = sym[0]
-        elif spec.kind == "vector":
-            raw[pname] = sym
-        else:  # row-major flattening, like numpy
-            raw[pname] = ca.reshape(sym, shape[1], shape[0]).T
-        tunables.append(Tunable(name, pname, spec.kind, tuple(shape), offset))
-        syms.append(sym)
-        offset += int(np.prod(shape))
+    loc = system.diagram.block(name).loc
     try:
-        if all(declared[n].tunable for n in names):
-            # the block promises to read these only in its equations: keep its numeric setup
-            sym_block = copy.copy(block)
-            sym_block.p = {**block.p, **{n: raw[n] for n in names}}
+        sym_block, sps = symbolic.with_symbolic_parameters(block, names)
+    except symbolic.SymbolicParameterError as exc:
+        if exc.reason == "not_numeric":
+            msg = f"tunable '{name}.{exc.param}': only numeric (float, vector, matrix) parameters with a value can be tunable"
+        elif exc.reason == "unknown":
+            msg = f"tunable '{name}.{exc.param}': {exc}"
+        elif exc.reason == "setup":
+            msg = (f"parameter(s) {', '.join(names)} cannot be tunable: the block's setup needs their numeric value "
+                   f"({exc.detail}); sweep them by recompiling")
         else:
-            with warnings.catch_warnings():  # casadi warns when numpy code meets a symbol: treat as failure
-                warnings.simplefilter("error", FutureWarning)
-                sym_block = cls(name, raw, block.sample_time)
-    except Exception as exc:
-        raise DiagramError(Problem(system.diagram.block(name).loc,
-                                   f"parameter(s) {', '.join(names)} cannot be tunable: the block's setup needs "
-                                   f"their numeric value ({type(exc).__name__}: {str(exc).strip().splitlines()[0]}); sweep them by recompiling",
-                                   name)) from None
-    same = ([(p.name, p.size) for p in sym_block.input_ports()] == [(p.name, p.size) for p in block.input_ports()]
-            and [(p.name, p.size) for p in sym_block.output_ports()] == [(p.name, p.size) for p in block.output_ports()]
-            and (sym_block.n_cstate, sym_block.n_dstate, sym_block.n_noise)
-            == (block.n_cstate, block.n_dstate, block.n_noise))
-    if not same:
-        raise DiagramError(Problem(system.diagram.block(name).loc,
-                                   f"parameter(s) {', '.join(names)} cannot be tunable: they change the block's "
-                                   f"ports or state size", name))
+            msg = f"parameter(s) {', '.join(names)} cannot be tunable: {exc}"
+        raise DiagramError(Problem(loc, msg, name)) from None
+    tunables, syms = [], []
+    for sp in sps:
+        tunables.append(Tunable(name, sp.name, sp.kind, sp.shape, offset))
+        syms.append(sp.symbol)
+        offset += sp.size
     _check_same_numbers(system, block, sym_block, ca.vertcat(*syms), tunables)
     return sym_block, tunables, syms, offset
 
@@ -130,21 +102,11 @@ def _check_same_numbers(system, block, sym_block, P, tunables):
     w = rng.standard_normal(block.n_noise)
     u = {p.name: rng.standard_normal(p.size) * 0.1 for p in block.input_ports()}
     nominal = np.concatenate([np.asarray(block.p[tn.param], dtype=float).ravel() for tn in tunables])
-
-    def evaluate(b, subst):
-        ctx = Context(ca.DM(t), ca.DM(k), ca.DM(x), ca.DM(z), {n: ca.DM(v) for n, v in u.items()}, ca.DM(w),
-                      b.sample_time)
-        parts = [ca.SX(v) for v in b.outputs(ctx).values()]
-        if b.n_cstate:
-            parts.append(ca.SX(b.derivatives(ctx)))
-        if b.n_dstate:
-            parts.append(ca.SX(b.update(ctx)))
-        expr = ca.vertcat(*parts) if parts else ca.SX(0, 1)
-        if subst:
-            expr = ca.substitute(expr, P, ca.DM(nominal))
-        return np.asarray(ca.evalf(expr), dtype=float).ravel()
-
-    a, b = evaluate(block, False), evaluate(sym_block, True)
+    try:
+        a = symbolic.evaluate_all(block, t, k, x, z, w, u)
+        b = symbolic.evaluate_all(sym_block, t, k, x, z, w, u, subst=(P, nominal))
+    except Exception:  # noqa: BLE001 - the block's equations cannot take the symbols at all
+        a, b = np.zeros(0), np.full(1, np.nan)
     if a.shape != b.shape or not np.allclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=False):
         names = ", ".join(tn.param for tn in tunables)
         raise DiagramError(Problem(system.diagram.block(block.name).loc,

@@ -10,14 +10,15 @@ from __future__ import annotations
 
 import difflib
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import casadi as ca
 import networkx as nx
 import numpy as np
 
-from .block import REGISTRY, Block, Context
+from . import symbolic
+from .block import REGISTRY, Block
 from .diagram.reader import Diagram, SignalRef
 from .errors import DiagramError, ParameterError, Problem, SourceLocation
 from .plugins import load_plugins
@@ -57,37 +58,6 @@ class System:
         """``"block.port"`` -> the default values of every input left unwired (see ``Port.default``)."""
         return {str(SignalRef(n, p.name)): [float(v) for v in p.default] for n, b in self.blocks.items()
                 for p in b.input_ports() if (n, p.name) not in self.source and p.default is not None}
-
-
-def _derive_feedthrough(block: Block) -> set[tuple[str, str]]:
-    """Exact feedthrough of a symbolic block from its output expressions."""
-    ins = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
-    ctx = Context(t=ca.SX.sym("t"), k=ca.SX.sym("k"), x=ca.SX.sym("x", block.n_cstate),
-                  z=ca.SX.sym("z", block.n_dstate), u=ins, w=ca.SX.sym("w", block.n_noise),
-                  dt=block.sample_time)
-    outs = block.outputs(ctx)
-    pairs = set()
-    for o in block.output_ports():
-        expr = ca.SX(outs[o.name])
-        for name, sym in ins.items():
-            if sym.numel() and ca.depends_on(expr, sym):
-                pairs.add((name, o.name))
-    return pairs
-
-
-def _check_block_outputs(block: Block) -> str | None:
-    """Check that a symbolic block returns every declared output with the declared size."""
-    ins = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
-    ctx = Context(ca.SX.sym("t"), ca.SX.sym("k"), ca.SX.sym("x", block.n_cstate),
-                  ca.SX.sym("z", block.n_dstate), ins, ca.SX.sym("w", block.n_noise), block.sample_time)
-    outs = block.outputs(ctx)
-    for o in block.output_ports():
-        if o.name not in outs:
-            return f"block implementation returns no value for output '{o.name}'"
-        shape = ca.SX(outs[o.name]).shape
-        if shape != (o.size, 1):
-            return f"block implementation returns shape {shape} for output '{o.name}', declared size {o.size}"
-    return None
 
 
 MAX_PORT_SIZE = 10_000
@@ -146,6 +116,10 @@ def instantiate(spec, problems: list) -> Block | None:
         ok = False
     if not ok:
         return None
+    key = _block_key(cls, spec, params)
+    if key is not None and key in _BLOCKS:
+        _BLOCKS.move_to_end(key)
+        return _BLOCKS[key]
     try:
         block = cls(spec.name, params, spec.sample_time)
     except ParameterError as exc:
@@ -159,19 +133,70 @@ def instantiate(spec, problems: list) -> Block | None:
                                           f"{MAX_PORT_SIZE} and {MAX_STATE_SIZE}): check its parameters", spec.name))
         return None
     if block.SYMBOLIC:
-        try:
-            msg = _check_block_outputs(block)
-        except ParameterError as exc:
+        try:  # outputs, update and derivatives built once, here, and shared by all their users
+            symbolic.check(block)
+        except symbolic.BlockEquationError as exc:
             loc = spec.param_locs.get(exc.param, spec.loc) if exc.param else spec.loc
             problems.append(Problem(loc, str(exc), spec.name))
-            return None
-        if msg:
-            problems.append(Problem(spec.loc, msg, spec.name))
             return None
     if not block.SYMBOLIC and block.n_cstate:
         problems.append(Problem(spec.loc, "plain-Python blocks cannot have continuous state", spec.name))
         return None
+    if key is not None:
+        _BLOCKS[key] = block
+        while len(_BLOCKS) > BLOCK_CACHE_SIZE:
+            _BLOCKS.popitem(last=False)
     return block
+
+
+#: symbolic blocks built (and checked) before, by type, name, sample time and parameter values:
+#: a block is constant, so a diagram read again (a reproduce case, a sweep point, ``validate``
+#: after ``run``) reuses the instance and its symbolic functions instead of rebuilding them
+_BLOCKS: OrderedDict = OrderedDict()
+BLOCK_CACHE_SIZE = 512
+
+
+def clear_block_cache() -> None:
+    """Forget the blocks built so far (the next build instantiates and checks every block)."""
+    _BLOCKS.clear()
+
+
+def _block_key(cls, spec, params: dict):
+    """A hashable key of a symbolic block's identity and parameter values, or None (not cached:
+    a plain-Python block, which holds run state, or a parameter value of an unknown kind)."""
+    if not cls.SYMBOLIC:
+        return None
+    kinds = {p.name: p.kind for p in cls.PARAMS}
+    try:
+        frozen = []
+        for name, value in params.items():
+            item = _freeze(value)
+            if kinds.get(name) == "path" and isinstance(value, str):
+                try:  # a file the block reads: its content may change between builds
+                    st = os.stat(value)
+                    item = (item, st.st_mtime_ns, st.st_size)
+                except OSError:
+                    pass
+            frozen.append((name, item))
+    except TypeError:
+        return None
+    return (cls, spec.name, _freeze(spec.sample_time), tuple(frozen))
+
+
+def _freeze(v):
+    if v is None or isinstance(v, (bool, int, str)):
+        return (type(v).__name__, v)
+    if isinstance(v, float):
+        return ("float", repr(v))  # -0.0 and 0.0 are different parameters
+    if isinstance(v, np.ndarray):
+        if v.dtype == object:
+            raise TypeError
+        return ("ndarray", v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, (list, tuple)):
+        return (type(v).__name__, tuple(_freeze(i) for i in v))
+    if isinstance(v, dict):
+        return ("dict", tuple((_freeze(k), _freeze(i)) for k, i in v.items()))
+    raise TypeError(type(v).__name__)
 
 
 def build_system(diagram: Diagram, part: bool = False) -> System:
@@ -295,7 +320,7 @@ def build_system(diagram: Diagram, part: bool = False) -> System:
     feedthrough: dict[str, set[tuple[str, str]]] = {}
     for name, b in blocks.items():
         declared = b.feedthrough()
-        feedthrough[name] = _derive_feedthrough(b) if declared is None else set(declared)
+        feedthrough[name] = symbolic.functions(b).feedthrough if declared is None else set(declared)
 
     graph = nx.DiGraph()
     for name, b in blocks.items():

@@ -22,13 +22,13 @@ generator (one stream per block, keyed by the block name).
 from __future__ import annotations
 
 import math
-import re
 import zlib
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from . import symbolic
 from .block import Block, Context
 from .build import System, check_initial_state
 from .timebase import common_tick
@@ -163,25 +163,29 @@ class _Algebra:
         return ca.vertcat(*parts) if parts else ca.DM.zeros(0, 1)
 
     def outputs(self, block: Block, ctx: Context) -> dict:
+        if block.SYMBOLIC:  # the block's expression graph, built once (engine/symbolic.py)
+            return symbolic.functions(block).call_outputs(ctx)
         return block.outputs(ctx)
 
     def update(self, block: Block, ctx: Context):
+        if block.SYMBOLIC:
+            return symbolic.functions(block).call_update(ctx)
         return block.update(ctx)
 
     def derivatives(self, block: Block, ctx: Context):
+        if block.SYMBOLIC:
+            return symbolic.functions(block).call_derivatives(ctx)
         return block.derivatives(ctx)
 
 
 class _NumericAlgebra(_Algebra):
-    """Numeric evaluation with per-block compiled CasADi functions; Python blocks called directly."""
+    """Numeric evaluation: symbolic blocks through their CasADi functions (engine/symbolic.py)
+    on numbers, Python blocks called directly."""
 
     symbolic = False
 
     def __init__(self, system: System):
-        self.fns = {}
-        for name, b in system.blocks.items():
-            if b.SYMBOLIC:
-                self.fns[name] = _block_functions(b)
+        pass
 
     def hit(self, k, n):
         return int(round(float(k))) % n == 0
@@ -195,36 +199,22 @@ class _NumericAlgebra(_Algebra):
     def concat(self, parts):
         return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts]) if parts else np.zeros(0)
 
-    def _args(self, block, ctx):
-        u = [np.asarray(ctx.u.get(p.name, np.zeros(p.size)), dtype=float).ravel() for p in block.input_ports()]
-        return [float(ctx.t), float(ctx.k), ctx.x, ctx.z, ctx.w, *u]
+    @staticmethod
+    def _numeric(ctx):
+        u = {n: np.asarray(v, dtype=float).ravel() for n, v in ctx.u.items()}
+        return Context(float(ctx.t), float(ctx.k), ctx.x, ctx.z, u, ctx.w, ctx.dt)
 
     def outputs(self, block, ctx):
         if not block.SYMBOLIC:
             out = block.outputs(ctx)
             return {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
-        fn_out, _, _ = self.fns[block.name]
-        res = fn_out(*self._args(block, ctx))
-        res = res if isinstance(res, (list, tuple)) else [res]
-        return {p.name: np.asarray(r, dtype=float).ravel() for p, r in zip(block.output_ports(), res)}
+        out = symbolic.functions(block).call_outputs(self._numeric(ctx))
+        return {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
 
     def update(self, block, ctx):
         if not block.SYMBOLIC:
             return np.asarray(block.update(ctx), dtype=float).ravel()
-        return np.asarray(self.fns[block.name][1](*self._args(block, ctx)), dtype=float).ravel()
-
-
-def _block_functions(block: Block):
-    t, k = ca.SX.sym("t"), ca.SX.sym("k")
-    x, z, w = ca.SX.sym("x", block.n_cstate), ca.SX.sym("z", block.n_dstate), ca.SX.sym("w", block.n_noise)
-    u = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
-    ctx = Context(t, k, x, z, u, w, block.sample_time)
-    args = [t, k, x, z, w, *u.values()]
-    outs = block.outputs(ctx)
-    ident = "b_" + re.sub(r"_+", "_", re.sub(r"\W", "_", block.name)).strip("_")  # 'sub/inner' is no C name
-    fo = ca.Function(f"{ident}_out", args, [ca.SX(outs[p.name]) for p in block.output_ports()])
-    fu = ca.Function(f"{ident}_upd", args, [ca.SX(block.update(ctx))]) if block.n_dstate else None
-    return fo, fu, None
+        return np.asarray(symbolic.functions(block).call_update(self._numeric(ctx)), dtype=float).ravel()
 
 
 class TickBuilder:
@@ -245,7 +235,14 @@ class TickBuilder:
                                                 f"{lay.h / MAX_RK4_SUBSTEPS:g} s or solver: cvodes"))
         self.continuous = [n for n, b in system.blocks.items() if b.sample_time is None]
         self.split = self._split_block()
-        self.flow = self._flow_function() if lay.n_x else None
+        self._flow = None
+
+    @property
+    def flow(self) -> ca.Function | None:
+        """flow(t_k, S, P) -> x(t_{k+1}), built on first use (None without continuous state)."""
+        if self._flow is None and self.lay.n_x:
+            self._flow = self._flow_function()
+        return self._flow
 
     def _split_block(self):
         """The block whose held output switches inside a tick (a computing delay), if any."""

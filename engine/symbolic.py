@@ -1,0 +1,348 @@
+"""A symbolic block's equations as CasADi functions, built once per block and shared.
+
+Every consumer of a block's equations -- the output check and the feedthrough derivation of
+:func:`~coordsim.engine.build.build_system`, the tick of :mod:`~coordsim.engine.compiler`
+(symbolic and interpreted), batched runs with symbolic parameters, FMU export and the report's
+step timing -- asks this module instead of calling ``block.outputs(ctx)`` on its own symbols:
+
+* :func:`symbols` -- a fresh symbolic :class:`~coordsim.engine.block.Context` of a block:
+  ``t`` (s, scalar), ``k`` (base-tick index, scalar), ``x`` (``n_cstate`` column), ``z``
+  (``n_dstate`` column), ``w`` (``n_noise`` column) and ``u[port]`` (the port's size), all
+  ``ca.SX`` symbols, with ``dt`` the block's sample time (None if continuous);
+* :func:`functions` -- the block's :class:`BlockFunctions`: ``outputs`` (one result per output
+  port, in port order), ``update`` (``n_dstate`` column; discrete state only) and
+  ``derivatives`` (``n_cstate`` column; continuous blocks with state only), each a
+  ``ca.Function`` of the arguments ``(t, k, x, z, w, *u)`` (inputs in port order). Each is
+  built at most once per block instance (the block calls its own equation method once), and
+  kept on the instance; :data:`COUNTS` counts the constructions. Calling a function on the
+  engine's SX values writes the block's expression graph into the caller's graph (the same
+  operations as calling the equation method on those values, at C++ speed);
+* :func:`with_symbolic_parameters` -- the block rebuilt with ``ca.SX`` symbols in place of
+  some of its numeric parameters (batched runs, FMU parameters).
+
+The functions allow free symbols: a block whose equations hold symbols other than its
+arguments (a symbolic parameter, an exposed input of an exported sub-diagram) keeps them in
+every expression it is called into; such a function can only be called on ``SX`` values.
+"""
+from __future__ import annotations
+
+import copy
+import re
+import warnings
+import weakref
+from collections import Counter
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .block import Block, Context
+
+#: how many functions were built, by kind ("outputs", "update", "derivatives"); tests use it to
+#: prove that a build evaluates each block's equations once
+COUNTS: Counter = Counter()
+
+_KINDS = ("float", "vector", "matrix")
+_OPTS = {"allow_free": True}
+
+
+def symbols(block: Block) -> tuple[Context, list]:
+    """A fresh symbolic context of ``block`` and the argument list ``[t, k, x, z, w, *u]``."""
+    t, k = ca.SX.sym("t"), ca.SX.sym("k")
+    x, z = ca.SX.sym("x", block.n_cstate), ca.SX.sym("z", block.n_dstate)
+    w = ca.SX.sym("w", block.n_noise)
+    u = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
+    return Context(t, k, x, z, u, w, block.sample_time), [t, k, x, z, w, *u.values()]
+
+
+def identifier(name: str) -> str:
+    """A C identifier made from a block name ('sub/inner' is no C name)."""
+    return "b_" + re.sub(r"_+", "_", re.sub(r"\W", "_", name)).strip("_")
+
+
+class BlockEquationError(Exception):
+    """A block's equation method failed or returned the wrong shape; ``param`` names the
+    parameter at fault when the block said so (a :class:`ParameterError`)."""
+
+    def __init__(self, message: str, param: str | None = None):
+        super().__init__(message)
+        self.param = param
+
+
+class BlockFunctions:
+    """The CasADi functions of one symbolic block (see the module docstring).
+
+    Attributes built on first use: :attr:`outputs` (``ca.Function``), :attr:`update` and
+    :attr:`derivatives` (``ca.Function`` or None when the block has no such state),
+    :attr:`feedthrough` (the (input, output) pairs whose output depends on the input at the same
+    instant, exactly, from the output expressions' structure) and :attr:`output_problem` (why
+    the outputs do not match the declared ports, or None).
+    """
+
+    def __init__(self, block: Block):
+        self._owner = weakref.ref(block)
+        self.name = block.name
+        self.inputs = tuple(p.name for p in block.input_ports())
+        self._sizes = tuple(p.size for p in block.input_ports())
+        self.output_ports = tuple(block.output_ports())
+        self.ctx, self.args = symbols(block)
+        self._ident = identifier(block.name)
+        self._built: dict = {}
+
+    @property
+    def block(self) -> Block:
+        return self._owner()
+
+    # -- the three functions -------------------------------------------------------
+    def _outputs(self):
+        if "outputs" not in self._built:
+            block = self.block
+            outs = block.outputs(self.ctx)
+            problem = None
+            exprs = []
+            for o in self.output_ports:
+                if o.name not in outs:
+                    problem = problem or f"block implementation returns no value for output '{o.name}'"
+                    exprs.append(ca.SX(o.size, 1))
+                    continue
+                e = ca.SX(outs[o.name])
+                if e.shape != (o.size, 1) and problem is None:
+                    problem = (f"block implementation returns shape {e.shape} for output '{o.name}', "
+                               f"declared size {o.size}")
+                exprs.append(e)
+            COUNTS["outputs"] += 1
+            fn = ca.Function(f"{self._ident}_out", self.args, exprs, _OPTS)
+            self._built["outputs"] = (fn, exprs, problem)
+        return self._built["outputs"]
+
+    @property
+    def outputs(self) -> ca.Function:
+        """outputs(t, k, x, z, w, *u) -> one value per output port, in port order."""
+        return self._outputs()[0]
+
+    @property
+    def output_exprs(self) -> list:
+        """The output expressions in the symbols of :attr:`args` (port order)."""
+        return self._outputs()[1]
+
+    @property
+    def output_problem(self) -> str | None:
+        return self._outputs()[2]
+
+    def _state_fn(self, kind: str, size: int) -> ca.Function | None:
+        if kind not in self._built:
+            block = self.block
+            method = block.update if kind == "update" else block.derivatives
+            e = ca.SX(method(self.ctx))
+            if e.shape != (size, 1):
+                what = "update returns" if kind == "update" else "derivatives have"
+                n = "n_dstate" if kind == "update" else "n_cstate"
+                raise BlockEquationError(f"block implementation: {what} shape {e.shape}, expected ({size}, 1) "
+                                         f"({n} = {size})")
+            COUNTS[kind] += 1
+            suffix = "upd" if kind == "update" else "der"
+            self._built[kind] = ca.Function(f"{self._ident}_{suffix}", self.args, [e], _OPTS)
+        return self._built[kind]
+
+    @property
+    def update(self) -> ca.Function | None:
+        """update(t, k, x, z, w, *u) -> z_next (n_dstate column); None without discrete state."""
+        b = self.block
+        return self._state_fn("update", b.n_dstate) if b.n_dstate else None
+
+    @property
+    def derivatives(self) -> ca.Function | None:
+        """derivatives(t, k, x, z, w, *u) -> xdot (n_cstate column); None unless continuous with state."""
+        b = self.block
+        return self._state_fn("derivatives", b.n_cstate) if (b.n_cstate and b.sample_time is None) else None
+
+    @property
+    def feedthrough(self) -> set[tuple[str, str]]:
+        """(input, output) pairs where the output depends structurally on the input."""
+        if "feedthrough" not in self._built:
+            exprs = self.output_exprs
+            us = self.args[5:]
+            pairs = set()
+            sizes_u = [int(s.numel()) for s in us]
+            if exprs and sum(sizes_u):
+                Y = ca.vertcat(*[ca.reshape(e, e.numel(), 1) for e in exprs])
+                U = ca.vertcat(*[s for s in us if s.numel()])
+                rows, cols = self._triplet(ca.jacobian_sparsity(Y, U))
+                row_port = np.repeat(np.arange(len(exprs)), [int(e.numel()) for e in exprs])
+                col_port = np.repeat([i for i, n in enumerate(sizes_u) if n], [n for n in sizes_u if n])
+                for r, c in set(zip(row_port[rows].tolist(), col_port[cols].tolist())):
+                    pairs.add((self.inputs[c], self.output_ports[r].name))
+            self._built["feedthrough"] = pairs
+        return set(self._built["feedthrough"])
+
+    @staticmethod
+    def _triplet(sp: ca.Sparsity):
+        r, c = sp.get_triplet()
+        return np.asarray(r, dtype=int), np.asarray(c, dtype=int)
+
+    # -- calls on a context ----------------------------------------------------------
+    def arguments(self, ctx: Context) -> list:
+        """The argument list of the functions from a context (an input missing from ``ctx.u``
+        is zero: the caller knows the outputs it reads do not depend on it)."""
+        return [ctx.t, ctx.k, ctx.x, ctx.z, ctx.w,
+                *[ctx.u[n] if n in ctx.u else ca.DM.zeros(s, 1) for n, s in zip(self.inputs, self._sizes)]]
+
+    def call_outputs(self, ctx: Context) -> dict:
+        """``{port: value}`` of the outputs on the values of ``ctx`` (SX or numbers)."""
+        res = self.outputs.call(self.arguments(ctx))
+        return {p.name: r for p, r in zip(self.output_ports, res)}
+
+    def call_update(self, ctx: Context):
+        return self.update.call(self.arguments(ctx))[0]
+
+    def call_derivatives(self, ctx: Context):
+        return self.derivatives.call(self.arguments(ctx))[0]
+
+
+def functions(block: Block) -> BlockFunctions:
+    """The :class:`BlockFunctions` of a symbolic block, built on first use and kept on it.
+
+    A copy of a block (``copy.copy``, e.g. with other parameter values) gets its own."""
+    fns = block.__dict__.get("_symbolic_functions")
+    if fns is None or fns.block is not block:
+        fns = BlockFunctions(block)
+        block.__dict__["_symbolic_functions"] = fns
+    return fns
+
+
+def check(block: Block) -> None:
+    """Build every function the engine will call for ``block`` and check their shapes.
+
+    Raises :class:`BlockEquationError` (with the parameter at fault when the block names one)
+    when an equation method fails or returns another shape than declared."""
+    from .errors import ParameterError
+
+    fns = functions(block)
+    try:
+        if fns.output_problem:
+            raise BlockEquationError(fns.output_problem)
+        fns.update
+        fns.derivatives
+    except BlockEquationError:
+        raise
+    except ParameterError as exc:
+        raise BlockEquationError(str(exc), exc.param) from None
+    except Exception as exc:  # noqa: BLE001 - a block's own code failed on symbols
+        text = (str(exc).strip().splitlines() or [""])[-1]
+        raise BlockEquationError(f"the block's equations cannot be written symbolically "
+                                 f"({type(exc).__name__}: {text})") from None
+
+
+# --------------------------------------------------------------------------------------------
+# a block with symbolic parameters
+
+
+@dataclass(frozen=True)
+class SymbolicParameter:
+    """One parameter made a symbol: its kind, the value's shape (floats: (1,)), the nominal value
+    (row-major flattened) and ``symbol``, a column of ``size`` elements holding the value in
+    row-major order (for a matrix ``M``: ``symbol[i * ncol + j] = M[i, j]``)."""
+
+    name: str
+    kind: str
+    shape: tuple
+    nominal: tuple
+    symbol: ca.SX
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+
+class SymbolicParameterError(Exception):
+    """The parameters cannot be symbols for this block. ``reason``: ``"unknown"`` (no such
+    parameter), ``"not_numeric"`` (not float/vector/matrix, or no value), ``"setup"`` (the
+    block's setup needs the number; ``detail`` holds the error) or ``"sizes"`` (ports or state
+    sizes change); ``param``: the parameter at fault (first two reasons). The message is a
+    sentence fragment the caller may put into its own."""
+
+    def __init__(self, message: str, reason: str, param: str | None = None, detail: str = ""):
+        super().__init__(message)
+        self.reason, self.param, self.detail = reason, param, detail
+
+
+def symbolic_value(name: str, kind: str, value, symbol_name: str | None = None) -> tuple[object, SymbolicParameter]:
+    """A symbol (named ``symbol_name``, default ``name``) standing for the numeric parameter
+    ``name`` of ``kind`` (float, vector, matrix) whose value is ``value``: ``(what the block
+    receives as the parameter, the SymbolicParameter)``."""
+    arr = np.asarray(value, dtype=float)
+    shape = (1,) if kind == "float" else tuple(arr.shape)
+    n = int(np.prod(shape))
+    sym = ca.SX.sym(symbol_name or name, n)
+    if kind == "float":
+        given = sym[0]
+    elif kind == "vector":
+        given = sym
+    else:  # row-major flattening, like numpy
+        given = ca.reshape(sym, shape[1], shape[0]).T
+    return given, SymbolicParameter(name, kind, shape, tuple(float(v) for v in arr.ravel()), sym)
+
+
+def with_symbolic_parameters(block: Block, names, keep_setup: bool | None = None):
+    """``block`` rebuilt with ``ca.SX`` symbols for the numeric parameters ``names``.
+
+    Returns ``(symbolic block, [SymbolicParameter per name])``. ``keep_setup``: copy the block
+    and replace only the values in ``p`` (valid when the block reads these parameters only in
+    its equations; default: when every one is declared ``tunable``), else instantiate the
+    block type anew with the symbols (its ``setup`` sees them). Raises
+    :class:`SymbolicParameterError` when a parameter is not numeric or has no value, when the
+    block's setup needs the number, or when its ports or state sizes change."""
+    cls = type(block)
+    declared = {p.name: p for p in cls.PARAMS}
+    raw = dict(block.p)
+    out = []
+    for pname in names:
+        spec = declared.get(pname)
+        if spec is None:
+            raise SymbolicParameterError(f"block type '{cls.TYPE}' has no parameter '{pname}'", "unknown", pname)
+        if spec.kind not in _KINDS or raw[pname] is None:
+            raise SymbolicParameterError("only numeric (float, vector, matrix) parameters with a value can be symbols",
+                                         "not_numeric", pname)
+        raw[pname], sp = symbolic_value(pname, spec.kind, raw[pname], f"{block.name}.{pname}")
+        out.append(sp)
+    if keep_setup is None:
+        keep_setup = all(declared[n].tunable for n in names)
+    try:
+        if keep_setup:
+            sym_block = copy.copy(block)
+            sym_block.__dict__.pop("_symbolic_functions", None)
+            sym_block.p = {**block.p, **{n: raw[n] for n in names}}
+        else:
+            with warnings.catch_warnings():  # casadi warns when numpy code meets a symbol: treat as failure
+                warnings.simplefilter("error", FutureWarning)
+                sym_block = cls(block.name, raw, block.sample_time)
+    except Exception as exc:  # noqa: BLE001 - the block's setup needs the numbers
+        detail = f"{type(exc).__name__}: {(str(exc).strip().splitlines() or [''])[0]}"
+        raise SymbolicParameterError(f"the block's setup needs their numeric value ({detail})", "setup",
+                                     detail=detail) from None
+
+    def sizes(b):
+        return ([(p.name, p.size) for p in b.input_ports()], [(p.name, p.size) for p in b.output_ports()],
+                (b.n_cstate, b.n_dstate, b.n_noise))
+
+    if sizes(sym_block) != sizes(block):
+        raise SymbolicParameterError("they change the block's ports or state size", "sizes")
+    return sym_block, out
+
+
+def evaluate_all(block: Block, t: float, k: float, x, z, w, u: dict, subst=None) -> np.ndarray:
+    """Outputs (port order), then derivatives and update (where the engine calls them) of
+    ``block`` at the given numbers, stacked into one 1-D array. ``subst``: ``(symbols, values)``
+    put in for the free symbols (a block with symbolic parameters)."""
+    fns = functions(block)
+    ctx = Context(ca.SX(t), ca.SX(k), ca.SX(ca.DM(x)), ca.SX(ca.DM(z)), {n: ca.SX(ca.DM(v)) for n, v in u.items()},
+                  ca.SX(ca.DM(w)), block.sample_time)
+    parts = [ca.SX(v) for v in fns.call_outputs(ctx).values()]
+    if fns.derivatives is not None:
+        parts.append(fns.call_derivatives(ctx))
+    if fns.update is not None:
+        parts.append(fns.call_update(ctx))
+    expr = ca.vertcat(*parts) if parts else ca.SX(0, 1)
+    if subst is not None:
+        expr = ca.substitute(expr, subst[0], ca.DM(subst[1]))
+    return np.asarray(ca.evalf(expr), dtype=float).ravel()
