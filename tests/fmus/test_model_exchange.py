@@ -42,7 +42,8 @@ typedef struct {
     double r[NREAL];
     double time;
     int bounces, kicked, mode;
-    int fail_at_kick;  /* test hook: make the event update fail at the kick */
+    int fail_at_kick;  /* test hook: 1 makes the event update fail at the kick, 2 request termination there */
+    int terminate;
     void *env;
     void (*log)(void *env, int status, const char *message);
 } Model;
@@ -54,6 +55,7 @@ static void reset_model(Model *m) {
     m->time = 0.0;
     m->bounces = 0;
     m->kicked = 0;
+    m->terminate = 0;
     m->mode = M_INSTANTIATED;
 }
 
@@ -79,7 +81,8 @@ static int fail(Model *m, const char *fmt, ...) {
 static int event_update(Model *m, int *cont_changed, int *next_defined, double *next_time) {
     *cont_changed = 0;
     if (!m->kicked && m->time >= m->r[T_KICK] - 1e-12 * (1.0 + fabs(m->time))) {
-        if (m->fail_at_kick) return fail(m, "event update failed at t = %g", m->time);
+        if (m->fail_at_kick == 1) return fail(m, "event update failed at t = %g", m->time);
+        if (m->fail_at_kick == 2) m->terminate = 1;
         m->r[V] += m->r[DV];
         m->kicked = 1;
         *cont_changed = 1;
@@ -204,7 +207,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
     if (m->mode != M_EVENT) return (fmi2Status)fail(m, "fmi2NewDiscreteStates: not in event mode");
     if (event_update(m, &changed, &defined, &next)) return fmi2Error;
     info->newDiscreteStatesNeeded = fmi2False;
-    info->terminateSimulation = fmi2False;
+    info->terminateSimulation = m->terminate ? fmi2True : fmi2False;
     info->nominalsOfContinuousStatesChanged = fmi2False;
     info->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
     info->nextEventTimeDefined = defined ? fmi2True : fmi2False;
@@ -336,6 +339,11 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     }
     return fmi3OK;
 }
+fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
+    (void)nv;
+    if (n && vr[0] == 99) { ((Inst *)c)->m.fail_at_kick = v[0]; return fmi3OK; }  /* the test hook */
+    return (fmi3Status)fail(&((Inst *)c)->m, "no settable Int32 variables");
+}
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *needed, fmi3Boolean *term, fmi3Boolean *nominals,
                                     fmi3Boolean *values, fmi3Boolean *defined, fmi3Float64 *next) {
     Model *m = &((Inst *)c)->m;
@@ -344,7 +352,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *needed, fmi3Boo
     if (m->mode != M_EVENT) return (fmi3Status)fail(m, "fmi3UpdateDiscreteStates: not in event mode");
     if (event_update(m, &changed, &def, &nt)) return fmi3Error;
     *needed = fmi3False;
-    *term = fmi3False;
+    *term = m->terminate ? fmi3True : fmi3False;
     *nominals = fmi3False;
     *values = changed ? fmi3True : fmi3False;
     *defined = def ? fmi3True : fmi3False;
@@ -744,6 +752,28 @@ def test_failed_event_update_names_function_and_time(balls):
                 b.update(ctx)
         msg = str(info.value)
         assert "fmi2NewDiscreteStates returned fmi2Error" in msg and "event update failed at t = 0.55" in msg
+    finally:
+        b.stop()
+
+
+@pytest.mark.parametrize("version, setter", [("2.0", "setInteger"), ("3.0", "setInt32")])
+def test_termination_request_in_the_event_iteration_ends_the_run(balls, version, setter):
+    """The ball requests termination at its kick (t = 0.55 s, a time event that ends the step from 0.5 s): the
+    block raises RunEnded at that time, not an FMI error."""
+    from coordsim.engine.errors import RunEnded
+
+    b = FmuBlock.from_params("ball", {"path": str(balls[version]), "solver": "rk4"}, TS)
+    b.start(0.0)
+    try:
+        b.runner._call(setter, [99], [2])  # the test hook: request termination at the kick
+        with pytest.raises(RunEnded) as info:
+            for k in range(N):
+                ctx = Context(k * TS, float(k), None, np.zeros(0), {"a": np.zeros(1)}, None, TS)
+                b.outputs(ctx)
+                b.update(ctx)
+        assert k == int(round(T_KICK / TS)) - 1  # ended in the update of the sample before the kick
+        assert info.value.time == pytest.approx(T_KICK, abs=1e-9) and info.value.block == "ball"
+        assert info.value.status == "terminated by FMU" and "terminateSimulation = true" in info.value.reason
     finally:
         b.stop()
 
