@@ -18,6 +18,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .toolchain import cache_dir, cached_library, compiler, store_library
+
+__all__ = ["NativeTick", "build_native", "compiler"]
+
 _DRIVER = r"""
 #include <stdlib.h>
 #include <string.h>
@@ -75,13 +79,6 @@ CASADI_SYMBOL_EXPORT void coordsim_batch(casadi_int N, casadi_real* S, casadi_in
 _CACHE: dict[str, "NativeTick"] = {}
 
 
-def compiler() -> str | None:
-    for name in (os.environ.get("CC"), "gcc", "cc"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
 class NativeTick:
     """A compiled tick loop: ``run(S, k0, n, W) -> (S_final, logs, states)``."""
 
@@ -100,6 +97,7 @@ class NativeTick:
         self._batch = batch
         self.n_state, self.n_w, self.n_log, self.n_param = n_state, n_w, n_log, n_param
         self._pid = os.getpid()  # OpenMP is not fork-safe: a forked child must not enter the parallel loop
+        self.note: str | None = None  # e.g. that a bad compile cache entry was rebuilt
 
     def run(self, S: np.ndarray, k0: int, n: int, W: np.ndarray, keep_states: bool = True,
             P: np.ndarray | None = None):
@@ -175,11 +173,9 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> Native
         digest = hashlib.sha256((source + " ".join(flags)).encode()).hexdigest()[:20]
         if digest in _CACHE:
             return _CACHE[digest]
-        cache_dir = Path(os.environ.get("COORDSIM_CACHE_DIR")
-                         or Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}")
-        cache_dir.mkdir(mode=0o700, parents=True, exist_ok=True)
-        lib = cache_dir / f"tick_{digest}.so"
-        if not lib.exists():
+        lib = cache_dir() / f"tick_{digest}.so"
+        usable, note = cached_library(lib)
+        if not usable:
             src = tmp / "tick_all.c"
             src.write_text(source)
             out = tmp / "tick.so"
@@ -187,11 +183,12 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> Native
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 raise RuntimeError(f"C compilation failed:\n{proc.stderr[-2000:]}")
-            os.replace(out, lib)  # atomic: concurrent processes never load a half-written file
+            store_library(out, lib)  # checksummed; concurrent processes never load a half-written file
         n_state = tick.size1_in(0)
         n_w = tick.size1_in(2)
         n_log = tick.size1_out(1)
         native = NativeTick(lib, n_state, n_w, n_log, tick.size1_in(3))
+        native.note = note
         _CACHE[digest] = native
         return native
     finally:

@@ -313,6 +313,8 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
             try:
                 native = build_native(tick, native_flags(tick))
                 path = "native"
+                if native.note:
+                    notes.append(native.note)
             except Exception as exc:  # compiler present but failed: fall back, and say so
                 if jit == "on":
                     raise SimulationError(f"compilation to C failed: {exc}") from exc

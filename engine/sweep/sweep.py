@@ -53,7 +53,6 @@ import math
 import os
 import re
 import socket
-import tempfile
 import threading
 import time
 import traceback
@@ -351,8 +350,9 @@ class DiagramSource:
                 same = None
             if same == self.digest:
                 return str(here)
-        base = Path(os.environ.get("COORDSIM_CACHE_DIR") or Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}")
-        folder = base / "diagrams" / self.digest[:24]
+        from ..toolchain import cache_dir
+
+        folder = cache_dir() / "diagrams" / self.digest[:24]
         if not (folder / self.main).is_file():
             for rel, data in self.files:
                 target = folder / rel
