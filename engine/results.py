@@ -40,6 +40,77 @@ def versions() -> dict:
                                                       ("control", "control"), ("pyyaml", "PyYAML"))}}
 
 
+UNIT_PRESERVING = frozenset({"delay", "unit_delay", "computing_delay", "transport_delay", "saturation",
+                             "dead_zone", "dead_zone_saturation", "sum", "selector", "demux", "mux"})
+"""Block types whose output ``y`` is in the unit of their inputs (a delayed, limited, summed or
+re-arranged copy); :func:`port_units` carries units through them."""
+
+
+def time_domains(system) -> dict[str, tuple[str, bool]]:
+    """``block -> (domain, steps)`` for every block of a built system.
+
+    ``domain`` is ``"discrete"`` (a sample time: outputs held between hits), ``"continuous"``
+    (continuous state, or a stateless source that is a function of t), or ``"inherited"`` (a
+    stateless block with inputs and no sample time: it takes the timing of what feeds it).
+    ``steps`` is True when the block's outputs are piecewise constant between the base ticks
+    at which they change: discrete blocks, noise sources, and inherited blocks all of whose
+    wired inputs come from such blocks."""
+    blocks = system.blocks
+    feeds: dict[str, set] = {name: set() for name in blocks}
+    for (dst, _), (src, _) in system.source.items():
+        feeds[dst].add(src)
+    domain, steps = {}, {}
+    for name, b in blocks.items():
+        if b.sample_time is not None:
+            domain[name], steps[name] = "discrete", True
+        elif getattr(b, "n_cstate", 0) > 0:
+            domain[name], steps[name] = "continuous", False
+        elif not feeds[name]:  # a source: a function of t; noise and constants change at no t
+            domain[name], steps[name] = "continuous", getattr(b, "n_noise", 0) > 0 or type(b).TYPE == "constant"
+        else:
+            domain[name], steps[name] = "inherited", True  # refined below
+    changed = True
+    while changed:  # greatest fixed point: inherited blocks fed by anything smooth are smooth
+        changed = False
+        for name in blocks:
+            if domain[name] == "inherited" and steps[name] and not all(steps[s] for s in feeds[name]):
+                steps[name], changed = False, True
+    return {name: (domain[name], steps[name]) for name in blocks}
+
+
+def port_units(system) -> dict[tuple[str, str], str]:
+    """``(block, output port) -> unit``: the port's declared unit, or, for an output ``y`` of a
+    :data:`UNIT_PRESERVING` block that declares none, the unit all its wired inputs share
+    ("" when they disagree or none is known)."""
+    units = {(n, p.name): p.unit for n, b in system.blocks.items() for p in b.output_ports()}
+    inputs: dict[str, list] = {}
+    for (dst, _), src in system.source.items():
+        inputs.setdefault(dst, []).append(src)
+    for _ in range(len(system.blocks)):  # propagate along chains of such blocks
+        changed = False
+        for name, b in system.blocks.items():
+            key = (name, "y")
+            if type(b).TYPE not in UNIT_PRESERVING or key not in units or units[key] or b.port("y", False).unit:
+                continue
+            found = {units.get(src, "") for src in inputs.get(name, [])}
+            if len(found) == 1 and "" not in found:
+                units[key], changed = found.pop(), True
+        if not changed:
+            break
+    return units
+
+
+def describe_signals(system) -> dict[str, dict]:
+    """``name -> {"unit", "domain", "steps"}`` for every logged signal of a built system (names
+    as in :attr:`Results.signals`; see :func:`port_units` and :func:`time_domains`)."""
+    domains, units = time_domains(system), port_units(system)
+    out = {}
+    for ref in system.log:
+        domain, steps = domains[ref.block]
+        out[str(ref)] = {"unit": units.get((ref.block, ref.port), ""), "domain": domain, "steps": steps}
+    return out
+
+
 @dataclass
 class Results:
     """Signals sampled at every base tick t_k = k h (outputs at t_k, before the updates of t_k).
@@ -53,6 +124,7 @@ class Results:
     metrics: dict = field(default_factory=dict)
     diagram: object = None
     final_state: np.ndarray | None = None
+    signal_info: dict = field(default_factory=dict)  # name -> {"unit", "domain", "steps"}
 
     @classmethod
     def from_logs(cls, system, lay, logs, info, final_state=None) -> "Results":
@@ -61,7 +133,28 @@ class Results:
         signals = {}
         for ref, sl in lay.log:
             signals[str(ref)] = logs[sl, :].T.copy()
-        return cls(t, signals, dict(info), {}, system.diagram, final_state)
+        return cls(t, signals, dict(info), {}, system.diagram, final_state, describe_signals(system))
+
+    def unit(self, name: str) -> str:
+        """The unit of a signal (``block.port``, ``block.port[i]`` or an exposed ``sub.port``):
+        see :func:`describe_signals`; "" when not known."""
+        return self._about(name).get("unit", "")
+
+    def steps(self, name: str) -> bool:
+        """True when the signal is piecewise constant between sample hits (a discrete block's
+        output, or a stateless block's fed only by such outputs): plotted as a staircase."""
+        return bool(self._about(name).get("steps", False))
+
+    def _about(self, name: str) -> dict:
+        info = self.signal_info
+        if name in info:
+            return info[name]
+        base = name[:-1].split("[", 1)[0] if name.endswith("]") and "[" in name else name
+        alias = getattr(self.diagram, "output_aliases", {}).get(base)
+        if alias is not None:
+            base = str(type(alias)(alias.block, alias.port))
+            return info.get(base, info.get(str(alias), {}))
+        return info.get(base, {})
 
     def __getitem__(self, name: str) -> np.ndarray:
         """A signal by name; ``block.port[i]`` selects one element of a logged vector port, and
@@ -153,41 +246,200 @@ class Results:
         frame.attrs["metrics"] = dict(self.metrics)
         return frame
 
-    def plot(self, path: str | Path | None = None, max_panels: int = 8):
-        """One panel per logged signal (the first ``max_panels``) against t [s]; return the
-        matplotlib Figure. With ``path`` the figure is written there (no window is opened and
-        the user's matplotlib backend is left alone); without, it is a pyplot figure to show."""
+    def plot(self, path: str | Path | None = None, max_panels: int = 10):
+        """The logged signals against t [s] (see :meth:`panels`, at most ``max_panels``); return
+        the matplotlib Figure. With ``path`` the figure is written there (no window is opened
+        and the user's matplotlib backend is left alone); without, it is a pyplot figure to show."""
         fig = self._figure(pyplot=path is None, max_panels=max_panels)
         if path is not None:
             fig.savefig(path, dpi=110)
         return fig
 
-    def _figure(self, pyplot: bool, max_panels: int = 8):
-        names = list(self.signals)[:max_panels]
-        size = (9, 1.9 * max(len(names), 1) + 0.6)
+    def panels(self) -> tuple[list["Panel"], dict, dict]:
+        """What :meth:`plot` draws: (panels, constant signals ``{column: value}``, repeated
+        signals ``{signal: the earlier signal it equals}``); the last two are not drawn but
+        named under the figure.
+
+        For every metric with a ``reference``, the reference (dashed) and each signal compared
+        to it share a panel, followed by a panel of the errors signal - reference (with their
+        RMS); those signals are not drawn again. The other logged signals get one panel per
+        port, y label ``block.port [unit]``. Elements that never change are listed, not drawn;
+        unitless signals taking only the values 0 and 1 (flags) share one panel. Discrete signals (see
+        :meth:`steps`) are drawn as staircases, the others as lines."""
+        comparisons: dict[str, list[str]] = {}
+        for m in getattr(self.diagram, "metrics", ()):
+            if m.reference is None:
+                continue
+            sig, ref = str(m.signal), str(m.reference)
+            try:
+                if self[sig].shape != self[ref].shape or self[sig].shape[0] != self.t.size:
+                    continue
+            except KeyError:
+                continue
+            if sig != ref and sig not in comparisons.setdefault(ref, []):
+                comparisons[ref].append(sig)
+        covered: set[tuple[str, int]] = set()  # (logged signal, element) drawn in a comparison
+
+        def cover(name):
+            base, idx = _split(name)
+            if base not in self.signals:
+                alias = getattr(self.diagram, "output_aliases", {}).get(base)
+                if alias is None:
+                    return
+                base, idx = str(type(alias)(alias.block, alias.port)), alias.index if alias.index is not None else idx
+                if base not in self.signals:
+                    return
+            n = self.signals[base].shape[1]
+            covered.update((base, i) for i in (range(n) if idx is None else [idx]))
+
+        panels: list[Panel] = []
+        for ref, sigs in comparisons.items():
+            unit = self.unit(ref) or next((self.unit(s) for s in sigs if self.unit(s)), "")
+            r = self[ref]
+            lines = [Line(f"{ref} (reference)", r, self.steps(ref), reference=True)]
+            errors = []
+            for sig in sigs:
+                v = self[sig]
+                lines.append(Line(sig, v, self.steps(sig)))
+                e = v - r
+                for i in range(e.shape[1]):
+                    label = sig if e.shape[1] == 1 else f"{sig}[{i}]"
+                    rms = float(np.sqrt(np.nanmean(e[:, i] ** 2))) if e.shape[0] else float("nan")
+                    errors.append(Line(f"{label} (RMS {rms:.3g})", e[:, i:i + 1], self.steps(sig)))
+                cover(sig)
+            cover(ref)
+            panels.append(Panel(_port(ref), unit, lines))
+            panels.append(Panel(f"{_port(ref)} - reference", unit, errors))
+        constant: dict[str, float] = {}
+        same: dict[str, str] = {}  # a signal -> the earlier one it equals exactly
+        flags: list[Line] = []
+        drawn: list[tuple[str, np.ndarray]] = []
+        for name, arr in self.signals.items():
+            twin = next((other for other, a in drawn if a.shape == arr.shape and np.array_equal(a, arr)), None)
+            if twin is not None and not any((name, i) in covered for i in range(arr.shape[1])):
+                same[name] = twin
+                continue
+            keep = []
+            for i in range(arr.shape[1]):
+                if (name, i) in covered:
+                    continue
+                col = arr[:, i]
+                label = name if arr.shape[1] == 1 else f"{name}[{i}]"
+                finite = col[np.isfinite(col)]
+                if finite.size == col.size and col.size and np.all(col == col[0]):
+                    constant[label] = float(col[0])
+                elif (not self.unit(name) and finite.size == col.size and col.size
+                      and np.all((col == 0) | (col == 1))):
+                    flags.append(Line(label, col[:, None], True))
+                else:
+                    keep.append(i)
+            if keep:
+                drawn.append((name, arr))
+                sub = arr[:, keep]
+                labels = [name] if arr.shape[1] == 1 else [f"[{i}]" for i in keep]
+                lines = [Line(lab, sub[:, j:j + 1], self.steps(name)) for j, lab in enumerate(labels)]
+                panels.append(Panel(name, self.unit(name), lines))
+        if flags:
+            panels.append(Panel("flags (0/1)", "", flags, flags=True))
+        return panels, constant, same
+
+    def _figure(self, pyplot: bool, max_panels: int = 10):
+        panels, constant, same = self.panels()
+        shown = panels[:max_panels]
+        rows = max(len(shown), 1)
+        heights = [0.6 if p.flags else 1.0 for p in shown] or [1.0]
+        size = (10, 1.7 * sum(heights) + 0.9 + (0.2 if constant or same else 0))
         if pyplot:
             import matplotlib.pyplot as plt
-            fig = plt.figure(figsize=size)
+            fig = plt.figure(figsize=size, layout="constrained")
         else:
             from matplotlib.figure import Figure
-            fig = Figure(figsize=size)
-        axes = fig.subplots(max(len(names), 1), 1, sharex=True, squeeze=False)
-        for ax, name in zip(axes[:, 0], names):
-            arr = self.signals[name]
-            step = arr.shape[0] > 1 and arr.shape[0] < 2000
-            for i in range(arr.shape[1]):
-                label = name if arr.shape[1] == 1 else f"{name}[{i}]"
-                if step:
-                    ax.step(self.t, arr[:, i], where="post", label=label, lw=1)
+            fig = Figure(figsize=size, layout="constrained")
+        axes = fig.subplots(rows, 1, sharex=True, squeeze=False, height_ratios=heights)[:, 0]
+        for ax, panel in zip(axes, shown):
+            colour = 0
+            for k, line in enumerate(panel.lines):
+                y = line.values[:, 0]
+                if panel.flags:  # one row per flag, 0/1 drawn inside its row
+                    y = y * 0.8 + k
+                style = dict(lw=1.0, label=line.label)
+                if line.reference:
+                    style.update(color="black", ls="--", lw=1.3, alpha=0.8)
                 else:
-                    ax.plot(self.t, arr[:, i], label=label, lw=1)
-            ax.legend(loc="upper right", fontsize=7)
+                    style.update(color=f"C{colour % 10}")
+                    colour += 1
+                if line.steps and y.size > 1:
+                    ax.step(self.t, y, where="post", **style)
+                else:
+                    ax.plot(self.t, y, **style)
+            if panel.flags:
+                ax.set_yticks([k + 0.4 for k in range(len(panel.lines))], [ln.label for ln in panel.lines],
+                              fontsize=7)
+                ax.set_ylim(-0.2, len(panel.lines))
+                ax.set_ylabel(panel.ylabel, fontsize=8)
+            else:
+                ax.set_ylabel(panel.ylabel, fontsize=8)
+                ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False, borderaxespad=0)
             ax.grid(alpha=0.3)
-        axes[-1, 0].set_xlabel("t [s]")
-        title = getattr(self.diagram, "name", "")
-        fig.suptitle(title + ("" if len(self.signals) <= max_panels else f" (first {max_panels} signals)"), fontsize=9)
-        fig.tight_layout()
+            ax.tick_params(labelsize=7)
+        axes[-1].set_xlabel("t [s]", fontsize=8)
+        title = getattr(self.diagram, "name", "") or ""
+        if len(panels) > max_panels:
+            title += f" (first {max_panels} of {len(panels)} panels)"
+        fig.suptitle(title, fontsize=9)
+        notes = []
+        if constant:
+            notes.append("constant: " + ", ".join(f"{k} = {v:.6g}" for k, v in constant.items()))
+        if same:
+            notes.append("identical: " + ", ".join(f"{k} = {v}" for k, v in same.items()))
+        if notes:
+            text = "; ".join(notes)
+            fig.text(0.01, 0.005, text if len(text) < 160 else text[:157] + "...", fontsize=7, ha="left",
+                     va="bottom")
+            foot = 0.25 / size[1]  # a quarter inch under the axes for the note
+            fig.get_layout_engine().set(rect=(0, foot, 1, 1 - foot))
         return fig
+
+
+@dataclass
+class Line:
+    """One drawn signal element: label, values (n_ticks, 1), staircase or not, reference or not."""
+
+    label: str
+    values: np.ndarray
+    steps: bool
+    reference: bool = False
+
+
+@dataclass
+class Panel:
+    """One axes of :meth:`Results.plot`: a title-like name (the port), the unit, its lines."""
+
+    name: str
+    unit: str
+    lines: list
+    flags: bool = False
+
+    @property
+    def ylabel(self) -> str:
+        return f"{self.name} [{self.unit}]" if self.unit else self.name
+
+
+def _split(name: str) -> tuple[str, int | None]:
+    """``block.port[i]`` -> (``block.port``, i); ``block.port`` -> (``block.port``, None)."""
+    if name.endswith("]") and "[" in name:
+        base, idx = name[:-1].rsplit("[", 1)
+        if idx.isdigit():
+            return base, int(idx)
+    return name, None
+
+
+def _port(name: str) -> str:
+    """The port part of a signal name, without an element index (``arm.q[0]`` -> ``q``)."""
+    base, _ = _split(name)
+    if base.endswith('"') and '."' in base:  # a quoted port: block."tank.level"
+        return base[base.index('."') + 2:-1]
+    return base.rsplit(".", 1)[-1] if "." in base else base
 
 
 RESULT_FILES = frozenset({"signals.csv", "signals.npz", "metrics.json", "run.json",
