@@ -62,7 +62,7 @@ def test_results_to_pandas_and_plot(loop_file):
     np.testing.assert_array_equal(frame.index.to_numpy(), res.t)
     np.testing.assert_array_equal(frame["plant.y"].to_numpy(), res["plant.y"][:, 0])
     fig = res.plot()
-    assert len(fig.axes) == len(res.signals)
+    assert len(fig.axes) == len(res.panels()[0])  # constant signals are named under the figure
 
 
 def test_an_invalid_diagram_raises_a_located_diagram_error(tmp_path):
