@@ -31,6 +31,10 @@ Where the printed rules are wrong (see the ``rules`` parameter of the rule block
    tip coordinates and compares robot 2's angles as elevations;
 3. the refined length test of Eq. 6.4 (R3-3/R3-4) is derived for phi_c >= 0 only and is not a
    safe refinement; it is kept as ``length_test: refined``, the default is the conservative test;
+   Items 1-3 are one switch each in the rule blocks -- ``angular_test`` (1), ``denominator``
+   and ``angle_function`` (2), ``length_test`` (3); see :class:`Errata` -- with ``rules``
+   giving the default of all of them, so a claim that fails under the printed reading can be
+   traced to the one erratum that makes it fail (flip that switch alone).
 4. P_c measures from robot 2's base to robot 1's end only, so it is no collision criterion:
    the collision metric is geometric (``collision_distance``);
 5. a changed reference moves a 2-step prediction only slightly through the ~5 rad/s servos, so
@@ -41,6 +45,7 @@ Where the printed rules are wrong (see the ``rules`` parameter of the rule block
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -65,12 +70,52 @@ def _atan(num, den, atan2: bool):
     return ca.atan2(num, den) if atan2 else ca.atan(num / den)
 
 
+ERRATA = ("angle_function", "angular_test", "denominator")
+
+
+@dataclass(frozen=True)
+class Errata:
+    """Which of the seed's printed readings a rule evaluation uses, one switch per erratum
+    (True: as printed, False: corrected):
+
+    * ``angle_function``: arctan in Eq. 6.2/6.5/6.6 and arcsin for phi10/phi20 (and robot 2's
+      angles used raw) -- corrected: atan2 of the coordinates, elevations wrapped to (-pi, pi];
+    * ``angular_test``: the two-piece margin test of R3-1/R3-2, R4-1..R4-8 (Eq. 6.3/6.9 with
+      the sign conditions), which leaves a blind band -- corrected: one angular interval;
+    * ``denominator``: Eq. 6.5/6.6's d12 - cos phi10 and d12 - cos q11 -- corrected:
+      d12 - P10 cos phi10 and d12 - L11 cos q11 (revolute robots only; Eq. 6.2 is printed right).
+
+    The refined length test of Eq. 6.4 (R3-3/R3-4) is the rule blocks' ``length_test``.
+    """
+
+    angle_function: bool = False
+    angular_test: bool = False
+    denominator: bool = False
+
+    @classmethod
+    def of(cls, reading) -> "Errata":
+        """An :class:`Errata` from ``"printed"`` (every erratum as printed), ``"corrected"``
+        (none) or an :class:`Errata` itself."""
+        if isinstance(reading, Errata):
+            return reading
+        if reading not in ("printed", "corrected"):
+            raise ValueError(f"reading must be 'printed', 'corrected' or an Errata, got {reading!r}")
+        flag = reading == "printed"
+        return cls(flag, flag, flag)
+
+    @classmethod
+    def from_params(cls, p) -> "Errata":
+        """From a rule block's parameters: each switch, or ``rules`` where a switch is not given."""
+        default = p["rules"] == "printed"
+        return cls(*((default if p.get(k) is None else p[k] == "printed") for k in ERRATA))
+
+
 def colliding_robot_cylindrical(P1, phi1, d12, reading: str = "corrected"):
     """Eq. 6.1-6.2 with phi01 = 0: (P_c, phi_c) of the fictitious robot at base 2 reaching
     robot 1's end. P_c = sqrt(d12^2 + P1^2 - 2 d12 P1 cos phi1);
     phi_c = arctan(P1 sin phi1 / (d12 - P1 cos phi1)), atan2 in the corrected reading."""
     Pc = ca.sqrt(ca.fmax(d12 ** 2 + P1 ** 2 - 2 * d12 * P1 * ca.cos(phi1), 0))
-    phic = _atan(P1 * ca.sin(phi1), d12 - P1 * ca.cos(phi1), reading == "corrected")
+    phic = _atan(P1 * ca.sin(phi1), d12 - P1 * ca.cos(phi1), not Errata.of(reading).angle_function)
     return Pc, phic
 
 
@@ -99,13 +144,15 @@ def refined_length_D(phi1, P1, phic, dphi_s, d12, P_s):
 def cylindrical_rules(y1, y2, d12, P_s, phi_s, reading="corrected", length_test="conservative"):
     """Collision test of two cylindrical robots, robot 1 the master (rules R3-1..R3-4).
 
-    ``y1`` = [phi1, P1], ``y2`` = [phi2, P2] are the d-step predictions (world angles).
+    ``y1`` = [phi1, P1], ``y2`` = [phi2, P2] are the d-step predictions (world angles);
+    ``reading``: ``"printed"``, ``"corrected"`` or an :class:`Errata` (one switch per erratum).
     Returns a dict: ``detect`` (0/1), ``rule`` (number n of the rule R3-n that fired, 0: none),
     ``Pc``, ``phic``, ``dphi``, ``dphi_s``, ``D``.
     """
+    err = Errata.of(reading)
     phi1, P1, phi2, P2 = y1[0], y1[1], y2[0], y2[1]
-    Pc, phic = colliding_robot_cylindrical(P1, phi1, d12, reading)
-    elev2 = PI - phi2 if reading == "printed" else wrap_angle(PI - phi2)
+    Pc, phic = colliding_robot_cylindrical(P1, phi1, d12, err)
+    elev2 = PI - phi2 if err.angle_function else wrap_angle(PI - phi2)
     dphi = elev2 - phic
     dphi_s = angular_margin(dphi, phi_s)
     D = refined_length_D(phi1, P1, phic, dphi_s, d12, P_s)
@@ -116,7 +163,7 @@ def cylindrical_rules(y1, y2, d12, P_s, phi_s, reading="corrected", length_test=
         length = P2 >= Pc - P_s                # R3-1 / R3-2
         first = 1
     pos = phic >= 0
-    if reading == "printed":
+    if err.angular_test:
         small = ca.fabs(dphi_s) <= ca.fabs(phic)
         ang_pos = ca.logic_and(dphi_s <= 0, small)
         ang_neg = ca.logic_and(dphi_s > 0, small)
@@ -140,19 +187,21 @@ def mirror_revolute(q1, q2):
 
 def colliding_robots_revolute(q1, d12, L11, L12, reading="corrected"):
     """Eq. 6.5-6.7: the fictitious robots reaching robot 1's tip (P_c0, phi_c0) and elbow
-    (P_c1, phi_c1) from base 2; P_c = min(P_c0, P_c1). Also returns P10, phi10."""
+    (P_c1, phi_c1) from base 2; P_c = min(P_c0, P_c1). Also returns P10, phi10. ``reading``:
+    a string or an :class:`Errata` (its ``angle_function`` and ``denominator`` switches)."""
+    err = Errata.of(reading)
     q11, q12 = q1[0], q1[1]
     P10 = ca.sqrt(ca.fmax(L11 ** 2 + L12 ** 2 + 2 * L11 * L12 * ca.cos(q12), 0))
     ytip = L11 * ca.sin(q11) + L12 * ca.sin(q11 + q12)
     xtip = L11 * ca.cos(q11) + L12 * ca.cos(q11 + q12)
-    if reading == "printed":
+    if err.angle_function:
         phi10 = ca.asin(ca.fmin(ca.fmax(ytip / ca.fmax(P10, _TINY), -1), 1))
-        phic0 = ca.atan(P10 * ca.sin(phi10) / (d12 - ca.cos(phi10)))
-        phic1 = ca.atan(L11 * ca.sin(q11) / (d12 - ca.cos(q11)))
     else:
         phi10 = ca.atan2(ytip, xtip)
-        phic0 = ca.atan2(P10 * ca.sin(phi10), d12 - P10 * ca.cos(phi10))
-        phic1 = ca.atan2(L11 * ca.sin(q11), d12 - L11 * ca.cos(q11))
+    den0 = d12 - ca.cos(phi10) if err.denominator else d12 - P10 * ca.cos(phi10)
+    den1 = d12 - ca.cos(q11) if err.denominator else d12 - L11 * ca.cos(q11)
+    phic0 = _atan(P10 * ca.sin(phi10), den0, not err.angle_function)
+    phic1 = _atan(L11 * ca.sin(q11), den1, not err.angle_function)
     Pc0 = ca.sqrt(ca.fmax(P10 ** 2 + d12 ** 2 - 2 * P10 * d12 * ca.cos(phi10), 0))
     Pc1 = ca.sqrt(ca.fmax(L11 ** 2 + d12 ** 2 - 2 * L11 * d12 * ca.cos(q11), 0))
     return dict(P10=P10, phi10=phi10, Pc0=Pc0, phic0=phic0, Pc1=Pc1, phic1=phic1, Pc=ca.fmin(Pc0, Pc1))
@@ -166,7 +215,7 @@ def robot2_revolute(q2, L21, L22, reading="corrected"):
     P20 = ca.sqrt(ca.fmax(L21 ** 2 + L22 ** 2 + 2 * L21 * L22 * ca.cos(q22), 0))
     ytip = L21 * ca.sin(q21) + L22 * ca.sin(q21 + q22)
     xtip = L21 * ca.cos(q21) + L22 * ca.cos(q21 + q22)
-    if reading == "printed":
+    if Errata.of(reading).angle_function:
         phi20 = ca.asin(ca.fmin(ca.fmax(ytip / ca.fmax(P20, _TINY), -1), 1))
         phi21 = q21
     else:
@@ -179,11 +228,15 @@ def revolute_rules(q1, q2, d12, L11, L12, L21, L22, P_s, phi_s, reading="correct
                    rule_set="simplified"):
     """Collision test of two revolute robots, robot 1 the master (R4-1..R4-6 or R4-7/R4-8).
 
-    ``q1``, ``q2``: d-step joint predictions. Returns a dict with ``detect`` (0/1), ``rule``
-    (n of the rule R4-n that fired, 0: none), ``Pc``, ``phic``, ``phi2``, ``dphi_s``, ``dP_s``.
+    ``q1``, ``q2``: d-step joint predictions; ``reading``: ``"printed"``, ``"corrected"`` or an
+    :class:`Errata` (one switch per erratum). ``rule_set``: ``general`` (R4-1..R4-6, the three
+    cases by the signs of phi_c0, phi_c1, each with its own first and second test) or
+    ``simplified`` (R4-7/R4-8). Returns a dict with ``detect`` (0/1), ``rule`` (n of the rule
+    R4-n that fired, 0: none), ``Pc``, ``phic``, ``phi2``, ``dphi_s``, ``dP_s``.
     """
-    c = colliding_robots_revolute(q1, d12, L11, L12, reading)
-    r = robot2_revolute(q2, L21, L22, reading)
+    err = Errata.of(reading)
+    c = colliding_robots_revolute(q1, d12, L11, L12, err)
+    r = robot2_revolute(q2, L21, L22, err)
     phic0, phic1, Pc = c["phic0"], c["phic1"], c["Pc"]
     dP_s = Pc - (r["P2"] + P_s)                               # Eq. 6.9
     length = dP_s <= 0
@@ -199,7 +252,7 @@ def revolute_rules(q1, q2, d12, L11, L12, L21, L22, P_s, phi_s, reading="correct
         phi2 = hi2
         dphi, dphi_s = margins(phi2, phic)
         pos = phic >= 0
-        if reading == "printed":
+        if err.angular_test:
             small = ca.fabs(dphi_s) <= ca.fabs(phic)
             ang = ca.if_else(pos, ca.logic_and(dphi_s <= 0, small), ca.logic_and(dphi_s >= 0, small))
         else:
@@ -210,49 +263,44 @@ def revolute_rules(q1, q2, d12, L11, L12, L21, L22, P_s, phi_s, reading="correct
 
     case1 = ca.logic_and(phic0 >= 0, phic1 >= 0)
     case2 = ca.logic_and(phic0 < 0, phic1 < 0)
-    if reading == "printed":
-        # Case 1 (R4-1, R4-2)
-        pc1 = ca.fmax(phic0, phic1)
-        _, s1 = margins(hi2, pc1)
-        _, s1b = margins(lo2, pc1)
-        r41 = ca.logic_and(ca.logic_and(s1 <= 0, ca.fabs(s1) <= ca.fabs(pc1)), length)
-        r42 = ca.logic_and(ca.logic_and(s1 <= 0, ca.fabs(s1) > ca.fabs(pc1)),
-                           ca.logic_and(ca.fabs(s1b) <= ca.fabs(pc1), length))
-        # Case 2 (R4-3, R4-4)
-        pc2 = ca.fmin(phic0, phic1)
-        _, s2 = margins(lo2, pc2)
-        _, s2b = margins(hi2, pc2)
-        r43 = ca.logic_and(ca.logic_and(s2 >= 0, ca.fabs(s2) <= ca.fabs(pc2)), length)
-        r44 = ca.logic_and(ca.logic_and(s2 >= 0, ca.fabs(s2) > ca.fabs(pc2)),
-                           ca.logic_and(ca.fabs(s2b) <= ca.fabs(pc2), length))
-        # Case 3 (R4-5, R4-6)
-        pc3 = ca.fmax(ca.fabs(phic0), ca.fabs(phic1))
-        _, s3 = margins(hi2, pc3)
-        _, s3b = margins(lo2, pc3)
-        r45 = ca.logic_and(ca.logic_and(s3 <= 0, ca.fabs(s3) <= ca.fabs(2 * pc3)), length)
-        r46 = ca.logic_and(ca.logic_and(s3 <= 0, ca.fabs(s3) > ca.fabs(2 * pc3)),
-                           ca.logic_and(ca.fabs(s3b) <= ca.fabs(2 * pc3), length))
-        rule = ca.if_else(case1, ca.if_else(r41, 1, ca.if_else(r42, 2, 0)),
-                          ca.if_else(case2, ca.if_else(r43, 3, ca.if_else(r44, 4, 0)),
-                                     ca.if_else(r45, 5, ca.if_else(r46, 6, 0))))
-        phic = ca.if_else(case1, pc1, ca.if_else(case2, pc2, pc3))
-        phi2 = ca.if_else(case2, lo2, hi2)
-        dphi_s = ca.if_else(case1, s1, ca.if_else(case2, s2, s3))
-        return dict(detect=rule > 0, rule=rule, Pc=Pc, phic=phic, phi2=phi2, dphi_s=dphi_s, dP_s=dP_s)
+    # Each case: phi_c, the first robot-2 angle tested and the other one (R4-2/4/6), the width
+    # of the printed angular test (|phi_c|, or |2 phi_c| in case 3) and its sign condition.
+    pc1, pc2 = ca.fmax(phic0, phic1), ca.fmin(phic0, phic1)
+    pc3 = ca.fmax(ca.fabs(phic0), ca.fabs(phic1))
+    if err.angular_test:
+        def pair(first, other, pc, width, sign):
+            _, s = margins(first, pc)
+            _, s2 = margins(other, pc)
+            side = s <= 0 if sign < 0 else s >= 0
+            one = ca.logic_and(ca.logic_and(side, ca.fabs(s) <= width), length)
+            two = ca.logic_and(ca.logic_and(side, ca.fabs(s) > width), ca.logic_and(ca.fabs(s2) <= width, length))
+            return one, two, s
+    else:
+        # Corrected: robot 2 spans the elevations between its link 1 and its tip, the colliding
+        # robot those between robot 1's base (0), elbow (phi_c1) and tip (phi_c0), widened by phi_s.
+        a = ca.fmin(0, ca.fmin(phic0, phic1)) - phi_s
+        b = ca.fmax(0, ca.fmax(phic0, phic1)) + phi_s
 
-    # Corrected: robot 2 spans the elevations between its link 1 and its tip; the colliding
-    # robot spans those between robot 1's base (0), elbow (phi_c1) and tip (phi_c0).
-    e_lo, e_hi = PI - hi2, PI - lo2
-    a = ca.fmin(0, ca.fmin(phic0, phic1)) - phi_s
-    b = ca.fmax(0, ca.fmax(phic0, phic1)) + phi_s
-    detect = ca.logic_and(ca.logic_and(e_hi >= a, e_lo <= b), length)
-    first = ca.if_else(case1, 1, ca.if_else(case2, 3, 5))
-    rule = ca.if_else(detect, first, 0)
-    phic = ca.if_else(case1, ca.fmax(phic0, phic1), ca.if_else(case2, ca.fmin(phic0, phic1),
-                                                                 ca.fmax(ca.fabs(phic0), ca.fabs(phic1))))
+        def pair(first, other, pc, width, sign):
+            e1, e2 = PI - first, PI - other
+            _, s = margins(first, pc)
+            inside1 = ca.logic_and(e1 >= a, e1 <= b)
+            inside2 = ca.logic_and(e2 >= a, e2 <= b)
+            straddle = ca.logic_and(ca.fmin(e1, e2) < a, ca.fmax(e1, e2) > b)
+            one = ca.logic_and(inside1, length)
+            two = ca.logic_and(ca.logic_and(ca.logic_not(inside1), ca.logic_or(inside2, straddle)), length)
+            return one, two, s
+
+    r41, r42, s1 = pair(hi2, lo2, pc1, ca.fabs(pc1), -1)
+    r43, r44, s2 = pair(lo2, hi2, pc2, ca.fabs(pc2), +1)
+    r45, r46, s3 = pair(hi2, lo2, pc3, ca.fabs(2 * pc3), -1)
+    rule = ca.if_else(case1, ca.if_else(r41, 1, ca.if_else(r42, 2, 0)),
+                      ca.if_else(case2, ca.if_else(r43, 3, ca.if_else(r44, 4, 0)),
+                                 ca.if_else(r45, 5, ca.if_else(r46, 6, 0))))
+    phic = ca.if_else(case1, pc1, ca.if_else(case2, pc2, pc3))
     phi2 = ca.if_else(case2, lo2, hi2)
-    _, dphi_s = margins(phi2, phic)
-    return dict(detect=detect, rule=rule, Pc=Pc, phic=phic, phi2=phi2, dphi_s=dphi_s, dP_s=dP_s)
+    dphi_s = ca.if_else(case1, s1, ca.if_else(case2, s2, s3))
+    return dict(detect=rule > 0, rule=rule, Pc=Pc, phic=phic, phi2=phi2, dphi_s=dphi_s, dP_s=dP_s)
 
 
 def point_segment_distance(p, a, b):
@@ -326,8 +374,17 @@ def _vec(p, name, n):
     return v
 
 
-_RULES = Param("rules", "str", "corrected", doc="printed: the seed's rules as printed; corrected: see module doc",
-               choices=("printed", "corrected"))
+_RULES = Param("rules", "str", "corrected", doc="printed: the seed's rules as printed; corrected: see module doc "
+               "(the default of each erratum switch below)", choices=("printed", "corrected"))
+_ANGLE_FN = Param("angle_function", "str", None, choices=("printed", "corrected"),
+                  doc="erratum switch: arctan/arcsin and raw angles as printed, or atan2 and wrapped elevations "
+                      "(default: as 'rules')")
+_ANGULAR_TEST = Param("angular_test", "str", None, choices=("printed", "corrected"),
+                      doc="erratum switch: the printed two-piece angular margin test (blind band), or one "
+                          "interval (default: as 'rules')")
+_DENOMINATOR = Param("denominator", "str", None, choices=("printed", "corrected"),
+                     doc="erratum switch: Eq. 6.5/6.6 denominators d12 - cos phi10, d12 - cos q11 as printed, or "
+                         "d12 - P10 cos phi10, d12 - L11 cos q11 (default: as 'rules')")
 _PS = Param("P_s", "float", doc="length safety margin P_s >= 0", unit="m", minimum=0.0)
 _PHIS = Param("phi_s", "float", doc="angular safety margin phi_s >= 0", unit="rad", minimum=0.0)
 _D12 = Param("d12", "float", doc="distance of the two bases (robot 2 at (d12, 0))", unit="m")
@@ -344,7 +401,9 @@ class CylindricalCollisionRules(Block):
     rules R3-1/R3-2 (``length_test: conservative``: P2^ >= P_c - P_s) or R3-3/R3-4
     (``refined``: P2^ >= D of Eq. 6.4). ``rules: printed`` evaluates them as printed
     (arctan, raw angles, the two-piece margin test with its blind band); ``corrected`` uses
-    atan2, wrapped elevations and one angular interval around the colliding robot.
+    atan2, wrapped elevations and one angular interval around the colliding robot. Each erratum
+    is also its own switch (``angle_function``, ``angular_test``, ``length_test``; see
+    :class:`Errata`), defaulting to ``rules``, so one may be flipped alone.
 
     Ports: in ``y1`` (2: [phi1^, P1^] of robot 1 at k+d, rad and m), ``y2`` (2: robot 2's);
     out ``detect`` (2: collision predicted [robot 1 master, robot 2 master], 0/1), ``rule``
@@ -354,9 +413,9 @@ class CylindricalCollisionRules(Block):
     """
 
     TYPE = "cylindrical_collision_rules"
-    PARAMS = (_D12, _PS, _PHIS, _RULES,
-              Param("length_test", "str", "conservative", doc="conservative (R3-1/2) or refined with D (R3-3/4)",
-                    choices=("conservative", "refined")))
+    PARAMS = (_D12, _PS, _PHIS, _RULES, _ANGLE_FN, _ANGULAR_TEST,
+              Param("length_test", "str", "conservative", doc="erratum switch: conservative (R3-1/2) or the "
+                    "refined D of Eq. 6.4 (R3-3/4, unsafe for phi_c < 0)", choices=("conservative", "refined")))
 
     def setup(self):
         _positive(self.p, "d12")
@@ -370,7 +429,7 @@ class CylindricalCollisionRules(Block):
 
     def _test(self, y1, y2):
         p = self.p
-        return cylindrical_rules(y1, y2, p["d12"], p["P_s"], p["phi_s"], p["rules"], p["length_test"])
+        return cylindrical_rules(y1, y2, p["d12"], p["P_s"], p["phi_s"], Errata.from_params(p), p["length_test"])
 
     def outputs(self, ctx):
         y1, y2 = ctx.u["y1"], ctx.u["y2"]
@@ -389,7 +448,9 @@ class RevoluteCollisionRules(Block):
     ``simplified`` R4-7/R4-8 with phi_c = max(phi_c0, phi_c1), phi2^ = max(phi20^, q21^).
     ``rules: printed`` is Eq. 6.5 as printed (d12 - cos phi10, arctan, arcsin angles compared
     with q21); ``corrected``: d12 - P10 cos phi10, atan2, elevations, one angular interval (the
-    general set then tests whether robot 2's elevations overlap the colliding robot's).
+    general set's first and second tests then ask whether robot 2's elevations overlap the
+    colliding robot's). Each erratum is also its own switch (``angle_function``,
+    ``angular_test``, ``denominator``; see :class:`Errata`), defaulting to ``rules``.
 
     Ports: in ``q1`` (2: robot 1's predicted joints at k+d, rad), ``q2`` (2: robot 2's);
     out ``detect`` (2: [robot 1 master, robot 2 master], 0/1), ``rule`` (1: n of R4-n, 0 none),
@@ -398,7 +459,7 @@ class RevoluteCollisionRules(Block):
     """
 
     TYPE = "revolute_collision_rules"
-    PARAMS = (_D12, _PS, _PHIS, _RULES,
+    PARAMS = (_D12, _PS, _PHIS, _RULES, _ANGLE_FN, _ANGULAR_TEST, _DENOMINATOR,
               Param("rule_set", "str", "simplified", doc="general (R4-1..R4-6) or simplified (R4-7/R4-8)",
                     choices=("general", "simplified")),
               Param("L11", "float", 1.0, doc="robot 1 link 1 length", unit="m"),
@@ -423,7 +484,7 @@ class RevoluteCollisionRules(Block):
         if swapped:
             L11, L12, L21, L22 = L21, L22, L11, L12
         return revolute_rules(q1, q2, p["d12"], L11, L12, L21, L22, p["P_s"], p["phi_s"],
-                              p["rules"], p["rule_set"])
+                              Errata.from_params(p), p["rule_set"])
 
     def outputs(self, ctx):
         q1, q2 = ctx.u["q1"], ctx.u["q2"]

@@ -173,6 +173,8 @@ metrics:
   - {name: track_err_q1_rms, kind: rmse, signal: robot1.q, reference: plan1.y, unit: samples, windows: [[0, 1000]]}
   - {name: nn2_err_2step_rms, kind: rmse, signal: "nn2.e[2]", unit: samples, windows: [[2100, 2700]]}
   - {name: final_master, kind: final, signal: coord.master}
+  - {name: phic_mean, kind: mean, signal: rules.phic, unit: samples, windows: [[2350, 2420]]}
+  - {name: detected_fraction, kind: mean, signal: "rules.detect[0]", unit: samples, windows: [[2350, 2420]]}
 reproduce:
   experiment: "Ch. 6.4 two revolute robots, collision avoidance (seed Figs. 6.10-6.11)"
   cases:
@@ -187,6 +189,8 @@ reproduce:
         - {metric: min_distance, note: "seed: avoided (Figs. 6.10-6.11), no figure"}
         - {metric: samples_in_collision}
         - {metric: slave_delay, note: "s"}
+        - {metric: phic_mean, note: "rad, mean phi_c over 23.5-24.2 s, while robot 1's tip descends past the base line"}
+        - {metric: detected_fraction, note: "fraction of the samples of 23.5-24.2 s with a predicted collision"}
     - label: "printed R4-7/R4-8, perfect predictor"
       set: {rules.rules: printed, pick1.indices: [2, 3], pick2.indices: [2, 3]}
       figures:
@@ -200,6 +204,8 @@ reproduce:
         - {metric: slave_delay}
         - {metric: nn2_err_2step_rms, note: "rad, robot 2's 2-step q21 error over the joint motion"}
         - {metric: master_delay, note: "s"}
+        - {metric: phic_mean}
+        - {metric: detected_fraction}
     - label: "corrected R4-7/R4-8, perfect predictor"
       set: {pick1.indices: [2, 3], pick2.indices: [2, 3]}
       figures:
@@ -214,6 +220,42 @@ reproduce:
         - {metric: slave_delay}
     - label: "corrected general rules, NN predictor"
       set: {rules.rule_set: general}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "printed R4-7/R4-8 but the Eq. 6.5/6.6 denominator corrected, NN predictor"
+      set: {rules.rules: printed, rules.denominator: corrected}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+        - {metric: phic_mean, note: "rad, mean phi_c over 23.5-24.2 s, while robot 1's tip descends past the base line"}
+        - {metric: detected_fraction, note: "fraction of the samples of 23.5-24.2 s with a predicted collision"}
+    - label: "printed R4-7/R4-8 but the angular test corrected (no blind band), NN predictor"
+      set: {rules.rules: printed, rules.angular_test: corrected}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+        - {metric: phic_mean}
+        - {metric: detected_fraction}
+    - label: "printed R4-7/R4-8 but the angle functions corrected (atan2), NN predictor"
+      set: {rules.rules: printed, rules.angle_function: corrected}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+    - label: "corrected R4-7/R4-8 but the Eq. 6.5/6.6 denominator as printed, NN predictor"
+      set: {rules.denominator: printed}
+      figures:
+        - {metric: min_distance}
+        - {metric: samples_in_collision}
+        - {metric: slave_delay}
+        - {metric: phic_mean}
+        - {metric: detected_fraction}
+    - label: "printed general rules but the Eq. 6.5/6.6 denominator corrected, NN predictor"
+      set: {rules.rules: printed, rules.rule_set: general, rules.denominator: corrected}
       figures:
         - {metric: min_distance}
         - {metric: samples_in_collision}
@@ -258,7 +300,7 @@ reproduce:
       holds_if:
         - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
         - [min_distance, ">", 0.0]
-      note: "known reason (design.md 4): the printed angular test leaves a blind band (-phi_s < dphi^_s < 0 for phi_c >= 0, mirrored for phi_c < 0) in which a predicted collision is not detected"
+      note: "the single erratum that makes it fail is Eq. 6.5/6.6's denominator d12 - cos phi10 (for d12 - P10 cos phi10): it underestimates the colliding robot's angle, most where robot 1's tip descends past the line of the bases (phic_mean is lower, phi_c turns negative earlier and R4-7 gives way to R4-8), so the prediction stops being detected (detected_fraction) and robot 2 is released into robot 1; with only that switch corrected the claim holds (case 'printed R4-7/R4-8 but the Eq. 6.5/6.6 denominator corrected'), with only the blind band closed or only atan2 it still fails"
     - claim: "the same with R4-7/R4-8 corrected (one two-sided angular margin around the colliding angle)"
       source: "Sec. 6.4.4, Figs. 6.10-6.11; design.md 4"
       case: "corrected R4-7/R4-8, NN predictor"
@@ -278,7 +320,35 @@ reproduce:
       holds_if:
         - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
         - [min_distance, ">", 0.0]
-      note: "the same blind band of the printed angular test as in R4-7/R4-8 (design.md 4)"
+      note: "as with R4-7/R4-8 the single erratum is Eq. 6.5/6.6's denominator: with only it corrected the claim holds (case 'printed general rules but the Eq. 6.5/6.6 denominator corrected')"
+    - claim: "the same with R4-7/R4-8 as printed except the Eq. 6.5/6.6 denominator (d12 - P10 cos phi10, d12 - L11 cos q11)"
+      source: "Sec. 6.4.1, 6.4.4; one erratum corrected"
+      case: "printed R4-7/R4-8 but the Eq. 6.5/6.6 denominator corrected, NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+    - claim: "the same with R4-7/R4-8 as printed except the angular test (one interval: the blind band closed)"
+      expected: fails
+      source: "Sec. 6.4.4; one erratum corrected"
+      case: "printed R4-7/R4-8 but the angular test corrected (no blind band), NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+      note: "the blind band is not what makes the printed R4-7/R4-8 fail in this run: closing it alone leaves the collision (the printed denominator still lowers phi_c, phic_mean, and ends the detection, detected_fraction)"
+    - claim: "the same with R4-7/R4-8 corrected except the Eq. 6.5/6.6 denominator as printed"
+      expected: fails
+      source: "Sec. 6.4.1, 6.4.4; one erratum as printed"
+      case: "corrected R4-7/R4-8 but the Eq. 6.5/6.6 denominator as printed, NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
+      note: "the printed denominator alone brings the collision back into the corrected rules"
+    - claim: "the general rules R4-1..R4-6 as printed except the Eq. 6.5/6.6 denominator detect the collision, and holding the slave avoids it"
+      source: "Sec. 6.4.2; one erratum corrected"
+      case: "printed general rules but the Eq. 6.5/6.6 denominator corrected, NN predictor"
+      holds_if:
+        - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
+        - [min_distance, ">", 0.0]
     - claim: "the same with the general rules corrected"
       source: "Sec. 6.4.2; design.md 4"
       case: "corrected general rules, NN predictor"
@@ -296,3 +366,8 @@ reproduce:
       cases: ["corrected R4-7/R4-8, NN predictor"]
       panels: [["rules.dphi_s", "rules.phic"], "rules.dP_s", ["rules.detect", "coord.rate[1]"]]
       window: [21.0, 26.5]
+    - title: "the single erratum: Eq. 6.5/6.6's printed denominator shrinks the colliding angle phi_c; R4-7/R4-8 as printed, with only the denominator corrected, with only the blind band closed"
+      seed_figure: "Fig. 6.11"
+      cases: ["printed R4-7/R4-8, NN predictor (seed's set-up)", "printed R4-7/R4-8 but the Eq. 6.5/6.6 denominator corrected, NN predictor", "printed R4-7/R4-8 but the angular test corrected (no blind band), NN predictor"]
+      panels: ["rules.phic", "rules.detect[0]", "dist.distance"]
+      window: [20.5, 25.5]

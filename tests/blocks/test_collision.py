@@ -202,6 +202,72 @@ def test_revolute_general_rules_robot_2_folded_into_the_way():
     assert f(col.revolute_rules(q1, q2, *args, "printed", "simplified")["detect"]) == 0.0
 
 
+# ------------------------------------------------------------------------------ one switch per erratum
+def test_the_eq_6_5_denominator_alone_changes_the_detection():
+    # Robot 1 at the Table 6.1 middle point: tip (1, 1), P10 = sqrt 2, phi10 = pi/4; from base 2
+    # at (2, 0) the tip is at elevation atan2(1, 2 - 1) = pi/4. Printed: atan(1 / (2 - cos pi/4)).
+    q1, phi_s = dm(0.0, PI / 2), 0.2
+    for errata, phic in ((col.Errata(), PI / 4), (col.Errata(denominator=True), math.atan(1 / (2 - math.sqrt(0.5))))):
+        c = col.colliding_robots_revolute(q1, 2.0, 1.0, 1.0, errata)
+        assert f(c["phic0"]) == pytest.approx(phic, abs=1e-12)
+    # Robot 2 straight, its link at elevation 0.92: inside the safety band above robot 1's tip,
+    # [-phi_s, pi/4 + phi_s] = [-0.2, 0.985], outside the printed [-0.2, 0.658 + 0.2].
+    e = 0.92
+    q2 = dm(PI - e, 0.0)
+    assert PI / 4 < e <= PI / 4 + phi_s and e > math.atan(1 / (2 - math.sqrt(0.5))) + phi_s
+    args = (q1, q2, 2.0, 1, 1, 1, 1, 0.05, phi_s)
+    for rule_set in ("simplified", "general"):
+        assert f(col.revolute_rules(*args, col.Errata(), rule_set)["detect"]) == 1.0
+        assert f(col.revolute_rules(*args, col.Errata(denominator=True), rule_set)["detect"]) == 0.0
+        # the other switches alone do not change it here
+        assert f(col.revolute_rules(*args, col.Errata(angle_function=True), rule_set)["detect"]) == 1.0
+        assert f(col.revolute_rules(*args, col.Errata(angular_test=True), rule_set)["detect"]) == 1.0
+
+
+def test_the_angle_function_alone_changes_the_detection():
+    # Robot 1's end beyond base 2, at (1.55, 0.31); robot 2 points at it (elevation 3 pi/4 ...).
+    end = np.array([1.55, 0.31])
+    y1 = dm(math.atan2(end[1], end[0]), float(np.hypot(*end)))
+    v = end - np.array([1.2, 0.0])
+    y2 = dm(math.atan2(v[1], v[0]), 1.0)
+    assert f(col.robots_distance("cylindrical", y1, y2, (0, 0), (1.2, 0))) == 0.0
+    assert f(col.cylindrical_rules(y1, y2, 1.2, 0.2, 0.25, col.Errata())["detect"]) == 1.0
+    assert f(col.cylindrical_rules(y1, y2, 1.2, 0.2, 0.25, col.Errata(angle_function=True))["detect"]) == 0.0
+    assert f(col.cylindrical_rules(y1, y2, 1.2, 0.2, 0.25, col.Errata(angular_test=True))["detect"]) == 1.0
+
+
+@pytest.mark.parametrize("phi1", [math.radians(40), math.radians(-40)])
+def test_the_angular_test_alone_is_the_blind_band(phi1):
+    # Where the angle functions agree (robot 1's end short of base 2), the printed detection
+    # sets are the angular-test switch alone, and each other switch alone is the corrected rule.
+    y1 = dm(phi1, 0.9)
+    phic = f(col.colliding_robot_cylindrical(0.9, phi1, 1.2)[1])
+    for dphi in np.linspace(-abs(phic) - 0.5, abs(phic) + 0.5, 81) + 1.234e-4:
+        y2 = _robot2_at(dphi, phic)
+        assert _detect(y1, y2, col.Errata(angular_test=True)) == _detect(y1, y2, "printed"), dphi
+        assert _detect(y1, y2, col.Errata(angle_function=True)) == _detect(y1, y2, "corrected"), dphi
+        assert _detect(y1, y2, col.Errata(denominator=True)) == _detect(y1, y2, "corrected"), dphi
+    assert any(_detect(y1, _robot2_at(d, phic), "printed") != _detect(y1, _robot2_at(d, phic), "corrected")
+               for d in np.linspace(-0.24, 0.24, 9))
+
+
+def test_rule_blocks_take_one_switch_per_erratum():
+    blk = REGISTRY["revolute_collision_rules"].from_params("r", dict(d12=2.0, P_s=0.05, phi_s=0.2, rules="printed",
+                                                                      denominator="corrected"))
+    assert col.Errata.from_params(blk.p) == col.Errata(angle_function=True, angular_test=True, denominator=False)
+    q1, q2 = dm(0.0, PI / 2), dm(PI - 0.92, 0.0)
+    for rules, den, expected in (("corrected", None, 1.0), ("corrected", "printed", 0.0), ("printed", None, 0.0)):
+        params = dict(d12=2.0, P_s=0.05, phi_s=0.2, rules=rules) | ({} if den is None else {"denominator": den})
+        b = REGISTRY["revolute_collision_rules"].from_params("r", params)
+        assert f(b.outputs(ctx(b, {"q1": q1, "q2": q2}))["detect"][0]) == expected, (rules, den)
+    cyl = REGISTRY["cylindrical_collision_rules"].from_params("r", dict(d12=1.2, P_s=0.2, phi_s=0.25,
+                                                                         angular_test="printed"))
+    assert col.Errata.from_params(cyl.p) == col.Errata(angular_test=True)
+    with pytest.raises(ParameterError):
+        REGISTRY["cylindrical_collision_rules"].from_params("r", dict(d12=1.2, P_s=0.2, phi_s=0.25,
+                                                                       angular_test="literal"))
+
+
 # ------------------------------------------------------------------------------ blocks
 def test_rule_blocks_mirror_the_roles():
     blk = REGISTRY["cylindrical_collision_rules"].from_params("r", dict(d12=1.2, P_s=0.2, phi_s=0.25))
@@ -355,6 +421,47 @@ def test_revolute_corrected_rules_avoid_the_collision_printed_rules_do_not():
     p = _run("ch6_revolute_collision.yaml", **{"rules.rules": "printed", "pick1.indices": [2, 3],
                                                "pick2.indices": [2, 3]})
     assert p["min_distance"] <= 0 and p["samples_in_collision"] > 0
+
+
+def _avoided(name, **overrides):
+    """The seed's claim on a run: without the coordinator the robots collide, with it they do not."""
+    return _run(name, **overrides)["min_distance"] > 0
+
+
+def test_revolute_the_printed_claim_fails_by_the_eq_6_5_denominator_alone():
+    # The claim "R4-7/R4-8 as printed avoid the collision" fails (ch6_revolute_collision's
+    # recorded verdict); flipping the denominator switch alone flips it, both ways.
+    assert _run("ch6_revolute_collision.yaml", **{"coord.enabled": False})["min_distance"] <= 0
+    assert _avoided("ch6_revolute_collision.yaml", **{"rules.rules": "printed", "rules.denominator": "corrected"})
+    assert not _avoided("ch6_revolute_collision.yaml", **{"rules.denominator": "printed"})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rule_set", ["simplified", "general"])
+def test_revolute_each_erratum_switch_alone(rule_set):
+    # From the printed rules, correcting one erratum at a time; from the corrected rules,
+    # restoring one printed erratum at a time: only the denominator changes the claim.
+    base = {"rules.rule_set": rule_set}
+    assert not _avoided("ch6_revolute_collision.yaml", **base, **{"rules.rules": "printed"})
+    assert _avoided("ch6_revolute_collision.yaml", **base)
+    for switch in ("angle_function", "angular_test", "denominator"):
+        fixed = _avoided("ch6_revolute_collision.yaml", **base, **{"rules.rules": "printed", f"rules.{switch}": "corrected"})
+        broken = not _avoided("ch6_revolute_collision.yaml", **base, **{f"rules.{switch}": "printed"})
+        assert fixed == broken == (switch == "denominator"), switch
+
+
+@pytest.mark.slow
+def test_cylindrical_held_slave_run_switch_by_switch():
+    # With the slave held (time scaling) the printed angle function and angular test, each
+    # alone, give the same run as the corrected rules (the slave is stopped before it enters the
+    # blind band or the region where arctan and atan2 differ); the refined length test of
+    # Eq. 6.4 (looser than P_c - P_s) releases it earlier: a closer pass.
+    ref = _run("ch6_cylindrical_collision.yaml")
+    for switch in ("angle_function", "angular_test"):
+        m = _run("ch6_cylindrical_collision.yaml", **{f"rules.{switch}": "printed"})
+        assert m["min_distance"] == ref["min_distance"] and m["slave_delay"] == ref["slave_delay"], switch
+    m = _run("ch6_cylindrical_collision.yaml", **{"rules.length_test": "refined"})
+    assert 0 < m["min_distance"] < ref["min_distance"]
 
 
 def test_segment_distance_against_dense_sampling():
