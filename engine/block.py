@@ -133,6 +133,8 @@ class Param:
             raise ParameterError(
                 f"parameter '{self.name}' expects {self.describe()}, got {_show(value)}", self.name
             ) from None
+        if kind in ("float", "vector", "matrix"):
+            self._check_finite(out, value)
         if self.shape is not None and isinstance(out, np.ndarray):
             if len(self.shape) != out.ndim or any(
                 s is not None and s != n for s, n in zip(self.shape, out.shape)
@@ -152,6 +154,23 @@ class Param:
                 f"parameter '{self.name}' must be >= {self.minimum}, got {out}", self.name
             )
         return out
+
+    def _check_finite(self, out, given) -> None:
+        """NaN is never a parameter value; an infinity only where the declared default is one
+        (e.g. "no limit"), so a stray ``.inf`` or ``.nan`` in a file is refused where it is."""
+        values = np.asarray(out, dtype=float)
+        if np.isnan(values).any():
+            raise ParameterError(f"parameter '{self.name}' expects {self.describe()}, got NaN", self.name)
+        if np.isinf(values).any() and not self._infinite_default():
+            raise ParameterError(f"parameter '{self.name}' expects finite numbers, got {_show(given)}", self.name)
+
+    def _infinite_default(self) -> bool:
+        if self.required or self.default is None or isinstance(self.default, (str, bool)):
+            return False
+        try:
+            return bool(np.isinf(np.asarray(self.default, dtype=float)).any())
+        except (TypeError, ValueError):
+            return False
 
     def describe(self) -> str:
         return {
