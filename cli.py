@@ -72,6 +72,16 @@ def _record_invocation(res, args) -> None:
     res.info["overrides"] = list(args.set or [])
 
 
+def _results_folder(diagram) -> Path:
+    """``results/<name>``: the default results folder of a diagram, named by its ``name:`` (the
+    file's stem without one); characters other than letters, digits, ``-``, ``_`` and ``.``
+    become ``_`` so that a name is always one folder."""
+    import re
+
+    name = re.sub(r"[^\w.-]", "_", str(diagram.name)).strip(".") or Path(diagram.path).stem
+    return Path("results") / name
+
+
 def cmd_run(args) -> int:
     from coordsim.engine.diagram.reader import load_diagram, parse_overrides
     from coordsim.engine.errors import SimulationError
@@ -81,7 +91,7 @@ def cmd_run(args) -> int:
 
     overrides = parse_overrides(args.set or [])
     diagram = load_diagram(args.diagram, overrides)
-    out_dir = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem
+    out_dir = Path(args.output) if args.output else _results_folder(diagram)
     _check_output_folder(out_dir)
     with results_lock(out_dir):  # held for the whole run: a second run into the folder is refused now
         try:
@@ -147,10 +157,15 @@ def cmd_graph(args) -> int:
     from coordsim.engine.diagram.reader import load_diagram
     from coordsim.engine.report.graph import draw_system
 
-    system = build_system(load_diagram(args.diagram))
-    out = Path(args.output or Path(args.diagram).with_suffix(".svg").name)
+    diagram = load_diagram(args.diagram)
+    system = build_system(diagram)
+    out = Path(args.output) if args.output else _results_folder(diagram) / "graph.svg"
+    if out.is_dir():
+        from coordsim.engine.errors import DiagramError, Problem
+        raise DiagramError(Problem(None, f"-o: '{out}' is a folder; give the picture's file name (.svg, .png, .pdf)"))
+    _check_output_folder(out.parent)
     draw_system(system, out)
-    print(f"wrote {out}")
+    print(f"wrote {out} ({len(system.blocks)} blocks, {len(system.source)} connections)")
     return EXIT_OK
 
 
@@ -391,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="simulate a diagram, print its metrics and write a results folder")
     p.add_argument("diagram")
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help="override a parameter (repeatable)")
-    p.add_argument("-o", "--output", help="results folder (default results/<diagram>)")
+    p.add_argument("-o", "--output", help="results folder (default results/<name>, the diagram's name:)")
     p.add_argument("--seed", type=_non_negative_int, help="noise seed (default simulation.seed)")
     p.add_argument("--jit", choices=("auto", "on", "off"), help="compile the step function to C")
     p.add_argument("--progress", action="store_true", help="always show a progress bar")
@@ -404,9 +419,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("graph", help="draw a diagram (blocks, ports, connections, sample times) as SVG/PNG")
+    p = sub.add_parser("graph", help="draw a diagram (blocks, ports, connections, sample times) as SVG/PNG/PDF",
+                       description="Lay the diagram out with Graphviz (the 'dot' program must be installed): "
+                                   "signals left to right, feedback connections routed back, sub-diagrams "
+                                   "boxed, blocks coloured by time domain.")
     p.add_argument("diagram")
-    p.add_argument("-o", "--output", help="output file (.svg or .png)")
+    p.add_argument("-o", "--output", help="output file: .svg, .png, .pdf, or .dot for the Graphviz text "
+                                          "(default results/<name>/graph.svg)")
     p.set_defaults(func=cmd_graph)
 
     p = sub.add_parser("schema", help="print the JSON Schema of the diagram format")
