@@ -60,6 +60,9 @@ metrics:
   - {name: e2_max_late, kind: max_abs, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[1500, 2001]]}
   - {name: e2_max_early, kind: max_abs, signal: cost.y, unit: samples, sample_time: 0.01, windows: [[0, 500]]}
 analysis:
+  # the loops are linearised at the initial state with gravity off (as in the cross-check): the seed's
+  # analysis model q'' = u(t - xi) of exact computed torque
+  operating_point: {at: initial, set: {arm.g: 0.0, servo.g: 0.0}}
   loops:
     - {name: "group 1", block: servo, set: {servo.kp: 157.90, servo.kd: 18.85}, alpha: 0.1,
        seed_bound: 0.0530, observations: [{delay: 0.05, stable: true, source: "Sec. 8.4: tolerates 5 Ts"},

@@ -148,6 +148,17 @@ def _coord_names(block, nX) -> list[str]:
     return names
 
 
+def _row_name(block, nX, j) -> str:
+    """Name of row j of [outputs; derivatives or update] of a block."""
+    for p in block.output_ports():
+        if j < p.size:
+            return f"output {p.name}" + (f"[{j}]" if p.size > 1 else "")
+        j -= p.size
+    discrete = block.sample_time is not None
+    names = _coord_names(block, nX)
+    return (f"next {names[j]}" if discrete else f"d{names[j]}/dt") if j < nX else f"row {j}"
+
+
 def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceLocation | None = None,
                     check: bool = True) -> BlockLinearization:
     """Linearise one symbolic block at time ``t`` [s], state ``state`` (continuous x or
@@ -211,11 +222,15 @@ def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
         jump = np.max(np.abs(Jp - Jm), initial=0.0) > DIFF_TOL * scale
         slope = np.max(np.abs(fd - col), initial=0.0) > DIFF_TOL * (1.0 + np.max(np.abs(col), initial=0.0))
         if jump or slope:
-            j = int(np.argmax(np.abs(Jp - Jm).max(axis=1))) if jump else int(np.argmax(np.abs(fd - col)))
-            what = ("the slopes on the two sides differ" if jump else
-                    "the function jumps or bends there (central difference "
-                    f"{fd[j]:.4g} against the Jacobian {col[j]:.4g})")
-            sl = (f" ({Jm[j, i]:.4g} below, {Jp[j, i]:.4g} above)" if jump else "")
+            if jump:
+                j, c = np.unravel_index(int(np.argmax(np.abs(Jp - Jm))), Jp.shape)
+                what = "the slopes on the two sides differ"
+                sl = f" (d{_row_name(block, nX, j)}/d{names[c]}: {Jm[j, c]:.4g} below, {Jp[j, c]:.4g} above)"
+            else:
+                j = int(np.argmax(np.abs(fd - col)))
+                what = ("the function jumps or bends there (central difference "
+                        f"{fd[j]:.4g} against the Jacobian {col[j]:.4g} for {_row_name(block, nX, j)})")
+                sl = ""
             raise DiagramError(Problem(loc, f"the equations of this block are not differentiable at the operating "
                                             f"point (t = {t:g} s): at {names[i]} = {p0[i]:.6g} {what}{sl}, so the "
                                             f"Jacobian is not defined and the loop cannot be linearised there; "
@@ -758,6 +773,66 @@ def _loop_blocks(system, start_consumers: set, end_block: str, exclude: str | No
     return [n for n in system.blocks if n in keep]
 
 
+def _prune_unobservable(b: BlockLinearization, names: list | None = None):
+    """The block without the states that reach none of its outputs (structurally, through
+    nonzero entries of A and C), and the names of those left out."""
+    n = b.A.shape[0]
+    if n == 0:
+        return b, []
+    used = set(np.flatnonzero(np.any(b.C != 0, axis=0)).tolist())
+    changed = True
+    while changed:
+        changed = False
+        for j in range(n):
+            if j not in used and any(b.A[i, j] != 0 for i in used if i != j):
+                used.add(j)
+                changed = True
+    if len(used) == n:
+        return b, []
+    keep = sorted(used)
+    from dataclasses import replace
+    dropped = [(names[j] if names and j < len(names) else f"#{j}") for j in range(n) if j not in used]
+    nb = replace(b, A=b.A[np.ix_(keep, keep)], B=b.B[keep], C=b.C[:, keep], x0=b.x0[keep],
+                 n0=None if b.n0 is None else b.n0[keep])
+    return nb, dropped
+
+
+def _active_blocks(system, lins: dict, names: list, consumers: set, end: str, brk: tuple,
+                   src: tuple | None = None) -> list[str]:
+    """The blocks of ``names`` on a path from the break to the sampled signal ``src`` along
+    nonzero Jacobians, on a port-level graph: input -> output port where D is nonzero, input ->
+    state where B is, state -> output where C is (a disabled coordinator's inputs do not reach
+    its output)."""
+    import networkx as nx
+
+    g = nx.DiGraph()
+    for n in names:
+        b = lins[n]
+        st = (n, "#state")
+        if b.A.shape[0]:
+            g.add_node(st)
+        for p, _ in b.outputs:
+            osl = b.out_slice(p)
+            g.add_node((n, p))
+            if b.A.shape[0] and np.any(b.C[osl]):
+                g.add_edge(st, (n, p))
+        for ip, _ in b.inputs:
+            s_ = system.source.get((n, ip))
+            if s_ is None or not (s_ == brk or s_[0] in lins):
+                continue
+            isl = b.in_slice(ip)
+            if b.A.shape[0] and np.any(b.B[:, isl]):
+                g.add_edge(s_, st)
+            for p, _ in b.outputs:
+                if np.any(b.D[b.out_slice(p), isl]):
+                    g.add_edge(s_, (n, p))
+    if brk not in g or src not in g:
+        return []
+    keep_nodes = ({brk} | nx.descendants(g, brk)) & ({src} | nx.ancestors(g, src))
+    keep = {node[0] for node in keep_nodes if node != brk or node[0] in lins}
+    return [n for n in names if n in keep]
+
+
 def find_break(system, break_at: str | None, loc: SourceLocation | None = None):
     """(element name, (block, port) read by the loop, (block, port) sampled, Ts, is_delay)."""
     blocks = system.blocks
@@ -813,9 +888,8 @@ def linearize_loop(system, lay, op: OperatingPoint, break_at: str | None = None,
         raise DiagramError(Problem(loc, f"analysis loop: no feedback loop through '{element}': nothing leads from "
                                         f"{brk[0]}.{brk[1]} back to {src[0]}.{src[1]}"))
     h = lay.h
-    lins = {}
-    problems = []
-    for n in names:
+
+    def lin(n, check):
         b = system.blocks[n]
         bloc = system.diagram.block(n).loc
         X = _block_state(b, lay, op.S)
@@ -823,19 +897,46 @@ def linearize_loop(system, lay, op: OperatingPoint, break_at: str | None = None,
         for p in b.input_ports():
             s = system.source.get((n, p.name))
             u[p.name] = op.values.get(s, np.zeros(p.size)) if s is not None else np.zeros(p.size)
+        return linearize_block(b, op.t, X, u, h, bloc, check=check)
+
+    problems = []
+    # first without the differentiability check: the blocks whose Jacobians actually carry the
+    # loop (a disabled coordinator's inputs do not reach its output) ...
+    raw = {}
+    for n in names:
         try:
-            lins[n] = linearize_block(b, op.t, X, u, h, bloc)
+            raw[n] = lin(n, False)
         except DiagramError as exc:
             problems.extend(exc.problems)
     if problems:
         raise DiagramError(problems)
+    names = _active_blocks(system, raw, names, consumers, end, brk, src)
+    if not names:
+        raise DiagramError(Problem(loc, f"analysis loop: the loop through '{element}' is open at the operating "
+                                        f"point (the Jacobians along it are zero)"))
+    # ... then those checked
+    lins = {}
+    for n in names:
+        try:
+            lins[n] = lin(n, True)
+        except DiagramError as exc:
+            problems.extend(exc.problems)
+    if problems:
+        raise DiagramError(problems)
+    notes = []
+    for n in names:
+        blk = system.blocks[n]
+        nX = lins[n].A.shape[0]
+        lins[n], dropped = _prune_unobservable(lins[n], _coord_names(blk, nX)[:nX])
+        if dropped:
+            notes.append(f"{n}: state(s) {', '.join(dropped)} left out: they affect none of the block's outputs "
+                         f"(e.g. an integral with ki = 0), so no delay changes them")
     ticks = [round(system.blocks[n].sample_time / h) for n in names if system.blocks[n].sample_time is not None]
     NE = round(Ts / h)
     P = NE
     for t_ in ticks:
         P = P * t_ // math.gcd(P, t_)
     nv = system.blocks[element].port(brk[1], inputs=False).size
-    notes = []
     eb = system.blocks[element]
     if is_delay and (eb.p.get("distribution") != "constant" or eb.p.get("loss_count") or eb.p.get("loss_probability")):
         notes.append(f"{element}: its random delay and output losses are not part of the linear model "
