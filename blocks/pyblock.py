@@ -4,6 +4,7 @@ A diagram that uses one runs on the interpreted path (slower; the run says so).
 """
 from __future__ import annotations
 
+import ast
 import importlib
 import importlib.util
 import sys
@@ -13,6 +14,49 @@ import numpy as np
 
 from ..engine.block import Block, Context, Param, Port, register
 from ..engine.errors import ParameterError, SimulationError
+
+
+def check_callable(module: str, attr: str, param: str) -> None:
+    """Check, without running any of its code, that ``module`` (a ``.py`` file or a dotted
+    name) exists and, for a file, parses and binds ``attr`` at its top level; else
+    :class:`ParameterError`. (Validation promises to run nothing: the module is imported only
+    when a run starts, :func:`load_callable`.)"""
+    if not module.endswith(".py"):
+        try:
+            found = importlib.util.find_spec(module)
+        except (ImportError, ValueError) as exc:
+            raise ParameterError(f"parameter 'module': cannot find '{module}': {exc}", "module") from None
+        if found is None:
+            raise ParameterError(f"parameter 'module': no module named '{module}'", "module")
+        return
+    path = Path(module)
+    if not path.is_file():
+        raise ParameterError(f"parameter 'module': file '{module}' not found", "module")
+    try:
+        tree = ast.parse(path.read_bytes(), str(path))
+    except SyntaxError as exc:
+        raise ParameterError(f"parameter 'module': '{module}' line {exc.lineno}: {exc.msg}", "module") from None
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"parameter 'module': cannot read '{module}': {exc}", "module") from None
+    if attr not in _top_level_names(tree):
+        raise ParameterError(f"parameter '{param}': module '{module}' has no function '{attr}'", param)
+
+
+def _top_level_names(tree: ast.Module) -> set[str]:
+    """Names a module binds at its top level (functions, classes, assignments, imports)."""
+    names: set[str] = set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names |= {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, (ast.If, ast.Try, ast.With)):  # conditional definitions count
+            names |= _top_level_names(ast.Module(body=[n for n in ast.walk(node) if isinstance(n, ast.stmt)
+                                                       and n is not node], type_ignores=[]))
+    return names
 
 
 def load_callable(module: str, attr: str, param: str):
@@ -34,8 +78,9 @@ def load_callable(module: str, attr: str, param: str):
             module = importlib.import_module(mod_name)
     except ParameterError:
         raise
-    except Exception as exc:
-        raise ParameterError(f"parameter 'module': cannot import '{mod_name}': {exc}", "module") from None
+    except (Exception, SystemExit) as exc:  # the module's own code failed, or tried to end the process
+        raise ParameterError(f"parameter 'module': cannot import '{mod_name}': {type(exc).__name__}: {exc}",
+                             "module") from None
     fn = getattr(module, attr, None)
     if not callable(fn):
         raise ParameterError(f"parameter '{param}': module '{mod_name}' has no function '{attr}'", param)
@@ -75,11 +120,14 @@ class PythonBlock(Block):
         module = self.p["module"]
         if not module.endswith(".py"):
             module = Path(module).name  # a dotted name was resolved as a path by the loader
-        self._out_fn = load_callable(module, self.p["outputs_fn"], "outputs_fn")
-        self._upd_fn = load_callable(module, self.p["update_fn"], "update_fn") if self.p["update_fn"] else None
+        self._module = module
+        check_callable(module, self.p["outputs_fn"], "outputs_fn")
+        if self.p["update_fn"]:
+            check_callable(module, self.p["update_fn"], "update_fn")
+        self._out_fn = self._upd_fn = None  # imported when a run starts
         z0 = self.p["state0"]
         self._z0 = np.zeros(0) if z0 is None else np.asarray(z0, dtype=float)
-        if self._z0.size and self._upd_fn is None:
+        if self._z0.size and not self.p["update_fn"]:
             raise ParameterError("a state needs 'update_fn'", "state0")
         self.n_dstate = self._z0.size
 
@@ -104,14 +152,28 @@ class PythonBlock(Block):
     def initial_dstate(self):
         return self._z0.copy()
 
+    def start(self, t0: float) -> None:
+        """Import the module (its top-level code runs here, not at validation)."""
+        try:
+            self._out_fn = load_callable(self._module, self.p["outputs_fn"], "outputs_fn")
+            self._upd_fn = (load_callable(self._module, self.p["update_fn"], "update_fn")
+                            if self.p["update_fn"] else None)
+        except ParameterError as exc:
+            raise SimulationError(f"block '{self.name}': {exc}") from None
+
+    def _loaded(self):
+        if self._out_fn is None:
+            self.start(0.0)
+
     def _fail(self, fn: str, t, what: str):
         return SimulationError(f"block '{self.name}' ({self.p['module']}:{self.p[fn]}) at t = {float(t):.6g} s: {what}")
 
     def outputs(self, ctx: Context):
+        self._loaded()
         u = ctx.u if self.p["feedthrough"] else {}
         try:
             out = self._out_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(u))
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # sys.exit in user code is the block's failure, not the process's
             raise self._fail("outputs_fn", ctx.t, f"raised {type(exc).__name__}: {exc}") from exc
         if not isinstance(out, dict):
             raise self._fail("outputs_fn", ctx.t, f"must return a dict port -> values, got {type(out).__name__}")
@@ -129,12 +191,13 @@ class PythonBlock(Block):
         return res
 
     def update(self, ctx: Context):
+        self._loaded()
         if self._upd_fn is None:
             return np.zeros(0)
         try:
             raw = self._upd_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(ctx.u))
             z = np.atleast_1d(np.asarray(raw, dtype=float)).ravel()
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             raise self._fail("update_fn", ctx.t, f"raised {type(exc).__name__}: {exc}") from exc
         if z.size != self.n_dstate:
             raise self._fail("update_fn", ctx.t, f"returned {z.size} values, the state has {self.n_dstate}")
