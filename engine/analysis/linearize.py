@@ -887,6 +887,11 @@ def linearize_loop(system, lay, op: OperatingPoint, break_at: str | None = None,
     if not names or (is_delay and end not in names) or not consumers:
         raise DiagramError(Problem(loc, f"analysis loop: no feedback loop through '{element}': nothing leads from "
                                         f"{brk[0]}.{brk[1]} back to {src[0]}.{src[1]}"))
+    cds = [n for n in names if system.blocks[n].TYPE == "computing_delay"]
+    if cds:
+        raise DiagramError(Problem(loc, f"analysis loop: the computing_delay '{cds[0]}' lies on the loop broken at "
+                                        f"{brk[0]}.{brk[1]}: break the loop at it (its switching hold has no "
+                                        f"Jacobian)"))
     h = lay.h
 
     def lin(n, check):

@@ -203,8 +203,19 @@ def _siso_margins(L):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gms, pms, sms, wpcs, wgcs, wms = control.stability_margins(L, returnall=True)
-    gms, wpcs = np.atleast_1d(gms).astype(float), np.atleast_1d(wpcs).astype(float)
+    gms, wpcs = list(np.atleast_1d(gms).astype(float)), list(np.atleast_1d(wpcs).astype(float))
     pms, wgcs = np.atleast_1d(pms).astype(float), np.atleast_1d(wgcs).astype(float)
+    if L.isdtime(strict=True):
+        # python-control misses phase crossovers at z = 1 and at the Nyquist frequency z = -1
+        for zz, w in ((-1.0, math.pi / L.dt), (1.0, 0.0)):
+            try:
+                v = complex(L(zz))
+            except (ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError):
+                continue
+            if np.isfinite(v) and v.real < 0 and abs(v.imag) <= 1e-9 * abs(v) and \
+                    not any(abs(g - (-1 / v.real)) <= 1e-9 * abs(g) for g in gms):
+                gms.append(-1.0 / v.real)
+                wpcs.append(w)
     up = [(g, w) for g, w in zip(gms, wpcs) if g > 1]
     low = [(g, w) for g, w in zip(gms, wpcs) if g < 1]
     gu, wu = min(up) if up else (math.inf, math.nan)
