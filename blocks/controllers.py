@@ -9,6 +9,11 @@ from ..engine.errors import ParameterError
 
 
 def _gain(name: str, value, size: int) -> np.ndarray:
+    if isinstance(value, ca.SX):  # a symbol (an exported FMU's parameter): a column of `size`
+        v = ca.vec(value)
+        if v.numel() not in (1, size):
+            raise ParameterError(f"parameter '{name}' must be a number or a list of {size} numbers", name)
+        return ca.repmat(v, size, 1) if v.numel() == 1 else v
     v = np.asarray(value, dtype=float).ravel()
     if v.size == 1:
         v = np.full(size, float(v[0]))
@@ -110,7 +115,7 @@ class PID(Block):
             ki, kd = self.ki / ts, self.kd * ts
         else:
             ki, kd = self.ki, self.kd
-        Ki, Kd, Kp = ca.DM(ki), ca.DM(kd), ca.DM(self.kp)
+        Ki, Kd, Kp = (v if isinstance(v, ca.SX) else ca.DM(v) for v in (ki, kd, self.kp))
         z = ctx.z
         z_int, e_prev, d_prev = z[0:m], z[m:2 * m], z[2 * m:3 * m]
         if self.p["error_input"]:

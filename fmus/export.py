@@ -436,7 +436,8 @@ def block_tick_function(block: Block, parameters=None, input_start: Mapping[str,
     u_all = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
     y_all = ca.vertcat(*ys) if ys else ca.SX(0, 1)
     deps = _sparsity_rows(y_all, u_all)
-    known = ca.vertcat(u_all, z_aug[:n_state], p_sym if given else ca.SX(0, 1))
+    # (x[:0] of a column is 1 x 0, which vertcat would turn into a structural zero row)
+    known = ca.vertcat(u_all, z_aug[:n_state] if n_state else ca.SX(0, 1), p_sym if given else ca.SX(0, 1))
     init_deps = _sparsity_rows(y_all, known)
     init_t = [bool(ca.depends_on(y_all[i], t)) for i in range(y_all.numel())]
     in_of = [p.name for p in ins for _ in range(p.size)]

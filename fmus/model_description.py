@@ -53,7 +53,7 @@ def port_element_names(name: str, size: int) -> list[str]:
 
 def parameter_element_names(p) -> list[str]:
     rows, cols = p.shape
-    if p.kind == "float":
+    if p.kind == "float" or (p.kind == "vector" and rows == 1):
         return [p.name]
     if p.kind == "vector":
         return [f"{p.name}[{i + 1}]" for i in range(rows)]
@@ -419,7 +419,8 @@ def _fmi3_variables(meta):
         out.append((name, "local", "state", e, count, [count] if count > 1 else [], "", ""))
         e += count
     for p in meta.parameters:
-        dims = [] if p.kind == "float" else ([p.shape[0]] if p.kind == "vector" else list(p.shape))
+        dims = [] if p.kind == "float" or (p.kind == "vector" and p.size == 1) else (
+            [p.shape[0]] if p.kind == "vector" else list(p.shape))
         out.append((p.name, "parameter", p.variability, e, p.size, dims, p.unit, p.doc))
         e += p.size
     return out

@@ -298,6 +298,11 @@ def prepare_diagram(diagram_path: str | os.PathLike, overrides: Mapping[str, Any
         offset += size
     base = replace(diagram, blocks=tuple(specs), connections=tuple(conns), exposed_inputs={},
                    exposed_outputs={}, metrics=())
+    if block is not None and spec.sample_time is None and diagram.sim.dt is None:
+        from ..engine.compiler import base_tick
+
+        # a block without a sample time on the grid of the diagram it comes from
+        base = replace(base, sim=replace(diagram.sim, dt=base_tick(build_system(diagram))))
     if exposed_out:
         refs = list(exposed_out.items())
     else:
