@@ -75,27 +75,34 @@ def test_read_analysis_of_the_bundled_diagram():
     spec = rp.read_analysis(CH8)
     assert [lp.name for lp in spec.loops] == ["group 1", "group 2", "group 3"]
     g1 = spec.loops[0]
-    # gains and Ts read from the servo block with the loop's overrides applied
-    assert g1.kp.tolist() == [157.90, 157.90] and g1.kd.tolist() == [18.85, 18.85] and g1.Ts == 0.01
-    assert spec.loops[2].kp.tolist() == [3947.84, 3947.84]
+    # each loop linearised from the diagram with its overrides (and gravity off at the operating point)
+    lin = g1.linear
+    assert lin.break_at == ("cdelay", "y") and lin.source == ("hold", "y") and g1.Ts == 0.01
+    assert set(lin.continuous_blocks()) == {"arm"} and set(lin.discrete_blocks()) == {"servo", "hold"}
+    assert g1.op_set == {"arm.g": 0.0, "servo.g": 0.0} and g1.set == {"servo.kp": 157.90, "servo.kd": 18.85}
+    assert "servo.kp = 157.9" in lin.describe() and "arm.g = 0.0" in lin.describe()
     assert spec.delay == {"fraction": "cdelay.delay", "samples": "hold.n", "Ts": 0.01}
     assert [o.stable for o in g1.observations] == [True, False]
 
 
 def test_analysis_section_errors_are_located(tmp_path):
-    p = _variant(tmp_path, "a.yaml", loops=[{"name": "x", "block": "servo", "gain": 1}])
-    with pytest.raises(DiagramError, match=r"a\.yaml:\d+:\d+: unknown key 'gain' in analysis loop 1"):
+    p = _variant(tmp_path, "a.yaml", loops=[{"name": "x", "break_at": "cdelay", "gain": 1}])
+    with pytest.raises(DiagramError, match=r"a\.yaml:\d+:\d+: unknown key 'gain' in an analysis loop"):
         rp.read_analysis(p)
     p = _variant(tmp_path, "b.yaml", delay={"fraction": "hold.n"})
     with pytest.raises(DiagramError, match="fraction must name the 'delay' parameter of a computing_delay block"):
         rp.read_analysis(p)
-    p = _variant(tmp_path, "c.yaml", loops=[{"name": "x", "block": "arm"}])
-    with pytest.raises(DiagramError, match="'arm' is not a discrete computed_torque block"):
+    p = _variant(tmp_path, "c.yaml", loops=[{"name": "x", "break_at": "arm"}])
+    with pytest.raises(DiagramError, match=r"c\.yaml:\d+:\d+: analysis loop: 'break_at' must be a computing_delay "
+                                           r"block or an output of a discrete block; 'arm' \(two_link_arm\) is continuous"):
         rp.read_analysis(p)
-    p = _variant(tmp_path, "e.yaml", loops=[{"name": "x", "block": "servo", "set": {"servo.kp": -5.0}}])
-    with pytest.raises(DiagramError, match=r"e\.yaml:\d+:\d+: analysis loop 1: the margins need positive gains; "
-                                           r"block 'servo' has kp = \[-5\.0, -5\.0\]"):
+    p = _variant(tmp_path, "e.yaml", loops=[{"name": "x", "operating_point": "sometime"}])
+    with pytest.raises(DiagramError, match=r"e\.yaml:\d+:\d+: analysis loop 1: 'operating_point' must be initial"):
         rp.read_analysis(p)
+    # the arm off gravity-free regulation: gravity at q = 0 is no kink, the loop linearises
+    p = _variant(tmp_path, "f.yaml", operating_point="initial")
+    assert [lp.name for lp in rp.read_analysis(p).loops] == ["group 1", "group 2", "group 3"]
+    assert rp.check_analysis(p) == [] and rp.check_analysis(tmp_path / "e.yaml") != []
     data = yaml.safe_load(CH8.read_text())
     del data["analysis"], data["reproduce"]
     (tmp_path / "d.yaml").write_text(yaml.safe_dump(data))
@@ -108,16 +115,19 @@ def test_margins_table_matches_the_analysis_library(tmp_path, capsys):
     rc = cli_main(["report", str(p), "-o", str(tmp_path / "out"), "--executor", "inline"])
     out = capsys.readouterr().out
     assert rc == 0 and "exact sampled-data delay margin: 53.02 ms" in out
+    assert "model: loop broken at cdelay.y" in out and "arm (two_link_arm)" in out
     assert (tmp_path / "out" / "report.html").is_file() and (tmp_path / "out" / "poles.png").is_file()
     md = (tmp_path / "out" / "report.md").read_text()
-    # Table 8.1's bounds, computed (Eq. 8.17), beside the seed's printed ones
+    # Table 8.1's bounds, computed (Eq. 8.17) from the linearised loop, beside the seed's printed ones
     assert "| Eq. 8.17 first-order bound | approximation, continuous (Eq. 8.17) | 53.05 ms | 21.22 ms | 10.61 ms |" in md
     assert "| seed's printed bound (Table 8.1) | reference, not computed | 53 ms | 21.2 ms | 10.6 ms |" in md
+    # the library's computed-torque figures (the double integrator under PD) equal the linearised loop's
     for (kp, kd), col in zip(((157.90, 18.85), (986.96, 47.12), (3947.84, 94.25)), range(3)):
         ref = computed_torque_margins(kp, kd, 0.01, alpha=0.1)
-        for key, label in (("continuous", "exact continuous margin"), ("sampled", "exact sampled-data margin")):
+        for key, label in (("continuous", "continuous delay margin"), ("sampled", "exact sampled-data delay margin"),
+                           ("displacement", "Eq. 8.21 pole-displacement bound, corrected")):
             line = next(ln for ln in md.splitlines() if ln.startswith(f"| {label} |"))
-            assert line.split(" | ")[2 + col].strip(" |") == f"{ref[key].value * 1e3:.4g} ms"
+            assert line.split(" | ")[2 + col].strip(" |").split(" (alpha")[0] == f"{ref[key].value * 1e3:.4g} ms"
     assert "Cross-check" not in md
 
 
@@ -368,9 +378,11 @@ def test_realtime_option(tmp_path):
     p = _variant(tmp_path, "off.yaml", loops=[], cost=None, cross_check=None, delay=None, realtime=False)
     rep = rp.report(p, tmp_path / "out")
     assert "Real-time" not in Path(rep.files["markdown"]).read_text() and rep.realtime == {}
-    p = _variant(tmp_path, "bad.yaml", realtime={"jit": "maybe", "repeat": 0, "extra": 1})
+    p = _variant(tmp_path, "bad.yaml", realtime={"jit": "maybe", "repeat": 0})
     with pytest.raises(DiagramError) as exc:
         rp.read_analysis(p)
     text = str(exc.value)
     assert "'jit' must be auto, on or off" in text and "'repeat' must be an integer >= 1" in text
-    assert "unknown key 'extra' in analysis 'realtime'" in text
+    p = _variant(tmp_path, "bad2.yaml", realtime={"jit": "on", "extra": 1})
+    with pytest.raises(DiagramError, match="unknown key 'extra' in analysis 'realtime'"):
+        rp.read_analysis(p)
