@@ -82,7 +82,22 @@ def _results_folder(diagram) -> Path:
     return Path("results") / name
 
 
+def _status(args):
+    """``say(step)``: a status line on stderr before a step that may take a while (loading,
+    compiling, running, writing) when stderr is a terminal or with --progress; None with -q."""
+    if getattr(args, "quiet", False) or not (getattr(args, "progress", False) or sys.stderr.isatty()):
+        return None
+
+    def say(step: str) -> None:
+        print(f"{step} ...", file=sys.stderr, flush=True)
+
+    return say
+
+
 def cmd_run(args) -> int:
+    say = _status(args)
+    if say is not None:
+        say(f"loading {args.diagram}")
     from coordsim.engine.diagram.reader import load_diagram, parse_overrides
     from coordsim.engine.errors import SimulationError
     from coordsim.engine.simulate import simulate
@@ -95,8 +110,8 @@ def cmd_run(args) -> int:
     _check_output_folder(out_dir)
     with results_lock(out_dir):  # held for the whole run: a second run into the folder is refused now
         try:
-            res = simulate(diagram, seed=args.seed, progress=True if args.progress else None,
-                           jit=args.jit)
+            res = simulate(diagram, seed=args.seed, progress=True if args.progress else (False if args.quiet else None),
+                           jit=args.jit, status=say)
         except SimulationError as err:  # divergence, a failing block or solver: keep what was computed
             if err.results is not None:
                 _record_invocation(err.results, args)
@@ -106,6 +121,8 @@ def cmd_run(args) -> int:
                 print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
             raise
         _record_invocation(res, args)
+        if say is not None:
+            say(f"writing {out_dir}/")
         res.write(out_dir, plot=not args.no_plot)
     info = res.info
     print(f"{diagram.name}: {info['ticks']} samples every {info['base_tick_s']:g} s, "
@@ -209,12 +226,17 @@ def cmd_blocks(args) -> int:
 
 def cmd_reproduce(args) -> int:
     import coordsim
-    from coordsim.engine.reproduce.reproduce import format_table, reproduce, seed_diagrams, write_markdown
+    from coordsim.engine.reproduce.reproduce import format_table, reproduce, seed_diagrams, write_json, write_markdown
 
     root = Path(coordsim.__file__).resolve().parent
     paths = [Path(p) for p in args.diagrams] or seed_diagrams(root)
     out = Path(args.output)
     _check_output_folder(out.parent)  # before the runs, not after them
+    if args.json:
+        _check_output_folder(Path(args.json).parent)
+        if Path(args.json).is_dir():
+            from coordsim.engine.errors import DiagramError, Problem
+            raise DiagramError(Problem(None, f"--json: '{args.json}' is a folder; give the file's name (.json)"))
     if out.is_dir():
         from coordsim.engine.errors import DiagramError, Problem
         raise DiagramError(Problem(None, f"-o: '{out}' is a folder; give the report's file name (.md)"))
@@ -228,6 +250,8 @@ def cmd_reproduce(args) -> int:
     print(format_table(rep))
     plots = write_markdown(rep, out)
     print(f"\nreport: {out}" + (f" (plots in {out.parent / (out.stem + '_figures')})" if plots else ""))
+    if args.json:
+        print(f"figures and claims as JSON: {write_json(rep, Path(args.json))}")
     failed = rep.failed
     if failed:
         print(f"{len(failed)} figure(s) could not be computed", file=sys.stderr)
@@ -409,7 +433,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="results folder (default results/<name>, the diagram's name:)")
     p.add_argument("--seed", type=_non_negative_int, help="noise seed (default simulation.seed)")
     p.add_argument("--jit", choices=("auto", "on", "off"), help="compile the step function to C")
-    p.add_argument("--progress", action="store_true", help="always show a progress bar")
+    p.add_argument("--progress", action="store_true",
+                   help="show the status lines and a progress bar also when stderr is no terminal, the bar "
+                        "from the start (on a terminal both are shown, the bar once a run takes 2 s)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no status lines, no progress bar")
     p.add_argument("--no-plot", action="store_true", help="do not write signals.png")
     p.add_argument("--json", action="store_true", help="also print the metrics as one JSON line")
     p.set_defaults(func=cmd_run)
@@ -440,6 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check", action="store_true",
                    help="exit 2 unless every claim's verdict is the one its diagram records (holds, or "
                         "'expected: fails' with the reason)")
+    p.add_argument("--json", metavar="FILE",
+                   help="also write every figure (experiment, case, figure, ours, seed, ratio) and every claim "
+                        "(text, source, verdict, recorded verdict, reason) to FILE as JSON")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
 

@@ -617,6 +617,41 @@ def _claims_summary(rep: Reproduction) -> str:
     return text
 
 
+def to_json(rep: Reproduction) -> dict:
+    """Every figure and every claim of a reproduction as plain JSON-ready data, so that two
+    reproductions (of two versions) can be compared: ``figures`` (experiment, diagram, case,
+    figure, key, ours, seed, ratio, status, source, note; a number that is not finite is
+    ``null``), ``claims`` (experiment, claim, source, holds: true / false / null for not
+    evaluated, verdict as printed, recorded: "holds" or "fails" as the diagram records it,
+    as_recorded, evidence, reason: the diagram's note) and ``summary`` (counts)."""
+    def num(v):
+        return None if v is None or not math.isfinite(float(v)) else float(v)
+
+    figures = [{"experiment": r.experiment, "diagram": r.diagram, "case": r.case, "figure": r.figure,
+                "key": r.key, "ours": num(r.ours), "seed": num(r.seed), "ratio": num(r.ratio), "status": r.status,
+                "source": r.source, "note": r.note} for r in rep.rows]
+    claims = [{"experiment": c.experiment, "claim": c.claim, "source": c.source, "holds": c.holds,
+               "verdict": c.verdict, "recorded": "holds" if c.expected else "fails", "as_recorded": c.as_recorded,
+               "evidence": c.evidence, "reason": c.note} for c in rep.claims]
+    summary = {"figures": len(figures), "figures_failed": len(rep.failed), "claims": len(claims),
+               "claims_hold": sum(c.holds is True for c in rep.claims),
+               "claims_fail": sum(c.holds is False for c in rep.claims),
+               "claims_not_evaluated": sum(c.holds is None for c in rep.claims),
+               "claims_recorded_as_failing": sum(not c.expected for c in rep.claims),
+               "claims_not_as_recorded": sum(not c.as_recorded for c in rep.claims)}
+    return {"format": "coordsim-reproduction/1", "summary": summary, "figures": figures, "claims": claims}
+
+
+def write_json(rep: Reproduction, path: Path) -> Path:
+    """Write :func:`to_json` of ``rep`` to ``path`` (UTF-8, indented); returns the path."""
+    import json
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(to_json(rep), indent=1, ensure_ascii=False, allow_nan=False) + "\n", encoding="utf-8")
+    return path
+
+
 def _render(header, body, last=80):
     widths = [max(len(str(x)) for x in col) for col in zip(header, *body)]
     widths[-1] = min(widths[-1], last)

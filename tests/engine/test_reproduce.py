@@ -197,3 +197,44 @@ def test_index_is_a_window_and_element_an_element(write_text):
         "metrics:\n", "metrics:\n  - {name: m1, kind: max_abs, signal: r.y}\n")
     with pytest.raises(DiagramError, match="the metric has one window, so 'index' \\(a window\\) does not apply"):
         reproduce([write_text(text)])
+
+
+def test_json_file_holds_every_figure_and_claim(write_text, tmp_path, capsys):
+    import json
+
+    from coordsim.cli import main
+
+    path = write_text(TEXT)
+    out = tmp_path / "rep" / "r.json"
+    code = main(["reproduce", str(path), "-o", str(tmp_path / "r.md"), "--json", str(out), "-q"])
+    assert code == 2                                   # the 'broken' case's figure is not computed
+    data = json.loads(out.read_text())
+    assert data["format"] == "coordsim-reproduction/1"
+    rep = reproduce([path])
+    assert len(data["figures"]) == len(rep.rows) and len(data["claims"]) == len(rep.claims)
+    fig = {(f["case"], f["figure"]): f for f in data["figures"]}
+    base = fig[("base", "m[1]")]
+    assert base["ours"] == pytest.approx(2.0) and base["seed"] == 2.5 and base["ratio"] == pytest.approx(0.8)
+    assert base["experiment"] == "ramps" and base["key"] == "m[1]" and base["status"] == "ok"
+    assert base["source"] == "Table 0" and base["diagram"] == path.name
+    assert fig[("broken", "m[0]")]["ours"] is None and fig[("broken", "m[0]")]["status"].startswith("failed")
+    assert fig[("half", "peak reduction")]["ours"] == pytest.approx(50.0)
+    claims = {c["claim"]: c for c in data["claims"]}
+    sixty = claims["the half ramp peaks above 60 %"]
+    assert sixty["holds"] is False and sixty["recorded"] == "fails" and sixty["as_recorded"] is True
+    assert sixty["reason"] == "it cannot" and sixty["verdict"] == "NO" and "(fails)" in sixty["evidence"]
+    assert claims["halving the slope halves the peak"]["holds"] is True
+    assert claims["halving the slope halves the peak"]["source"] == "Sec. 0"
+    assert claims["the broken case is quick"]["holds"] is None
+    s = data["summary"]
+    assert (s["claims"], s["claims_hold"], s["claims_fail"], s["claims_not_evaluated"]) == (5, 2, 1, 2)
+    assert s["claims_recorded_as_failing"] == 1 and s["claims_not_as_recorded"] == 2
+    assert s["figures"] == len(rep.rows) and s["figures_failed"] == len(rep.failed)
+    assert "figures and claims as JSON" in capsys.readouterr().out
+
+
+def test_json_option_refuses_a_folder(write_text, tmp_path):
+    from coordsim.cli import main
+
+    assert main(["reproduce", str(write_text(TEXT)), "-o", str(tmp_path / "r.md"), "--json", str(tmp_path),
+                 "-q"]) == 1
