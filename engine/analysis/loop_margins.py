@@ -209,7 +209,9 @@ def _siso_margins(L):
         # python-control misses phase crossovers at z = 1 and at the Nyquist frequency z = -1
         for zz, w in ((-1.0, math.pi / L.dt), (1.0, 0.0)):
             try:
-                v = complex(L(zz))
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    v = complex(L(zz))
             except (ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError):
                 continue
             if np.isfinite(v) and v.real < 0 and abs(v.imag) <= 1e-9 * abs(v) and \

@@ -4,11 +4,18 @@ self cross-check of a diagram, written as Markdown and HTML with PNG plots (seed
 What the report contains is declared by the diagram's ``analysis:`` section::
 
     analysis:
+      operating_point:              # optional default of every loop's operating point (below)
+        {at: initial, set: {arm.g: 0.0, servo.g: 0.0}}
       loops:                        # one margins-table column per loop
         - name: "group 1"
-          block: servo              # a computed_torque block: Kp, KD (diagonal) and Ts from it,
-                                    # after `set`; or give kp, kd (one value or one per joint), Ts
+          break_at: cdelay          # optional: the computing_delay block (default: the diagram's one),
+                                    # or a discrete block's output 'block.port'
           set: {servo.kp: 157.90, servo.kd: 18.85}   # overrides that make the diagram run this loop
+          operating_point: initial  # initial (t = 0) | steady_state (end of a run) | a time t [s] (a run
+                                    # up to t) | a list of times (one loop per instant) | a mapping
+                                    # {at: ..., set: {overrides for the linearisation only},
+                                    #  states: {block: [state values]}}
+          block: servo              # optional: a block that must be on the loop (its controller)
           alpha: 0.1                # optional: performance tolerance of Eq. 8.20/8.21
           seed_bound: 0.0530        # optional: the bound the seed prints [s] (shown beside ours)
           observations:             # optional: the seed's statements, checked by analysis and simulation
@@ -36,12 +43,19 @@ What the report contains is declared by the diagram's ``analysis:`` section::
         below: 0.95                 # fractions of the exact sampled-data margin
         above: 1.05
 
-Loops are computed-torque loops (seed Eq. 8.11-8.17): with an exact model every joint is the
-double integrator q'' = u under u = -(KD q' + Kp q) applied xi after the sample. For each loop
-the report gives, each labelled approximation/exact and continuous/sampled-data: the
-first-order bound (Eq. 8.17), the Padé(2) margin, the exact continuous margin, the exact
-sampled-data margin (ZOH, fractional delay, at the loop's Ts) and, with ``alpha``, the
-pole-displacement bounds (Eq. 8.21 corrected and as printed, and the exact one).
+Every loop is the diagram's own: linearised from its blocks' CasADi equations at the operating
+point and broken at the element (:mod:`~..analysis.linearize`), its margins computed by
+:mod:`~..analysis.loop_margins`, each labelled approximation/exact and continuous/sampled-data:
+the exact sampled-data delay margin (ZOH, fractional delay, at the element's Ts, multirate
+through the period), the continuous delay margin, the Padé(2) margin, gain and phase margins,
+and -- only where the linearised loop is the seed's decoupled double integrator under PD -- the
+first-order bound (Eq. 8.17) and, with ``alpha``, the pole-displacement bounds (Eq. 8.21
+corrected and as printed, and the exact one). The report and the console name the analysed
+model (break point, continuous and discrete blocks, operating point, overrides). A loop that
+cannot be linearised (no loop through the element, a block without CasADi equations, a block
+not differentiable at the operating point) is a located problem of the section, which
+``coordsim validate`` reports too (:func:`check_analysis`; at an operating point later than
+t = 0 the point needs a run, so validate checks the loop's structure and the report the rest).
 
 The cross-check simulates the (nonlinear) diagram with ``cross_check.set`` at delays
 ``below`` and ``above`` times the predicted sampled-data margin and at each observation, and

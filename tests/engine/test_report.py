@@ -386,3 +386,24 @@ def test_realtime_option(tmp_path):
     p = _variant(tmp_path, "bad2.yaml", realtime={"jit": "on", "extra": 1})
     with pytest.raises(DiagramError, match="unknown key 'extra' in analysis 'realtime'"):
         rp.read_analysis(p)
+
+
+def test_loops_at_instants_of_a_trajectory_and_at_the_steady_state(tmp_path):
+    """An operating point per instant (one loop each, the later ones from a run) and the steady
+    state of a run: the mass-spring-damper loop is linear, so every point gives one margin."""
+    msd = ROOT / "diagrams" / "examples" / "msd_pi_delay.yaml"
+    data = yaml.safe_load(msd.read_text())
+    data["analysis"] = {"loops": [{"name": "msd", "operating_point": [0.0, 1.0], "block": "pi"},
+                                  {"name": "msd steady", "operating_point": {"at": "steady_state"}}],
+                        "realtime": False}
+    p = tmp_path / "msd.yaml"
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    rep = rp.report(p, tmp_path / "out", executor=InlineExecutor())
+    assert list(rep.margins) == ["msd (t = 0 s)", "msd (t = 1 s)", "msd steady"]
+    vals = [f["sampled"].value for f in rep.margins.values()]
+    assert vals[1] == pytest.approx(vals[0], rel=1e-9) and vals[2] == pytest.approx(vals[0], rel=1e-9)
+    assert "run at t = 1 s" in rep.models["msd (t = 1 s)"] and "steady state" in rep.models["msd steady"]
+    data["analysis"]["loops"][0]["block"] = "setpoint"
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(DiagramError, match="block 'setpoint' is not on the loop"):
+        rp.read_analysis(p)
