@@ -79,7 +79,7 @@ class CompiledSystem:
         S = initial_state(sys_, lay) if initial is None else np.asarray(initial, dtype=float)
         W = draw_noise(sys_, lay, n, seed)
         logs = np.empty((lay.n_log, n))
-        bar = _progress(n, progress, sys_.diagram.name)
+        bar = _progress(n, progress, sys_.diagram.name, lay.h)
         t0 = time.perf_counter()
         done = 0
         failure = None
@@ -275,13 +275,20 @@ def _all_within(values: np.ndarray, bound: float) -> bool:
     return bool(np.all(np.isfinite(values)) and np.all(np.abs(values) <= bound))
 
 
-def _progress(n: int, progress: bool | None, name: str):
+def _progress(n: int, progress: bool | None, name: str, h: float = 1.0):
+    """A progress bar in simulated seconds on stderr: shown from the start with ``progress``
+    True, never with False, and with None on a terminal once the run has taken 2 s."""
     if progress is None:
-        progress = n >= 200_000 and sys.stderr.isatty()
+        progress = sys.stderr.isatty() and n > 1
+        delay = 2.0
+    else:
+        delay = 0.0
     if not progress:
         return None
     from tqdm import tqdm
-    return tqdm(total=n, unit="tick", desc=name, file=sys.stderr, leave=False, smoothing=0.1)
+    return tqdm(total=n, unit_scale=h, desc=name, file=sys.stderr, leave=False, smoothing=0.1,
+                delay=delay, bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.6g} of {total:.6g} s "
+                                        "[{elapsed}<{remaining}]")
 
 
 def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
@@ -330,14 +337,20 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
 
 
 def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, seed: int | None = None,
-             progress: bool | None = None, jit: str | None = None) -> Results:
+             progress: bool | None = None, jit: str | None = None, status=None) -> Results:
     """Load (if a path), validate, compile and run a diagram; return its :class:`Results`.
 
     Metrics declared in the diagram are computed and stored in ``results.metrics``.
+    ``status`` (a function of one str) is told of each step before it starts (compiling, running).
     """
     d = diagram if isinstance(diagram, Diagram) else load_diagram(diagram, overrides)
     system = build_system(d)
+    if status is not None:
+        status(f"compiling the step function of {len(system.blocks)} blocks")
     compiled = compile_system(system, jit)
+    if status is not None:
+        h = compiled.layout.h
+        status(f"running {compiled.n_ticks} ticks, t = 0 to {(compiled.n_ticks - 1) * h:g} s ({compiled.path})")
     from .metrics import compute_metrics
     try:
         res = compiled.run(seed=seed, progress=progress)
