@@ -66,7 +66,7 @@ metrics:
   - {name: e, kind: rmse, signal: plant.y, reference: ref.y}
 analysis:
   loops:
-    - {name: a, kp: 1.0, kd: 1.0, Ts: 0.1}
+    - {name: a, break_at: ctrl.u, alpha: 0.1}
 reproduce:
   experiment: t
   cases:
@@ -79,7 +79,7 @@ MISSPELT = [
     ("simulation", "duration: 1.0", "durtion: 1.0", "duration"),
     ("a metric", "reference: ref.y", "refrence: ref.y", "reference"),
     ("the analysis section", "  loops:", "  loopz:", "loops"),
-    ("an analysis loop", "Ts: 0.1}", "Tss: 0.1}", "Ts"),
+    ("an analysis loop", "alpha: 0.1}", "alpah: 0.1}", "alpha"),
     ("the reproduce section", "  experiment: t", "  experimnt: t", "experiment"),
     ("a reproduce case", "{label: base,", "{lable: base,", "label"),
     ("a reproduce figure", "{metric: e}", "{metrc: e}", "metric"),

@@ -28,7 +28,7 @@ metrics:
 DELAYED = BASE.replace("  - ctrl.u -> plant.u\n", "  - ctrl.u -> cd.u\n  - cd.y -> plant.u\n").replace(
     "blocks:\n", "blocks:\n  cd: {type: computing_delay, sample_time: 0.1, delay: 0.02}\n")
 
-ANALYSIS = "analysis:\n  loops:\n    - {name: a, kp: 1.0, kd: 1.0, Ts: 0.1}\n"
+ANALYSIS = "analysis:\n  loops:\n    - {name: a, break_at: ctrl.u}\n"
 REPRODUCE = ('reproduce:\n  experiment: "t"\n  cases:\n    - label: "base"\n      set: {ctrl.kp: 3.0}\n'
              '      figures: [{metric: e}]\n')
 
@@ -72,9 +72,9 @@ CASES = [
      "unknown key 'casess' in the reproduce section (did you mean 'cases'?)", "run"),
     ("reproduce case overriding an unknown parameter", BASE + REPRODUCE.replace("ctrl.kp: 3.0", "ctrl.kpp: 3.0"),
      None, "reproduce case 'base': unknown parameter 'kpp'", "reproduce"),
-    ("analysis loop on a block that is no computed_torque", BASE + ANALYSIS.replace(
-        "{name: a, kp: 1.0, kd: 1.0, Ts: 0.1}", "{name: a, block: ctrl}"), "block: ctrl",
-     "'ctrl' is not a discrete computed_torque block", "report"),
+    ("analysis loop broken at a continuous block", BASE + ANALYSIS.replace(
+        "{name: a, break_at: ctrl.u}", "{name: a, break_at: plant}"), "break_at: plant",
+     "'plant' (transfer_function) is continuous", "report"),
 ]
 
 
