@@ -797,7 +797,7 @@ def test_quoted_fmu_names_wired_logged_unwired_inputs_at_start_and_inputs_applie
     # the columns name the quoted ports unambiguously; the resolved diagram runs again
     out = res.write(tmp_path / "out", plot=False)
     header = (out / "signals.csv").read_text().splitlines()[0].split(",")
-    assert header == ["t", 'tank."tank.level"', 'tank."y.sum"', "g.y"]
+    assert header == ["t [s]", 'tank."tank.level"', 'tank."y.sum"', "g.y"]
     again = simulate(out / "diagram.resolved.yaml")
     np.testing.assert_array_equal(again['tank."tank.level"'], res['tank."tank.level"'])
 
