@@ -1,7 +1,9 @@
 """Run results: logged signals on the tick grid, metrics, run information, and how they are written.
 
 A results folder holds ``signals.csv`` and ``signals.npz`` (time ``t`` in s and one column per
-logged signal element), ``metrics.json``, ``run.json`` (paths, timings, status, versions),
+logged signal element, named alike: ``block.port`` or ``block.port[i]``; the CSV header adds
+each unit, ``arm.q[0] [rad]``, the NPZ holds the string arrays ``columns`` and ``units``; see
+:meth:`Results.columns`), ``metrics.json``, ``run.json`` (paths, timings, status, versions),
 ``diagram.resolved.yaml`` (the diagram as run, overrides applied) and ``signals.png``.
 """
 from __future__ import annotations
@@ -183,6 +185,10 @@ class Results:
         raise KeyError(f"signal '{name}' was not logged; logged: {', '.join(self.signals)}")
 
     def columns(self) -> tuple[list[str], np.ndarray]:
+        """(column names, data of shape (n_ticks, 1 + elements)): ``t`` [s], then one column per
+        logged signal element, ``block.port`` for a signal of size 1 and ``block.port[i]`` for
+        the elements of a vector. These are the names of ``signals.npz``, of :meth:`to_pandas`
+        and, with their units, of ``signals.csv``."""
         names, cols = ["t"], [self.t[:, None]]
         for name, arr in self.signals.items():
             if arr.shape[1] == 1:
@@ -191,6 +197,26 @@ class Results:
                 names += [f"{name}[{i}]" for i in range(arr.shape[1])]
             cols.append(arr)
         return names, np.hstack(cols) if cols else np.zeros((0, 0))
+
+    def column_units(self) -> list[str]:
+        """The unit of each of :meth:`columns` ("s" for t, "" where the port declares none)."""
+        return ["s"] + [self.unit(name) for name in self.columns()[0][1:]]
+
+    def csv_header(self) -> list[str]:
+        """The header of ``signals.csv``: each column name with its unit, ``name [unit]``
+        (``t [s]``, ``arm.q[0] [rad]``), or the bare name where no unit is known."""
+        names = self.columns()[0]
+        return [f"{n} [{u}]" if u else n for n, u in zip(names, self.column_units())]
+
+    def npz_arrays(self) -> dict[str, np.ndarray]:
+        """What ``signals.npz`` holds: one 1-D array per column of :meth:`columns` under the
+        same name, and ``columns`` and ``units``, string arrays of the names and their units
+        (``dict(zip(z["columns"], z["units"]))``)."""
+        names, data = self.columns()
+        arrays = {name: data[:, i].copy() for i, name in enumerate(names)}
+        arrays["columns"] = np.array(names, dtype=str)
+        arrays["units"] = np.array(self.column_units(), dtype=str)
+        return arrays
 
     def write(self, folder: str | Path, plot: bool = True) -> Path:
         """Write the results folder (see the module docstring) and return its path.
@@ -219,9 +245,9 @@ class Results:
                 _write_atomic(folder / name, write)
                 written.add(name)
 
-            put("signals.csv", lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(names),
+            put("signals.csv", lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(self.csv_header()),
                                                     comments="", fmt="%.17g"))
-            put("signals.npz", lambda fh: np.savez_compressed(fh, t=self.t, **self.signals))
+            put("signals.npz", lambda fh: np.savez_compressed(fh, **self.npz_arrays()))
             put("metrics.json", json.dumps(_jsonable(self.metrics), indent=2) + "\n")
             if self.diagram is not None:
                 from .diagram.writer import resolved_yaml
@@ -236,7 +262,7 @@ class Results:
 
     def to_pandas(self):
         """The logged signals as a :class:`pandas.DataFrame` indexed by ``t`` [s], one column
-        per signal element (names as in ``signals.csv``). Needs pandas (``pip install pandas``)."""
+        per signal element (names as in ``signals.npz``; ``attrs["units"]`` their units). Needs pandas (``pip install pandas``)."""
         try:
             import pandas as pd
         except ImportError:  # pandas is optional: say how to get it
@@ -244,6 +270,7 @@ class Results:
         names, data = self.columns()
         frame = pd.DataFrame(data[:, 1:], columns=names[1:], index=pd.Index(self.t, name="t"))
         frame.attrs["metrics"] = dict(self.metrics)
+        frame.attrs["units"] = dict(zip(names, self.column_units()))
         return frame
 
     def plot(self, path: str | Path | None = None, max_panels: int = 10):

@@ -1,0 +1,105 @@
+"""A run's results folder read back as a script would: pandas for the CSV, numpy for the NPZ,
+json for metrics and run information; and what `coordsim run` says while it works."""
+from __future__ import annotations
+
+import datetime
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+DIAGRAM = """
+name: files_check
+simulation: {duration: 1.0}
+blocks:
+  traj: {type: move, start: [0.0, 0.0], end: [1.0, -1.0], t1: 1.0, unit: rad}
+  late: {type: unit_delay, sample_time: 0.1, size: 2}
+  gain: {type: gain, k: 2.0, size: 2}
+connections:
+  - traj.y -> late.u
+  - late.y -> gain.u
+log: [traj.y, late.y, gain.y]
+metrics:
+  - {name: e0, kind: rmse, signal: "late.y[0]", reference: "traj.y[0]", windows: [[0, 0.5], [5, 6]]}
+"""
+UNITS = {"t": "s", "traj.y[0]": "rad", "traj.y[1]": "rad", "late.y[0]": "rad", "late.y[1]": "rad",
+         "gain.y[0]": "", "gain.y[1]": ""}  # the gain declares no unit: none is made up
+
+
+def cli(*args, cwd):
+    return subprocess.run([sys.executable, str(ROOT / "cli.py"), *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    work = tmp_path_factory.mktemp("files")
+    (work / "d.yaml").write_text(DIAGRAM)
+    proc = cli("run", "d.yaml", "--set", "gain.k=3", cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    return work, proc
+
+
+def test_the_folder_is_named_by_the_diagrams_name(run):
+    work, proc = run
+    out = work / "results" / "files_check"  # the file is d.yaml: name: decides
+    assert (out / "run.json").is_file() and not (work / "results" / "d").exists()
+    assert "results: results/files_check/" in proc.stdout
+
+
+def test_csv_and_npz_have_the_same_columns_with_their_units(run):
+    work, _ = run
+    out = work / "results" / "files_check"
+    csv = pd.read_csv(out / "signals.csv")
+    assert list(csv.columns) == [f"{n} [{u}]" if u else n for n, u in UNITS.items()]
+    z = np.load(out / "signals.npz")
+    assert list(z["columns"]) == list(UNITS) and dict(zip(z["columns"], z["units"])) == UNITS
+    assert set(z.files) == set(UNITS) | {"columns", "units"}
+    for header, name in zip(csv.columns, UNITS):
+        np.testing.assert_array_equal(csv[header].to_numpy(), z[name])
+    np.testing.assert_allclose(z["t"], np.arange(11) * 0.1, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(z["gain.y[0]"], 3.0 * z["late.y[0]"])  # the override was applied
+    np.testing.assert_array_equal(z["late.y[1]"][1:], z["traj.y[1]"][:-1])  # held one sample
+
+
+def test_metrics_json_writes_nan_as_null(run):
+    work, _ = run
+    out = work / "results" / "files_check"
+
+    def no_nan(text):
+        raise AssertionError(f"metrics.json holds {text}")
+
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=no_nan)
+    first, empty = metrics["e0"]
+    assert empty is None  # the window [5, 6) s holds no sample
+    z = np.load(out / "signals.npz")
+    inside = z["t"] < 0.5
+    assert first == pytest.approx(np.sqrt(np.mean((z["late.y[0]"] - z["traj.y[0]"])[inside] ** 2)), rel=1e-12)
+
+
+def test_run_json_says_how_the_run_was_asked_for(run):
+    work, _ = run
+    info = json.loads((work / "results" / "files_check" / "run.json").read_text())
+    assert info["status"] == "ok" and info["overrides"] == ["gain.k=3"]
+    assert info["command"] == ["coordsim", "run", "d.yaml", "--set", "gain.k=3"]
+    assert info["diagram"] == str((work / "d.yaml").resolve())
+    stamp = datetime.datetime.fromisoformat(info["written_at"])
+    assert abs((datetime.datetime.now(datetime.timezone.utc) - stamp).total_seconds()) < 600
+
+
+def test_status_lines_name_each_step_before_it_starts(tmp_path):
+    (tmp_path / "d.yaml").write_text(DIAGRAM)
+    proc = cli("run", "d.yaml", "-o", "out", "--progress", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    steps = [line.split()[0] for line in proc.stderr.replace("\r", "\n").splitlines() if line.endswith(" ...")]
+    assert steps == ["loading", "compiling", "running", "writing"]
+    assert "running 11 ticks, t = 0 to 1 s (native)" in proc.stderr or "(vm)" in proc.stderr
+    assert "t = " in proc.stderr and " of 1.1 s" in proc.stderr  # the bar counts simulated seconds
+    quiet = cli("run", "d.yaml", "-o", "out", "-q", cwd=tmp_path)
+    assert quiet.returncode == 0 and " ..." not in quiet.stderr and "files_check:" in quiet.stdout
