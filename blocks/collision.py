@@ -52,6 +52,7 @@ import numpy as np
 
 from ..engine.block import Block, Param, Port, register
 from ..engine.errors import ParameterError
+from .kbc import CONVERGED, INACTIVE, search_iteration_bound, tree_search
 from .robots import ArmParams, ArmParamsError, forward_dynamics
 
 PI = math.pi
@@ -803,3 +804,152 @@ class CollisionDistance(Block):
     def update(self, ctx):
         _, m, c, _ = self._compute(ctx)
         return ca.vertcat(m, c)
+
+
+def cylindrical_servo_rollout(x, refs, e_prev, kp, kd, bias, Ts, substeps, k_phi, k_P, a_P):
+    """The PD-servoed cylindrical robot of Sec. 6.3.4 rolled forward over len(refs) samples
+    (the ``closed_loop_predictor`` equations): u(j) = kp e(j) + kd (e(j) - e(j-1))/Ts + bias,
+    e = r(j) - q(j), held over the sample; RK4 with ``substeps`` steps. ``x`` = [phi, P,
+    phi', P'] at k; returns the list of q(k+1), .., q(k+len(refs)) (2-vectors)."""
+    h = Ts / substeps
+    kp, kd, bias = ca.DM(kp), ca.DM(kd), ca.DM(bias)
+
+    def f(x, u):
+        return ca.vertcat(x[2], x[3], k_phi * u[0], k_P * u[1] + a_P)
+
+    out = []
+    for r in refs:
+        e = r - x[0:2]
+        u = kp * e + kd * (e - e_prev) / Ts + bias
+        for _ in range(substeps):
+            k1 = f(x, u)
+            k2 = f(x + h / 2 * k1, u)
+            k3 = f(x + h / 2 * k2, u)
+            k4 = f(x + h * k3, u)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        e_prev = e
+        out.append(x[0:2])
+    return out
+
+
+@register
+class CylindricalPositionKBC(Block):
+    """The KBC of seed Sec. 6.3.3 for two cylindrical robots: robot 2's *position reference*
+    modified by the decision-tree search so that robot 1 (master) keeps its plan and robot 2
+    retracts out of its way (Sec. 6.3.4: "only the position reference input of robot 2 is
+    modified").
+
+    At every sample k (steps 1-7 of Sec. 6.3.3): the d-step predictions of robot 1 (input
+    ``y1``) and of robot 2 for its planned reference (root, c = 0) go through the rules R3-1/R3-2
+    (or R3-3/R3-4 with ``length_test: refined``; ``rules`` and the erratum switches as in
+    ``cylindrical_collision_rules``). No collision predicted: c = 0. Otherwise the correction c
+    of robot 2's position reference, P_2r = P_2d + c, is searched in [a0, 0] (the reference is
+    modified in one direction, Sec. 6.4.3) by :func:`coordsim.blocks.kbc.tree_search` (root
+    c0 = 0, weighting ``K``, tolerance ``epsilon``, resolution ``delta``, at most
+    ``max_iter`` iterations) on the predicted error e = P2^(k+d|k; c) - (L - ``clearance``),
+    with L the rules' length threshold (P_c - P_s, or D of Eq. 6.4) for the root: the
+    smallest retraction whose predicted position leaves the length test. The phi prediction
+    does not depend on c (the joints are decoupled), so the angular test is that of the root.
+    P_2r is kept >= ``P_min``.
+    Candidates are predicted with robot 2's closed-loop model (the ``closed_loop_predictor``
+    equations, servo ``kp``, ``kd``, ``bias``, plant ``k_phi``, ``k_P``, ``a_P``), the
+    correction held over the d samples (r(k) + c, r(k+1) + c, ..: the retraction is kept while
+    a collision is predicted); the seed queries its NN predictor instead.
+    ``enabled: false`` passes the plan through (c = 0).
+
+    Ports: in ``y1`` (2: robot 1's [phi, P] at k+d), ``r`` (2: robot 2's planned [phi, P] at
+    k), ``preview`` (2 d: its plan at k+1..k+d), ``x`` (4: robot 2's [phi, P, phi', P'] at k);
+    out ``r_mod`` (2: the reference fed to robot 2), ``c`` (1, m), ``detect0`` (1: collision
+    predicted for the plan), ``detect`` (1: for the chosen c), ``y2_hat`` (2: robot 2's
+    prediction at k+d for the chosen c), ``iterations`` (1), ``status`` (1, codes of
+    ``kbc``). State: [r_mod(k-1); q(k-1)] (the servo's difference). Discrete; Ts = sample time.
+    """
+
+    TYPE = "cylindrical_position_kbc"
+    TIME_DOMAIN = "discrete"
+    PARAMS = (_D12, _PS, _PHIS, _RULES, _ANGLE_FN, _ANGULAR_TEST,
+              Param("length_test", "str", "conservative", doc="conservative (R3-1/2) or the refined D of Eq. 6.4 "
+                    "(R3-3/4)", choices=("conservative", "refined")),
+              Param("enabled", "bool", True, doc="false: pass robot 2's plan through (no coordinator)"),
+              Param("horizon", "int", 2, doc="d: the prediction step the rules read (the seed: 2)", minimum=1),
+              Param("a0", "float", -1.0, doc="largest retraction of the position reference (c >= a0 < 0)", unit="m"),
+              Param("K", "float", 0.5, doc="weighting factor of the split, 0 < K < 1"),
+              Param("epsilon", "float", 0.002, doc="tolerance on the predicted length error", unit="m"),
+              Param("delta", "float", 0.001, doc="resolution of c", unit="m"),
+              Param("max_iter", "int", 30, doc="iterations allowed per sample", minimum=1),
+              Param("clearance", "float", 0.0, doc="target: P2^ this far inside the length threshold", unit="m",
+                    minimum=0.0),
+              Param("P_min", "float", 0.0, doc="smallest position reference", unit="m"),
+              Param("kp", "vector", (37.7, 192.2), doc="robot 2's servo proportional gains [phi, P]"),
+              Param("kd", "vector", (14.7, 74.7), doc="robot 2's servo derivative gains [phi, P]", unit="s"),
+              Param("bias", "vector", (0.0, -63.5), doc="constant added to the servo output [phi, P]"),
+              Param("substeps", "int", 2, doc="RK4 steps per sample of the model", minimum=1),
+              Param("k_phi", "float", 0.7027, doc="phi'' per unit torque"),
+              Param("k_P", "float", 0.1379, doc="P'' per unit force"),
+              Param("a_P", "float", 8.7555, doc="constant term of P''", unit="m/s^2"))
+
+    def setup(self):
+        p = self.p
+        _positive(p, "d12")
+        if not p["a0"] < 0:
+            raise ParameterError(f"parameter 'a0' must be < 0 (the reference is retracted), got {p['a0']}", "a0")
+        if not 0.0 < p["K"] < 1.0:
+            raise ParameterError(f"parameter 'K' must satisfy 0 < K < 1, got {p['K']}", "K")
+        _positive(p, "epsilon")
+        _positive(p, "delta")
+        self.kp, self.kd, self.bias = _vec(p, "kp", 2), _vec(p, "kd", 2), _vec(p, "bias", 2)
+        self.H = p["horizon"]
+        self.iteration_bound = search_iteration_bound(p["a0"], 0.0, 0.0, p["K"], p["delta"])
+        self.n_unroll = min(p["max_iter"], self.iteration_bound)
+        self.n_dstate = 4
+
+    def state_names(self):
+        return ["r_phi_prev", "r_P_prev", "phi_prev", "P_prev"]
+
+    def input_ports(self):
+        return (Port("y1", 2, "", "robot 1 prediction [phi, P] at k+d"), Port("r", 2, "", "robot 2's plan at k"),
+                Port("preview", 2 * self.H, "", "robot 2's plan at k+1..k+d"), Port("x", 4, "", "robot 2's state"))
+
+    def output_ports(self):
+        return (Port("r_mod", 2), Port("c", 1, "m"), Port("detect0", 1), Port("detect", 1), Port("y2_hat", 2),
+                Port("iterations", 1), Port("status", 1))
+
+    def _rules(self, y1, y2):
+        p = self.p
+        return cylindrical_rules(y1, y2, p["d12"], p["P_s"], p["phi_s"], Errata.from_params(p), p["length_test"])
+
+    def _compute(self, ctx):
+        p, u = self.p, ctx.u
+        r, x, y1 = u["r"], u["x"], u["y1"]
+        plan = [r] + [u["preview"][2 * j:2 * j + 2] for j in range(self.H - 1)]
+        e_prev = ctx.z[0:2] - ctx.z[2:4]
+
+        def predict_q(c):
+            shift = ca.vertcat(0, c)
+            return cylindrical_servo_rollout(x, [rj + shift for rj in plan], e_prev, self.kp, self.kd, self.bias,
+                                             ctx.dt, p["substeps"], p["k_phi"], p["k_P"], p["a_P"])[-1]
+
+        y0 = predict_q(ca.DM(0.0))
+        root = self._rules(y1, y0)
+        detect0 = root["detect"]
+        threshold = root["D"] if p["length_test"] == "refined" else root["Pc"] - p["P_s"]
+        target = threshold - p["clearance"]
+        s = tree_search(lambda c, i: predict_q(c)[1], target, a0=p["a0"], b0=0.0, c0=0.0, K=p["K"],
+                        epsilon=p["epsilon"], delta=p["delta"], n_unroll=self.n_unroll, max_iter=p["max_iter"])
+        active = ca.logic_and(detect0, 1 if p["enabled"] else 0)
+        c = ca.if_else(active, s["c"], 0)
+        c = ca.fmax(c, ca.fmin(0, p["P_min"] - r[1]))
+        y2 = predict_q(c)
+        detect = self._rules(y1, y2)["detect"]
+        iters = ca.if_else(active, s["iterations"], 0)
+        status = ca.if_else(active, s["status"], ca.if_else(p["enabled"], CONVERGED, INACTIVE))
+        return r + ca.vertcat(0, c), c, detect0, detect, y2, iters, status
+
+    def outputs(self, ctx):
+        r_mod, c, detect0, detect, y2, iters, status = self._compute(ctx)
+        return {"r_mod": r_mod, "c": c, "detect0": ca.if_else(detect0, 1, 0), "detect": ca.if_else(detect, 1, 0),
+                "y2_hat": y2, "iterations": iters, "status": status}
+
+    def update(self, ctx):
+        r_mod = self._compute(ctx)[0]
+        return ca.vertcat(r_mod, ctx.u["x"][0:2])

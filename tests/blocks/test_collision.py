@@ -268,6 +268,83 @@ def test_rule_blocks_take_one_switch_per_erratum():
                                                                        angular_test="literal"))
 
 
+# ------------------------------------------------------------------------------ position-reference KBC
+def test_servo_rollout_against_the_exact_solution():
+    # The input is held over a sample and the plant is a double integrator, so the solution is
+    # quadratic in t and RK4 is exact: q+ = q + v Ts + a Ts^2 / 2, v+ = v + a Ts.
+    kp, kd, bias, Ts = np.array([37.7, 192.2]), np.array([14.7, 74.7]), np.array([0.0, -63.5]), 0.01
+    k = np.array([0.7027, 0.1379])
+    x = np.array([0.3, 0.7, 0.5, -0.2])
+    refs = [np.array([0.35, 0.65]), np.array([0.4, 0.6]), np.array([0.42, 0.5])]
+    e_prev = np.array([0.01, -0.02])
+    got = col.cylindrical_servo_rollout(ca.DM(x), [ca.DM(r) for r in refs], ca.DM(e_prev), kp, kd, bias, Ts, 3,
+                                        *k, 8.7555)
+    q, v = x[:2].copy(), x[2:].copy()
+    for r, g in zip(refs, got):
+        e = r - q
+        u = kp * e + kd * (e - e_prev) / Ts + bias
+        a = k * u + np.array([0.0, 8.7555])
+        q, v, e_prev = q + v * Ts + a * Ts ** 2 / 2, v + a * Ts, e
+        np.testing.assert_allclose(np.array(g).ravel(), q, atol=1e-12)
+
+
+def _kbc(**params):
+    base = dict(d12=1.2, P_s=0.2, phi_s=0.25)
+    return REGISTRY["cylindrical_position_kbc"].from_params("kbc2", base | params)
+
+
+def _kbc_out(blk, y1, r2, x2, z=None):
+    preview = ca.vertcat(*([ca.DM(r2)] * blk.H))
+    return blk.outputs(ctx(blk, {"y1": ca.DM(y1), "r": ca.DM(r2), "preview": preview, "x": ca.DM(x2)}, z=z))
+
+
+def test_position_kbc_leaves_the_plan_when_no_collision_is_predicted():
+    blk = _kbc()
+    # robot 1 pointing up, robot 2 pointing up: no collision predicted
+    out = _kbc_out(blk, [PI / 2, 0.8], [PI / 2, 0.8], [PI / 2, 0.8, 0, 0], z=[PI / 2, 0.8, PI / 2, 0.8])
+    assert f(out["detect0"]) == 0 and f(out["c"]) == 0
+    np.testing.assert_allclose(np.array(out["r_mod"]).ravel(), [PI / 2, 0.8])
+
+
+@pytest.mark.parametrize("phi1_deg, P2, reachable", [(60, 0.9, True), (20, 0.8, False)])
+def test_position_kbc_retracts_just_out_of_the_length_test(phi1_deg, P2, reachable):
+    # Robot 1 at 0.8 m; robot 2 pointing at robot 1's end, at rest: a predicted collision.
+    P1, phi1 = 0.8, math.radians(phi1_deg)
+    end = np.array([P1 * math.cos(phi1), P1 * math.sin(phi1)])
+    v = end - np.array([1.2, 0.0])
+    phi2 = math.atan2(v[1], v[0])
+    blk = _kbc(epsilon=0.002, delta=0.0005)
+    x2, r2 = [phi2, P2, 0.0, 0.0], [phi2, P2]
+    z = [phi2, P2, phi2, P2]
+    out = _kbc_out(blk, [phi1, P1], r2, x2, z=z)
+    assert f(out["detect0"]) == 1
+    c = f(out["c"])
+    assert -1.0 <= c < 0 and P2 + c >= 0            # a0 = -1 m, P_min = 0
+    # the chosen prediction, recomputed with the model on the modified references, is just
+    # inside the length threshold P_c - P_s (within epsilon) and no collision is predicted; or,
+    # where 2 samples cannot retract that far, c is on its bound (P_min here)
+    threshold = float(np.linalg.norm(v)) - 0.2
+    refs = [ca.DM([phi2, P2 + c])] * 2
+    y = col.cylindrical_servo_rollout(ca.DM(x2), refs, ca.DM([0.0, 0.0]), blk.kp, blk.kd, blk.bias, 0.01, 2,
+                                      0.7027, 0.1379, 8.7555)[-1]
+    assert f(out["y2_hat"][1]) == pytest.approx(float(y[1]), abs=1e-12)
+    if reachable:
+        assert -0.002 <= float(y[1]) - threshold <= 0.002 and f(out["iterations"]) >= 1
+    else:
+        assert c == pytest.approx(-P2) and float(y[1]) > threshold
+    assert f(out["detect"]) == float(float(y[1]) >= threshold)
+    # enabled: false passes the plan through even though a collision is predicted
+    off = _kbc_out(_kbc(enabled=False), [phi1, P1], r2, x2, z=z)
+    assert f(off["detect0"]) == 1 and f(off["c"]) == 0
+    # the printed angular test misses the same configuration when robot 2 is in the blind band
+    phic = f(col.colliding_robot_cylindrical(P1, phi1, 1.2)[1])
+    a2 = f(_robot2_at(-0.1, phic)[0])
+    blind = _kbc_out(_kbc(rules="printed"), [phi1, P1], [a2, 1.0], [a2, 1.0, 0, 0], z=[a2, 1.0, a2, 1.0])
+    seen = _kbc_out(_kbc(rules="printed", angular_test="corrected"), [phi1, P1], [a2, 1.0], [a2, 1.0, 0, 0],
+                    z=[a2, 1.0, a2, 1.0])
+    assert f(blind["detect0"]) == 0 and f(seen["detect0"]) == 1 and f(seen["c"]) < 0
+
+
 # ------------------------------------------------------------------------------ blocks
 def test_rule_blocks_mirror_the_roles():
     blk = REGISTRY["cylindrical_collision_rules"].from_params("r", dict(d12=1.2, P_s=0.2, phi_s=0.25))
@@ -404,14 +481,22 @@ def _run(name, **overrides):
     return simulate(DIAGRAMS / name, overrides, jit="off").metrics
 
 
+HOLD = {"kbc2.enabled": False, "coord.enabled": True}
+
+
 def test_cylindrical_plans_collide_without_coordinator_and_not_with_it():
-    assert _run("ch6_cylindrical_collision.yaml", **{"coord.enabled": False})["min_distance"] <= 0
-    m = _run("ch6_cylindrical_collision.yaml")                     # corrected rules, NN predictor
-    assert m["min_distance"] > 0 and m["samples_in_collision"] == 0 and m["slave_delay"] > 0.2
-    # As they behave here: the printed R3-1/R3-2 also avoid it (the slave approaches from above,
-    # where the printed margin test does detect; it never reaches the blind band).
-    p = _run("ch6_cylindrical_collision.yaml", **{"rules.rules": "printed"})
-    assert p["min_distance"] > 0
+    assert _run("ch6_cylindrical_collision.yaml", **{"kbc2.enabled": False})["min_distance"] <= 0
+    # The seed's strategy: robot 2's position reference retracted (corrected rules, NN predictor).
+    m = _run("ch6_cylindrical_collision.yaml")
+    assert m["min_distance"] > 0 and m["samples_in_collision"] == 0 and m["retraction_max"] > 0.2
+    assert abs(m["master_delay"]) < 1e-9 and abs(m["slave_delay"]) < 1e-9   # nobody's plan is held
+    # As printed, the blind band of the angular test releases the retraction: they collide.
+    p = _run("ch6_cylindrical_collision.yaml", **{"kbc2.rules": "printed"})
+    assert p["min_distance"] <= 0
+    # The hold variant: the printed R3-1/R3-2 also avoid it (the slave is stopped before its
+    # prediction reaches the blind band).
+    h = _run("ch6_cylindrical_collision.yaml", **HOLD, **{"rules.rules": "printed"})
+    assert h["min_distance"] > 0 and h["slave_delay"] > 0.2
 
 
 def test_revolute_corrected_rules_avoid_the_collision_printed_rules_do_not():
@@ -456,12 +541,26 @@ def test_cylindrical_held_slave_run_switch_by_switch():
     # alone, give the same run as the corrected rules (the slave is stopped before it enters the
     # blind band or the region where arctan and atan2 differ); the refined length test of
     # Eq. 6.4 (looser than P_c - P_s) releases it earlier: a closer pass.
-    ref = _run("ch6_cylindrical_collision.yaml")
+    ref = _run("ch6_cylindrical_collision.yaml", **HOLD)
     for switch in ("angle_function", "angular_test"):
-        m = _run("ch6_cylindrical_collision.yaml", **{f"rules.{switch}": "printed"})
+        m = _run("ch6_cylindrical_collision.yaml", **HOLD, **{f"rules.{switch}": "printed"})
         assert m["min_distance"] == ref["min_distance"] and m["slave_delay"] == ref["slave_delay"], switch
-    m = _run("ch6_cylindrical_collision.yaml", **{"rules.length_test": "refined"})
+    m = _run("ch6_cylindrical_collision.yaml", **HOLD, **{"rules.length_test": "refined"})
     assert 0 < m["min_distance"] < ref["min_distance"]
+
+
+@pytest.mark.slow
+def test_cylindrical_position_kbc_each_erratum_switch_alone():
+    # The seed's strategy: only the angular test (the blind band) changes the claim "the KBC
+    # avoids the collision", from either side; the refined D of Eq. 6.4 alone breaks it too.
+    assert _run("ch6_cylindrical_collision.yaml", **{"kbc2.enabled": False})["min_distance"] <= 0
+    assert not _avoided("ch6_cylindrical_collision.yaml", **{"kbc2.rules": "printed"})
+    assert _avoided("ch6_cylindrical_collision.yaml")
+    for switch in ("angle_function", "angular_test"):
+        fixed = _avoided("ch6_cylindrical_collision.yaml", **{"kbc2.rules": "printed", f"kbc2.{switch}": "corrected"})
+        broken = not _avoided("ch6_cylindrical_collision.yaml", **{f"kbc2.{switch}": "printed"})
+        assert fixed == broken == (switch == "angular_test"), switch
+    assert not _avoided("ch6_cylindrical_collision.yaml", **{"kbc2.length_test": "refined"})
 
 
 def test_segment_distance_against_dense_sampling():
