@@ -274,7 +274,8 @@ class Results:
         return frame
 
     def plot(self, path: str | Path | None = None, max_panels: int = 10):
-        """The logged signals against t [s] (see :meth:`panels`, at most ``max_panels``); return
+        """The logged signals against t [s] (see :meth:`panels`; at most ``max_panels`` rows, a
+        comparison and its errors side by side in one row); return
         the matplotlib Figure. With ``path`` the figure is written there (no window is opened
         and the user's matplotlib backend is left alone); without, it is a pyplot figure to show."""
         fig = self._figure(pyplot=path is None, max_panels=max_panels)
@@ -336,7 +337,7 @@ class Results:
                 cover(sig)
             cover(ref)
             panels.append(Panel(_port(ref), unit, lines))
-            panels.append(Panel(f"{_port(ref)} - reference", unit, errors))
+            panels.append(Panel(f"{_port(ref)} - reference", unit, errors, error=True))
         constant: dict[str, float] = {}
         same: dict[str, str] = {}  # a signal -> the earlier one it equals exactly
         flags: list[Line] = []
@@ -372,47 +373,41 @@ class Results:
 
     def _figure(self, pyplot: bool, max_panels: int = 10):
         panels, constant, same = self.panels()
-        shown = panels[:max_panels]
-        rows = max(len(shown), 1)
-        heights = [0.6 if p.flags else 1.0 for p in shown] or [1.0]
-        size = (10, 1.7 * sum(heights) + 0.9 + (0.2 if constant or same else 0))
+        rows: list[list[Panel]] = []  # a comparison and its errors side by side, the others full width
+        for panel in panels:
+            if panel.error and rows and len(rows[-1]) == 1 and not rows[-1][0].error:
+                rows[-1].append(panel)
+            else:
+                rows.append([panel])
+        shown = rows[:max_panels]
+        heights = [0.6 if row[0].flags else 1.0 for row in shown] or [1.0]
+        size = (10, 1.8 * sum(heights) + 0.9 + (0.2 if constant or same else 0))
         if pyplot:
             import matplotlib.pyplot as plt
             fig = plt.figure(figsize=size, layout="constrained")
         else:
             from matplotlib.figure import Figure
             fig = Figure(figsize=size, layout="constrained")
-        axes = fig.subplots(rows, 1, sharex=True, squeeze=False, height_ratios=heights)[:, 0]
-        for ax, panel in zip(axes, shown):
-            colour = 0
-            for k, line in enumerate(panel.lines):
-                y = line.values[:, 0]
-                if panel.flags:  # one row per flag, 0/1 drawn inside its row
-                    y = y * 0.8 + k
-                style = dict(lw=1.0, label=line.label)
-                if line.reference:
-                    style.update(color="black", ls="--", lw=1.3, alpha=0.8)
-                else:
-                    style.update(color=f"C{colour % 10}")
-                    colour += 1
-                if line.steps and y.size > 1:
-                    ax.step(self.t, y, where="post", **style)
-                else:
-                    ax.plot(self.t, y, **style)
-            if panel.flags:
-                ax.set_yticks([k + 0.4 for k in range(len(panel.lines))], [ln.label for ln in panel.lines],
-                              fontsize=7)
-                ax.set_ylim(-0.2, len(panel.lines))
-                ax.set_ylabel(panel.ylabel, fontsize=8)
+        grid = fig.add_gridspec(max(len(shown), 1), 2, height_ratios=heights)
+        first = None
+        placed = []
+        for r, row in enumerate(shown):
+            cells = [grid[r, 0], grid[r, 1]] if len(row) == 2 else [grid[r, :]]
+            for cell, panel in zip(cells, row):
+                ax = fig.add_subplot(cell, sharex=first)
+                first = first or ax
+                placed.append((r, ax, panel, len(row) == 2))
+        if not placed:
+            first = fig.add_subplot(grid[0, :])
+        for r, ax, panel, paired in placed:
+            self._draw_panel(ax, panel, paired)
+            if r < len(shown) - 1:
+                ax.tick_params(labelbottom=False)
             else:
-                ax.set_ylabel(panel.ylabel, fontsize=8)
-                ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False, borderaxespad=0)
-            ax.grid(alpha=0.3)
-            ax.tick_params(labelsize=7)
-        axes[-1].set_xlabel("t [s]", fontsize=8)
+                ax.set_xlabel("t [s]", fontsize=8)
         title = getattr(self.diagram, "name", "") or ""
-        if len(panels) > max_panels:
-            title += f" (first {max_panels} of {len(panels)} panels)"
+        if len(rows) > max_panels:
+            title += f" (first {max_panels} of {len(rows)} rows of panels)"
         fig.suptitle(title, fontsize=9)
         notes = []
         if constant:
@@ -426,6 +421,36 @@ class Results:
             foot = 0.25 / size[1]  # a quarter inch under the axes for the note
             fig.get_layout_engine().set(rect=(0, foot, 1, 1 - foot))
         return fig
+
+    def _draw_panel(self, ax, panel: "Panel", paired: bool) -> None:
+        """Draw one panel; its legend goes right of the axes, or above them when the panel
+        shares its row (a comparison beside its errors)."""
+        colour = 0
+        for k, line in enumerate(panel.lines):
+            y = line.values[:, 0]
+            if panel.flags:  # one row per flag, 0/1 drawn inside its row
+                y = y * 0.8 + k
+            style = dict(lw=1.0, label=line.label)
+            if line.reference:
+                style.update(color="black", ls="--", lw=1.3, alpha=0.8)
+            else:
+                style.update(color=f"C{colour % 10}")
+                colour += 1
+            if line.steps and y.size > 1:
+                ax.step(self.t, y, where="post", **style)
+            else:
+                ax.plot(self.t, y, **style)
+        ax.set_ylabel(panel.ylabel, fontsize=8)
+        if panel.flags:
+            ax.set_yticks([k + 0.4 for k in range(len(panel.lines))], [ln.label for ln in panel.lines], fontsize=7)
+            ax.set_ylim(-0.2, len(panel.lines))
+        elif paired:
+            ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=min(2, len(panel.lines)), fontsize=7,
+                      frameon=False, borderaxespad=0)
+        else:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False, borderaxespad=0)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
 
 
 @dataclass
@@ -446,6 +471,7 @@ class Panel:
     unit: str
     lines: list
     flags: bool = False
+    error: bool = False  # the errors signal - reference of the comparison before it
 
     @property
     def ylabel(self) -> str:

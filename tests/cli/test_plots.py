@@ -93,12 +93,17 @@ def test_figure_draws_steps_only_for_discrete_signals_and_legends_beside_the_axe
         for line in ax.get_lines():
             styles[line.get_label()] = line.get_drawstyle()
         legend = ax.get_legend()
-        if legend is not None:  # off the data: entirely right of the axes
-            assert legend.get_window_extent().x0 >= ax.get_window_extent().x1
+        if legend is not None:  # off the data: entirely right of the axes or above them
+            box, frame = legend.get_window_extent(), ax.get_window_extent()
+            assert box.x0 >= frame.x1 or box.y0 >= frame.y1, ax.get_ylabel()
     assert styles["plant.y"] == "default" and styles["ref.y (reference)"] == "default"
     assert styles["ctrl.u"] == "steps-post" and styles["held.y"] == "steps-post"
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert labels[:2] == ["y [m]", "y - reference [m]"] and "held.y [m]" in labels and "ctrl.u" in labels
+    # the comparison and its errors share the first row, side by side; the other panels are full width
+    first, errors, third = (ax.get_position() for ax in fig.axes[:3])
+    assert first.y0 == pytest.approx(errors.y0) and first.x1 < errors.x0
+    assert third.y1 < first.y0 and third.width > 1.5 * first.width
     footer = " ".join(t.get_text() for t in fig.texts)
     assert "constant: offset.y = 2.5" in footer
 
