@@ -227,3 +227,21 @@ def test_cli_exports_whole_diagram_and_model_exchange(tmp_path, capsys):
     assert main(["export-fmu", str(ARM), "--block", "arm_exact", "--me", "-o", str(out)]) == 0
     assert "model exchange, block 'arm_exact'" in capsys.readouterr().out
     assert fmpy.read_model_description(str(out)).modelExchange is not None
+
+
+def test_every_binary_loads_on_glibc_2_17(built, tmp_path):
+    """No GLIBC_2.18+ symbol version (exp/log/pow are bound to their GLIBC_2.2.5 versions)."""
+    import re
+    import shutil
+    import subprocess
+
+    if not shutil.which("objdump"):
+        pytest.skip("objdump not installed")
+    for key, path in built.items():
+        with zipfile.ZipFile(path) as zf:
+            (so,) = [n for n in zf.namelist() if n.startswith("binaries/") and n.endswith(".so")]
+            zf.extract(so, tmp_path / key)
+        dump = subprocess.run(["objdump", "-T", str(tmp_path / key / so)], capture_output=True, text=True,
+                              check=True).stdout
+        versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9.]+)", dump)}
+        assert versions and max(versions) <= (2, 17), (key, sorted(versions))
