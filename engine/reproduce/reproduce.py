@@ -30,7 +30,14 @@ A diagram may carry a ``reproduce`` section::
           cases: ["inexact H, no KBC", "inexact H, KBC"]   # default: the first case
           panels: [[traj.y, arm.q[0]], kbc.c]  # a panel per entry; a list overlays signals
           window: [0, 5]                       # optional time window [s]
+        - title: "J against the delay"         # a figure against a parameter, one curve per list of cases
+          figure: J                            # the figure (label or key) drawn, taken from each case
+          x_label: "xi [ms]"
+          log_y: true                          # optional
+          curves:
+            - {label: "no coordinator", cases: ["none, 0 ms", "none, 20 ms"], x: [0, 20]}
 
+A case whose run diverged or failed is left out of a curve, and the plot's caption says so.
 ``seed`` is the figure printed in the seed (a reference to compare with, never used in a
 computation); leave it out where the seed gives only a plot. A figure is named in a claim by its
 ``label`` or by its key (``metric[index][element]``), as the table prints it. A claim that
@@ -62,7 +69,8 @@ SECTION_KEYS = ("experiment", "cases", "claims", "plots")
 CASE_KEYS = ("label", "set", "diagram", "figures", "note")
 FIGURE_KEYS = ("metric", "seed", "index", "element", "relative_to", "source", "note", "label")
 CLAIM_KEYS = ("claim", "source", "note", "case", "holds_if", "diverges", "runs_through", "expected")
-PLOT_KEYS = ("title", "seed_figure", "note", "cases", "panels", "window")
+PLOT_KEYS = ("title", "seed_figure", "note", "cases", "panels", "window", "figure", "curves", "x_label", "log_y")
+CURVE_KEYS = ("label", "cases", "x")
 
 
 @dataclass
@@ -137,6 +145,10 @@ class PlotSpec:
     cases: list
     panels: list  # list of lists of signal names
     window: tuple | None
+    figure: str = ""                             # curves: the figure drawn against x
+    curves: list = field(default_factory=list)   # curves: (label, [case, ...], [x, ...])
+    x_label: str = ""
+    log_y: bool = False
 
 
 @dataclass
@@ -171,6 +183,10 @@ class PlotData:
     note: str
     panels: list  # list of lists of (label, t, values) or a string saying why a signal is missing
     window: tuple | None
+    curves: list = field(default_factory=list)  # (label, x list, y list, [notes on left-out points])
+    x_label: str = ""
+    y_label: str = ""
+    log_y: bool = False
 
 
 @dataclass
@@ -362,7 +378,42 @@ def _claim(spec, cloc, names: dict) -> ClaimSpec:
                      spec.get("expected", "holds") == "holds")
 
 
+def _curves_plot(spec, ploc, names: dict) -> PlotSpec:
+    what = f"plot '{spec['title']}'"
+    curves, cases = [], []
+    if not isinstance(spec.get("curves"), list) or not spec["curves"] or "figure" not in spec:
+        raise DiagramError(Problem(ploc, f"{what}: a plot of a figure against a parameter needs 'figure' and a "
+                                         f"non-empty list of 'curves' ({{label, cases, x}})"))
+    fig = str(spec["figure"])
+    for cv in spec["curves"]:
+        cloc = getattr(cv, "loc", ploc)
+        if not isinstance(cv, dict) or set(cv) - set(CURVE_KEYS) or not {"cases", "x"} <= set(cv):
+            raise DiagramError(Problem(cloc, f"{what}: a curve is {{label, cases: [...], x: [...]}}, got {cv!r}"))
+        cs, xs = cv["cases"], cv["x"]
+        if not isinstance(cs, list) or not isinstance(xs, list) or len(cs) != len(xs) or not cs:
+            raise DiagramError(Problem(cloc, f"{what}: a curve's 'cases' and 'x' are lists of the same length"))
+        for c, x in zip(cs, xs):
+            if str(c) not in names:
+                raise DiagramError(Problem(cloc, f"{what}: no case '{c}' (cases: {', '.join(names)})"))
+            if fig not in names[str(c)]:
+                raise DiagramError(Problem(cloc, f"{what}: case '{c}' has no figure '{fig}'"))
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise DiagramError(Problem(cloc, f"{what}: 'x' must be numbers, got {x!r}"))
+        curves.append((str(cv.get("label", "")), [str(c) for c in cs], [float(x) for x in xs]))
+        cases += [str(c) for c in cs]
+    return PlotSpec(str(spec["title"]), str(spec.get("seed_figure", "")), str(spec.get("note", "")),
+                    list(dict.fromkeys(cases)), [], None, fig, curves, str(spec.get("x_label", "")),
+                    bool(spec.get("log_y", False)))
+
+
 def _plot(spec, ploc, names: dict) -> PlotSpec:
+    if isinstance(spec, dict) and "title" in spec and ("curves" in spec or "figure" in spec):
+        unknown = set(spec) - set(PLOT_KEYS)
+        if unknown or "panels" in spec or "window" in spec:
+            bad = sorted(unknown) or ["panels" if "panels" in spec else "window"]
+            raise DiagramError(Problem(ploc, f"plot '{spec['title']}': key '{bad[0]}' does not apply to a plot "
+                                             f"of a figure against a parameter"))
+        return _curves_plot(spec, ploc, names)
     if not isinstance(spec, dict) or "title" not in spec or not isinstance(spec.get("panels"), list) \
             or not spec["panels"]:
         raise DiagramError(Problem(ploc, "a plot needs 'title' and a non-empty list of 'panels' (signal names, or "
@@ -407,7 +458,7 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
     for path in paths:
         sec = _section(Path(path))
         plotted = {c: {s for p in sec.plots if c in p.cases for panel in p.panels for s in panel}
-                   for c in {c for p in sec.plots for c in p.cases}}
+                   for c in {c for p in sec.plots if not p.curves for c in p.cases}}
         rows: dict[tuple[str, str], Row] = {}  # (case, figure name) -> row, for the claims
         raw: dict[tuple[str, str], float | None] = {}  # (case, key) -> the metric's value
         status_of: dict[str, str] = {}
@@ -458,7 +509,9 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
             if claim.cases() <= set(status_of):
                 rep.claims.append(_evaluate(sec.experiment, claim, rows, status_of))
         for plot in sec.plots:
-            if set(plot.cases) <= set(traces):
+            if plot.curves and set(plot.cases) <= set(status_of):
+                rep.plots.append(_curve_data(sec.experiment, Path(path).stem, plot, rows))
+            elif not plot.curves and set(plot.cases) <= set(traces):
                 rep.plots.append(_plot_data(sec.experiment, Path(path).stem, plot, traces))
     return rep
 
@@ -562,6 +615,26 @@ def _plot_data(experiment: str, stem: str, plot: PlotSpec, traces: dict) -> Plot
                 lines.append((label, got) if isinstance(got, str) else (label, got[0], got[1]))
         panels.append(lines)
     return PlotData(experiment, stem, plot.title, plot.seed_figure, plot.note, panels, plot.window)
+
+
+def _curve_data(experiment: str, stem: str, plot: PlotSpec, rows: dict) -> PlotData:
+    """A figure against a parameter: per curve the x and the figure of each case; a case whose
+    run diverged or failed (or whose figure is missing) is left out, with a note."""
+    curves = []
+    for label, cases, xs in plot.curves:
+        px, py, out = [], [], []
+        for case, x in zip(cases, xs):
+            row = rows.get((case, plot.figure))
+            v = None if row is None else row.ours
+            if row is None or row.status != "ok" or v is None or not math.isfinite(v):
+                why = "not computed" if row is None else (row.status if row.status != "ok" else "no value")
+                out.append(f"{label} at {x:g}: {why}")
+                continue
+            px.append(x)
+            py.append(float(v))
+        curves.append((label, px, py, out))
+    return PlotData(experiment, stem, plot.title, plot.seed_figure, plot.note, [], None, curves, plot.x_label,
+                    plot.figure, plot.log_y)
 
 
 def _num(v) -> str:
@@ -708,6 +781,24 @@ def _draw(plot: PlotData, png: Path) -> list[str]:
     import matplotlib.pyplot as plt
 
     missing = []
+    if plot.curves:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for label, xs, ys, out in plot.curves:
+            missing += out
+            if xs:
+                ax.plot(xs, ys, marker="o", lw=1, label=label)
+        if plot.log_y and any(y > 0 for c in plot.curves for y in c[2]):
+            ax.set_yscale("log")
+        ax.set_xlabel(plot.x_label)
+        ax.set_ylabel(plot.y_label)
+        ax.grid(alpha=0.3)
+        if ax.lines:
+            ax.legend(fontsize=7)
+        fig.suptitle(plot.title + (f" (cf. seed {plot.seed_figure})" if plot.seed_figure else ""), fontsize=9)
+        fig.tight_layout()
+        fig.savefig(png, dpi=100)
+        plt.close(fig)
+        return missing
     fig, axes = plt.subplots(len(plot.panels), 1, figsize=(8, 1.9 * len(plot.panels) + 0.7), sharex=True,
                              squeeze=False)
     for ax, lines in zip(axes[:, 0], plot.panels):
@@ -802,6 +893,8 @@ def _grammar() -> Mapping:
              "claim": text, "case": text, "holds_if": Value({"type": "array"}), "diverges": labels,
              "runs_through": labels, "expected": Value({"enum": ["holds", "fails"]}), "title": text,
              "seed_figure": text, "cases": labels, "panels": Value({"type": "array"}),
+             "figure": text, "x_label": text, "log_y": Value({"type": "boolean"}),
+             "x": Value({"type": "array", "items": {"type": "number"}}),
              "window": Value({"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2})}
 
     def mapping(keys, where, **nested):
@@ -811,7 +904,8 @@ def _grammar() -> Mapping:
     case = mapping(CASE_KEYS, "a reproduce case", figures=Items(figure))
     return mapping(SECTION_KEYS, "the reproduce section", cases=Items(case),
                    claims=Items(mapping(CLAIM_KEYS, "a reproduce claim")),
-                   plots=Items(mapping(PLOT_KEYS, "a reproduce plot")))
+                   plots=Items(mapping(PLOT_KEYS, "a reproduce plot",
+                                       curves=Items(mapping(CURVE_KEYS, "a curve of a reproduce plot")))))
 
 
 REPRODUCE_SECTION = register_section(SectionGrammar(

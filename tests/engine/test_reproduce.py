@@ -238,3 +238,43 @@ def test_json_option_refuses_a_folder(write_text, tmp_path):
 
     assert main(["reproduce", str(write_text(TEXT)), "-o", str(tmp_path / "r.md"), "--json", str(tmp_path),
                  "-q"]) == 1
+
+
+def test_a_figure_against_a_parameter(write_text, tmp_path):
+    text = TEXT.replace('''  plots:
+''', '''  plots:
+    - title: "peak against the slope"
+      figure: "m[1]"
+      x_label: "slope"
+      curves:
+        - {label: "ramps", cases: [base, steep], x: [2.0, 1.0e+13]}
+''').replace('''      figures: [{metric: m, index: 1, relative_to: base, seed: 40, label: peak reduction}]''',
+             '''      figures: [{metric: m, index: 1, relative_to: base, seed: 40, label: peak reduction}, {metric: m, index: 1}]''')
+    rep = reproduce([write_text(text)])
+    plot = rep.plots[0]
+    assert plot.title == "peak against the slope" and not plot.panels
+    (label, xs, ys, out), = plot.curves
+    # the steep run diverged: its figure proves nothing and is left out, with the reason
+    assert label == "ramps" and xs == [2.0] and ys == [pytest.approx(2.0)]
+    assert len(out) == 1 and out[0].startswith("ramps at 1e+13: diverged")
+    md = tmp_path / "r.md"
+    written = write_markdown(rep, md)
+    assert written[0].name.endswith("_1.png") and written[0].stat().st_size > 1000
+    assert "ramps at 1e+13: diverged" in md.read_text()
+
+
+@pytest.mark.parametrize("curve, phrase", [
+    ('{label: a, cases: [base], x: [1, 2]}', "same length"),
+    ('{label: a, cases: [nope], x: [1]}', "no case 'nope'"),
+    ('{label: a, cases: [base], x: [one]}', "'x' must be numbers"),
+])
+def test_bad_curves_are_located(write_text, curve, phrase):
+    text = TEXT.replace('''  plots:
+''', f'''  plots:
+    - title: "c"
+      figure: "m[1]"
+      curves: [{curve}]
+''')
+    with pytest.raises(DiagramError) as err:
+        reproduce([write_text(text)])
+    assert phrase in str(err.value) and ":" in str(err.value).splitlines()[-1]
