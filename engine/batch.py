@@ -139,7 +139,7 @@ class BatchSystem:
             syms += ss
         self.n_param = offset
         self.system = System(numeric.diagram, blocks, numeric.source, numeric.order, numeric.feedthrough,
-                             numeric.graph, numeric.log)
+                             numeric.log)
         if not self.system.symbolic:
             raise DiagramError(Problem(None, "batched runs need a diagram of symbolic blocks (no 'python'/'fmu' blocks)"))
         self.layout = make_layout(numeric)
@@ -186,7 +186,7 @@ class BatchSystem:
             raw.update({k: specs[k].coerce(v) for k, v in upd.items()})
             blocks[bname] = type(b)(bname, raw, b.sample_time)
         fake = System(self.numeric.diagram, blocks, self.numeric.source, self.numeric.order,
-                      self.numeric.feedthrough, self.numeric.graph, self.numeric.log)
+                      self.numeric.feedthrough, self.numeric.log)
         return initial_state(fake, self.layout)
 
     def run_many(self, param_sets: list[dict], seeds: list[int], keep_results: bool = False):

@@ -3,7 +3,7 @@
 Everything is checked before anything runs, and every problem is reported at once: unknown
 block types (with a close match), parameters (unknown, missing, wrong type or shape), sample
 times against the block's time domain, ports (unknown, unconnected, wired twice, size
-mismatch), logged and metric signals, and algebraic loops, found on a port-level networkx graph
+mismatch), logged and metric signals, and algebraic loops, found on a port-level graph
 whose edges are the connections and each block's direct-feedthrough pairs.
 """
 from __future__ import annotations
@@ -12,9 +12,9 @@ import difflib
 import os
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
-import networkx as nx
 import numpy as np
 
 from . import symbolic
@@ -41,8 +41,13 @@ class System:
     source: dict[tuple[str, str], tuple[str, str]]
     order: list[tuple[str, str]]
     feedthrough: dict[str, set[tuple[str, str]]]
-    graph: nx.DiGraph
     log: list[SignalRef] = field(default_factory=list)
+
+    @cached_property
+    def graph(self):
+        """The port-level ``networkx.DiGraph``: nodes ``(block, "in"|"out", port)``, edges the
+        connections and each block's feedthrough pairs (built on first use)."""
+        return _port_graph(self.blocks, self.feedthrough, self.source).to_networkx()
 
     @property
     def symbolic(self) -> bool:
@@ -133,12 +138,15 @@ def instantiate(spec, problems: list) -> Block | None:
                                           f"{MAX_PORT_SIZE} and {MAX_STATE_SIZE}): check its parameters", spec.name))
         return None
     if block.SYMBOLIC:
+        restored = key is not None and symbolic.restore(block, key)
         try:  # outputs, update and derivatives built once, here, and shared by all their users
             symbolic.check(block)
         except symbolic.BlockEquationError as exc:
             loc = spec.param_locs.get(exc.param, spec.loc) if exc.param else spec.loc
             problems.append(Problem(loc, str(exc), spec.name))
             return None
+        if key is not None and not restored:
+            symbolic.persist(block, key)
     if not block.SYMBOLIC and block.n_cstate:
         problems.append(Problem(spec.loc, "plain-Python blocks cannot have continuous state", spec.name))
         return None
@@ -322,24 +330,11 @@ def build_system(diagram: Diagram, part: bool = False) -> System:
         declared = b.feedthrough()
         feedthrough[name] = symbolic.functions(b).feedthrough if declared is None else set(declared)
 
-    graph = nx.DiGraph()
-    for name, b in blocks.items():
-        for p in b.output_ports():
-            graph.add_node((name, "out", p.name))
-        for p in b.input_ports():
-            graph.add_node((name, "in", p.name))
-        for i, o in feedthrough[name]:
-            graph.add_edge((name, "in", i), (name, "out", o))
-    for (db, dp), (sb, sp) in source.items():
-        graph.add_edge((sb, "out", sp), (db, "in", dp))
-
-    order: list[tuple[str, str]] = []
-    try:
-        for node in nx.topological_sort(graph):
-            if node[1] == "out":
-                order.append((node[0], node[2]))
-    except nx.NetworkXUnfeasible:
-        for cycle in _some_cycles(graph):
+    graph = _port_graph(blocks, feedthrough, source)
+    order = graph.output_order()
+    if order is None:
+        order = []
+        for cycle in _some_cycles(graph.to_networkx()):
             text = " -> ".join(f"{n[0]}.{n[2]}" for n in cycle + [cycle[0]])
             first = cycle[0][0]
             problems.append(Problem(specs[first].loc,
@@ -360,7 +355,7 @@ def build_system(diagram: Diagram, part: bool = False) -> System:
                     have.add((ref.block, ref.port, None))
     if diagram.sim is not None:
         _check_log_memory(diagram, blocks, log)
-    return System(diagram, blocks, source, order, feedthrough, graph, log)
+    return System(diagram, blocks, source, order, feedthrough, log)
 
 
 def _physical_memory() -> int | None:
@@ -427,8 +422,71 @@ def _check_metrics(diagram: Diagram, blocks: dict, problems: list) -> None:
                                            f"of the base tick {h:g} s"))
 
 
-def _some_cycles(graph: nx.DiGraph) -> list[list]:
-    """One cycle per strongly connected component that contains a loop, simplest first."""
+class _PortGraph:
+    """The port-level graph of a system without networkx (whose import costs more than a
+    build): nodes and successors in insertion order, as ``networkx.DiGraph`` keeps them."""
+
+    def __init__(self):
+        self.succ: dict = {}
+
+    def add_node(self, n):
+        self.succ.setdefault(n, {})
+
+    def add_edge(self, a, b):
+        self.add_node(a)
+        self.add_node(b)
+        self.succ[a][b] = None
+
+    def output_order(self) -> list | None:
+        """The output ports ``(block, port)`` in the order of ``networkx.topological_sort`` (Kahn's
+        algorithm by generations), or None if the graph has a cycle."""
+        indeg = dict.fromkeys(self.succ, 0)
+        for a, bs in self.succ.items():
+            for b in bs:
+                indeg[b] += 1
+        zero = [n for n, d in indeg.items() if d == 0]
+        left = {n: d for n, d in indeg.items() if d > 0}
+        order = []
+        while zero:
+            generation, zero = zero, []
+            for n in generation:
+                if n[1] == "out":
+                    order.append((n[0], n[2]))
+                for c in self.succ[n]:
+                    left[c] -= 1
+                    if left[c] == 0:
+                        zero.append(c)
+                        del left[c]
+        return None if left else order
+
+    def to_networkx(self):
+        import networkx as nx
+
+        g = nx.DiGraph()
+        g.add_nodes_from(self.succ)
+        g.add_edges_from((a, b) for a, bs in self.succ.items() for b in bs)
+        return g
+
+
+def _port_graph(blocks: dict, feedthrough: dict, source: dict) -> _PortGraph:
+    graph = _PortGraph()
+    for name, b in blocks.items():
+        for p in b.output_ports():
+            graph.add_node((name, "out", p.name))
+        for p in b.input_ports():
+            graph.add_node((name, "in", p.name))
+        for i, o in feedthrough[name]:
+            graph.add_edge((name, "in", i), (name, "out", o))
+    for (db, dp), (sb, sp) in source.items():
+        graph.add_edge((sb, "out", sp), (db, "in", dp))
+    return graph
+
+
+def _some_cycles(graph) -> list[list]:
+    """One cycle per strongly connected component (of a ``networkx.DiGraph``) that contains a
+    loop, simplest first."""
+    import networkx as nx
+
     cycles = []
     for comp in nx.strongly_connected_components(graph):
         if len(comp) < 2:

@@ -27,11 +27,17 @@ every expression it is called into; such a function can only be called on ``SX``
 from __future__ import annotations
 
 import copy
+import hashlib
+import json
+import os
 import re
+import sys
+import uuid
 import warnings
 import weakref
 from collections import Counter
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -88,6 +94,8 @@ class BlockFunctions:
         self.ctx, self.args = symbols(block)
         self._ident = identifier(block.name)
         self._built: dict = {}
+        self._serialized: dict = {}  # functions of a disk cache entry not read yet
+        self.restored = False  # from a disk cache entry: checked when it was written
 
     @property
     def block(self) -> Block:
@@ -95,6 +103,8 @@ class BlockFunctions:
 
     # -- the three functions -------------------------------------------------------
     def _outputs(self):
+        if "outputs" in self._serialized:
+            self._read("outputs")
         if "outputs" not in self._built:
             block = self.block
             outs = block.outputs(self.ctx)
@@ -123,13 +133,21 @@ class BlockFunctions:
     @property
     def output_exprs(self) -> list:
         """The output expressions in the symbols of :attr:`args` (port order)."""
-        return self._outputs()[1]
+        fn, exprs, problem = self._outputs()
+        if exprs is None:  # restored from the disk cache: written into this object's symbols
+            exprs = list(fn.call(self.args))
+            self._built["outputs"] = (fn, exprs, problem)
+        return exprs
 
     @property
     def output_problem(self) -> str | None:
+        if self.restored:
+            return None  # entries are written for checked blocks only
         return self._outputs()[2]
 
     def _state_fn(self, kind: str, size: int) -> ca.Function | None:
+        if kind in self._serialized:
+            self._read(kind)
         if kind not in self._built:
             block = self.block
             method = block.update if kind == "update" else block.derivatives
@@ -199,6 +217,37 @@ class BlockFunctions:
         return self.derivatives.call(self.arguments(ctx))[0]
 
 
+    # -- the disk cache -------------------------------------------------------------
+    def _persistable(self) -> dict | None:
+        """The built functions as text (None if one holds free symbols, which only this
+        process knows, or the block has not been checked)."""
+        if "outputs" not in self._built or self._built["outputs"][2] is not None:
+            return None
+        b = self.block
+        fns = {"outputs": self.outputs, "update": self.update, "derivatives": self.derivatives}
+        if any(f is not None and f.has_free() for f in fns.values()):
+            return None
+        return {"format": _FORMAT, "block": b.name,
+                **{k: (f.serialize() if f is not None else None) for k, f in fns.items()},
+                "feedthrough": sorted(self.feedthrough)}
+
+    def _restore(self, entry: dict) -> None:
+        """Take the functions of a disk cache entry; each is read (deserialised) on first use,
+        so a build that needs only the feedthrough and the checks reads none."""
+        b = self.block
+        if (entry["update"] is None) != (not b.n_dstate) or \
+                (entry["derivatives"] is None) != (not (b.n_cstate and b.sample_time is None)):
+            raise ValueError("the entry's functions do not match the block's state sizes")
+        self._serialized = {k: entry[k] for k in ("outputs", "update", "derivatives") if entry[k] is not None}
+        self._built["feedthrough"] = {tuple(p) for p in entry["feedthrough"]}
+        self.restored = True
+
+    def _read(self, kind: str):
+        text = self._serialized.pop(kind)
+        fn = ca.Function.deserialize(text)
+        self._built[kind] = (fn, None, None) if kind == "outputs" else fn
+
+
 def functions(block: Block) -> BlockFunctions:
     """The :class:`BlockFunctions` of a symbolic block, built on first use and kept on it.
 
@@ -218,6 +267,8 @@ def check(block: Block) -> None:
     from .errors import ParameterError
 
     fns = functions(block)
+    if fns.restored:
+        return  # a disk cache entry is written for a checked block only
     try:
         if fns.output_problem:
             raise BlockEquationError(fns.output_problem)
@@ -231,6 +282,114 @@ def check(block: Block) -> None:
         text = (str(exc).strip().splitlines() or [""])[-1]
         raise BlockEquationError(f"the block's equations cannot be written symbolically "
                                  f"({type(exc).__name__}: {text})") from None
+
+
+# --------------------------------------------------------------------------------------------
+# the disk cache: a block built again in another process (validate, then run; every reproduce
+# case) reads its functions instead of writing them anew
+
+_FORMAT = 1
+_FINGERPRINTS: dict = {}
+
+
+def disk_cache_enabled() -> bool:
+    """Whether built functions are kept in the compile cache folder (``COORDSIM_SYMBOLIC_CACHE``
+    = ``off`` turns it off)."""
+    return os.environ.get("COORDSIM_SYMBOLIC_CACHE", "on").lower() not in ("0", "off", "no", "false")
+
+
+def _source_dirs(cls) -> tuple[Path, ...]:
+    """The folders whose Python source can change what a block of type ``cls`` computes: the
+    engine, the built-in blocks and fmus for our own types; the top-level package of a type
+    from another package (or its module file)."""
+    here = Path(__file__).resolve().parent
+    root = here.parent
+    if cls.__module__.split(".")[0] == __name__.split(".")[0]:
+        return (here, root / "blocks", root / "fmus")
+    top = sys.modules.get(cls.__module__.split(".")[0])
+    path = getattr(top, "__file__", None)
+    if path is None:
+        return ()
+    path = Path(path).resolve()
+    return (path.parent,) if path.name == "__init__.py" else (path,)
+
+
+def _fingerprint(cls) -> str | None:
+    """A digest of the source behind ``cls`` (see :func:`_source_dirs`) and the CasADi
+    version; None when the source cannot be read (nothing is cached then)."""
+    dirs = _source_dirs(cls)
+    if not dirs:
+        return None
+    if dirs not in _FINGERPRINTS:
+        h = hashlib.sha256(f"{_FORMAT} casadi {ca.__version__}".encode())
+        try:
+            for d in dirs:
+                files = sorted(d.rglob("*.py")) if d.is_dir() else [d]
+                for f in files:
+                    h.update(str(f.relative_to(d.parent)).encode() + b"\0" + f.read_bytes() + b"\0")
+        except OSError:
+            _FINGERPRINTS[dirs] = None
+        else:
+            _FINGERPRINTS[dirs] = h.hexdigest()
+    return _FINGERPRINTS[dirs]
+
+
+def _entry_path(block: Block, key) -> Path | None:
+    from .toolchain import cache_dir
+
+    fp = _fingerprint(type(block))
+    if fp is None:
+        return None
+    cls = type(block)
+    text = repr((f"{cls.__module__}.{cls.__qualname__}",) + tuple(key[1:]))
+    digest = hashlib.sha256((fp + "\n" + text).encode()).hexdigest()[:32]
+    folder = cache_dir() / "symbolic"
+    folder.mkdir(mode=0o700, exist_ok=True)
+    return folder / f"block_{digest}.json"
+
+
+def restore(block: Block, key) -> bool:
+    """Fill ``block``'s functions from the disk cache entry of ``key`` (the block's type, name,
+    sample time and parameter values, as :func:`~coordsim.engine.build.instantiate` makes it):
+    True if there was a valid entry. Entries are checksummed like compiled libraries."""
+    if not disk_cache_enabled():
+        return False
+    from .toolchain import cached_library
+
+    try:
+        path = _entry_path(block, key)
+        if path is None or not cached_library(path)[0]:
+            return False
+        entry = json.loads(path.read_text())
+        if entry.get("format") != _FORMAT or entry.get("block") != block.name:
+            return False
+        fns = functions(block)
+        fns._restore(entry)
+    except Exception:  # noqa: BLE001 - an unreadable entry is rebuilt, never fatal
+        block.__dict__.pop("_symbolic_functions", None)
+        return False
+    COUNTS["restored"] += 1
+    return True
+
+
+def persist(block: Block, key) -> None:
+    """Write ``block``'s checked functions to the disk cache entry of ``key`` (if not there)."""
+    if not disk_cache_enabled():
+        return
+    from .toolchain import cached_library, store_library
+
+    try:
+        path = _entry_path(block, key)
+        if path is None or cached_library(path)[0]:
+            return
+        entry = functions(block)._persistable()
+        if entry is None:
+            return
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.new")
+        tmp.write_text(json.dumps(entry))
+        store_library(tmp, path)
+    except Exception:  # noqa: BLE001 - a cache that cannot be written only costs time
+        return
 
 
 # --------------------------------------------------------------------------------------------

@@ -43,8 +43,8 @@ _FLOAT_12 = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]
     |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$""", re.X)
 
 
-def _make_loader(file: str):
-    class _Loader(yaml.SafeLoader):
+def _make_loader(file: str, base=yaml.SafeLoader):
+    class _Loader(base):
         pass
 
     def construct_mapping(loader, node, deep=False):
@@ -86,6 +86,9 @@ def _make_loader(file: str):
     return _Loader
 
 
+_CLoader = getattr(yaml, "CSafeLoader", None)
+
+
 def load_marked(path: str | Path, text: str | None = None):
     """Parse the YAML file at ``path`` (or ``text``, reported as ``path``) keeping locations.
 
@@ -99,6 +102,11 @@ def load_marked(path: str | Path, text: str | None = None):
             raise DiagramError(Problem(SourceLocation(name), "file not found")) from None
         except (OSError, UnicodeDecodeError) as exc:
             raise DiagramError(Problem(SourceLocation(name), f"cannot read file: {exc}")) from None
+    if _CLoader is not None:  # libyaml's parser: the same nodes and marks, 7x faster
+        try:
+            return yaml.load(text, Loader=_make_loader(name, _CLoader))  # noqa: S506 - SafeLoader subclass
+        except yaml.YAMLError:
+            pass  # the pure-Python parser below words the error as always
     try:
         return yaml.load(text, Loader=_make_loader(name))  # noqa: S506 - SafeLoader subclass
     except yaml.MarkedYAMLError as exc:
