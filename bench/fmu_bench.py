@@ -11,10 +11,13 @@ Measured in one run, each as steps per second (best of ``--repeat``):
    ``doStep``;
 3. the same loop on a trivial exported FMU (one gain, no state): fmpy's own per-step floor;
 4. the exported FMU imported back as an ``fmu`` block: its ``outputs`` and ``update`` called
-   directly per sample (the block's own cost over fmpy's), and inside the same diagram
-   (the engine's interpreted path, which evaluates every other block per tick too), with the
-   largest difference of its results from the native diagram's; each against the target of
-   the issue (a diagram with an imported CS FMU at <= fmpy's own cost per step).
+   directly per sample from Python (the block's own cost over fmpy's); inside the same
+   diagram, where the compiled tick calls the FMU's FMI functions itself (the native path,
+   :mod:`coordsim.fmus.native_fmu`), with the largest difference of its results from the
+   native block's diagram; and the same diagram with ``native: false`` (the interpreted
+   path, which evaluates every block per tick from Python). Targets of the issue: the
+   diagram with the imported FMU at <= fmpy's own cost per step and >= 10x faster than the
+   interpreted path.
 
 The default block is the NN controller of diagrams/ch7_thermal_nn.yaml; ``--nnbc`` adds the
 NNBC of diagrams/ch7_two_robots_nnbc.yaml (its export compiles ~20 s of C).
@@ -141,6 +144,9 @@ def measure(path: Path, name: str, label: str, steps: int, repeat: int, work: Pa
     imp_diagram, _ = block_diagram(path, name, imported_steps,
                                    {"type": "fmu", "path": str(fmu)})
     imported, imp_where = engine_rate(imp_diagram, 1)
+    interp_steps = min(steps, 2000)  # the interpreted path costs ~1 ms per tick
+    interp_diagram, _ = block_diagram(path, name, interp_steps, {"type": "fmu", "path": str(fmu), "native": False})
+    interpreted, interp_where = engine_rate(interp_diagram, 1)
     # same results: the imported FMU in the diagram against the native block, sample for sample
     short, _ = block_diagram(path, name, imported_steps)
     want = compile_system(build_system(short)).run()
@@ -150,7 +156,8 @@ def measure(path: Path, name: str, label: str, steps: int, repeat: int, work: Pa
             (f"{label}: exported FMU via fmpy FMU2Slave", via_fmpy, f"{fmu.stat().st_size / 1024:.0f} kB"),
             (f"{label}: FMU as an 'fmu' block, outputs + update called directly", direct, ""),
             (f"{label}: FMU as an 'fmu' block in a diagram ({imp_where})", imported,
-             f"max |imported - native| = {diff:.3g}")]
+             f"max |imported - native| = {diff:.3g}"),
+            (f"{label}: FMU as an 'fmu' block in a diagram, native: false ({interp_where})", interpreted, "")]
 
 
 def main(argv=None) -> int:
@@ -183,11 +190,15 @@ def main(argv=None) -> int:
         keys = [k for k in by if k.startswith(label + ":")]
         if not keys:
             continue
-        native, fmpy_, direct, imported = keys
-        for what, key in (("fmu block, called directly", direct), ("fmu block in a diagram", imported)):
-            per_step = by[fmpy_] / by[key]  # the block's cost per step over fmpy's own loop
-            print(f"{label}: {what}: {1e6 / by[key]:.1f} us/step = {per_step:.2f} x fmpy's own loop "
-                  f"(target <= 1: {'target met' if per_step <= 1 else 'TARGET MISSED'})")
+        native, fmpy_, direct, imported, interpreted = keys
+        print(f"{label}: fmu block called from Python (outputs + update): {1e6 / by[direct]:.1f} us/step = "
+              f"{by[fmpy_] / by[direct]:.2f} x fmpy's own loop")
+        per_step = by[fmpy_] / by[imported]  # the diagram's cost per step over fmpy's own loop
+        print(f"{label}: fmu block in a diagram: {1e6 / by[imported]:.1f} us/step = {per_step:.2f} x fmpy's own loop "
+              f"(target <= 1: {'target met' if per_step <= 1 else 'TARGET MISSED'})")
+        speedup = ratio(imported, interpreted)
+        print(f"{label}: fmu block in a diagram, compiled / interpreted path = {speedup:.0f}x "
+              f"(target >= 10: {'target met' if speedup >= 10 else 'TARGET MISSED'})")
         print(f"{label}: engine native / FMU via fmpy = {ratio(native, fmpy_):.1f}x; "
               f"FMU via fmpy / trivial FMU via fmpy = {by[fmpy_] / trivial:.2f} (1: fmpy's call cost dominates); "
               f"FMU via fmpy / fmu block = {ratio(fmpy_, direct):.1f}x; "

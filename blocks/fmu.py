@@ -119,6 +119,8 @@ class FmuBlock(Block):
         Param("rel_tol", "float", 1e-6, doc="model exchange, cvode: relative tolerance", minimum=0.0),
         Param("max_step", "float", 0.0, doc="model exchange: cvode's largest internal step / rk4's largest step "
               "(0: unbounded / one step per interval)", unit="s", minimum=0.0),
+        Param("native", "bool", True, doc="co-simulation FMUs with Float64 ports only: call the FMU from the "
+              "compiled tick, so the diagram keeps its native path (false: the interpreted path)"),
     )
 
     def setup(self):
@@ -163,6 +165,17 @@ class FmuBlock(Block):
         self.n_dstate = 0
         self.runner: FmuRunner | None = None
         self._partial_at: float | None = None
+        self.native = None  # the compiled bridge (coordsim.fmus.native_fmu) when the FMU runs in the tick
+        self.native_reason = "parameter native is false"
+        if self.p["native"]:
+            from ..fmus import native_fmu
+
+            self.native_reason = native_fmu.eligible(self.info)
+            if self.native_reason is None:
+                self.native = native_fmu.NativeFmu(self.name, self.info, self.sample_time, self.step, self.n_sub)
+                self.SYMBOLIC = True  # this instance: symbolic equations that call the FMU from C
+                self.NUMERIC_METHODS = True  # the interpreted path calls outputs/update with numbers (fmpy)
+                self.n_dstate = 1  # the next sample time: orders the FMU's doStep after its reads
 
     def _input_default(self, sig) -> tuple[float, ...]:
         """An input port's value when unwired: its variables' start values, or ``start_values``."""
@@ -185,7 +198,47 @@ class FmuBlock(Block):
         return set(self.info.feedthrough)
 
     def initial_dstate(self):
-        return np.zeros(0)
+        return np.zeros(self.n_dstate)
+
+    # -- inside the compiled tick (native) --------------------------------------------------
+    def _symbolic_call(self, ctx):
+        """The bridge's read at t: the inputs given in ``ctx.u`` (the engine gives an
+        ``OUTPUTS_REEVALUABLE`` block only those known so far) set, then all outputs read."""
+        import casadi as ca
+
+        parts, known = [], []
+        for sig, p in zip(self.info.inputs, self._in_ports):
+            have = p.name in ctx.u
+            parts.append(ctx.u[p.name] if have else ca.DM.zeros(p.size))
+            known += [1.0 if have else 0.0] * len(sig.segments)
+        u = ca.vertcat(*parts) if parts else ca.SX(0, 1)
+        return u, self.native.f_out(ctx.t, u, ca.DM(known) if known else ca.DM(0, 1))
+
+    def _symbolic_outputs(self, ctx):
+        _, y = self._symbolic_call(ctx)
+        out, pos = {}, 0
+        for p in self._out_ports:
+            out[p.name] = y[pos:pos + p.size]
+            pos += p.size
+        return out
+
+    def _symbolic_update(self, ctx):
+        u, y = self._symbolic_call(ctx)
+        return self.native.f_upd(ctx.t, u, y)
+
+    def native_outcome(self):
+        """After a compiled run (or chunk): None, or (t_k, exception) when the FMU requested
+        termination in the step from t_k (:class:`RunEnded`: keep the samples through t_k) or an
+        FMI call failed at t_k (:class:`FmuError`: keep the samples before t_k)."""
+        if self.native is None or self.native.runner is None:
+            return None
+        got = self.native.outcome()
+        if got is None:
+            return None
+        if got[0] == "terminated":
+            _, t_at, t_end, reason = got
+            return t_at, RunEnded(t_end, self.name, f"FMU {self.info.file}: {reason}", status="terminated by FMU")
+        return got[1], FmuError(f"block '{self.name}': {got[2]}", file=self.info.file)
 
     # -- run lifecycle --------------------------------------------------------------------
     def start(self, t0: float) -> None:
@@ -194,6 +247,8 @@ class FmuBlock(Block):
                            solver=self.p["solver"], rel_tol=self.p["rel_tol"], max_step=self.p["max_step"] or None)
         runner.start(float(t0), self.start_values, initialize=False)  # left at the first outputs(), inputs set
         self.runner = runner
+        if self.native is not None:
+            self.native.bind(runner, float(t0))
         self._partial_at = None  # instant whose outputs() lacked inputs, until update() runs
 
     def _running(self) -> FmuRunner:
@@ -201,6 +256,11 @@ class FmuBlock(Block):
             raise FmuError(f"block '{self.name}': FMU '{self.p['path']}' is not started (call start(t0) first)",
                            file=self.info.file)
         return self.runner
+
+    def _named(self, exc: FmuError) -> FmuError:
+        if str(exc).startswith(f"block '{self.name}'"):
+            return exc
+        return FmuError(f"block '{self.name}': {exc}", file=exc.file, function=exc.function, status=exc.status)
 
     def _ended(self, term: FmuTerminated) -> RunEnded:
         return RunEnded(term.time, self.name, f"FMU {self.info.file}: {term.reason}", status="terminated by FMU")
@@ -215,6 +275,8 @@ class FmuBlock(Block):
             runner.do_step(runner.time, h)
 
     def outputs(self, ctx) -> dict[str, Any]:
+        if self.native is not None and not isinstance(ctx.t, (int, float, np.floating, np.integer)):
+            return self._symbolic_outputs(ctx)
         runner = self._running()
         t = float(ctx.t)
         if self._partial_at is not None and runner.time < t - 1e-9 * self.step:
@@ -233,8 +295,12 @@ class FmuBlock(Block):
             return runner.get_outputs()
         except FmuTerminated as term:
             raise self._ended(term) from None
+        except FmuError as exc:
+            raise self._named(exc) from None
 
     def update(self, ctx):
+        if self.native is not None and not isinstance(ctx.t, (int, float, np.floating, np.integer)):
+            return self._symbolic_update(ctx)
         runner = self._running()
         t = float(ctx.t)
         self._partial_at = None
@@ -248,10 +314,14 @@ class FmuBlock(Block):
                 t += self.step
         except FmuTerminated as term:
             raise self._ended(term) from None
-        return np.zeros(0)
+        except FmuError as exc:
+            raise self._named(exc) from None
+        return np.array([t]) if self.n_dstate else np.zeros(0)  # native: the state is the next sample time
 
     def stop(self) -> None:
         runner, self.runner = getattr(self, "runner", None), None
+        if getattr(self, "native", None) is not None and self.native.runner is not None:
+            self.native.unbind()
         if runner is not None:
             runner.stop()
 

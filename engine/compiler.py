@@ -205,16 +205,51 @@ class _NumericAlgebra(_Algebra):
         return Context(float(ctx.t), float(ctx.k), ctx.x, ctx.z, u, ctx.w, ctx.dt)
 
     def outputs(self, block, ctx):
-        if not block.SYMBOLIC:
+        if not block.SYMBOLIC or getattr(block, "NUMERIC_METHODS", False):  # its own methods take numbers
             out = block.outputs(ctx)
             return {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
         out = symbolic.functions(block).call_outputs(self._numeric(ctx))
         return {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
 
     def update(self, block, ctx):
-        if not block.SYMBOLIC:
+        if not block.SYMBOLIC or getattr(block, "NUMERIC_METHODS", False):
             return np.asarray(block.update(ctx), dtype=float).ravel()
         return np.asarray(symbolic.functions(block).call_update(self._numeric(ctx)), dtype=float).ravel()
+
+
+def inputs_first(system: System) -> list[tuple[str, str]]:
+    """``system.order`` re-sorted so that the outputs of a block that may be read with only
+    some inputs known (``OUTPUTS_REEVALUABLE``, an FMU) come after that block's input sources
+    whenever no loop through the block requires otherwise: Kahn's algorithm on the output
+    ports, taking such outputs only when no other port is ready. An FMU then reads its
+    outputs, also at t0 in initialisation mode, with the inputs of the instant set."""
+    late = {(n, p.name) for n, b in system.blocks.items() if getattr(b, "OUTPUTS_REEVALUABLE", False)
+            for p in b.output_ports()}
+    if not late:
+        return list(system.order)
+    feeds: dict = {}  # output port -> the output ports it is computed from at the same instant
+    for n, b in system.blocks.items():
+        for p in b.output_ports():
+            feeds[(n, p.name)] = {system.source[(n, i)] for i, o in system.feedthrough[n]
+                                  if o == p.name and (n, i) in system.source}
+    users: dict = {key: [] for key in feeds}
+    need = {key: len(srcs) for key, srcs in feeds.items()}
+    for key, srcs in feeds.items():
+        for src in srcs:
+            users[src].append(key)
+    rank = {key: i for i, key in enumerate(system.order)}
+    ready = sorted((k for k, d in need.items() if d == 0), key=rank.get)
+    out = []
+    while ready:
+        pick = next((k for k in ready if k not in late), ready[0])
+        ready.remove(pick)
+        out.append(pick)
+        for user in users[pick]:
+            need[user] -= 1
+            if need[user] == 0:
+                ready.append(user)
+        ready.sort(key=rank.get)
+    return out if len(out) == len(system.order) else list(system.order)
 
 
 class TickBuilder:
@@ -234,6 +269,7 @@ class TickBuilder:
                                                 f"compiled step (at most {MAX_RK4_SUBSTEPS:,}); use max_step >= "
                                                 f"{lay.h / MAX_RK4_SUBSTEPS:g} s or solver: cvodes"))
         self.continuous = [n for n, b in system.blocks.items() if b.sample_time is None]
+        self.order = inputs_first(system)
         self.split = self._split_block()
         self._flow = None
 
@@ -291,7 +327,7 @@ class TickBuilder:
         b = self.sys.blocks[name]
         u = self._inputs(name, vals)
         complete = len(u) == len(b.input_ports())
-        if not complete and b.SYMBOLIC:
+        if not complete and b.SYMBOLIC and not getattr(b, "OUTPUTS_REEVALUABLE", False):
             # zeros stand for inputs not known yet (this port does not depend on them); evaluate
             # once per set of known inputs, not once per port
             key = (name, frozenset(u))
@@ -312,7 +348,7 @@ class TickBuilder:
         S = S_held
         S = ca.vertcat(x, S[self.lay.n_x:])
         cache = {}
-        for name, port in self.sys.order:
+        for name, port in self.order:
             if self.sys.blocks[name].sample_time is None:
                 vals[(name, port)] = self._port(name, port, t, t / self.lay.h, S, None, vals, cache)
         parts = []
@@ -383,7 +419,7 @@ class TickBuilder:
         vals, cache, hits = {}, {}, {}
         for name, n in self.lay.ticks.items():
             hits[name] = self.alg.hit(k, n)
-        for name, port in self.sys.order:
+        for name, port in self.order:
             b = self.sys.blocks[name]
             if b.sample_time is None:
                 vals[(name, port)] = self._port(name, port, t, k, S, W, vals, cache)

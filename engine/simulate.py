@@ -29,7 +29,7 @@ from .compiler import (
     make_layout,
 )
 from .diagram.reader import Diagram, load_diagram
-from .errors import DivergenceError, RunEnded, SimulationError
+from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
 from .native import NativeTick, build_native, compiler
 from .results import Results
 from .stdio import quiet_stderr
@@ -83,9 +83,8 @@ class CompiledSystem:
         t0 = time.perf_counter()
         done = 0
         failure = None
-        if self.path == "interpreted":
-            for b in sys_.blocks.values():
-                b.start(0.0)
+        for b in sys_.blocks.values():  # no-op but for blocks with a run lifecycle (FMUs), on every path
+            b.start(0.0)
         stopped = None  # (tick, SimulationError) when a tick could not be computed
         ended = None  # RunEnded: a block ended the run normally before its duration
         try:
@@ -106,6 +105,8 @@ class CompiledSystem:
                             break
                         except SimulationError as exc:
                             stopped = (k, exc)
+                        except CoordsimError as exc:  # a block failed (e.g. an FMU's FMI call), not the solver
+                            stopped = (k, _block_failure(k * lay.h, exc))
                         except RuntimeError as exc:  # the integrator gave up (CVODES, IDAS)
                             stopped = (k, self._solver_failure(k, S, exc))
                         if stopped is not None:
@@ -149,6 +150,15 @@ class CompiledSystem:
                         chunk_logs = logs[:, done:done + count]
                     if states.shape[1]:
                         S = states[:, -1].copy()
+                if self.path != "interpreted":  # a block that ran inside the compiled tick (an FMU) ended it
+                    outcome = _block_outcome(sys_.blocks, lay.h)
+                    if outcome is not None:
+                        k_end, exc = outcome
+                        if isinstance(exc, RunEnded):
+                            ended, count = exc, max(0, min(count, k_end + 1 - done))
+                        else:
+                            stopped, count = (k_end, _block_failure(k_end * lay.h, exc)), max(0, min(count, k_end - done))
+                        chunk_logs, states = logs[:, done:done + count], np.zeros((lay.n_state, 0))
                 # a divergence before a failing tick is the finding, not the failure it caused
                 failure = self._check(chunk_logs, states, done, sim.divergence_bound)
                 if failure is not None or stopped is not None:
@@ -162,9 +172,8 @@ class CompiledSystem:
         finally:
             if bar is not None:
                 bar.close()
-            if self.path == "interpreted":
-                for b in sys_.blocks.values():
-                    b.stop()
+            for b in sys_.blocks.values():
+                b.stop()
         wall = time.perf_counter() - t0
         info = {"path": self.path, "compile_time_s": self.compile_time, "run_time_s": wall,
                 "base_tick_s": lay.h, "ticks": n, "seed": seed, "notes": list(self.notes),
@@ -264,6 +273,22 @@ def native_flags(tick: ca.Function) -> tuple[str, ...]:
     except Exception:  # not an SX function
         return ("-O1",)
     return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-O1",)
+
+
+def _block_failure(t: float, exc: Exception) -> SimulationError:
+    """A block's own error during a run as the run's failure, with the time."""
+    return exc if isinstance(exc, SimulationError) else SimulationError(f"at t = {t:.6g} s: {exc}")
+
+
+def _block_outcome(blocks, h: float):
+    """(tick, exception) of the first block whose compiled part ended or failed the run, or None."""
+    found = []
+    for b in blocks.values():
+        hook = getattr(b, "native_outcome", None)
+        got = hook() if hook is not None else None
+        if got is not None:
+            found.append((int(round(got[0] / h)), got[1]))
+    return min(found, key=lambda f: f[0]) if found else None
 
 
 def _columns(vectors: list, n: int) -> np.ndarray:

@@ -107,7 +107,7 @@ def fmu_run(block, inputs, t0=0.0):
             ctx = Context(t=t0 + k * TS, k=float(k), x=np.zeros(0), z=np.zeros(0),
                           u={n: np.asarray(v, float).ravel() for n, v in u.items()}, w=np.zeros(0), dt=TS)
             out.append(block.outputs(ctx))
-            assert block.update(ctx).shape == (0,)
+            assert block.update(ctx).shape == (block.n_dstate,)
         return out
     finally:
         block.stop()
@@ -128,7 +128,10 @@ def test_ports_feedthrough_and_sample_time_from_model_description(fmus, key):
     assert [(p.name, p.size, p.unit) for p in b.input_ports()] == [("u", 3, "m")]
     assert [(p.name, p.size, p.unit) for p in b.output_ports()] == [("y", 3, "m"), ("s", 1, "")]
     assert b.feedthrough() == {("u", "s")}  # y has dependencies="": no feedthrough
-    assert b.SYMBOLIC is False and b.n_dstate == 0
+    # Float64 ports, co-simulation: the FMU is called from the compiled tick (one state: its next sample time)
+    assert b.native is not None and b.SYMBOLIC is True and b.n_dstate == 1
+    plain = FmuBlock.from_params("imp", {"path": str(fmus[key]), "native": False})
+    assert plain.native is None and plain.SYMBOLIC is False and plain.n_dstate == 0
 
 
 @pytest.mark.parametrize("key", ["lp2", "lp3"])
@@ -397,33 +400,36 @@ def _diagram(name):
     return Path(coordsim.__file__).parent / "diagrams" / name
 
 
-def _replace_with_fmu(src, block, fmu_name, dest):
+def _replace_with_fmu(src, block, fmu_name, dest, native=True):
     """Copy diagram ``src`` to ``dest`` with ``block`` replaced by an fmu block (relative path)."""
     import yaml
 
     data = yaml.safe_load(Path(src).read_text())
     spec = data["blocks"][block]
-    data["blocks"][block] = {"type": "fmu", "path": fmu_name, "sample_time": spec["sample_time"]}
+    data["blocks"][block] = {"type": "fmu", "path": fmu_name, "sample_time": spec["sample_time"], "native": native}
     dest.write_text(yaml.safe_dump(data, sort_keys=False))
     return dest
 
 
-def _assert_same_results(r_native, r_fmu):
-    assert r_fmu.info["path"] == "interpreted"
+def _assert_same_results(r_native, r_fmu, path="native"):
+    assert r_fmu.info["path"] == path
     assert set(r_native.signals) == set(r_fmu.signals)
     for name, values in r_native.signals.items():
         np.testing.assert_allclose(r_fmu.signals[name], values, rtol=1e-12, atol=1e-12, err_msg=name)
 
 
+@pytest.mark.parametrize("native", [True, False])
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
-def test_round_trip_pi_diagram(tmp_path, version):
+def test_round_trip_pi_diagram(tmp_path, version, native):
+    """The exported PI in place of the native block: the same results, called from the compiled
+    tick (native) or on the interpreted path."""
     from coordsim.engine.simulate import simulate
     from coordsim.fmus.export import export_block
 
     src = _diagram("examples/pi_first_order.yaml")
     export_block(src, "ctrl", tmp_path / "ctrl.fmu", version)
-    diagram = _replace_with_fmu(src, "ctrl", "ctrl.fmu", tmp_path / "pi_fmu.yaml")
-    _assert_same_results(simulate(src), simulate(diagram))
+    diagram = _replace_with_fmu(src, "ctrl", "ctrl.fmu", tmp_path / "pi_fmu.yaml", native)
+    _assert_same_results(simulate(src), simulate(diagram), "native" if native else "interpreted")
 
 
 def test_round_trip_nn_controller_with_online_learning(tmp_path):
@@ -536,6 +542,7 @@ static void tank_calc(Tank *m) {
     m->r[YSUM] = m->r[GAIN] * (m->r[P] + m->r[F0] + m->r[F1]) + m->r[LEVEL];
 }
 static int tank_set(Tank *m, unsigned vr, double v) {
+    if (vr == GAIN && v < 0) return 1;  /* refused: a failing FMI call for the tests */
     if (vr <= GAIN) { m->r[vr] = v; return 0; }
     if (vr == TSTOP && (m->mode == M_INST || m->mode == M_INIT)) { m->r[vr] = v; return 0; }
     return 1;
@@ -766,9 +773,10 @@ def test_broken_sources_give_the_compiler_message(tmp_path):
         FmuBlock.from_params("b", {"path": str(path)})
 
 
+@pytest.mark.parametrize("native", [True, False])
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_quoted_fmu_names_wired_logged_unwired_inputs_at_start_and_inputs_applied_at_initialisation(
-        tanks, version, tmp_path, fmu_against_fmpy):
+        tanks, version, native, tmp_path):
     """The FMU's level starts at 10 p(t0): it reads the wired input p = 3 at initialisation
     (level(0) = 30; 10 with p's start value 1, the offset of an importer that sets inputs only
     after initialisation). Compared with fmpy.simulate_fmu given the same inputs."""
@@ -777,9 +785,9 @@ def test_quoted_fmu_names_wired_logged_unwired_inputs_at_start_and_inputs_applie
 
     (tmp_path / "tank.fmu").write_bytes(tanks[version].read_bytes())
     d = tmp_path / "tank.yaml"
-    d.write_text(TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=""))
+    d.write_text(TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}"))
     res = simulate(d)
-    assert res.info["path"] == "interpreted" and res.info["status"] == "ok"
+    assert res.info["path"] == ("native" if native else "interpreted") and res.info["status"] == "ok"
     assert res.info["unwired_inputs"] == {'tank."f[1]"': [0.0], "tank.gain": [2.0]}
     level, ysum = res['tank."tank.level"'][:, 0], res['tank."y.sum"'][:, 0]
     t = res.t
@@ -802,8 +810,9 @@ def test_quoted_fmu_names_wired_logged_unwired_inputs_at_start_and_inputs_applie
     np.testing.assert_array_equal(again['tank."tank.level"'], res['tank."tank.level"'])
 
 
+@pytest.mark.parametrize("native", [True, False])
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
-def test_termination_request_ends_the_run_cleanly(tanks, version, tmp_path):
+def test_termination_request_ends_the_run_cleanly(tanks, version, native, tmp_path):
     """t_stop = 0.45 s: the step from 0.4 s stops there and the FMU requests termination
     (FMI 2: fmi2Discard + fmi2Terminated; FMI 3: terminateSimulation). coordsim run exits 0,
     run.json says 'terminated by FMU' at 0.45 s, and the samples up to 0.4 s are kept."""
@@ -815,7 +824,8 @@ def test_termination_request_ends_the_run_cleanly(tanks, version, tmp_path):
 
     (tmp_path / "tank.fmu").write_bytes(tanks[version].read_bytes())
     d = tmp_path / "tank.yaml"
-    d.write_text(TANK_DIAGRAM.format(duration=2.0, fmu="tank.fmu", extra=", start_values: {t_stop: 0.45}"))
+    d.write_text(TANK_DIAGRAM.format(duration=2.0, fmu="tank.fmu",
+                                     extra=f", start_values: {{t_stop: 0.45}}, native: {str(native).lower()}"))
     cli = Path(coordsim.__file__).parent / "cli.py"
     proc = subprocess.run([sys.executable, str(cli), "run", str(d), "-o", str(tmp_path / "out"), "--no-plot"],
                           capture_output=True, text=True, timeout=120)
@@ -823,6 +833,7 @@ def test_termination_request_ends_the_run_cleanly(tanks, version, tmp_path):
     assert "terminated by FMU" in proc.stdout and "t = 0.45 s" in proc.stdout
     assert 'tank."f[1]" = 0' in proc.stdout and "tank.gain = 2" in proc.stdout  # unwired inputs listed
     run = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert run["path"] == ("native" if native else "interpreted")
     assert run["status"] == "terminated by FMU"
     assert run["terminated"]["time"] == pytest.approx(0.45, abs=1e-12) and run["terminated"]["block"] == "tank"
     data = np.loadtxt(tmp_path / "out" / "signals.csv", delimiter=",", skiprows=1)
@@ -909,3 +920,57 @@ def test_fmi3_fmu_with_no_input_wired_runs_at_its_start_values(third_party, tmp_
     for p in block.output_ports():
         want = np.asarray(ref[p.name], dtype=float).reshape(len(ref), -1)
         np.testing.assert_allclose(res[f"m.{p.name}"], want, rtol=1e-12, atol=1e-12, err_msg=p.name)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_failing_fmi_call_mid_run_names_the_call_and_keeps_the_samples_before(tanks, native, tmp_path):
+    """The tank refuses a negative gain: the gain input steps to -1 at t = 0.3 s, so fmi2SetReal
+    fails there. coordsim run exits 2 naming the FMI call and the time (not a solver), and the
+    samples before t = 0.3 s are written."""
+    import json
+    import subprocess
+    import sys
+
+    import coordsim
+
+    (tmp_path / "tank.fmu").write_bytes(tanks["2.0"].read_bytes())
+    d = tmp_path / "tank.yaml"
+    text = TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}")
+    text = text.replace("  g: {type: gain, k: 2.0}\n", "  g: {type: gain, k: 2.0}\n"
+                        "  neg: {type: step, step_time: 0.3, initial: 1.0, final: -1.0}\n")
+    text = text.replace("  - tank.\"tank.level\" -> g.u\n", "  - tank.\"tank.level\" -> g.u\n  - neg.y -> tank.gain\n")
+    d.write_text(text)
+    cli = Path(coordsim.__file__).parent / "cli.py"
+    proc = subprocess.run([sys.executable, str(cli), "run", str(d), "-o", str(tmp_path / "out"), "--no-plot"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "fmi2SetReal returned fmi2Error" in proc.stderr and "t = 0.3 s" in proc.stderr
+    assert "solver" not in proc.stderr and "Traceback" not in proc.stderr
+    run = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert run["status"] == "failed" and run["path"] == ("native" if native else "interpreted")
+    data = np.loadtxt(tmp_path / "out" / "signals.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(data[:, 0], np.arange(3) * 0.1, rtol=0, atol=1e-12)  # t = 0, 0.1, 0.2 s
+
+
+def test_native_fmu_block_beside_a_python_block_takes_the_interpreted_path_unchanged(tanks, tmp_path):
+    """A python block sends the diagram to the interpreted path: the FMU block is then run by
+    its own (fmpy) methods, with the same results as native: false, level(0) = 30 included
+    (its inputs are set before its outputs are read, although level has no dependencies)."""
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "tank.fmu").write_bytes(tanks["2.0"].read_bytes())
+    (tmp_path / "fns.py").write_text("def outputs(t, z, u):\n    return {'y': 2 * u['x']}\n")
+    runs = {}
+    for native in (True, False):
+        text = TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}")
+        text = text.replace("  g: {type: gain, k: 2.0}\n", "  g: {type: gain, k: 2.0}\n  py: {type: python, sample_time: "
+                            "0.1, module: fns.py, outputs_fn: outputs, inputs: {x: 1}, outputs: {y: 1}}\n")
+        text = text.replace("  - tank.\"tank.level\" -> g.u\n", "  - tank.\"tank.level\" -> g.u\n  - tank.\"y.sum\" -> py.x\n")
+        d = tmp_path / f"py_{native}.yaml"
+        d.write_text(text)
+        runs[native] = simulate(d)
+        assert runs[native].info["path"] == "interpreted"
+    assert set(runs[True].signals) == set(runs[False].signals)
+    for name, values in runs[False].signals.items():
+        np.testing.assert_array_equal(runs[True].signals[name], values, err_msg=name)
+    assert runs[True]['tank."tank.level"'][0, 0] == 30.0

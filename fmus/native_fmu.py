@@ -1,0 +1,321 @@
+"""An imported co-simulation FMU inside the compiled tick: the ``fmu`` block's outputs and
+update as calls of the FMU's own FMI functions from C, so a diagram with an FMU keeps the
+native (or CasADi VM) path instead of dropping to the interpreted one.
+
+For each eligible ``fmu`` block (co-simulation, every input and output a Float64/Real
+variable, a C compiler present) a small C library is generated and compiled (cached by its
+source's hash). It holds the FMU instance's pointer and the addresses of its
+``fmi2GetReal``/``fmi2SetReal``/``fmi2DoStep`` (FMI 3: ``fmi3GetFloat64``/``fmi3SetFloat64``/
+``fmi3DoStep``), bound by :meth:`NativeFmu.bind` after fmpy has loaded and instantiated the FMU,
+and exports three CasADi external functions that the block's symbolic equations call:
+
+* ``<id>_out(t, u, known) -> y``: at a sample hit (t equal to the next sample time of the
+  block) sets the inputs whose ``known`` entry (one per value reference) is 1 (one
+  ``SetReal``), leaves initialisation mode the first time all are known (so the FMU
+  initialises with the inputs of t0), and reads all outputs (one ``GetReal``); otherwise
+  returns the values read last. The engine calls it with only some inputs known where it
+  needs an output without dependencies before the others (a loop through the FMU);
+* ``<id>_upd(t, u, y) -> t_next``: at a sample hit sets all inputs and calls ``doStep``
+  ``n_sub`` times with step h (``y`` is an argument only so that the tick reads the outputs
+  before it steps); returns the next sample time, kept as the block's one state.
+
+A failed FMI call or a termination request does not make the tick fail (the samples already
+computed are kept): the library records it (time, function, status; for a termination the
+FMU's last successful time), stops calling the FMU (its outputs hold), and the engine asks
+:meth:`NativeFmu.outcome` after every chunk of ticks. The inputs of an instant are the ones
+given with the last call at that instant. Runs are sequential: one instance of the library
+state per block (a batched or parallel run of the same diagram would share it).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+from . import archive
+from .errors import FmuError
+from .importer import _cache_dir
+
+_C = r"""
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include <stdbool.h>
+typedef long long int casadi_int;
+typedef double casadi_real;
+#define NIN %(nin)d   /* values */
+#define NOUT %(nout)d
+#define RIN %(rin)d   /* value references (FMI 3 array variables hold several values) */
+#define ROUT %(rout)d
+#define A(n) ((n) > 0 ? (n) : 1)
+static const int CNT[A(RIN)] = {%(cnt)s};  /* values per input value reference */
+typedef int (*get2_t)(void*, const unsigned*, size_t, double*);
+typedef int (*set2_t)(void*, const unsigned*, size_t, const double*);
+typedef int (*get3_t)(void*, const unsigned*, size_t, double*, size_t);
+typedef int (*set3_t)(void*, const unsigned*, size_t, const double*, size_t);
+typedef int (*step2_t)(void*, double, double, int);
+typedef int (*step3_t)(void*, double, double, bool, bool*, bool*, bool*, double*);
+typedef int (*exit_t)(void*);
+typedef int (*bstatus_t)(void*, int, int*);
+typedef int (*rstatus_t)(void*, int, double*);
+
+static struct {
+  int bound, major, in_init, state; /* state: 0 running, 1 terminated, 2 failed */
+  void *c, *get, *set, *step, *exit_init, *bstatus, *rstatus;
+  unsigned vin[A(RIN)], vout[A(ROUT)];
+  double ts, h, t_next, t_at, t_end; int n_sub, status;
+  double y[A(NOUT)];
+  char what[64];
+} S;
+
+static int hit(double t) { return S.state == 0 && fabs(t - S.t_next) <= 1e-9 * S.ts; }
+
+static void failed(double t, const char *what, int status) {
+  S.state = 2; S.t_at = t; S.status = status; snprintf(S.what, sizeof S.what, "%%s", what);
+}
+
+static int get(const unsigned *vr, int nr, int n, double *v) {
+  if (!n) return 0;
+  return S.major == 3 ? ((get3_t) S.get)(S.c, vr, nr, v, n) : ((get2_t) S.get)(S.c, vr, nr, v);
+}
+
+static int set_inputs(double t, const double *u);
+static int in_init_exit(double t) {
+  int st;
+  if (!S.in_init) return 0;
+  st = ((exit_t) S.exit_init)(S.c);
+  S.in_init = 0;
+  if (st > 1) { failed(t, S.major == 3 ? "fmi3ExitInitializationMode" : "fmi2ExitInitializationMode", st); return 1; }
+  return 0;
+}
+/* the inputs whose mask entry (one per value reference) is set; 1 when all are (and set) */
+static int set_known(double t, const double *u, const double *mask, int *all) {
+  unsigned vr[A(RIN)]; double v[A(NIN)];
+  int i, j, nr = 0, nv = 0, off = 0, st;
+  static const double zeros[A(NIN)];
+  *all = 1;
+  for (i = 0; i < RIN; ++i) if (!mask || mask[i] < 0.5) *all = 0;
+  if (*all) return set_inputs(t, u);
+  if (!mask) return 0;
+  if (!u) u = zeros;
+  for (i = 0; i < RIN; ++i) {
+    if (mask[i] > 0.5) { vr[nr++] = S.vin[i]; for (j = 0; j < CNT[i]; ++j) v[nv++] = u[off + j]; }
+    off += CNT[i];
+  }
+  if (!nr) return 0;
+  st = S.major == 3 ? ((set3_t) S.set)(S.c, vr, nr, v, nv) : ((set2_t) S.set)(S.c, vr, nr, v);
+  if (st > 1) { failed(t, S.major == 3 ? "fmi3SetFloat64" : "fmi2SetReal", st); return 1; }
+  return 0;
+}
+static int set_inputs(double t, const double *u) {
+  static const double zeros[A(NIN)];
+  int st;
+  if (!NIN) return 0;
+  if (!u) u = zeros;
+  st = S.major == 3 ? ((set3_t) S.set)(S.c, S.vin, RIN, u, NIN) : ((set2_t) S.set)(S.c, S.vin, RIN, u);
+  if (st > 1) { failed(t, S.major == 3 ? "fmi3SetFloat64" : "fmi2SetReal", st); return 1; }
+  return 0;
+}
+
+CASADI_EXPORT void %(id)s_bind(void *c, void **fns, int major, const unsigned *vin, const unsigned *vout,
+                               double ts, double h, int n_sub, double t0) {
+  S.c = c; S.get = fns[0]; S.set = fns[1]; S.step = fns[2]; S.exit_init = fns[3];
+  S.bstatus = fns[4]; S.rstatus = fns[5]; S.major = major;
+  if (RIN) memcpy(S.vin, vin, sizeof(unsigned) * RIN);
+  if (ROUT) memcpy(S.vout, vout, sizeof(unsigned) * ROUT);
+  S.ts = ts; S.h = h; S.n_sub = n_sub; S.t_next = t0; S.in_init = 1; S.state = 0;
+  S.t_at = S.t_end = t0; S.status = 0; S.what[0] = 0; S.bound = 1;
+  memset(S.y, 0, sizeof S.y);
+}
+CASADI_EXPORT void %(id)s_unbind(void) { S.bound = 0; }
+/* 0 running; 1 terminated at t_end in the step from t_at; 2 failed at t_at in `what` with status */
+CASADI_EXPORT int %(id)s_outcome(double *t_at, double *t_end, int *status, char *what, int n) {
+  *t_at = S.t_at; *t_end = S.t_end; *status = S.status; snprintf(what, n, "%%s", S.what);
+  return S.state;
+}
+CASADI_EXPORT int %(id)s_in_init(void) { return S.in_init; }
+
+CASADI_EXPORT int %(id)s_out(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem) {
+  double t;
+  (void) iw; (void) w; (void) mem;
+  if (!S.bound) return 1;
+  t = arg[0] ? arg[0][0] : 0.0;
+  if (hit(t)) {
+    int all, st;
+    if (!set_known(t, arg[1], arg[2], &all) && !(all && in_init_exit(t))) {
+      st = get(S.vout, ROUT, NOUT, S.y);
+      if (st > 1) failed(t, S.major == 3 ? "fmi3GetFloat64" : "fmi2GetReal", st);
+    }
+  }
+  if (res[0] && NOUT) memcpy(res[0], S.y, sizeof(double) * NOUT);
+  return 0;
+}
+
+CASADI_EXPORT int %(id)s_upd(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem) {
+  double t, tt;
+  int i, st;
+  (void) iw; (void) w; (void) mem;
+  if (!S.bound) return 1;
+  t = arg[0] ? arg[0][0] : 0.0;
+  if (hit(t) && !set_inputs(t, arg[1]) && !in_init_exit(t)) {
+    tt = t;
+    for (i = 0; i < S.n_sub && S.state == 0; ++i) {
+      if (S.major == 3) {
+        bool event = 0, term = 0, early = 0; double last = tt + S.h;
+        st = ((step3_t) S.step)(S.c, tt, S.h, 1, &event, &term, &early, &last);
+        if (st > 1) failed(t, "fmi3DoStep", st);
+        else if (term) { S.state = 1; S.t_at = t; S.t_end = last; }
+      } else {
+        st = ((step2_t) S.step)(S.c, tt, S.h, 1);
+        if (st == 2) {  /* fmi2Discard: terminated? */
+          int terminated = 0; double last = tt;
+          if (((bstatus_t) S.bstatus)(S.c, 3, &terminated) <= 1 && terminated) {
+            if (((rstatus_t) S.rstatus)(S.c, 2, &last) > 1) last = tt;
+            S.state = 1; S.t_at = t; S.t_end = last;
+          } else failed(t, "fmi2DoStep", st);
+        } else if (st > 1) failed(t, "fmi2DoStep", st);
+      }
+      tt += S.h;
+    }
+    if (S.state == 0) S.t_next = tt;
+  }
+  if (res[0]) res[0][0] = S.t_next;
+  return 0;
+}
+
+%(api)s
+"""
+
+_API = r"""
+static const casadi_int %(id)s_sp_1[3] = {1, 1, 1};
+static const casadi_int %(id)s_sp_in[3] = {NIN, 1, 1};
+static const casadi_int %(id)s_sp_out[3] = {NOUT, 1, 1};
+CASADI_EXPORT casadi_int %(id)s_out_n_in(void) { return 3; }
+CASADI_EXPORT casadi_int %(id)s_out_n_out(void) { return 1; }
+static const casadi_int %(id)s_sp_mask[3] = {RIN, 1, 1};
+CASADI_EXPORT const casadi_int *%(id)s_out_sparsity_in(casadi_int i) {
+  return i == 0 ? %(id)s_sp_1 : i == 1 ? %(id)s_sp_in : %(id)s_sp_mask; }
+CASADI_EXPORT const casadi_int *%(id)s_out_sparsity_out(casadi_int i) { (void) i; return %(id)s_sp_out; }
+CASADI_EXPORT casadi_int %(id)s_upd_n_in(void) { return 3; }
+CASADI_EXPORT casadi_int %(id)s_upd_n_out(void) { return 1; }
+CASADI_EXPORT const casadi_int *%(id)s_upd_sparsity_in(casadi_int i) {
+  return i == 0 ? %(id)s_sp_1 : i == 1 ? %(id)s_sp_in : %(id)s_sp_out; }
+CASADI_EXPORT const casadi_int *%(id)s_upd_sparsity_out(casadi_int i) { (void) i; return %(id)s_sp_1; }
+"""
+
+_LOADED: dict[str, ctypes.CDLL] = {}
+
+
+def _compiler() -> str | None:
+    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+
+
+def eligible(info) -> str | None:
+    """Why the FMU cannot run inside the compiled tick (None: it can)."""
+    if info.interface != "co-simulation":
+        return "model exchange is integrated by the block itself"
+    kinds = {t for s in info.inputs + info.outputs for t, _, _ in s.segments}
+    if not kinds <= {"Real", "Float64"}:
+        return f"ports of type {', '.join(sorted(kinds - {'Real', 'Float64'}))}"
+    if _compiler() is None:
+        return "no C compiler"
+    return None
+
+
+class NativeFmu:
+    """The compiled bridge of one ``fmu`` block (see the module docstring)."""
+
+    def __init__(self, block_name: str, info, ts: float, h: float, n_sub: int):
+        import casadi as ca
+
+        self.info = info
+        self.vin = [vr for s in info.inputs for _, vr, _ in s.segments]
+        self.vout = [vr for s in info.outputs for _, vr, _ in s.segments]
+        self.ts, self.h, self.n_sub = float(ts), float(h), int(n_sub)
+        key = f"{block_name}|{info.file}|{info.guid}|{self.vin}|{self.vout}"
+        self.id = "cfmu_" + hashlib.sha256(key.encode()).hexdigest()[:16]
+        count = lambda sigs: sum(s.size for s in sigs)  # noqa: E731
+        sizes = dict(nin=count(info.inputs), nout=count(info.outputs), rin=len(self.vin), rout=len(self.vout), id=self.id,
+                     cnt=", ".join(str(n) for sig in info.inputs for _, _, n in sig.segments) or "0")
+        source = "#define CASADI_EXPORT __attribute__((visibility(\"default\")))\n" + _C % dict(
+            sizes, api=_API % sizes)
+        self.lib_path = self._build(source)
+        if self.id not in _LOADED:  # global: the compiled tick resolves the functions by name
+            _LOADED[self.id] = ctypes.CDLL(str(self.lib_path), mode=ctypes.RTLD_GLOBAL)
+        self.lib = _LOADED[self.id]
+        self.f_out = ca.external(f"{self.id}_out", str(self.lib_path))
+        self.f_upd = ca.external(f"{self.id}_upd", str(self.lib_path))
+        self.runner = None
+
+    def _build(self, source: str) -> Path:
+        cc = _compiler()
+        flags = ["-O2", "-shared", "-fPIC"]
+        digest = hashlib.sha256((source + cc + " ".join(flags)).encode()).hexdigest()[:20]
+        cache = _cache_dir()
+        cache.mkdir(mode=0o700, parents=True, exist_ok=True)
+        lib = cache / f"{self.id}_{digest}.so"
+        if lib.is_file():
+            return lib
+        work = archive.private_tempdir("coordsim-fmu-native-")
+        try:
+            (work / "bridge.c").write_text(source)
+            out = work / "bridge.so"
+            proc = subprocess.run([cc, *flags, str(work / "bridge.c"), "-o", str(out), "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise FmuError(f"{self.info.file}: compiling the FMU's native bridge failed: "
+                               f"{proc.stderr.strip()[-1500:]}", file=self.info.file)
+            part = cache / f".{lib.name}.{os.getpid()}.part"
+            shutil.copyfile(out, part)
+            os.replace(part, lib)
+            return lib
+        finally:
+            archive.remove_tree(work)
+
+    def bind(self, runner, t0: float) -> None:
+        """Point the bridge at ``runner``'s instance (started, in initialisation mode)."""
+        s = runner.slave
+        three = self.info.major == 3
+        names = (["fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep", "fmi3ExitInitializationMode", None, None]
+                 if three else ["fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2ExitInitializationMode",
+                                "fmi2GetBooleanStatus", "fmi2GetRealStatus"])
+        fns = (ctypes.c_void_p * 6)(*[ctypes.cast(getattr(s.dll, n), ctypes.c_void_p).value if n else None
+                                      for n in names])
+        arr = lambda v: (ctypes.c_uint * max(1, len(v)))(*v)  # noqa: E731
+        self._keep = (fns, arr(self.vin), arr(self.vout))
+        bind = getattr(self.lib, f"{self.id}_bind")
+        bind.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
+                         ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_double]
+        bind(s.component, fns, 3 if three else 2, self._keep[1], self._keep[2], self.ts, self.h, self.n_sub,
+             float(t0))
+        self.runner = runner
+
+    def unbind(self) -> None:
+        getattr(self.lib, f"{self.id}_unbind")()
+        self.runner = None
+
+    def in_initialization(self) -> bool:
+        return bool(getattr(self.lib, f"{self.id}_in_init")())
+
+    def outcome(self):
+        """None while running; ("terminated", t_step, t_end, reason) or ("failed", t, message)."""
+        t_at, t_end, status = ctypes.c_double(), ctypes.c_double(), ctypes.c_int()
+        what = ctypes.create_string_buffer(64)
+        fn = getattr(self.lib, f"{self.id}_outcome")
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int]
+        state = fn(ctypes.byref(t_at), ctypes.byref(t_end), ctypes.byref(status), what, 64)
+        if state == 0:
+            return None
+        log = ("; FMU log: " + " | ".join(self.runner.log)) if self.runner is not None and self.runner.log else ""
+        if state == 1:
+            how = ("fmi3DoStep returned terminateSimulation = true" if self.info.major == 3
+                   else "fmi2DoStep returned fmi2Discard and fmi2Terminated is true")
+            return "terminated", t_at.value, t_end.value, how + log
+        from .errors import status_name
+
+        name = what.value.decode()
+        return "failed", t_at.value, (f"{self.info.file}: {name} returned "
+                                      f"{status_name(status.value, self.info.fmi_version)}" + log)
