@@ -101,6 +101,7 @@ class FmuBlock(Block):
     TIME_DOMAIN = "any"  # sampled; without a sample_time the FMU's DefaultExperiment stepSize is used
     SYMBOLIC = False
     OUTPUTS_REEVALUABLE = True  # outputs() only sets inputs and reads outputs: repeatable at an instant
+    HOLDS_RUN_STATE = True  # the FMU instance holds the state: one run at a time, never batched
     PARAMS = (
         Param("path", "path", doc="FMU file (.fmu); relative to the diagram file"),
         Param("instance_name", "str", "", doc="instance name passed to the FMU (default: block name)"),

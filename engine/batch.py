@@ -140,7 +140,7 @@ class BatchSystem:
         self.n_param = offset
         self.system = System(numeric.diagram, blocks, numeric.source, numeric.order, numeric.feedthrough,
                              numeric.log)
-        if not self.system.symbolic:
+        if not self.system.symbolic or any(getattr(b, "HOLDS_RUN_STATE", False) for b in blocks.values()):
             raise DiagramError(Problem(None, "batched runs need a diagram of symbolic blocks (no 'python'/'fmu' blocks)"))
         self.layout = make_layout(numeric)
         P = ca.vertcat(*syms) if syms else ca.SX(0, 1)

@@ -772,6 +772,9 @@ def plan_sweep(path: str, pts: Sequence[Mapping], runs: Sequence[tuple[int, int]
             if not system.symbolic:
                 py = [n for n, b in system.blocks.items() if not b.SYMBOLIC]
                 reason = f"plain-Python block(s) {', '.join(py)} (batched runs need symbolic blocks)"
+            elif any(getattr(b, "HOLDS_RUN_STATE", False) for b in system.blocks.values()):  # an FMU instance
+                held = [n for n, b in system.blocks.items() if getattr(b, "HOLDS_RUN_STATE", False)]
+                reason = f"block(s) {', '.join(held)} hold run state outside the engine (one run at a time)"
     tunable: list[str] = []
     if reason is None:
         candidates = [k for k in varying if k.rpartition(".")[0] not in ("simulation", "parameters")

@@ -974,3 +974,16 @@ def test_native_fmu_block_beside_a_python_block_takes_the_interpreted_path_uncha
     for name, values in runs[False].signals.items():
         np.testing.assert_array_equal(runs[True].signals[name], values, err_msg=name)
     assert runs[True]['tank."tank.level"'][0, 0] == 30.0
+
+
+def test_a_diagram_with_an_fmu_is_never_batched(tanks, tmp_path):
+    """One FMU instance per run: the batched path (many runs in one native call) refuses it."""
+    from coordsim.engine.batch import BatchSystem
+    from coordsim.engine.diagram.reader import load_diagram
+    from coordsim.engine.errors import DiagramError
+
+    (tmp_path / "tank.fmu").write_bytes(tanks["2.0"].read_bytes())
+    d = tmp_path / "tank.yaml"
+    d.write_text(TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=""))
+    with pytest.raises(DiagramError, match="no 'python'/'fmu' blocks"):
+        BatchSystem(load_diagram(d), [])  # seeds only
