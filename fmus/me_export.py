@@ -184,7 +184,8 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
         funcs_c = (work / "me_funcs.c").read_bytes()
         xml_template = md.fmi2_model_description(meta, mid, "@GUID@", sources=c_files, interface="me")
         digest = hashlib.sha256()
-        for part in (xml_template.encode(), funcs_c, (C_DIR / "fmi2_me.c").read_bytes(), __version__.encode(),
+        for part in (xml_template.encode(), funcs_c, (C_DIR / "fmi2_me.c").read_bytes(),
+                     (C_DIR / "me_core.h").read_bytes(), __version__.encode(),
                      repr(s0.tolist()).encode()):
             digest.update(part)
         guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest.hexdigest())) + "}"
@@ -210,6 +211,7 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
             "modelDescription.xml": xml.encode("utf-8"),
             f"binaries/{platform_dir}/{mid}{ext}": so.read_bytes(),
             "sources/fmi2_me.c": (C_DIR / "fmi2_me.c").read_bytes(),
+            "sources/me_core.h": (C_DIR / "me_core.h").read_bytes(),
             "sources/me_funcs.c": funcs_c,
             "sources/me_funcs.h": (work / "me_funcs.h").read_bytes(),
             "sources/me_model.h": header.encode(),
