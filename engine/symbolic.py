@@ -363,6 +363,7 @@ def restore(block: Block, key) -> bool:
         entry = json.loads(path.read_text())
         if entry.get("format") != _FORMAT or entry.get("block") != block.name:
             return False
+        os.utime(path)  # the time of last use, for pruning
         fns = functions(block)
         fns._restore(entry)
     except Exception:  # noqa: BLE001 - an unreadable entry is rebuilt, never fatal
@@ -385,11 +386,43 @@ def persist(block: Block, key) -> None:
         entry = functions(block)._persistable()
         if entry is None:
             return
+        _prune(path.parent)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.new")
         tmp.write_text(json.dumps(entry))
         store_library(tmp, path)
     except Exception:  # noqa: BLE001 - a cache that cannot be written only costs time
         return
+
+
+#: the disk cache's size bound: when a process first writes to a folder holding more than
+#: this, the entries used longest ago go until half of it is left
+DISK_CACHE_BYTES = 512 * 2**20
+_PRUNED: set = set()
+
+
+def _prune(folder: Path) -> None:
+    if folder in _PRUNED:
+        return
+    _PRUNED.add(folder)
+    entries = []
+    for f in folder.glob("block_*.json"):
+        try:
+            st = f.stat()
+        except OSError:
+            continue
+        entries.append((st.st_mtime, st.st_size, f))
+    total = sum(e[1] for e in entries)
+    if total <= DISK_CACHE_BYTES:
+        return
+    for _, size, f in sorted(entries):
+        for victim in (f, f.with_name(f.name + ".sha256")):
+            try:
+                victim.unlink()
+            except OSError:
+                pass
+        total -= size
+        if total <= DISK_CACHE_BYTES // 2:
+            break
 
 
 # --------------------------------------------------------------------------------------------
