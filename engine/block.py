@@ -304,10 +304,10 @@ class Block:
 
     # -- Python blocks only: run lifecycle ----------------------------------------
     def start(self, t0: float) -> None:
-        """Python blocks: called once before an interpreted run starts (e.g. instantiate an FMU)."""
+        """Called once before a run starts, on every path (e.g. instantiate an FMU)."""
 
     def stop(self) -> None:
-        """Python blocks: called once after an interpreted run, also when it failed."""
+        """Called once after a run, also when it failed."""
 
     # -- helpers -----------------------------------------------------------------
     def port(self, name: str, inputs: bool = True) -> Port | None:

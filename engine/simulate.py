@@ -123,10 +123,12 @@ class CompiledSystem:
                     chunk_logs = logs[:, done:done + count]
                 elif self.path == "native":
                     count = min(m, n - done)
-                    S_new, chunk_logs, _ = self.native.run(S, done, count, W[:, done:done + count],
-                                                           keep_states=False)
-                    states = S_new[:, None]
-                    if not _all_within(S_new, sim.divergence_bound):
+                    # a block holding run state (an FMU) cannot run a chunk twice: keep every state at once
+                    once = any(getattr(b, "HOLDS_RUN_STATE", False) for b in sys_.blocks.values())
+                    S_new, chunk_logs, kept = self.native.run(S, done, count, W[:, done:done + count],
+                                                              keep_states=once)
+                    states = kept if once else S_new[:, None]
+                    if not once and not _all_within(S_new, sim.divergence_bound):
                         # locate the first bad tick: run the chunk again, keeping every state
                         _, _, states = self.native.run(S, done, count, W[:, done:done + count])
                     logs[:, done:done + count] = chunk_logs

@@ -987,3 +987,42 @@ def test_a_diagram_with_an_fmu_is_never_batched(tanks, tmp_path):
     d.write_text(TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=""))
     with pytest.raises(DiagramError, match="no 'python'/'fmu' blocks"):
         BatchSystem(load_diagram(d), [])  # seeds only
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_divergence_through_an_fmu_is_located_at_its_tick(tanks, native, tmp_path):
+    """g.y = 2 level = 2 (30 + 0.7 t) passes the bound 63 first at t = 2.2 s (63.08); the run stops
+    there, on the native path too (which cannot run a chunk of FMU steps twice to find the tick)."""
+    from coordsim.engine.errors import DivergenceError
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "tank.fmu").write_bytes(tanks["2.0"].read_bytes())
+    d = tmp_path / "tank.yaml"
+    d.write_text(TANK_DIAGRAM.format(duration=5.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}")
+                 .replace("simulation: {duration: 5.0}", "simulation: {duration: 5.0, divergence_bound: 63.0}"))
+    with pytest.raises(DivergenceError) as info:
+        simulate(d)
+    first = int(np.ceil((31.5 - 30.0) / 0.7 / 0.1 + 1e-9)) * 0.1  # first sample beyond the bound
+    assert info.value.time == pytest.approx(first, abs=1e-9) and info.value.block == "g"
+    assert info.value.results.info["path"] == ("native" if native else "interpreted")
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_state_divergence_downstream_of_an_fmu_is_located(tanks, native, tmp_path):
+    """A discrete integrator of the level, x(k+1) = x(k) + level(k) = 30 k + 0.035 k (k - 1),
+    passes 1000 first at k = 33 (t = 3.3 s): found from the states of the one native run."""
+    from coordsim.engine.errors import DivergenceError
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "tank.fmu").write_bytes(tanks["2.0"].read_bytes())
+    d = tmp_path / "tank.yaml"
+    text = TANK_DIAGRAM.format(duration=5.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}")
+    text = text.replace("simulation: {duration: 5.0}", "simulation: {duration: 5.0, divergence_bound: 1000.0}")
+    text = text.replace("  g: {type: gain, k: 2.0}\n", "  g: {type: gain, k: 0.5}\n  acc: {type: discrete_ss, sample_time: "
+                        "0.1, A: [[1.0]], B: [[1.0]], C: [[1.0]], x0: [0.0]}\n")
+    text = text.replace("  - tank.\"tank.level\" -> g.u\n", "  - tank.\"tank.level\" -> g.u\n  - tank.\"tank.level\" -> acc.u\n")
+    d.write_text(text)
+    with pytest.raises(DivergenceError) as info:
+        simulate(d)
+    k = next(k for k in range(1, 100) if 30 * k + 0.035 * k * (k - 1) > 1000)
+    assert info.value.time == pytest.approx(k * 0.1, abs=1e-9) and info.value.block == "acc"
