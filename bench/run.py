@@ -5,6 +5,9 @@ numpy loop measured in the same run. Prints throughput, compile time and ratios.
 
 Targets: W1 >= 1,000,000 samples/s after compilation; W2 >= 1,000 simulated s per wall-clock s,
 compile time < 5 s.
+
+The time of ``coordsim validate`` on every bundled diagram (target < 2 s each) is measured by
+bench/validate_bench.py.
 """
 from __future__ import annotations
 
