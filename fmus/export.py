@@ -163,8 +163,8 @@ def _check_exportable(block: Block, step: float | None) -> tuple[float, str]:
     if not isinstance(block, Block):
         raise FmuNotExportable(f"expected a Block, got {type(block).__name__}")
     who = f"block '{block.name}' (type '{block.TYPE}')"
-    if not block.SYMBOLIC:
-        raise FmuNotExportable(f"{who} is a Python block; only symbolic (CasADi) blocks can be exported as FMUs")
+    if not block.SYMBOLIC or getattr(block, "HOLDS_RUN_STATE", False):  # an fmu block calls a loaded FMU
+        raise FmuNotExportable(f"{who} is a Python or FMU block; only symbolic (CasADi) blocks can be exported as FMUs")
     ts = block.sample_time
     if ts is not None:
         if not np.isfinite(ts) or ts <= 0:

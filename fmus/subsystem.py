@@ -193,7 +193,8 @@ def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inp
     """The engine's tick of ``system`` (inputs from placeholders) as one :class:`SubsystemBlock`."""
     from ..engine.compiler import TickBuilder, _Algebra, initial_state, make_layout
 
-    python = sorted(n for n, b in system.blocks.items() if not b.SYMBOLIC)
+    python = sorted(n for n, b in system.blocks.items()
+                    if not b.SYMBOLIC or getattr(b, "HOLDS_RUN_STATE", False))  # an fmu block calls a loaded FMU
     if python:
         raise FmuNotExportable(f"{where} holds plain-Python or FMU block(s) {', '.join(python)}; only symbolic "
                                "(CasADi) blocks can be exported", file=file)

@@ -1026,3 +1026,13 @@ def test_state_divergence_downstream_of_an_fmu_is_located(tanks, native, tmp_pat
         simulate(d)
     k = next(k for k in range(1, 100) if 30 * k + 0.035 * k * (k - 1) > 1000)
     assert info.value.time == pytest.approx(k * 0.1, abs=1e-9) and info.value.block == "acc"
+
+
+def test_an_imported_fmu_is_not_exported_again(tanks, tmp_path):
+    """The fmu block's equations call a loaded FMU: neither it nor a diagram holding it exports."""
+    from coordsim.fmus.errors import FmuNotExportable
+
+    b = FmuBlock.from_params("tank", {"path": str(tanks["2.0"])})
+    assert b.native is not None  # symbolic equations, but not exportable ones
+    with pytest.raises(FmuNotExportable, match="is a Python or FMU block"):
+        export_fmu(b, tmp_path / "again.fmu")
