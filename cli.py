@@ -479,7 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "continuous or stateless block gets the diagram's base tick) or a sub-diagram "
                                    "(--subsystem: a block of type 'diagram'; its exposed inputs and outputs become "
                                    "the FMU's ports) as an FMI co-simulation FMU with a native binary and its C "
-                                   "sources; --me writes a model-exchange FMU (FMI 2.0) of the diagram or block "
+                                   "sources; --me writes a model-exchange FMU of the diagram or block "
                                    "instead, with exact directional derivatives.")
     p.add_argument("diagram")
     what = p.add_mutually_exclusive_group()
@@ -487,7 +487,7 @@ def build_parser() -> argparse.ArgumentParser:
     what.add_argument("--subsystem", metavar="NAME", help="name of the sub-diagram block to export")
     p.add_argument("-o", "--output", help="output .fmu (default <NAME>.fmu, NAME the block or the diagram file)")
     p.add_argument("--fmi", choices=("2.0", "3.0"), default="2.0", help="FMI version (default %(default)s)")
-    p.add_argument("--me", action="store_true", help="model exchange instead of co-simulation (FMI 2.0)")
+    p.add_argument("--me", action="store_true", help="model exchange instead of co-simulation")
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE",
                    help="override a parameter before exporting (repeatable)")
     p.set_defaults(func=cmd_export_fmu)
@@ -601,8 +601,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable)
     finally:
-        if in_main_thread:
-            signal.signal(signal.SIGTERM, previous)
+        if in_main_thread:  # a command-line process has done its work: a SIGTERM while Python shuts down
+            # (which takes a moment once matplotlib is loaded) no longer kills it half-way to its exit code
+            signal.signal(signal.SIGTERM, previous if argv is not None else signal.SIG_IGN)
 
 
 def _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable) -> int:

@@ -1,4 +1,4 @@
-"""Export a diagram (or one block of it) as an FMI 2.0 model-exchange FMU.
+"""Export a diagram (or one block of it) as an FMI 2.0 or 3.0 model-exchange FMU.
 
 The importer integrates; the FMU gives the right-hand side and the outputs, all from the
 engine's own CasADi expressions (:class:`~coordsim.engine.compiler.TickBuilder`):
@@ -21,7 +21,8 @@ engine's own CasADi expressions (:class:`~coordsim.engine.compiler.TickBuilder`)
 
 Refused (:class:`~coordsim.fmus.errors.FmuNotExportable`): plain-Python and FMU blocks, noise
 that reaches the equations, a computing-delay block whose hold switches inside a tick (the
-switch would need state events). FMI 3 model exchange is not provided.
+switch would need state events). FMI 2.0 (fmus/c/fmi2_me.c) and FMI 3.0 (fmus/c/fmi3_me.c, with
+``fmi3GetDirectionalDerivative``) over one core (fmus/c/me_core.h).
 """
 from __future__ import annotations
 
@@ -125,15 +126,16 @@ def _state_names(system, lay) -> list[str]:
 def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", block: str | None = None,
                           overrides: Mapping[str, Any] | None = None, model_identifier: str | None = None,
                           validate: bool = True, compiler: str | None = None) -> Path:
-    """Write a diagram file (or its block ``block``) as an FMI 2.0 model-exchange FMU.
+    """Write a diagram file (or its block ``block``) as an FMI 2.0 or 3.0 model-exchange FMU.
 
     Ports: see :func:`coordsim.fmus.subsystem.prepare_diagram`. The DefaultExperiment holds
     the diagram's duration and base tick. Returns the path written.
     """
     from ..engine.compiler import initial_state
 
-    if str(fmi_version) != "2.0":
-        raise FmuNotExportable(f"model-exchange export is provided for FMI 2.0 only, not {fmi_version}")
+    fmi_version = str(fmi_version)
+    if fmi_version not in ("2.0", "3.0"):
+        raise FmuNotExportable(f"FMI version {fmi_version!r} is not supported for export (use 2.0 or 3.0)")
     path = Path(diagram_path)
     system, placeholders, n_in, inputs, outputs, diagram = prepare_diagram(path, overrides, block)
     where = f"{path}" + (f": block '{block}'" if block else "")
@@ -171,9 +173,10 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
         meta = replace(meta, y_start=np.asarray(f0(np.zeros(n_in), s0), float).ravel())
 
     mid = model_identifier or _identifier(block or diagram.name)
-    platform_dir, ext = _platform("2.0")
+    platform_dir, ext = _platform(fmi_version)
     cc = _compiler(compiler)
-    c_files = ["fmi2_me.c", "me_funcs.c"]
+    wrapper = "fmi2_me.c" if fmi_version == "2.0" else "fmi3_me.c"
+    c_files = [wrapper, "me_funcs.c"]
     has_events = bool(lay.ticks)
     with tempfile.TemporaryDirectory(prefix="coordsim-fmu-") as tmp:
         work = Path(tmp)
@@ -182,9 +185,12 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
             gen.add(f)
         gen.generate(str(work) + os.sep)
         funcs_c = (work / "me_funcs.c").read_bytes()
-        xml_template = md.fmi2_model_description(meta, mid, "@GUID@", sources=c_files, interface="me")
+        if fmi_version == "2.0":
+            xml_template = md.fmi2_model_description(meta, mid, "@GUID@", sources=c_files, interface="me")
+        else:
+            xml_template = md.fmi3_me_model_description(meta, mid, "@GUID@")
         digest = hashlib.sha256()
-        for part in (xml_template.encode(), funcs_c, (C_DIR / "fmi2_me.c").read_bytes(),
+        for part in (xml_template.encode(), funcs_c, (C_DIR / wrapper).read_bytes(),
                      (C_DIR / "me_core.h").read_bytes(), __version__.encode(),
                      repr(s0.tolist()).encode()):
             digest.update(part)
@@ -203,19 +209,27 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
             f"#define ME_SZ_W {sz[3]}",
             "static const double ME_START[] = {" + (", ".join(_c_double(v) for v in start) or "0") + "};",
             "static const char *const ME_NAMES[] = {" + (", ".join(_c_string(n) for n in all_names) or "0") + "};",
+            md.fmi3_me_variable_table(meta) if fmi_version == "3.0" else "",
             "#endif", ""])
         (work / "me_model.h").write_text(header)
         so = work / (mid + ext)
-        _compile(cc, work, [C_DIR / "fmi2_me.c", work / "me_funcs.c"], so)
+        _compile(cc, work, [C_DIR / wrapper, work / "me_funcs.c"], so)
         files = {
             "modelDescription.xml": xml.encode("utf-8"),
             f"binaries/{platform_dir}/{mid}{ext}": so.read_bytes(),
-            "sources/fmi2_me.c": (C_DIR / "fmi2_me.c").read_bytes(),
+            f"sources/{wrapper}": (C_DIR / wrapper).read_bytes(),
             "sources/me_core.h": (C_DIR / "me_core.h").read_bytes(),
             "sources/me_funcs.c": funcs_c,
             "sources/me_funcs.h": (work / "me_funcs.h").read_bytes(),
             "sources/me_model.h": header.encode(),
         }
+        files["sources/README.txt"] = (
+            f"Sources of this model-exchange FMU (generated by coordsim {__version__}). Build {mid}{ext} from "
+            f"{' '.join(c_files)} with this folder and the FMI {fmi_version} headers on the include path and "
+            f"libm, e.g. cc -O2 -shared -fPIC -DCASADI_SYMBOL_EXPORT= -I . -I <fmi-headers> {' '.join(c_files)} "
+            f"-o {mid}{ext} -lm\n").encode()
+        if fmi_version == "3.0":
+            files["sources/buildDescription.xml"] = md.build_description(mid, c_files).encode()
         out = Path(output_path)
         out.parent.mkdir(parents=True, exist_ok=True)
         _write_zip(out, files)

@@ -519,3 +519,125 @@ def fmi3_model_description(meta, model_identifier: str, token: str) -> str:
 def element_names_of(ports) -> list[str]:
     """FMI 2 scalar names of the elements of ``ports`` (in order)."""
     return [n for p in ports for n in port_element_names(p.name, p.size)]
+
+
+# --------------------------------------------------------------------------------------------
+# FMI 3.0 model exchange
+
+
+def _fmi3_me_variables(meta):
+    """Rows (name, kind, first element, count, dims, unit, doc) of an FMI 3 ME FMU; elements
+    outputs | inputs | states (continuous ones scalar, first) | derivatives."""
+    rows, e = [], 0
+    for p in meta.outputs:
+        rows.append((p.name, "output", e, p.size, [p.size] if p.size > 1 else [], p.unit, p.doc))
+        e += p.size
+    for p in meta.inputs:
+        rows.append((p.name, "input", e, p.size, [p.size] if p.size > 1 else [], p.unit, p.doc))
+        e += p.size
+    for i in range(meta.n_cstate):
+        rows.append((meta.state_names[i], "cstate", e, 1, [], "", "continuous state"))
+        e += 1
+    for name, count in group_elements(meta.state_names[meta.n_cstate:]):
+        rows.append((name, "dstate", e, count, [count] if count > 1 else [], "", "discrete state"))
+        e += count
+    for i in range(meta.n_cstate):
+        rows.append((f"der({meta.state_names[i]})", "der", e, 1, [], "", f"time derivative of {meta.state_names[i]}"))
+        e += 1
+    return rows
+
+
+def fmi3_me_variable_table(meta) -> str:
+    """C tables mapping FMI 3 value references (1..N; 0 is time) to ME core elements."""
+    rows = _fmi3_me_variables(meta)
+    return "\n".join([
+        f"#define ME3_NVARS {len(rows)}",
+        "static const unsigned int ME3_FIRST[] = {" + (", ".join(str(r[2]) for r in rows) or "0") + "};",
+        "static const unsigned int ME3_COUNT[] = {" + (", ".join(str(r[3]) for r in rows) or "0") + "};",
+    ])
+
+
+def fmi3_me_model_description(meta, model_identifier: str, token: str) -> str:
+    """The FMI 3.0 model-exchange modelDescription.xml (see :mod:`coordsim.fmus.me_export`)."""
+    rows = _fmi3_me_variables(meta)
+    root = _root({
+        "fmiVersion": "3.0",
+        "modelName": meta.block_name,
+        "instantiationToken": token,
+        "description": _description(meta),
+        "generationTool": f"coordsim {__version__}",
+        "variableNamingConvention": _naming([r[0] for r in rows]),
+    })
+    ET.SubElement(root, "ModelExchange", {
+        "modelIdentifier": model_identifier,
+        "canGetAndSetFMUState": "false",
+        "canSerializeFMUState": "false",
+        "providesDirectionalDerivatives": "true",
+        "providesAdjointDerivatives": "false",
+        "needsCompletedIntegratorStep": "false",
+    })
+    _common_tail(root, meta)
+    mv = ET.SubElement(root, "ModelVariables")
+    ET.SubElement(mv, "Float64", {"name": "time", "valueReference": "0", "causality": "independent",
+                                  "variability": "continuous", "description": "simulation time"})
+    exact = output_initial(meta)
+    start = np.concatenate([meta.y_start, meta.u_start, meta.z0])
+    vr_of_element, out_rows, der_rows, state_vr = {}, [], [], []
+    for vr, (name, kind, first, count, dims, unit, doc) in enumerate(rows, start=1):
+        attrs = {"name": name, "valueReference": str(vr)}
+        if doc:
+            attrs["description"] = doc
+        with_start = True
+        if kind == "output":
+            is_exact = all(exact[first:first + count])
+            attrs.update(causality="output", variability="continuous", initial="exact" if is_exact else "calculated")
+            with_start = is_exact
+            out_rows.append((vr, first, count, is_exact))
+        elif kind == "input":
+            attrs.update(causality="input", variability="continuous")
+        elif kind == "cstate":
+            attrs.update(causality="local", variability="continuous", initial="exact")
+            state_vr.append(vr)
+        elif kind == "dstate":
+            attrs.update(causality="local", variability="discrete", initial="exact")
+        else:
+            i = len(der_rows)
+            attrs.update(causality="local", variability="continuous", initial="calculated",
+                         derivative=str(state_vr[i]))
+            with_start = False
+            der_rows.append((vr, i))
+        if with_start:
+            attrs["start"] = " ".join(num(v) for v in start[first:first + count])
+        if unit:
+            attrs["unit"] = unit
+        var = ET.SubElement(mv, "Float64", attrs)
+        for d in dims:
+            ET.SubElement(var, "Dimension", {"start": str(d)})
+        for j in range(first, first + count):
+            vr_of_element[j] = vr
+    u0, s0 = meta.ny, meta.ny + meta.nu
+    ms = ET.SubElement(root, "ModelStructure")
+
+    def deps_text(deps):
+        return " ".join(str(d) for d in sorted(deps))
+
+    for vr, first, count, _ in out_rows:
+        deps = set()
+        for i in range(first, first + count):
+            deps |= {vr_of_element[u0 + j] for j in meta.dependencies[i]}
+            deps |= {vr_of_element[s0 + j] for j in meta.state_dependencies[i]}
+        ET.SubElement(ms, "Output", {"valueReference": str(vr), "dependencies": deps_text(deps)})
+    for vr, i in der_rows:
+        deps = {vr_of_element[u0 + j] for j in meta.der_input_dependencies[i]}
+        deps |= {vr_of_element[s0 + j] for j in meta.der_state_dependencies[i]}
+        ET.SubElement(ms, "ContinuousStateDerivative", {"valueReference": str(vr), "dependencies": deps_text(deps)})
+    for vr, first, count, is_exact in out_rows:
+        if not is_exact:
+            deps = set()
+            for i in range(first, first + count):
+                deps |= {vr_of_element[u0 + j] for j in meta.initial_dependencies[i]}
+            ET.SubElement(ms, "InitialUnknown", {"valueReference": str(vr), "dependencies": deps_text(deps)})
+    for vr, i in der_rows:
+        deps = {vr_of_element[u0 + j] for j in meta.der_initial_dependencies[i]}
+        ET.SubElement(ms, "InitialUnknown", {"valueReference": str(vr), "dependencies": deps_text(deps)})
+    return _text(root)

@@ -34,6 +34,8 @@ def built(tmp_path_factory):
         "arm2": export_diagram(ARM, d / "arm2.fmu", "2.0", {"simulation.duration": ARM_S}),
         "arm_me": export_model_exchange(ARM, d / "arm_me.fmu", overrides={"simulation.duration": ARM_S}),
         "plant_me": export_model_exchange(ARM, d / "plant_me.fmu", block="arm_exact"),
+        "arm_me3": export_model_exchange(ARM, d / "arm_me3.fmu", "3.0", overrides={"simulation.duration": ARM_S}),
+        "plant_me3": export_model_exchange(ARM, d / "plant_me3.fmu", "3.0", block="arm_exact"),
     }
 
 
@@ -96,16 +98,20 @@ def test_co_simulation_diagram_refuses_off_grid_steps(built, tmp_path):
     assert "communication points must lie on the grid" in root.get("description")
 
 
-def test_model_exchange_fmu_equals_coordsim_run_to_integrator_tolerance(built):
+@pytest.mark.parametrize("key", ["arm_me", "arm_me3"])
+def test_model_exchange_fmu_equals_coordsim_run_to_integrator_tolerance(built, key):
     """CVODE (rtol 1e-10) on the CasADi right-hand side with the servo's sample events against
     the engine's RK4 (1 ms substeps): equal to the integrators' accuracy."""
     import fmpy
     from fmpy.validation import validate_fmu
 
-    path = built["arm_me"]
+    path = built[key]
     assert validate_fmu(str(path)) == []
     md = fmpy.read_model_description(str(path))
-    assert md.modelExchange.providesDirectionalDerivative and md.coSimulation is None
+    assert md.coSimulation is None
+    me = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml")).find("ModelExchange")
+    # (fmpy reads only FMI 2's spelling, providesDirectionalDerivative)
+    assert me.get("providesDirectionalDerivatives" if key.endswith("3") else "providesDirectionalDerivative") == "true"
     assert len(md.derivatives) == 8  # two arms, (q, dq) each
     ref = engine_run(ARM, ARM_S)
     res = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", stop_time=ARM_S, output_interval=0.01,
@@ -188,6 +194,59 @@ def test_directional_derivatives_equal_finite_differences(built, tmp_path, key):
     np.testing.assert_allclose(combined, single, rtol=1e-12, atol=1e-12)
     print(f"{key}: {len(unknowns)} unknowns x {len(knowns)} knowns, largest |AD - FD| = {worst:.2e}")
     assert key != "plant_me" or inputs  # the plant alone has the torque input
+
+
+@pytest.mark.parametrize("key", ["arm_me3", "plant_me3"])
+def test_fmi3_directional_derivatives_equal_finite_differences(built, tmp_path, key):
+    """fmi3GetDirectionalDerivative (array variables: a seed per element) against central
+    differences of fmi3GetContinuousStateDerivatives / fmi3GetFloat64."""
+    import fmpy
+    from fmpy.fmi3 import FMU3Model
+
+    path = built[key]
+    md = fmpy.read_model_description(str(path))
+    m = FMU3Model(guid=md.guid, unzipDirectory=fmpy.extract(str(path), str(tmp_path / key)),
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName=key)
+    m.instantiate()
+    m.enterInitializationMode(startTime=0.0)
+    m.exitInitializationMode()
+    m.updateDiscreteStates()
+    m.enterContinuousTimeMode()
+    size = lambda v: int(np.prod([int(d.start) for d in v.dimensions])) if v.dimensions else 1  # noqa: E731
+    ders = [d.variable for d in md.derivatives]
+    states = [d.derivative for d in ders]
+    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    unknowns = [v.valueReference for v in ders + outputs]
+    n_unknown = sum(size(v) for v in ders + outputs)
+    nx, nu = len(states), sum(size(v) for v in inputs)
+    rng = np.random.default_rng(9)
+    x = np.array(m.getFloat64([s.valueReference for s in states])) + 0.1 * rng.standard_normal(nx)
+    u = rng.uniform(-20, 20, nu)
+    m.setTime(0.004)
+
+    def f(xv, uv):
+        m.setContinuousStates((ctypes.c_double * nx)(*xv), nx)
+        if inputs:
+            m.setFloat64([v.valueReference for v in inputs], list(uv))
+        return np.array(m.getFloat64(unknowns, nValues=n_unknown))
+
+    f(x, u)
+    worst = 0.0
+    directions = [([s.valueReference], "x", i) for i, s in enumerate(states)]
+    directions += [([v.valueReference for v in inputs], "u", i) for i in range(nu)]
+    for knowns, kind, i in directions:
+        seed = [1.0] if kind == "x" else list(np.eye(nu)[i])
+        ad = np.array(m.getDirectionalDerivative(unknowns, knowns, seed, n_unknown))
+        eps = 1e-6 * max(1.0, abs(x[i] if kind == "x" else u[i]))
+        dx, du = np.zeros(nx), np.zeros(nu)
+        (dx if kind == "x" else du)[i] = eps
+        fd = (f(x + dx, u + du) - f(x - dx, u - du)) / (2 * eps)
+        f(x, u)
+        np.testing.assert_allclose(ad, fd, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(fd).max()))
+        worst = max(worst, float(np.abs(ad - fd).max()))
+    print(f"{key}: {n_unknown} unknown elements x {len(directions)} directions, largest |AD - FD| = {worst:.2e}")
+    assert (nu > 0) == (key == "plant_me3")
 
 
 def test_model_exchange_structure_of_the_plant(built):
