@@ -1036,3 +1036,9 @@ def test_an_imported_fmu_is_not_exported_again(tanks, tmp_path):
     assert b.native is not None  # symbolic equations, but not exportable ones
     with pytest.raises(FmuNotExportable, match="is a Python or FMU block"):
         export_fmu(b, tmp_path / "again.fmu")
+
+
+def test_start_values_of_inputs_are_the_unwired_defaults(tanks):
+    b = FmuBlock.from_params("tank", {"path": str(tanks["2.0"]), "start_values": {"gain": 5.0, "f[1]": -1.5}})
+    assert {p.name: p.default for p in b.input_ports()} == {"consumerFeed.p": (1.0,), "f[0]": (0.0,),
+                                                             "f[1]": (-1.5,), "gain": (5.0,)}
