@@ -625,3 +625,14 @@ def test_parameter_errors_name_the_parameter():
         with pytest.raises(ParameterError) as e:
             fn()
         assert e.value.param == param, (param, str(e.value))
+
+
+@pytest.mark.parametrize("n,scale", [(1, 1e-3), (2, 1.0), (5, 30.0), (12, 400.0)])
+def test_numpy_expm_equals_scipy(n, scale):
+    """The analysis's own matrix exponential (scaling and squaring, Padé 8) against scipy's."""
+    from coordsim.engine.analysis.delay_margins import expm
+
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((n, n)) * scale / math.sqrt(n)
+    ref = sla.expm(A)
+    assert np.max(np.abs(expm(A) - ref)) <= 1e-12 * max(1.0, np.max(np.abs(ref)))
