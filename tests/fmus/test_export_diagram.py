@@ -304,3 +304,26 @@ def test_every_binary_loads_on_glibc_2_17(built, tmp_path):
                               check=True).stdout
         versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9.]+)", dump)}
         assert versions and max(versions) <= (2, 17), (key, sorted(versions))
+
+
+def test_computing_delay_split_inside_the_co_simulation_fmu(tmp_path):
+    """ch8: the controller's output reaches the arm 4 ms after each 10 ms sample (the hold
+    interval split inside the RK4 integration): the FMU equals coordsim run."""
+    import fmpy
+
+    from coordsim.engine.build import build_system
+
+    diagram = DIAGRAMS / "ch8_delay_margins.yaml"
+    overrides = {"simulation.duration": 1.0, "cdelay.delay": 0.004}
+    system = build_system(load_diagram(diagram, overrides))
+    assert system.blocks["cdelay"].needs_split() and system.blocks["arm"].n_cstate
+    path = export_diagram(diagram, tmp_path / "delay.fmu", overrides=overrides)
+    ref = simulate(load_diagram(diagram, overrides))
+    res = fmpy.simulate_fmu(str(path), stop_time=1.0, output_interval=ref.info["base_tick_s"])
+    no_delay = simulate(load_diagram(diagram, {**overrides, "cdelay.delay": 0.0}))
+    moved = False
+    for name, values in ref.signals.items():
+        want = np.reshape(values, (len(ref.t), -1))
+        np.testing.assert_allclose(columns(res, name, want.shape[1]), want, rtol=1e-9, atol=1e-9, err_msg=name)
+        moved |= bool(np.abs(want - np.reshape(no_delay[name], want.shape)).max() > 1e-6)
+    assert moved  # the delay changes the run
