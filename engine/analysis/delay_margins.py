@@ -98,7 +98,8 @@ class AnalysisFigure:
         else:
             shown = f"{self.value:.6g} {self.unit}"
         src = f" [{self.source}]" if self.source else ""
-        return f"{self.name}: {shown} ({self.kind}; {self.method}){src}"
+        note = f" -- {self.detail['note']}" if self.value == 0 and self.detail.get("note") else ""
+        return f"{self.name}: {shown}{note} ({self.kind}; {self.method}){src}"
 
 
 # --------------------------------------------------------------------------- helpers

@@ -428,7 +428,9 @@ class LinearLoop:
         brk = f"{self.break_at[0]}.{self.break_at[1]}"
         src = f"{self.source[0]}.{self.source[1]}"
         ov = (" with " + ", ".join(f"{k} = {v}" for k, v in self.overrides.items())) if self.overrides else ""
-        return (f"loop broken at {brk} (delayed copy of {src}, sampled every {self.Ts * 1e3:g} ms); "
+        v0 = self.op.values.get(self.source)
+        at = "" if v0 is None else f", {np.array2string(np.asarray(v0), precision=4, separator=', ')} at the operating point"
+        return (f"loop broken at {brk} (delayed copy of {src}{at}, sampled every {self.Ts * 1e3:g} ms); "
                 f"continuous part: {lst(self.continuous_blocks())}; discrete part: {lst(self.discrete_blocks())}; "
                 f"operating point: {self.op.description}{ov}")
 

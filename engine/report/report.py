@@ -905,7 +905,7 @@ FIGURE_LABELS = {"sampled": "exact sampled-data delay margin", "continuous": "co
 
 def _fig_value(f) -> str:
     if f.unit == "s":
-        return _ms(f.value)
+        return _ms(f.value) + (f" ({f.detail['note']})" if f.value == 0 and f.detail.get("note") else "")
     if f.unit == "deg":
         return "none" if math.isinf(f.value) else f"{f.value:.4g}°"
     if math.isinf(f.value):
