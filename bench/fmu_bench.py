@@ -21,6 +21,12 @@ Measured in one run, each as steps per second (best of ``--repeat``):
 
 The default block is the NN controller of diagrams/ch7_thermal_nn.yaml; ``--nnbc`` adds the
 NNBC of diagrams/ch7_two_robots_nnbc.yaml (its export compiles ~20 s of C).
+
+Export rows: whole diagrams exported and run by fmpy's own ``simulate_fmu`` against
+``coordsim run`` of the same diagram (samples per second of each, compile excluded, and the
+largest difference): the ch7 thermal PI loop and the ch3 computed-torque arm as co-simulation
+FMUs (the engine's tick inside; expected difference 0), and the arm as a model-exchange FMU
+(fmpy's CVODE at rtol 1e-10; expected difference: the integrators' accuracy, ~1e-8).
 """
 from __future__ import annotations
 
@@ -42,7 +48,7 @@ from coordsim.engine.build import build_system  # noqa: E402
 from coordsim.engine.diagram.reader import BlockSpec, Connection, SignalRef, SimSpec, load_diagram  # noqa: E402
 from coordsim.engine.errors import SourceLocation  # noqa: E402
 from coordsim.engine.simulate import compile_system  # noqa: E402
-from coordsim.fmus.export import export_fmu  # noqa: E402
+from coordsim.fmus.export import export_diagram, export_fmu  # noqa: E402
 
 
 def block_diagram(path: Path, name: str, steps: int, replacement: dict | None = None):
@@ -160,6 +166,48 @@ def measure(path: Path, name: str, label: str, steps: int, repeat: int, work: Pa
             (f"{label}: FMU as an 'fmu' block in a diagram, native: false ({interp_where})", interpreted, "")]
 
 
+def export_rows(work: Path, repeat: int) -> list[tuple[str, float, str]]:
+    """Whole-diagram FMUs run by fmpy against ``coordsim run`` (see the module docstring)."""
+    import fmpy
+
+    from coordsim.engine.simulate import simulate
+    from coordsim.fmus.me_export import export_model_exchange
+
+    cases = [("ch7 thermal PI loop", ROOT / "diagrams" / "ch7_thermal_pi.yaml", 31992.0, "cs"),
+             ("ch3 computed-torque arm", ROOT / "diagrams" / "ch3_robot_computed_torque.yaml", 30.0, "cs"),
+             ("ch3 computed-torque arm", ROOT / "diagrams" / "ch3_robot_computed_torque.yaml", 30.0, "me")]
+    rows = []
+    for label, path, duration, kind in cases:
+        over = {"simulation.duration": duration}
+        fmu = work / f"{path.stem}_{kind}.fmu"
+        if kind == "cs":
+            export_diagram(path, fmu, overrides=over)
+        else:
+            export_model_exchange(path, fmu, overrides=over)
+        ref = simulate(load_diagram(path, over))
+        h = ref.info["base_tick_s"]
+        opts = dict(stop_time=duration, output_interval=h)
+        if kind == "me":
+            opts.update(fmi_type="ModelExchange", record_events=False, relative_tolerance=1e-10)
+        best, res = np.inf, None
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            res = fmpy.simulate_fmu(str(fmu), **opts)
+            best = min(best, time.perf_counter() - t0)
+        worst = 0.0
+        for name, values in ref.signals.items():
+            want = np.reshape(values, (len(ref.t), -1))
+            got = (np.reshape(res[name], (len(res), -1)) if name in res.dtype.names
+                   else np.column_stack([res[f"{name}[{i + 1}]"] for i in range(want.shape[1])]))
+            worst = max(worst, float(np.abs(got - want).max() / max(1.0, np.abs(want).max())))
+        engine = min(_timed(lambda: simulate(load_diagram(path, over))) for _ in range(repeat))
+        what = "co-simulation FMU" if kind == "cs" else "model-exchange FMU (CVODE)"
+        rows.append((f"{label}: whole diagram as {what} via fmpy.simulate_fmu", len(ref.t) / best,
+                     f"max |FMU - coordsim run| / max(1, |y|) = {worst:.2e}"))
+        rows.append((f"{label}: coordsim run of the same diagram (run time, compile excluded)", len(ref.t) / engine, ""))
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000)
@@ -176,6 +224,7 @@ def main(argv=None) -> int:
         if args.nnbc:
             rows += measure(ROOT / "diagrams" / "ch7_two_robots_nnbc.yaml", "nnbc", "ch7 NNBC", args.steps,
                             args.repeat, work)
+        rows += export_rows(work, args.repeat)
     width = max(len(r[0]) for r in rows)
     print(f"{'':<{width}}  {'steps/s':>12}  {'us/step':>9}")
     for label, rate, note in rows:
