@@ -1042,3 +1042,46 @@ def test_start_values_of_inputs_are_the_unwired_defaults(tanks):
     b = FmuBlock.from_params("tank", {"path": str(tanks["2.0"]), "start_values": {"gain": 5.0, "f[1]": -1.5}})
     assert {p.name: p.default for p in b.input_ports()} == {"consumerFeed.p": (1.0,), "f[0]": (0.0,),
                                                              "f[1]": (-1.5,), "gain": (5.0,)}
+
+
+def test_native_fmu_in_a_multirate_diagram_matches_the_interpreted_path(tanks, tmp_path):
+    """Base tick 0.025 s, the FMU sampled every 0.1 s and fed by a sine sampled every 0.05 s:
+    between its samples the FMU is not called and its outputs hold; same samples on both paths."""
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "tank.fmu").write_bytes(tanks["3.0"].read_bytes())
+    runs = {}
+    for native in (True, False):
+        text = TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}")
+        text = text.replace("  inflow: {type: constant, value: 0.7}\n",
+                            "  inflow: {type: sine, amplitude: 1.0, frequency: 1.3, sample_time: 0.05}\n"
+                            "  fast: {type: sine, amplitude: 1.0, frequency: 2.0, sample_time: 0.025}\n")
+        text = text.replace("  - g.y\n", "  - g.y\n  - fast.y\n  - inflow.y\n")
+        d = tmp_path / f"multi_{native}.yaml"
+        d.write_text(text)
+        runs[native] = simulate(d)
+    assert runs[True].info["path"] == "native" and runs[True].info["base_tick_s"] == pytest.approx(0.025)
+    for name, values in runs[False].signals.items():
+        np.testing.assert_allclose(runs[True].signals[name], values, rtol=0, atol=1e-13, err_msg=name)
+    level, u = runs[True]['tank."tank.level"'][:, 0], runs[True]["inflow.y"][:, 0]
+    # level holds for 4 ticks and steps by 0.1 * (the inflow at the FMU's sample instants)
+    np.testing.assert_allclose(level[::4][1:], 30.0 + 0.1 * np.cumsum(u[::4][:-1]), rtol=0, atol=1e-12)
+    assert np.all(level[1:4] == level[0])
+
+
+@pytest.mark.parametrize("key", ["lp2", "lp3"])
+def test_vector_ports_natively(fmus, key, tmp_path):
+    """The exported vector filter (FMI 3: array variables, several values per value reference)
+    in a diagram: the compiled tick's calls give the native block's samples for the same inputs."""
+    from coordsim.engine.simulate import simulate
+
+    d = tmp_path / "lp.yaml"
+    d.write_text("name: lp\nsimulation: {duration: 2.0}\nblocks:\n"
+                 "  src: {type: sine, amplitude: [1.0, 2.0, 3.0], frequency: 0.7, sample_time: 0.1, unit: m}\n"
+                 f"  lp: {{type: fmu, path: {fmus[key]}}}\nconnections:\n  - src.y -> lp.u\n"
+                 "log: [src.y, lp.y, lp.s]\n")
+    res = simulate(d)
+    assert res.info["path"] == "native"
+    want = native_run(Lowpass.from_params("lp", {"a": [0.5, 0.8, 0.95]}, TS), [{"u": u} for u in res["src.y"]])
+    np.testing.assert_allclose(res["lp.y"], [w["y"] for w in want], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(res["lp.s"][:, 0], [w["s"][0] for w in want], rtol=1e-12, atol=1e-12)
