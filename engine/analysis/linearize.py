@@ -503,7 +503,6 @@ class LinearLoop:
                 U = input_of(name, ip, size)
                 M = M + Dp @ U
             vals[(name, port)] = M
-        self._input_of = input_of
         return vals
 
     def _inputs(self, name, vals):

@@ -266,6 +266,10 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
     loops = []
     names = set()
     sec_op = sec.get("operating_point", "initial")
+    # the delay is the analysed variable: the loop is linearised with the parameters that carry it at 0
+    dsec = sec.get("delay") if isinstance(sec.get("delay"), dict) else {}
+    no_delay = {str(dsec[k]): (0 if k == "samples" else 0.0) for k in ("samples", "fraction")
+                if isinstance(dsec.get(k), str) and "." in dsec[k]}
     for i, raw in enumerate(loops_raw):
         where = f"analysis loop {i + 1}"
         raw = ck.mapping(raw, LOOP_KEYS, where, top)
@@ -299,8 +303,8 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
         ats = op["at"] if isinstance(op["at"], list) else [op["at"]]
         for at in ats:
             lname = name if len(ats) == 1 else f"{name} (t = {at:g} s)"
-            spec_ = LoopSpec(lname, sets, break_at, 0.0, at, op["set"], op["states"], alpha, seed_bound, tuple(obs),
-                             raw.get("block"), lloc)
+            spec_ = LoopSpec(lname, sets, break_at, 0.0, at, {**no_delay, **op["set"]}, op["states"], alpha,
+                             seed_bound, tuple(obs), raw.get("block"), lloc)
             if _check_loop(path, spec_, ck, where):
                 loops.append(spec_)
 

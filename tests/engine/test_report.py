@@ -79,7 +79,8 @@ def test_read_analysis_of_the_bundled_diagram():
     lin = g1.linear
     assert lin.break_at == ("cdelay", "y") and lin.source == ("hold", "y") and g1.Ts == 0.01
     assert set(lin.continuous_blocks()) == {"arm"} and set(lin.discrete_blocks()) == {"servo", "hold"}
-    assert g1.op_set == {"arm.g": 0.0, "servo.g": 0.0} and g1.set == {"servo.kp": 157.90, "servo.kd": 18.85}
+    assert g1.op_set == {"hold.n": 0, "cdelay.delay": 0.0, "arm.g": 0.0, "servo.g": 0.0}
+    assert g1.set == {"servo.kp": 157.90, "servo.kd": 18.85}
     assert "servo.kp = 157.9" in lin.describe() and "arm.g = 0.0" in lin.describe()
     assert spec.delay == {"fraction": "cdelay.delay", "samples": "hold.n", "Ts": 0.01}
     assert [o.stable for o in g1.observations] == [True, False]
