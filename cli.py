@@ -284,13 +284,17 @@ def cmd_export_fmu(args) -> int:
         export_model_exchange(args.diagram, out, args.fmi, block=args.block, overrides=overrides)
         what = f"block '{name}'" if args.block else f"diagram '{name}'"
     elif args.block:
-        export_block(args.diagram, args.block, out, args.fmi, overrides=overrides)
+        params = None if args.parameter is None else [p.split(".")[-1] for p in args.parameter]
+        export_block(args.diagram, args.block, out, args.fmi, overrides=overrides, parameters=params)
         what = f"block '{name}'"
     elif args.subsystem:
+        if args.parameter:
+            from coordsim.engine.errors import DiagramError, Problem
+            raise DiagramError(Problem(None, "--parameter: give it with a whole diagram or a --block, not a --subsystem"))
         export_subsystem(args.diagram, args.subsystem, out, args.fmi, overrides=overrides)
         what = f"sub-diagram '{name}'"
     else:
-        export_diagram(args.diagram, out, args.fmi, overrides=overrides)
+        export_diagram(args.diagram, out, args.fmi, overrides=overrides, parameters=args.parameter or ())
         what = f"diagram '{name}'"
     print(f"wrote {out} (FMI {args.fmi} {interface}, {what})")
     return EXIT_OK
@@ -490,6 +494,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--me", action="store_true", help="model exchange instead of co-simulation")
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE",
                    help="override a parameter before exporting (repeatable)")
+    p.add_argument("--parameter", action="append", metavar="BLOCK.PARAM",
+                   help="expose this parameter as an FMU parameter (repeatable; whole diagram: none by default, "
+                        "--block: every numeric parameter the FMU can follow by default)")
     p.set_defaults(func=cmd_export_fmu)
 
     p = sub.add_parser("sweep", help="run a diagram over a grid or random sample of parameters; one table",

@@ -59,6 +59,7 @@ from .. import __version__
 from ..engine.block import Block, Context, Port
 from . import model_description as md
 from .errors import FmuError, FmuNotExportable
+from .subsystem import changes_initial_state as _changes_initial_state
 
 C_DIR = Path(__file__).parent / "c"
 SUPPORTED_VERSIONS = ("2.0", "3.0")
@@ -255,21 +256,6 @@ def _symbolic_parameters(block: Block, specs) -> tuple[Block, list[FmuParameter]
     return sym_block, params, ca.vertcat(*flats) if flats else ca.SX(0, 1)
 
 
-def _changes_initial_state(block: Block, name: str) -> bool:
-    """Whether parameter ``name`` enters the block's initial state (not followed by an FMU
-    parameter: the initial state is computed at export). Unknown (rebuild fails) counts as yes."""
-    value = np.asarray(block.p[name], dtype=float)
-    other = dict(block.p)
-    other[name] = (value * 1.37 + 0.29).tolist() if value.ndim else float(value * 1.37 + 0.29)
-    try:
-        b2 = type(block)(block.name, other, block.sample_time)
-        a = np.concatenate([np.ravel(block.initial_cstate()), np.ravel(block.initial_dstate())]).astype(float)
-        b = np.concatenate([np.ravel(b2.initial_cstate()), np.ravel(b2.initial_dstate())]).astype(float)
-    except Exception:
-        return True
-    return a.shape != b.shape or not np.array_equal(a, b)
-
-
 def exposable_parameters(block: Block) -> dict[str, str]:
     """The block's parameters an FMU can expose: float/vector/matrix parameters with a value
     that the block's equations follow symbolically and that do not enter its initial state;
@@ -426,7 +412,13 @@ def block_tick_function(block: Block, parameters=None, input_start: Mapping[str,
     """
     ts, mode = _check_exportable(block, step)
     substeps = max(1, int(math.ceil(ts / max_step - 1e-9))) if (max_step and mode == "continuous") else 1
-    sym_block, params, p_sym = _select_parameters(block, parameters, ts, mode, substeps)
+    carried = tuple(getattr(block, "fmu_parameters", ()) or ())
+    if carried:  # a diagram's parameters, made symbols inside its tick (checked there)
+        params = [FmuParameter(*spec) for spec in carried]
+        p_sym = ca.SX.sym("p", sum(p.size for p in params))
+        sym_block = block.with_parameters(p_sym)
+    else:
+        sym_block, params, p_sym = _select_parameters(block, parameters, ts, mode, substeps)
     given = bool(params)
     tick, z_aug, u, t, ys = _symbolic_tick(sym_block, ts, mode, p_sym, given, substeps)
     ins, outs = tuple(block.input_ports()), tuple(block.output_ports())
@@ -858,11 +850,12 @@ def export_diagram(diagram_path, output_path, fmi_version: str = "2.0",
     co-simulation FMU: the engine's tick of the diagram (RK4 with substeps, computing-delay
     split, every block) inside; its outputs the diagram's logged signals (or its exposed
     ``outputs:``), its inputs the diagram's exposed ``inputs:`` (none for a closed loop);
-    the DefaultExperiment its duration and base tick. See :func:`coordsim.fmus.subsystem.diagram_block`.
+    the DefaultExperiment its duration and base tick; ``parameters`` (``["pi.kp", ...]``) become
+    FMU parameters. See :func:`coordsim.fmus.subsystem.diagram_block`.
     """
     from .subsystem import diagram_block
 
-    block = diagram_block(diagram_path, overrides)
-    options.setdefault("parameters", ())
+    block = diagram_block(diagram_path, overrides, options.pop("parameters", None) or ())
+    options["parameters"] = ()
     options.setdefault("stop_time", block.stop_time)
     return export_fmu(block, output_path, fmi_version, **options)

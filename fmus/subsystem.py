@@ -38,6 +38,22 @@ from ..engine.errors import DiagramError, Problem, SourceLocation
 from .errors import FmuError, FmuNotExportable
 
 
+def changes_initial_state(block: Block, name: str) -> bool:
+    """Whether parameter ``name`` enters the block's initial state (not followed by an FMU
+    parameter: the initial state is computed at export). Unknown (rebuild fails) counts as yes."""
+    value = np.asarray(block.p[name], dtype=float)
+    other = dict(block.p)
+    other[name] = (value * 1.37 + 0.29).tolist() if value.ndim else float(value * 1.37 + 0.29)
+    try:
+        b2 = type(block)(block.name, other, block.sample_time)
+        a = np.concatenate([np.ravel(block.initial_cstate()), np.ravel(block.initial_dstate())]).astype(float)
+        b = np.concatenate([np.ravel(b2.initial_cstate()), np.ravel(b2.initial_dstate())]).astype(float)
+    except Exception:
+        return True
+    return a.shape != b.shape or not np.array_equal(a, b)
+
+
+
 class _Inport(Block):
     """An exposed input of the sub-diagram: outputs a slice of the tick's input vector."""
 
@@ -64,8 +80,15 @@ class SubsystemBlock(Block):
 
     def __init__(self, name: str, tick: ca.Function, inputs: tuple[Port, ...], outputs: tuple[Port, ...],
                  s0: np.ndarray, state_names: list[str], sample_time: float, description: str = "",
-                 n_w: int = 0, grid_only: bool = False, stop_time: float | None = None):
+                 n_w: int = 0, grid_only: bool = False, stop_time: float | None = None,
+                 fmu_parameters: tuple = (), p_value=None):
         self._tick, self._in, self._out = tick, inputs, outputs
+        # FmuParameter fields (name, kind, shape, values, variability, unit, doc) of the diagram's
+        # exposed parameters, and their value in the tick: the numbers, or the FMU's symbol
+        self.fmu_parameters = tuple(fmu_parameters)
+        n_p = sum(int(np.prod(spec[2])) for spec in self.fmu_parameters)
+        self._p_value = p_value if p_value is not None else ca.DM(
+            [v for spec in self.fmu_parameters for v in spec[3]] if n_p else ca.DM.zeros(0, 1))
         self._s0, self._names, self.description = np.asarray(s0, float), list(state_names), description
         self._n_w, self.GRID_ONLY, self.stop_time = n_w, grid_only, stop_time
         super().__init__(name, {}, sample_time)
@@ -85,10 +108,18 @@ class SubsystemBlock(Block):
     def state_names(self):
         return self._names + ["tick"]
 
+    def with_parameters(self, p_value) -> "SubsystemBlock":
+        """The same block with its parameters' value in the tick replaced (the FMU's symbol)."""
+        import copy
+
+        other = copy.copy(self)
+        other._p_value = p_value
+        return other
+
     def _eval(self, ctx):
         n = self._s0.size
         u = [ctx.u[p.name] for p in self._in]
-        P = ca.vertcat(*u) if u else ca.DM.zeros(0, 1)
+        P = ca.vertcat(*u, self._p_value) if (u or self.fmu_parameters) else ca.DM.zeros(0, 1)
         S, k = ctx.z[:n], ctx.z[n]
         return self._tick(S, k, ca.DM.zeros(self._n_w, 1), P)  # noise-free: checked at build
 
@@ -188,8 +219,45 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
                  stop_time=None)
 
 
+def expose_parameters(system, keys, where: str):
+    """Make the parameters ``keys`` (``block.param``) of ``system`` symbols in its blocks.
+
+    Returns ``(specs, symbol)``: FmuParameter fields per parameter (variability ``tunable``
+    where the block declares it, ``fixed`` otherwise) and the stacked symbols. The blocks are
+    rebuilt as batched runs rebuild them (:mod:`coordsim.engine.batch`: the equations must give
+    the numeric block's numbers); a parameter that enters the initial state is refused.
+    """
+    from ..engine.batch import _symbolic_block
+
+    by_block: dict[str, list[str]] = {}
+    for key in keys:
+        bname, _, pname = str(key).rpartition(".")
+        if bname not in system.blocks:
+            raise DiagramError(Problem(SourceLocation(where), f"--parameter '{key}': no block '{bname}' "
+                                       f"(blocks: {', '.join(sorted(system.blocks))})"))
+        by_block.setdefault(bname, []).append(pname)
+    specs, syms, offset = [], [], 0
+    for bname, names in by_block.items():
+        block = system.blocks[bname]
+        declared = {p.name: p for p in type(block).PARAMS}
+        for pname in names:
+            if pname in declared and block.p.get(pname) is not None and changes_initial_state(block, pname):
+                raise FmuNotExportable(f"{where}: parameter '{bname}.{pname}' sets the block's initial state, "
+                                       "which the FMU computes at export: it cannot be an FMU parameter")
+        sym_block, tunables, ss, offset = _symbolic_block(system, bname, names, offset)
+        system.blocks[bname] = sym_block
+        for tn in tunables:
+            value = np.asarray(block.p[tn.param], dtype=float)
+            shape = (1, 1) if tn.kind == "float" else ((value.size, 1) if tn.kind == "vector" else value.shape)
+            d = declared[tn.param]
+            specs.append((tn.key, tn.kind, (int(shape[0]), int(shape[1])), tuple(float(v) for v in value.ravel()),
+                          "tunable" if d.tunable else "fixed", d.unit, d.doc))
+        syms += ss
+    return tuple(specs), (ca.vertcat(*syms) if syms else ca.SX(0, 1))
+
+
 def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inputs, outputs,
-          description: str, stop_time) -> SubsystemBlock:
+          description: str, stop_time, parameters=()) -> SubsystemBlock:
     """The engine's tick of ``system`` (inputs from placeholders) as one :class:`SubsystemBlock`."""
     from ..engine.compiler import TickBuilder, _Algebra, initial_state, make_layout
 
@@ -204,9 +272,11 @@ def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inp
         raise FmuNotExportable(f"{where}: simulation.solver is '{sim.solver}'; an FMU integrates the continuous "
                                f"states of {', '.join(cont)} with the engine's fixed-step RK4 only (solver: rk4, "
                                "max_step for the substeps)", file=file)
-    P = ca.SX.sym("u", n_in)
+    specs, p_sym = expose_parameters(system, parameters, where) if parameters else ((), ca.SX(0, 1))
+    U = ca.SX.sym("u", n_in)
+    P = ca.vertcat(U, p_sym)
     for ph, off, size, unit in placeholders:
-        system.blocks[ph] = _Inport(ph, P[off:off + size], unit)
+        system.blocks[ph] = _Inport(ph, U[off:off + size], unit)
     lay = make_layout(system)
     builder = TickBuilder(system, lay, _Algebra(), "rk4", sim.max_step, params=P)
     tick = builder.symbolic_tick()
@@ -234,7 +304,7 @@ def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inp
             names[sl.start + i] = f"{bname}.{port}.held[{i + 1}]"
     s0 = initial_state(system, lay)
     return SubsystemBlock(name, tick, inputs, outputs, s0, names, lay.h, description,
-                          n_w=lay.n_w, grid_only=lay.n_x > 0, stop_time=stop_time)
+                          n_w=lay.n_w, grid_only=lay.n_x > 0, stop_time=stop_time, fmu_parameters=specs)
 
 
 def prepare_diagram(diagram_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None,
@@ -320,12 +390,14 @@ def prepare_diagram(diagram_path: str | os.PathLike, overrides: Mapping[str, Any
     return system, placeholders, offset, tuple(inputs), tuple(outputs), diagram
 
 
-def diagram_block(diagram_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None) -> SubsystemBlock:
+def diagram_block(diagram_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None,
+                  parameters=()) -> SubsystemBlock:
     """A whole diagram file as one :class:`SubsystemBlock` (see the module docstring).
 
     Inputs: the file's exposed ``inputs:`` (none for a closed loop); outputs: its exposed
     ``outputs:`` if it declares any, else its logged signals (``log:``, default every output
     port), each an output port named ``block.port`` (``block.port[i]`` for one element, 1-based).
+    ``parameters``: ``block.param`` names to expose as FMU parameters (:func:`expose_parameters`).
     Raises :class:`~coordsim.engine.errors.DiagramError` for an invalid diagram and
     :class:`FmuNotExportable` for what an FMU cannot carry (see the module docstring).
     """
@@ -334,4 +406,4 @@ def diagram_block(diagram_path: str | os.PathLike, overrides: Mapping[str, Any] 
     description = " ".join(diagram.description.split())
     return _wrap(system, diagram.name, str(path), str(path), placeholders, n_in, inputs, outputs,
                  f"diagram {path.name}" + (f": {description}" if description else ""),
-                 stop_time=float(diagram.sim.duration))
+                 stop_time=float(diagram.sim.duration), parameters=tuple(parameters or ()))

@@ -327,3 +327,23 @@ def test_computing_delay_split_inside_the_co_simulation_fmu(tmp_path):
         np.testing.assert_allclose(columns(res, name, want.shape[1]), want, rtol=1e-9, atol=1e-9, err_msg=name)
         moved |= bool(np.abs(want - np.reshape(no_delay[name], want.shape)).max() > 1e-6)
     assert moved  # the delay changes the run
+
+
+def test_diagram_parameters_change_the_run_as_set_does(tmp_path, capsys):
+    """export-fmu --parameter pi.kp: the FMU's start value of pi.kp gives coordsim run --set pi.kp=..."""
+    import fmpy
+    from coordsim.cli import main
+
+    out = tmp_path / "loop.fmu"
+    assert main(["export-fmu", str(THERMAL), "--set", "simulation.duration=800", "--parameter", "pi.kp",
+                 "-o", str(out)]) == 0
+    md = fmpy.read_model_description(str(out))
+    (kp,) = [v for v in md.modelVariables if v.causality == "parameter"]
+    assert (kp.name, kp.variability, float(kp.start)) == ("pi.kp", "fixed", 2.2)
+    res = fmpy.simulate_fmu(str(out), stop_time=800, output_interval=8.0, start_values={"pi.kp": 1.5})
+    ref = simulate(load_diagram(THERMAL, {"simulation.duration": 800, "pi.kp": 1.5}))
+    nominal = simulate(load_diagram(THERMAL, {"simulation.duration": 800}))
+    np.testing.assert_allclose(res["boiler.y"], np.ravel(ref["boiler.y"]), rtol=1e-12, atol=1e-12)
+    assert np.abs(np.ravel(nominal["boiler.y"]) - np.ravel(ref["boiler.y"])).max() > 0.1
+    assert main(["export-fmu", str(THERMAL), "--parameter", "nope.kp", "-o", str(out)]) == 1
+    assert "--parameter 'nope.kp': no block 'nope'" in capsys.readouterr().err
