@@ -380,51 +380,67 @@ class Results:
             else:
                 rows.append([panel])
         shown = rows[:max_panels]
-        heights = [0.6 if row[0].flags else 1.0 for row in shown] or [1.0]
-        size = (10, 1.8 * sum(heights) + 0.9 + (0.2 if constant or same else 0))
-        if pyplot:
-            import matplotlib.pyplot as plt
-            fig = plt.figure(figsize=size, layout="constrained")
-        else:
-            from matplotlib.figure import Figure
-            fig = Figure(figsize=size, layout="constrained")
-        grid = fig.add_gridspec(max(len(shown), 1), 2, height_ratios=heights)
-        first = None
-        placed = []
-        for r, row in enumerate(shown):
-            cells = [grid[r, 0], grid[r, 1]] if len(row) == 2 else [grid[r, :]]
-            for cell, panel in zip(cells, row):
-                ax = fig.add_subplot(cell, sharex=first)
-                first = first or ax
-                placed.append((r, ax, panel, len(row) == 2))
-        if not placed:
-            first = fig.add_subplot(grid[0, :])
-        for r, ax, panel, paired in placed:
-            self._draw_panel(ax, panel, paired)
-            if r < len(shown) - 1:
-                ax.tick_params(labelbottom=False)
-            else:
-                ax.set_xlabel("t [s]", fontsize=8)
-        title = getattr(self.diagram, "name", "") or ""
-        if len(rows) > max_panels:
-            title += f" (first {max_panels} of {len(rows)} rows of panels)"
-        fig.suptitle(title, fontsize=9)
         notes = []
         if constant:
             notes.append("constant: " + ", ".join(f"{k} = {v:.6g}" for k, v in constant.items()))
         if same:
             notes.append("identical: " + ", ".join(f"{k} = {v}" for k, v in same.items()))
+        # the layout in inches, computed here (matplotlib's constrained layout took seconds)
+        char, handle = 0.056, 0.45  # width of a legend character at 7 pt, and of a legend's line sample
+        full = [row[0] for row in shown if len(row) == 1 and not row[0].flags]
+        longest = max((len(ln.label) for p in full for ln in p.lines), default=0)
+        width, left, gap = 10.0, 0.85, 0.85
+        right = min(max(1.0, handle + char * longest + 0.15), 4.0) if full else 0.3
+        half = (width - left - gap - 0.3) / 2
+        heights, pads = [], []
+        for row in shown:
+            if len(row) == 2:  # room above for the two legends
+                ncols = [2 if 2 * (handle + char * max(len(ln.label) for ln in p.lines)) < half else 1 for p in row]
+                lines = max(-(-len(p.lines) // n) for p, n in zip(row, ncols))
+                pads.append((0.1 + 0.16 * lines, ncols))
+            else:
+                pads.append((0.12, None))
+            heights.append((0.9 if row[0].flags else 1.45) + pads[-1][0])
+        top, bottom = 0.4, 0.5 + (0.25 if notes else 0.0)
+        height = top + sum(heights) + bottom
+        if pyplot:
+            import matplotlib.pyplot as plt
+            fig = plt.figure(figsize=(width, height))
+        else:
+            from matplotlib.figure import Figure
+            fig = Figure(figsize=(width, height))
+        y = height - top
+        first = None
+        for r, (row, h, (pad, ncols)) in enumerate(zip(shown, heights, pads)):
+            y -= h
+            box_h = h - pad - 0.12
+            if len(row) == 2:
+                boxes = [(left, half), (left + half + gap, half)]
+            else:
+                boxes = [(left, width - left - right)]
+            for k, ((x, w), panel) in enumerate(zip(boxes, row)):
+                ax = fig.add_axes((x / width, (y + 0.12) / height, w / width, box_h / height), sharex=first)
+                first = first or ax
+                self._draw_panel(ax, panel, ncols[k] if ncols else None)
+                if r < len(shown) - 1:
+                    ax.tick_params(labelbottom=False)
+                else:
+                    ax.set_xlabel("t [s]", fontsize=8)
+        if first is None:
+            fig.add_axes((left / width, bottom / height, (width - left - right) / width, 0.5))
+        title = getattr(self.diagram, "name", "") or ""
+        if len(rows) > max_panels:
+            title += f" (first {max_panels} of {len(rows)} rows of panels)"
+        fig.suptitle(title, fontsize=9, y=1 - 0.12 / height, va="top")
         if notes:
             text = "; ".join(notes)
-            fig.text(0.01, 0.005, text if len(text) < 160 else text[:157] + "...", fontsize=7, ha="left",
-                     va="bottom")
-            foot = 0.25 / size[1]  # a quarter inch under the axes for the note
-            fig.get_layout_engine().set(rect=(0, foot, 1, 1 - foot))
+            fig.text(0.1 / width, 0.08 / height, text if len(text) < 160 else text[:157] + "...", fontsize=7,
+                     ha="left", va="bottom")
         return fig
 
-    def _draw_panel(self, ax, panel: "Panel", paired: bool) -> None:
-        """Draw one panel; its legend goes right of the axes, or above them when the panel
-        shares its row (a comparison beside its errors)."""
+    def _draw_panel(self, ax, panel: "Panel", above: int | None) -> None:
+        """Draw one panel; its legend goes right of the axes, or, when the panel shares its row
+        (a comparison beside its errors), above them in ``above`` columns."""
         colour = 0
         for k, line in enumerate(panel.lines):
             y = line.values[:, 0]
@@ -444,8 +460,8 @@ class Results:
         if panel.flags:
             ax.set_yticks([k + 0.4 for k in range(len(panel.lines))], [ln.label for ln in panel.lines], fontsize=7)
             ax.set_ylim(-0.2, len(panel.lines))
-        elif paired:
-            ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=min(2, len(panel.lines)), fontsize=7,
+        elif above:
+            ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=min(above, len(panel.lines)), fontsize=7,
                       frameon=False, borderaxespad=0)
         else:
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False, borderaxespad=0)
