@@ -60,6 +60,13 @@ class FmuBlock(Block):
     ``outputs`` may safely be called again at the same instant with more inputs
     (``OUTPUTS_REEVALUABLE``), for an engine that re-evaluates such blocks.
 
+    Compiled path (``native``, default true): a co-simulation FMU whose ports are all Float64
+    (Real) variables is called from the compiled tick itself (:mod:`coordsim.fmus.native_fmu`:
+    the FMU's own ``SetReal``/``GetReal``/``doStep`` by value reference, from C), so the diagram
+    keeps the native (or CasADi VM) path, with the same samples; the block then has one
+    discrete state (its next sample time) and is symbolic for the engine. Any other FMU, and
+    any diagram that is interpreted anyway, runs through fmpy (``native_reason`` says why).
+
     Termination: an FMU that requests the end of the simulation (FMI 2 ``fmi2Discard`` with
     ``fmi2Terminated``, FMI 3 ``terminateSimulation``, model exchange's terminate flags) ends
     the run normally (:class:`~coordsim.engine.errors.RunEnded`, status ``terminated by FMU``,

@@ -333,6 +333,9 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
         py = [n for n, b in system.blocks.items() if not b.SYMBOLIC]
         builder = TickBuilder(system, lay, _NumericAlgebra(system), sim.solver, sim.max_step)
         notes.append(f"interpreted path (slower): plain-Python block(s) {', '.join(py)}")
+        for n, b in system.blocks.items():  # an fmu block says why it is not called from the compiled tick
+            if not b.SYMBOLIC and getattr(b, "native_reason", None):
+                notes.append(f"block '{n}' runs through fmpy: {b.native_reason}")
         return CompiledSystem(system, lay, None, builder, "interpreted", time.perf_counter() - t0, notes)
     builder = TickBuilder(system, lay, _Algebra(), sim.solver, sim.max_step)
     try:
