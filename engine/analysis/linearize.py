@@ -225,7 +225,7 @@ def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
             if jump:
                 j, c = np.unravel_index(int(np.argmax(np.abs(Jp - Jm))), Jp.shape)
                 what = "the slopes on the two sides differ"
-                sl = f" (d{_row_name(block, nX, j)}/d{names[c]}: {Jm[j, c]:.4g} below, {Jp[j, c]:.4g} above)"
+                sl = f" (d[{_row_name(block, nX, j)}]/d[{names[c]}]: {Jm[j, c]:.4g} below, {Jp[j, c]:.4g} above)"
             else:
                 j = int(np.argmax(np.abs(fd - col)))
                 what = ("the function jumps or bends there (central difference "

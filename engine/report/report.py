@@ -97,7 +97,8 @@ The seed's printed values of the worked examples are references only, kept in
         operating_point: 0.0        # inputs of the timed blocks: the diagram's signals at this
                                     # time [s] (a short simulation); null: all inputs 0
 
-Outputs in the report folder: ``report.md``, ``report.html``, ``poles.png``,
+Outputs in the report folder: ``report.md``, ``report.html``, ``models.json`` (the analysed
+models: each loop's block Jacobians and discrete open loop), ``poles.png``,
 ``cost_vs_delay.png``, ``cost_sweep.csv``, ``cross_check.csv``, ``losses.csv`` and
 ``execution_time.csv``.
 """
@@ -853,6 +854,7 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
         models[lp.name] = lp.linear.describe()
         say(f"{lp.name}: {models[lp.name]}")
     if spec.loops:
+        files["models"] = _write_models(spec, folder / "models.json")
         _margins_section(doc, spec, margins)
         say("poles versus delay")
         files["poles"] = _poles_plot(spec, margins, folder / "poles.png")
@@ -983,6 +985,31 @@ def _margins_section(doc: _Doc, spec: AnalysisSpec, margins: dict) -> None:
             if f is not None:
                 methods.setdefault(FIGURE_LABELS[key], f.method)
     doc.p("Methods: " + "; ".join(f"{label}: {m}" for label, m in methods.items()) + ".")
+
+
+def _write_models(spec: AnalysisSpec, path: Path) -> Path:
+    """The analysed models as JSON: per loop its description, break point, operating point, the
+    Jacobians of every block on it and the discrete open loop G (v -> u_c, dt) without delay."""
+    import json
+
+    out = {}
+    for lp in spec.loops:
+        lin = lp.linear
+        G = lin.discrete_open_loop()
+        out[lp.name] = {
+            "model": lin.describe(), "break_at": ".".join(lin.break_at), "samples": ".".join(lin.source),
+            "Ts": lin.Ts, "base_tick": lin.h, "period_ticks": lin.P, "operating_time": lin.op.t,
+            "overrides": to_plain(lin.overrides), "notes": list(lin.notes),
+            "blocks": {n: {"type": b.type, "kind": b.kind, "Ts": b.Ts, "A": b.A.tolist(), "B": b.B.tolist(),
+                           "C": b.C.tolist(), "D": b.D.tolist(), "inputs": [list(p) for p in b.inputs],
+                           "outputs": [list(p) for p in b.outputs]} for n, b in lin.blocks.items()},
+            "discrete_open_loop_G": {"A": np.asarray(G.A).tolist(), "B": np.asarray(G.B).tolist(),
+                                     "C": np.asarray(G.C).tolist(), "D": np.asarray(G.D).tolist(), "dt": G.dt,
+                                     "note": "from the element's output v to its input u_c; the loop is -G in "
+                                             "negative feedback"},
+        }
+    path.write_text(json.dumps(out, indent=1))
+    return path
 
 
 def _seed_channel(lp, figs):

@@ -120,6 +120,15 @@ def test_mass_spring_damper_margin_and_cross_check(tmp_path, capsys):
     assert "cross-check: simulation and analysis agree on 2 of 2 checks" in out
     md = (tmp_path / "out" / "report.md").read_text()
     assert "### Analysed models" in md and "Eq. 8.17/8.21 not shown" in md
+    import json
+    models = json.loads((tmp_path / "out" / "models.json").read_text())["PI on the mass-spring-damper"]
+    assert models["break_at"] == "cdelay.y" and set(models["blocks"]) == {"pi", "hold", "plant"}
+    G = models["discrete_open_loop_G"]
+    Gd = control.ss(G["A"], G["B"], G["C"], G["D"], G["dt"])
+    Lref = Cz * control.c2d(Pc, Ts, "zoh")                # the hand-derived loop without delay
+    for w in (0.5, 3.0, 30.0):
+        zz = np.exp(1j * w * Ts)
+        assert complex(-Gd(zz)) == pytest.approx(complex(Lref(zz)), rel=1e-8)
     # the report's own figure, unrounded, is much closer than the 1 % asked
     loop = _loop(MSD)
     assert loop_figures(loop)["sampled"].value == pytest.approx(ref, rel=1e-8)
