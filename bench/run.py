@@ -1,10 +1,11 @@
 """Benchmarks W1 (thermal PI loop) and W2 (computed-torque arm), each against a hand-written
-numpy loop measured in the same run. Prints throughput, compile time and ratios.
+numpy loop and a hand-written C loop (gcc -O2, through ctypes) measured in the same run.
+Prints throughput, compile time and ratios.
 
     python bench/run.py [--repeat 5]
 
 Targets: W1 >= 1,000,000 samples/s after compilation; W2 >= 1,000 simulated s per wall-clock s,
-compile time < 5 s.
+compile time < 5 s; the engine >= 0.5 x the hand-written C loop, equal to it to 1e-9.
 
 The time of ``coordsim validate`` on every bundled diagram (target < 2 s each) is measured by
 bench/validate_bench.py.
@@ -18,6 +19,9 @@ import numpy as np
 
 # Importing _common gives a fresh compile cache, so the one-off compile time is honest.
 from _common import ROOT, best_of, compile_diagram, time_engine
+from handwritten_c import HandwrittenC
+
+C_RATIO_TARGET = 0.5
 
 
 def numpy_thermal(n: int) -> np.ndarray:
@@ -86,7 +90,7 @@ def numpy_robot(duration: float, Ts: float = 0.01, h: float = 0.001) -> np.ndarr
     return qs
 
 
-def bench_w1(repeat: int) -> dict:
+def bench_w1(repeat: int, c: HandwrittenC) -> dict:
     n = 20000
     compiled, compile_s = compile_diagram(ROOT / "diagrams" / "ch7_thermal_pi.yaml", {
         "simulation.duration": 8.0 * (n - 1),  # W1: set-point +-10, period 400 samples
@@ -94,18 +98,23 @@ def bench_w1(repeat: int) -> dict:
     run_s, res = time_engine(compiled, repeat)
     np_s, y_np = best_of(lambda: numpy_thermal(n), max(1, repeat // 2))
     err = float(np.max(np.abs(res["boiler.y"][:, 0] - y_np)))
+    c_s, y_c = best_of(lambda: c.w1(n), 20 * repeat)
+    c_err = float(np.max(np.abs(res["boiler.y"][:, 0] - y_c)))
     return {"name": "W1 thermal PI (20,000 samples)", "path": compiled.path, "compile_s": compile_s,
             "run_s": run_s, "rate": n / run_s, "rate_unit": "samples/s", "numpy_s": np_s,
-            "numpy_rate": n / np_s, "ratio": np_s / run_s, "max_abs_diff": err, "target": 1e6}
+            "numpy_rate": n / np_s, "ratio": np_s / run_s, "max_abs_diff": err, "target": 1e6,
+            "c_s": c_s, "c_rate": n / c_s, "c_diff": c_err}
 
 
-def bench_w2(repeat: int) -> dict:
+def bench_w2(repeat: int, c: HandwrittenC) -> dict:
     compiled, compile_s = compile_diagram(ROOT / "bench" / "w2_robot.yaml")
     run_s, res = time_engine(compiled, repeat)
     dur = compiled.system.diagram.sim.duration
     np_s, q_np = best_of(lambda: numpy_robot(dur), 1)
     err = float(np.max(np.abs(res["arm.q"] - q_np)))
-    return {"name": "W2 computed-torque arm (30 s, RK4 1 ms)", "path": compiled.path, "compile_s": compile_s,
+    c_s, q_c = best_of(lambda: c.w2(dur), 5 * repeat)
+    c_err = float(np.max(np.abs(res["arm.q"] - q_c)))
+    return {"c_s": c_s, "c_rate": dur / c_s, "c_diff": c_err,"name": "W2 computed-torque arm (30 s, RK4 1 ms)", "path": compiled.path, "compile_s": compile_s,
             "run_s": run_s, "rate": dur / run_s, "rate_unit": "sim s/s", "numpy_s": np_s,
             "numpy_rate": dur / np_s, "ratio": np_s / run_s, "max_abs_diff": err, "target": 1e3,
             "compile_target": 5.0}
@@ -116,15 +125,21 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
     ok = True
+    c = HandwrittenC()
     for fn in (bench_w1, bench_w2):
-        r = fn(args.repeat)
-        met = r["rate"] >= r["target"] and r["compile_s"] < r.get("compile_target", float("inf"))
+        r = fn(args.repeat, c)
+        c_ratio = r["c_s"] / r["run_s"]
+        met = (r["rate"] >= r["target"] and r["compile_s"] < r.get("compile_target", float("inf"))
+               and c_ratio >= C_RATIO_TARGET and r["c_diff"] <= 1e-9)
         ok &= met
         print(f"{r['name']}  [{r['path']}]")
         print(f"  compile          {r['compile_s']:.3f} s" + (f"  (target < {r['compile_target']:g} s)" if "compile_target" in r else ""))
         print(f"  engine           {r['run_s'] * 1e3:9.3f} ms   {r['rate']:14,.0f} {r['rate_unit']}  (target >= {r['target']:,.0f})")
         print(f"  numpy loop       {r['numpy_s'] * 1e3:9.3f} ms   {r['numpy_rate']:14,.0f} {r['rate_unit']}")
         print(f"  speed-up vs numpy {r['ratio']:,.1f}x   max |engine - numpy| = {r['max_abs_diff']:.2e}")
+        print(f"  hand-written C   {r['c_s'] * 1e3:9.3f} ms   {r['c_rate']:14,.0f} {r['rate_unit']}")
+        print(f"  engine / C       {c_ratio:.2f}  (target >= {C_RATIO_TARGET})   "
+              f"max |engine - C| = {r['c_diff']:.2e}  (target <= 1e-9)")
         print(f"  {'target met' if met else 'TARGET MISSED'}")
     return 0 if ok else 1
 
