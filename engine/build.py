@@ -475,7 +475,7 @@ def _port_graph(blocks: dict, feedthrough: dict, source: dict) -> _PortGraph:
             graph.add_node((name, "out", p.name))
         for p in b.input_ports():
             graph.add_node((name, "in", p.name))
-        for i, o in feedthrough[name]:
+        for i, o in sorted(feedthrough[name]):  # sorted: the same order in every process (a set's is not)
             graph.add_edge((name, "in", i), (name, "out", o))
     for (db, dp), (sb, sp) in source.items():
         graph.add_edge((sb, "out", sp), (db, "in", dp))

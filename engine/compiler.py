@@ -12,7 +12,8 @@ One tick, from t_k to t_{k+1} (the order the engine guarantees)::
        (so a discrete block sees its inputs at that instant, after their producers ran)
     2. log the outputs at t_k
     3. discrete updates at hits:  z <- F(z, u(t_k))
-    4. continuous states integrated over [t_k, t_{k+1}] (RK4 with fixed substeps, or CVODES/IDAS)
+    4. continuous states integrated over [t_k, t_{k+1}] (RK4 with fixed substeps, or CVODES/IDAS:
+       engine/solvers/)
        with every discrete output held (exact zero-order hold)
 
 The state vector S = [x (continuous) ; z (discrete) ; held discrete outputs]. Noise is an
@@ -28,7 +29,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import symbolic
+from . import solvers, symbolic
 from .block import Block, Context
 from .build import System, check_initial_state
 from .timebase import common_tick
@@ -261,8 +262,9 @@ class TickBuilder:
         # tunable parameters: symbols inside the blocks, an input P of the tick (empty if none)
         self.P = params if params is not None else ca.SX(0, 1)
         self.solver = solver
+        self.method = solvers.method(solver)
         self.substeps = max(1, int(math.ceil(lay.h / max_step - 1e-9))) if max_step else 1
-        if lay.n_x and solver == "rk4" and self.substeps > MAX_RK4_SUBSTEPS:
+        if lay.n_x and self.method.unrolled and self.substeps > MAX_RK4_SUBSTEPS:
             sim = system.diagram.sim
             raise DiagramError(Problem(sim.loc, f"simulation: max_step {max_step:g} s gives {self.substeps:,} RK4 "
                                                 f"substeps per base tick of {lay.h:g} s, each written out in the "
@@ -290,7 +292,7 @@ class TickBuilder:
         if len(names) > 1:
             raise DiagramError(Problem(locs[1], f"at most one computing-delay block per diagram (found "
                                                 f"{', '.join(names)}): mux the delayed signals through one", names[1]))
-        if self.solver != "rk4":
+        if not self.method.unrolled:
             raise DiagramError(Problem(locs[0], "a computing-delay block needs simulation.solver: rk4 "
                                                 "(the hold interval is split inside the fixed-step integration)", names[0]))
         return names[0]
@@ -365,52 +367,25 @@ class TickBuilder:
         return ca.vertcat(*parts)
 
     def _flow_function(self) -> ca.Function:
-        """flow(t_k, S_after_update, P) -> x(t_{k+1}): integrate continuous states over one tick."""
-        lay = self.lay
-        P = self.P
-        S = ca.SX.sym("S", lay.n_state)
-        tk = ca.SX.sym("tk")
-        x0 = S[:lay.n_x]
-        # (S[n:] of an n-vector is 1 x 0, which vertcat would turn into a structural zero)
-        rest = S[lay.n_x:] if lay.n_state > lay.n_x else ca.SX(0, 1)
-        if self.solver == "rk4":
-            xs = ca.SX.sym("xs", lay.n_x)
-            ts = ca.SX.sym("ts")
-            f = ca.Function("rhs", [ts, xs, S, P], [self._continuous_rhs(ts, xs, ca.vertcat(xs, rest))])
-            if self.split is None:
-                segments = [(tk, ca.SX(lay.h), S)]
-            else:  # two exact segments: [t_k, t_k + s] holding the old value, then the new one
-                sl, _, before, after, t_sw = self._split_values(S)
-                s_len = ca.fmin(ca.fmax(t_sw - tk, 0), lay.h)
-                S_before = ca.vertcat(S[:sl.start], before, S[sl.stop:])
-                S_after = ca.vertcat(S[:sl.start], after, S[sl.stop:])
-                segments = [(tk, s_len, S_before), (tk + s_len, lay.h - s_len, S_after)]
-            x = x0
-            for t_start, length, S_seg in segments:
-                dt = length / self.substeps
-                for i in range(self.substeps):
-                    t = t_start + i * dt
-                    k1 = f(t, x, S_seg, P)
-                    k2 = f(t + dt / 2, x + dt / 2 * k1, S_seg, P)
-                    k3 = f(t + dt / 2, x + dt / 2 * k2, S_seg, P)
-                    k4 = f(t + dt, x + dt * k3, S_seg, P)
-                    x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            return ca.Function("flow", [tk, S, P], [x], {"cse": True})
-        if P.numel():
+        """flow(t_k, S_after_update, P) -> x(t_{k+1}): integrate continuous states over one tick
+        with the diagram's method (engine/solvers/)."""
+        if self.P.numel() and not self.method.unrolled:
             raise SimulationError(f"tunable parameters need simulation.solver: rk4, not {self.solver}")
-        tau = ca.SX.sym("tau")
-        xs = ca.SX.sym("xs", lay.n_x)
-        p = ca.vertcat(tk, rest)
-        ode = self._continuous_rhs(tk + tau, xs, ca.vertcat(xs, rest))
-        integ = ca.integrator("flow_int", self.solver if self.solver == "cvodes" else "idas",
-                              {"x": xs, "p": p, "t": tau, "ode": ode}, 0.0, lay.h,
-                              {"abstol": 1e-10, "reltol": 1e-10, "disable_internal_warnings": True,
-                               "show_eval_warnings": False})
-        Sm = ca.MX.sym("S", lay.n_state)
-        tkm = ca.MX.sym("tk")
-        rest_m = Sm[lay.n_x:] if lay.n_state > lay.n_x else ca.MX(0, 1)
-        xf = integ(x0=Sm[:lay.n_x], p=ca.vertcat(tkm, rest_m))["xf"]
-        return ca.Function("flow", [tkm, Sm, ca.MX.sym("P", 0, 1)], [xf])
+        return self.method.flow(self._continuous_rhs, self.lay.n_x, self.lay.n_state, self.lay.h, self._segments,
+                                self.substeps, self.P)
+
+    def _segments(self, tk, S):
+        """The hold intervals of the tick from t_k: [(start, length, S held over it)]; two exact
+        segments around a computing delay's switch ([t_k, t_k + s] holding the old value, then
+        the new one)."""
+        h = self.lay.h
+        if self.split is None:
+            return [(tk, ca.SX(h), S)]
+        sl, _, before, after, t_sw = self._split_values(S)
+        s_len = ca.fmin(ca.fmax(t_sw - tk, 0), h)
+        S_before = ca.vertcat(S[:sl.start], before, S[sl.stop:])
+        S_after = ca.vertcat(S[:sl.start], after, S[sl.stop:])
+        return [(tk, s_len, S_before), (tk + s_len, h - s_len, S_after)]
 
     # -- one tick ------------------------------------------------------------------
     def outputs_at(self, S, k, W):
@@ -480,7 +455,7 @@ class TickBuilder:
         disc = ca.vertcat(*z_parts, *held) if (z_parts or held) else ca.SX.zeros(0, 1)
         if not lay.n_x:
             return ca.Function("tick", [S, k, W, P], [disc, log], {"cse": True})
-        if self.solver == "rk4":
+        if self.method.unrolled:
             x_next = self.flow(k * lay.h, ca.vertcat(S[:lay.n_x], disc), P)
             return ca.Function("tick", [S, k, W, P], [ca.vertcat(x_next, disc), log], {"cse": True})
         pre = ca.Function("pre", [S, k, W, P], [disc, log], {"cse": True})
@@ -501,7 +476,7 @@ class TickBuilder:
             raise
         disc = self.alg.concat(z_parts + held)
         if self.lay.n_x:
-            with quiet_stderr(self.solver != "rk4"):
+            with quiet_stderr(self.method.prints):
                 x_next = np.asarray(self.flow(k * self.lay.h, np.concatenate([S[:self.lay.n_x], disc]),
                                               np.zeros(0)), dtype=float).ravel()
             return np.concatenate([x_next, disc]), log

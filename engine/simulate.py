@@ -139,7 +139,7 @@ class CompiledSystem:
                     w = np.zeros((lay.n_w, m))
                     w[:, :count] = W[:, done:done + count]
                     try:
-                        with quiet_stderr(sim.solver != "rk4"):
+                        with quiet_stderr(self.builder.method.prints):
                             out_S, out_log = self._chunk_fn(m)(S, ks.reshape(1, -1), w, np.zeros((0, m)))
                         states = np.asarray(out_S, dtype=float).reshape(lay.n_state, m)[:, :count]
                         chunk_logs = np.asarray(out_log, dtype=float).reshape(lay.n_log, m)[:, :count]
@@ -212,7 +212,7 @@ class CompiledSystem:
         states = []
         for k in range(k0, k0 + count):
             try:
-                with quiet_stderr(self.system.diagram.sim.solver != "rk4"):
+                with quiet_stderr(self.builder.method.prints):
                     S_next, lg = self.tick(S, float(k), W[:, k], P)
             except RuntimeError as exc:
                 return k, self._solver_failure(k, S, exc), _columns(states, S.size)
@@ -345,7 +345,7 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
     except Exception as exc:  # a block's equations failed to build symbolically
         raise SimulationError(f"could not build the step function: {exc}") from exc
     path, native = "vm", None
-    if jit != "off" and sim.solver == "rk4":
+    if jit != "off" and builder.method.unrolled:  # an integrator runs on the VM only
         if compiler() is not None:
             try:
                 native = build_native(tick, native_flags(tick))

@@ -298,40 +298,85 @@ def disk_cache_enabled() -> bool:
     return os.environ.get("COORDSIM_SYMBOLIC_CACHE", "on").lower() not in ("0", "off", "no", "false")
 
 
-def _source_dirs(cls) -> tuple[Path, ...]:
-    """The folders whose Python source can change what a block of type ``cls`` computes: the
-    engine, the built-in blocks and fmus for our own types; the top-level package of a type
-    from another package (or its module file)."""
-    here = Path(__file__).resolve().parent
-    root = here.parent
-    if cls.__module__.split(".")[0] == __name__.split(".")[0]:
-        return (here, root / "blocks", root / "fmus")
-    top = sys.modules.get(cls.__module__.split(".")[0])
-    path = getattr(top, "__file__", None)
+_IMPORT = re.compile(r"^[ \t]*from[ \t]+(\.+|coordsim\.|coordsim\b)([\w.]*)[ \t]+import[ \t]+\(?([\w, \t]+)", re.M)
+
+
+def _resolve(base: Path, parts: list[str], names: list[str]) -> list[Path]:
+    """The source files that ``from <base/parts> import names`` reads."""
+    target = base.joinpath(*parts) if parts else base
+    if target.with_suffix(".py").is_file() and parts:
+        return [target.with_suffix(".py")]
+    out = []
+    if (target / "__init__.py").is_file():
+        out.append(target / "__init__.py")
+        for n in names:  # a submodule imported by name
+            for cand in (target / f"{n}.py", target / n / "__init__.py"):
+                if cand.is_file():
+                    out.append(cand)
+    return out
+
+
+def _import_closure(root: Path, start: Path) -> list[Path]:
+    """The files of the package at ``root`` that ``start`` imports, transitively (relative
+    imports and ``coordsim.*`` imports, also those inside functions), ``start`` included."""
+    seen = {start: None}
+    todo = [start]
+    while todo:
+        f = todo.pop()
+        try:
+            text = f.read_text(encoding="utf-8")
+        except OSError:
+            continue
+        for dots, mod, names in _IMPORT.findall(text):
+            parts = [p for p in mod.split(".") if p]
+            if dots.startswith("coordsim"):
+                base = root
+            else:
+                base = f.parent
+                for _ in range(len(dots) - 1):
+                    base = base.parent
+            if root not in (base, *base.parents):
+                continue
+            for dep in _resolve(base, parts, [n.strip() for n in names.split(",") if n.strip()]):
+                if dep not in seen:
+                    seen[dep] = None
+                    todo.append(dep)
+    return sorted(seen)
+
+
+def _sources(cls) -> tuple[Path, ...]:
+    """The files whose Python source can change what a block of type ``cls`` computes: for our
+    own types its module and every module of the package it imports (transitively), and this
+    module; for a type from another package, every file of its top-level package (or its
+    module file)."""
+    here = Path(__file__).resolve()
+    module = sys.modules.get(cls.__module__)
+    path = getattr(module, "__file__", None)
     if path is None:
         return ()
     path = Path(path).resolve()
-    return (path.parent,) if path.name == "__init__.py" else (path,)
+    if cls.__module__.split(".")[0] == __name__.split(".")[0]:
+        return tuple(dict.fromkeys(_import_closure(here.parents[1], path) + [here]))
+    top = sys.modules.get(cls.__module__.split(".")[0])
+    top_path = Path(getattr(top, "__file__", None) or path).resolve()
+    if top_path.name == "__init__.py":
+        return tuple(sorted(top_path.parent.rglob("*.py")))
+    return (top_path,)
 
 
 def _fingerprint(cls) -> str | None:
-    """A digest of the source behind ``cls`` (see :func:`_source_dirs`) and the CasADi
-    version; None when the source cannot be read (nothing is cached then)."""
-    dirs = _source_dirs(cls)
-    if not dirs:
-        return None
-    if dirs not in _FINGERPRINTS:
+    """A digest of the source behind ``cls`` (see :func:`_sources`) and the CasADi version;
+    None when the source cannot be read (nothing is cached then)."""
+    if cls.__module__ not in _FINGERPRINTS:
+        files = _sources(cls)
         h = hashlib.sha256(f"{_FORMAT} casadi {ca.__version__}".encode())
         try:
-            for d in dirs:
-                files = sorted(d.rglob("*.py")) if d.is_dir() else [d]
-                for f in files:
-                    h.update(str(f.relative_to(d.parent)).encode() + b"\0" + f.read_bytes() + b"\0")
+            for f in files:
+                h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
         except OSError:
-            _FINGERPRINTS[dirs] = None
-        else:
-            _FINGERPRINTS[dirs] = h.hexdigest()
-    return _FINGERPRINTS[dirs]
+            files = ()
+        _FINGERPRINTS[cls.__module__] = h.hexdigest() if files else None
+    return _FINGERPRINTS[cls.__module__]
 
 
 def _entry_path(block: Block, key) -> Path | None:
