@@ -389,6 +389,9 @@ def cmd_sweep(args) -> int:
           f"{info['executor']}{resumed}) in {res.wall_time_s:.2f} s: {counts['ok']} ok, {counts['diverged']} diverged, "
           f"{counts['error']} error")
     print(f"path: {info['path_detail']}")
+    if seeds is not None and len(set(seeds)) > 1 and _seeds_changed_nothing(res.rows, set(named)):
+        print(f"note: at every point all {len(set(seeds))} seeds gave the same metrics: the diagram draws no "
+              f"noise (or none that reaches a metric), so --seeds repeated identical runs")
     for r in [r for r in res.rows if r["status"] == "error"][:3]:
         print(f"  run {r['index']} (seed {r['seed']}): {r['message']}", file=sys.stderr)
     if info["lost"]:
@@ -405,6 +408,24 @@ def cmd_sweep(args) -> int:
         mc_path = mc.write_csv(out / "monte_carlo.csv")
         print(f"summary: {mc_path}")
     return EXIT_RUNTIME if counts["error"] else EXIT_OK
+
+
+def _seeds_changed_nothing(rows: list, params: set) -> bool:
+    """True when, at every parameter point with two or more finished runs, the runs of all
+    seeds have equal metrics (and there is at least one such point)."""
+    fixed = {"run_id", "index", "seed", "status", "message", "wall_time_s", "compile_time_s", "diverged_at_s",
+             "worker"}
+    by_point: dict = {}
+    for r in rows:
+        if r.get("status") == "ok":
+            metrics = tuple((k, r[k]) for k in sorted(r) if k not in fixed and k not in params)
+            by_point.setdefault(r["index"], set()).add(metrics)
+    counts = {}
+    for r in rows:
+        if r.get("status") == "ok":
+            counts[r["index"]] = counts.get(r["index"], 0) + 1
+    compared = [i for i, n in counts.items() if n >= 2]
+    return bool(compared) and all(len(by_point[i]) == 1 for i in compared)
 
 
 def cmd_report(args) -> int:
