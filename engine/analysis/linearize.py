@@ -331,7 +331,7 @@ def operating_point(path: str | Path, overrides: dict | None = None, at="initial
             T = system.diagram.sim.duration
         else:
             T = float(at)
-        k = int(math.floor(T / h + 1e-9))
+        k = max(2, int(math.floor(T / h + 1e-9)))     # a run of (k - 1) h >= h ends in the state at t_k
         d = load_diagram(path, {**ov, "simulation.duration": (k - 1) * h, "simulation.jit": "off"})
         from dataclasses import replace
         d = replace(d, metrics=())
