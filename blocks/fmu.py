@@ -60,9 +60,9 @@ class FmuBlock(Block):
     ``outputs`` may safely be called again at the same instant with more inputs
     (``OUTPUTS_REEVALUABLE``), for an engine that re-evaluates such blocks.
 
-    Compiled path (``native``, default true): a co-simulation FMU whose ports are all Float64
-    (Real) variables is called from the compiled tick itself (:mod:`coordsim.fmus.native_fmu`:
-    the FMU's own ``SetReal``/``GetReal``/``doStep`` by value reference, from C), so the diagram
+    Compiled path (``native``, default true): a co-simulation FMU is called from the compiled
+    tick itself (:mod:`coordsim.fmus.native_fmu`: the FMU's own setters and getters, one per
+    variable type, and ``doStep``, by value reference, from C), so the diagram
     keeps the native (or CasADi VM) path, with the same samples; the block then has one
     discrete state (its next sample time) and is symbolic for the engine. Any other FMU, and
     any diagram that is interpreted anyway, runs through fmpy (``native_reason`` says why).
@@ -127,8 +127,8 @@ class FmuBlock(Block):
         Param("rel_tol", "float", 1e-6, doc="model exchange, cvode: relative tolerance", minimum=0.0),
         Param("max_step", "float", 0.0, doc="model exchange: cvode's largest internal step / rk4's largest step "
               "(0: unbounded / one step per interval)", unit="s", minimum=0.0),
-        Param("native", "bool", True, doc="co-simulation FMUs with Float64 ports only: call the FMU from the "
-              "compiled tick, so the diagram keeps its native path (false: the interpreted path)"),
+        Param("native", "bool", True, doc="co-simulation FMUs: call the FMU from the compiled tick, so the "
+              "diagram keeps its native path (false: the interpreted path, through fmpy)"),
     )
 
     def setup(self):

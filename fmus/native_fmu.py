@@ -2,17 +2,19 @@
 update as calls of the FMU's own FMI functions from C, so a diagram with an FMU keeps the
 native (or CasADi VM) path instead of dropping to the interpreted one.
 
-For each eligible ``fmu`` block (co-simulation, every input and output a Float64/Real
-variable, a C compiler present) a small C library is generated and compiled (cached by its
-source's hash). It holds the FMU instance's pointer and the addresses of its
-``fmi2GetReal``/``fmi2SetReal``/``fmi2DoStep`` (FMI 3: ``fmi3GetFloat64``/``fmi3SetFloat64``/
-``fmi3DoStep``), bound by :meth:`NativeFmu.bind` after fmpy has loaded and instantiated the FMU,
-and exports three CasADi external functions that the block's symbolic equations call:
+For each eligible ``fmu`` block (co-simulation, a C compiler present; ports of any numeric or
+Boolean type) a small C library is generated and compiled (cached by its source's hash). It
+holds the FMU instance's pointer and the addresses of its setters and getters (one per
+variable type of its inputs and outputs: ``fmi2SetReal``, ``fmi2GetInteger``, ``fmi3SetInt32``,
+``fmi3GetBoolean``, ...; values converted from and to the engine's doubles, integers rounded,
+Booleans nonzero) and of ``doStep``, bound by :meth:`NativeFmu.bind` after fmpy has loaded and
+instantiated the FMU, and exports two CasADi external functions that the block's symbolic
+equations call:
 
 * ``<id>_out(t, u, known) -> y``: at a sample hit (t equal to the next sample time of the
-  block) sets the inputs whose ``known`` entry (one per value reference) is 1 (one
-  ``SetReal``), leaves initialisation mode the first time all are known (so the FMU
-  initialises with the inputs of t0), and reads all outputs (one ``GetReal``); otherwise
+  block) sets the inputs whose ``known`` entry (one per value reference) is 1 (one setter
+  call per type), leaves initialisation mode the first time all are known (so the FMU
+  initialises with the inputs of t0), and reads all outputs (one getter call per type); otherwise
   returns the values read last. The engine calls it with only some inputs known where it
   needs an output without dependencies before the others (a loop through the FMU);
 * ``<id>_upd(t, u, y) -> t_next``: at a sample hit sets all inputs and calls ``doStep``
@@ -44,28 +46,23 @@ _C = r"""
 #include <stdio.h>
 #include <string.h>
 #include <stdbool.h>
+#include <stdint.h>
 typedef long long int casadi_int;
 typedef double casadi_real;
 #define NIN %(nin)d   /* values */
 #define NOUT %(nout)d
 #define RIN %(rin)d   /* value references (FMI 3 array variables hold several values) */
-#define ROUT %(rout)d
 #define A(n) ((n) > 0 ? (n) : 1)
-static const int CNT[A(RIN)] = {%(cnt)s};  /* values per input value reference */
-typedef int (*get2_t)(void*, const unsigned*, size_t, double*);
-typedef int (*set2_t)(void*, const unsigned*, size_t, const double*);
-typedef int (*get3_t)(void*, const unsigned*, size_t, double*, size_t);
-typedef int (*set3_t)(void*, const unsigned*, size_t, const double*, size_t);
 typedef int (*step2_t)(void*, double, double, int);
 typedef int (*step3_t)(void*, double, double, bool, bool*, bool*, bool*, double*);
 typedef int (*exit_t)(void*);
 typedef int (*bstatus_t)(void*, int, int*);
 typedef int (*rstatus_t)(void*, int, double*);
 
+#define NG %(ng)d   /* input and output groups: one FMI getter/setter each (one per variable type) */
 static struct {
   int bound, major, in_init, state; /* state: 0 running, 1 terminated, 2 failed */
-  void *c, *get, *set, *step, *exit_init, *bstatus, *rstatus;
-  unsigned vin[A(RIN)], vout[A(ROUT)];
+  void *c, *step, *exit_init, *bstatus, *rstatus, *gf[A(NG)];
   double ts, h, t_next, t_at, t_end; int n_sub, status;
   double y[A(NOUT)];
   char what[64];
@@ -77,11 +74,7 @@ static void failed(double t, const char *what, int status) {
   S.state = 2; S.t_at = t; S.status = status; snprintf(S.what, sizeof S.what, "%%s", what);
 }
 
-static int get(const unsigned *vr, int nr, int n, double *v) {
-  if (!n) return 0;
-  return S.major == 3 ? ((get3_t) S.get)(S.c, vr, nr, v, n) : ((get2_t) S.get)(S.c, vr, nr, v);
-}
-
+%(groups)s
 static int set_inputs(double t, const double *u);
 static int in_init_exit(double t) {
   int st;
@@ -91,41 +84,19 @@ static int in_init_exit(double t) {
   if (st > 1) { failed(t, S.major == 3 ? "fmi3ExitInitializationMode" : "fmi2ExitInitializationMode", st); return 1; }
   return 0;
 }
-/* the inputs whose mask entry (one per value reference) is set; 1 when all are (and set) */
+/* the inputs whose mask entry (one per value reference) is set; *all: every one is */
 static int set_known(double t, const double *u, const double *mask, int *all) {
-  unsigned vr[A(RIN)]; double v[A(NIN)];
-  int i, j, nr = 0, nv = 0, off = 0, st;
-  static const double zeros[A(NIN)];
+  int i;
   *all = 1;
   for (i = 0; i < RIN; ++i) if (!mask || mask[i] < 0.5) *all = 0;
-  if (*all) return set_inputs(t, u);
-  if (!mask) return 0;
-  if (!u) u = zeros;
-  for (i = 0; i < RIN; ++i) {
-    if (mask[i] > 0.5) { vr[nr++] = S.vin[i]; for (j = 0; j < CNT[i]; ++j) v[nv++] = u[off + j]; }
-    off += CNT[i];
-  }
-  if (!nr) return 0;
-  st = S.major == 3 ? ((set3_t) S.set)(S.c, vr, nr, v, nv) : ((set2_t) S.set)(S.c, vr, nr, v);
-  if (st > 1) { failed(t, S.major == 3 ? "fmi3SetFloat64" : "fmi2SetReal", st); return 1; }
-  return 0;
+  return set_groups(t, u, mask, *all);
 }
-static int set_inputs(double t, const double *u) {
-  static const double zeros[A(NIN)];
-  int st;
-  if (!NIN) return 0;
-  if (!u) u = zeros;
-  st = S.major == 3 ? ((set3_t) S.set)(S.c, S.vin, RIN, u, NIN) : ((set2_t) S.set)(S.c, S.vin, RIN, u);
-  if (st > 1) { failed(t, S.major == 3 ? "fmi3SetFloat64" : "fmi2SetReal", st); return 1; }
-  return 0;
-}
+static int set_inputs(double t, const double *u) { return set_groups(t, u, 0, 1); }
 
-CASADI_EXPORT void %(id)s_bind(void *c, void **fns, int major, const unsigned *vin, const unsigned *vout,
-                               double ts, double h, int n_sub, double t0) {
-  S.c = c; S.get = fns[0]; S.set = fns[1]; S.step = fns[2]; S.exit_init = fns[3];
-  S.bstatus = fns[4]; S.rstatus = fns[5]; S.major = major;
-  if (RIN) memcpy(S.vin, vin, sizeof(unsigned) * RIN);
-  if (ROUT) memcpy(S.vout, vout, sizeof(unsigned) * ROUT);
+CASADI_EXPORT void %(id)s_bind(void *c, void **fns, int major, double ts, double h, int n_sub, double t0) {
+  int g;
+  S.c = c; S.step = fns[0]; S.exit_init = fns[1]; S.bstatus = fns[2]; S.rstatus = fns[3]; S.major = major;
+  for (g = 0; g < NG; ++g) S.gf[g] = fns[4 + g];
   S.ts = ts; S.h = h; S.n_sub = n_sub; S.t_next = t0; S.in_init = 1; S.state = 0;
   S.t_at = S.t_end = t0; S.status = 0; S.what[0] = 0; S.bound = 1;
   memset(S.y, 0, sizeof S.y);
@@ -144,11 +115,8 @@ CASADI_EXPORT int %(id)s_out(const casadi_real **arg, casadi_real **res, casadi_
   if (!S.bound) return 1;
   t = arg[0] ? arg[0][0] : 0.0;
   if (hit(t)) {
-    int all, st;
-    if (!set_known(t, arg[1], arg[2], &all) && !(all && in_init_exit(t))) {
-      st = get(S.vout, ROUT, NOUT, S.y);
-      if (st > 1) failed(t, S.major == 3 ? "fmi3GetFloat64" : "fmi2GetReal", st);
-    }
+    int all;
+    if (!set_known(t, arg[1], arg[2], &all) && !(all && in_init_exit(t))) get_groups(t);
   }
   if (res[0] && NOUT) memcpy(res[0], S.y, sizeof(double) * NOUT);
   return 0;
@@ -213,16 +181,105 @@ def _compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
 
 
+# FMI type (as fmpy names its accessors) -> C type, conversion from a double x
+_CTYPES = {2: {"Real": ("double", "x"), "Integer": ("int", "(int) llround(x)"), "Boolean": ("int", "(x) != 0.0")},
+           3: {"Float64": ("double", "x"), "Float32": ("float", "(float) x"), "Int8": ("int8_t", "(int8_t) llround(x)"),
+               "UInt8": ("uint8_t", "(uint8_t) llround(x)"), "Int16": ("int16_t", "(int16_t) llround(x)"),
+               "UInt16": ("uint16_t", "(uint16_t) llround(x)"), "Int32": ("int32_t", "(int32_t) llround(x)"),
+               "UInt32": ("uint32_t", "(uint32_t) llround(x)"), "Int64": ("int64_t", "(int64_t) llround(x)"),
+               "UInt64": ("uint64_t", "(uint64_t) llround(x)"), "Boolean": ("bool", "(x) != 0.0")}}
+
+
+def _kind(fmi_type: str, major: int) -> str:
+    from .importer import _kind_of
+
+    return _kind_of(fmi_type, major)
+
+
 def eligible(info) -> str | None:
     """Why the FMU cannot run inside the compiled tick (None: it can)."""
     if info.interface != "co-simulation":
         return "model exchange is integrated by the block itself"
-    kinds = {t for s in info.inputs + info.outputs for t, _, _ in s.segments}
-    if not kinds <= {"Real", "Float64"}:
-        return f"ports of type {', '.join(sorted(kinds - {'Real', 'Float64'}))}"
+    kinds = {_kind(t, info.major) for s in info.inputs + info.outputs for t, _, _ in s.segments}
+    other = kinds - set(_CTYPES[info.major])
+    if other:
+        return f"ports of type {', '.join(sorted(other))}"
     if _compiler() is None:
         return "no C compiler"
     return None
+
+
+def _groups(info) -> tuple[list, list]:
+    """Inputs and outputs grouped by FMI type, in port order: (kind, [(vr, segment index,
+    [flat positions of its values])])."""
+    out = []
+    for sigs in (info.inputs, info.outputs):
+        groups: dict[str, list] = {}
+        pos = seg = 0
+        for sig in sigs:
+            for t, vr, n in sig.segments:
+                groups.setdefault(_kind(t, info.major), []).append((vr, seg, list(range(pos, pos + n))))
+                pos += n
+                seg += 1
+        out.append(list(groups.items()))
+    return out[0], out[1]
+
+
+def _group_code(info, ins, outs) -> str:
+    """C of one setter per input group and one getter per output group (FMI function
+    pointers S.gf[g], inputs first), and set_groups / get_groups calling them all."""
+    three = info.major == 3
+    code, sets, gets = [], [], []
+    for g, (kind, items) in enumerate(ins + outs):
+        ctype, conv = _CTYPES[info.major][kind]
+        nvr, nval = len(items), sum(len(p) for _, _, p in items)
+        vrs = ", ".join(str(vr) for vr, _, _ in items)
+        segs = ", ".join(str(sg) for _, sg, _ in items)
+        cnts = ", ".join(str(len(p)) for _, _, p in items)
+        poss = ", ".join(str(i) for _, _, p in items for i in p)
+        fname = ("fmi3" if three else "fmi2") + ("Set" if g < len(ins) else "Get") + kind
+        extra = ", size_t" if three else ""
+        code.append(f"static const unsigned VR{g}[{nvr}] = {{{vrs}}};\n"
+                    f"static const int SEG{g}[{nvr}] = {{{segs}}}, CNT{g}[{nvr}] = {{{cnts}}}, POS{g}[{nval}] = {{{poss}}};")
+        if g < len(ins):
+            call = f"((int (*)(void*, const unsigned*, size_t, const {ctype}*{extra})) S.gf[{g}])(S.c, vr, nr, v" + (
+                ", nv)" if three else ")")
+            code.append(f"""static int set{g}(double t, const double *u, const double *mask, int all) {{
+  unsigned vr[{nvr}]; {ctype} v[{nval}]; int i, j, nr = 0, nv = 0, p = 0, st; double x;
+  for (i = 0; i < {nvr}; ++i) {{
+    if (all || (mask && mask[SEG{g}[i]] > 0.5)) {{
+      vr[nr++] = VR{g}[i];
+      for (j = 0; j < CNT{g}[i]; ++j) {{ x = u ? u[POS{g}[p + j]] : 0.0; v[nv++] = {conv}; }}
+    }}
+    p += CNT{g}[i];
+  }}
+  if (!nr) return 0;
+  st = {call};
+  if (st > 1) {{ failed(t, "{fname}", st); return 1; }}
+  return 0;
+}}""")
+            sets.append(f"set{g}(t, u, mask, all)")
+        else:
+            call = f"((int (*)(void*, const unsigned*, size_t, {ctype}*{extra})) S.gf[{g}])(S.c, VR{g}, {nvr}, v" + (
+                f", {nval})" if three else ")")
+            code.append(f"""static int get{g}(double t) {{
+  {ctype} v[{nval}]; int i, st = {call};
+  if (st > 1) {{ failed(t, "{fname}", st); return 1; }}
+  for (i = 0; i < {nval}; ++i) S.y[POS{g}[i]] = (double) v[i];
+  return 0;
+}}""")
+            gets.append(f"get{g}(t)")
+    code.append("static int set_groups(double t, const double *u, const double *mask, int all) {\n"
+                "  (void) t; (void) u; (void) mask; (void) all;\n"
+                f"  return {' || '.join(sets) or '0'};\n}}")
+    code.append("static int get_groups(double t) {\n  (void) t;\n"
+                f"  return {' || '.join(gets) or '0'};\n}}")
+    return "\n".join(code)
+
+
+def _accessor_names(info, ins, outs) -> list[str]:
+    pre = "fmi3" if info.major == 3 else "fmi2"
+    return [f"{pre}Set{k}" for k, _ in ins] + [f"{pre}Get{k}" for k, _ in outs]
 
 
 class NativeFmu:
@@ -234,14 +291,15 @@ class NativeFmu:
         self.info = info
         self.vin = [vr for s in info.inputs for _, vr, _ in s.segments]
         self.vout = [vr for s in info.outputs for _, vr, _ in s.segments]
+        self.in_groups, self.out_groups = _groups(info)
         self.ts, self.h, self.n_sub = float(ts), float(h), int(n_sub)
-        key = f"{block_name}|{info.file}|{info.guid}|{self.vin}|{self.vout}"
+        key = f"{block_name}|{info.file}|{info.guid}|{self.in_groups}|{self.out_groups}"
         self.id = "cfmu_" + hashlib.sha256(key.encode()).hexdigest()[:16]
         count = lambda sigs: sum(s.size for s in sigs)  # noqa: E731
-        sizes = dict(nin=count(info.inputs), nout=count(info.outputs), rin=len(self.vin), rout=len(self.vout), id=self.id,
-                     cnt=", ".join(str(n) for sig in info.inputs for _, _, n in sig.segments) or "0")
+        sizes = dict(nin=count(info.inputs), nout=count(info.outputs), rin=len(self.vin), id=self.id,
+                     ng=len(self.in_groups) + len(self.out_groups))
         source = "#define CASADI_EXPORT __attribute__((visibility(\"default\")))\n" + _C % dict(
-            sizes, api=_API % sizes)
+            sizes, api=_API % sizes, groups=_group_code(info, self.in_groups, self.out_groups))
         self.lib_path = self._build(source)
         if self.id not in _LOADED:  # global: the compiled tick resolves the functions by name
             _LOADED[self.id] = ctypes.CDLL(str(self.lib_path), mode=ctypes.RTLD_GLOBAL)
@@ -279,18 +337,16 @@ class NativeFmu:
         """Point the bridge at ``runner``'s instance (started, in initialisation mode)."""
         s = runner.slave
         three = self.info.major == 3
-        names = (["fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep", "fmi3ExitInitializationMode", None, None]
-                 if three else ["fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2ExitInitializationMode",
-                                "fmi2GetBooleanStatus", "fmi2GetRealStatus"])
-        fns = (ctypes.c_void_p * 6)(*[ctypes.cast(getattr(s.dll, n), ctypes.c_void_p).value if n else None
-                                      for n in names])
-        arr = lambda v: (ctypes.c_uint * max(1, len(v)))(*v)  # noqa: E731
-        self._keep = (fns, arr(self.vin), arr(self.vout))
+        names = ((["fmi3DoStep", "fmi3ExitInitializationMode", None, None] if three else
+                  ["fmi2DoStep", "fmi2ExitInitializationMode", "fmi2GetBooleanStatus", "fmi2GetRealStatus"])
+                 + _accessor_names(self.info, self.in_groups, self.out_groups))
+        fns = (ctypes.c_void_p * len(names))(*[ctypes.cast(getattr(s.dll, n), ctypes.c_void_p).value if n else None
+                                               for n in names])
+        self._keep = fns
         bind = getattr(self.lib, f"{self.id}_bind")
-        bind.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
-                         ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_double]
-        bind(s.component, fns, 3 if three else 2, self._keep[1], self._keep[2], self.ts, self.h, self.n_sub,
-             float(t0))
+        bind.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_double,
+                         ctypes.c_int, ctypes.c_double]
+        bind(s.component, fns, 3 if three else 2, self.ts, self.h, self.n_sub, float(t0))
         self.runner = runner
 
     def unbind(self) -> None:

@@ -912,6 +912,7 @@ def test_fmi3_fmu_with_no_input_wired_runs_at_its_start_values(third_party, tmp_
     d.write_text("name: fmu3\nsimulation: {duration: 0.1}\nblocks:\n"
                  "  m: {type: fmu, path: m3.fmu, sample_time: 0.01}\n")
     res = simulate(d)
+    assert res.info["path"] == "native"  # Int32, Int64, Boolean, Enumeration and Float64 ports from C
     block = FmuBlock.from_params("m", {"path": str(tmp_path / "m3.fmu")}, 0.01)
     assert set(res.info["unwired_inputs"]) == {f"m.{p.name}" for p in block.input_ports()}
     assert res.info["unwired_inputs"] == {f"m.{p.name}": list(p.default) for p in block.input_ports()}
@@ -1085,3 +1086,24 @@ def test_vector_ports_natively(fmus, key, tmp_path):
     want = native_run(Lowpass.from_params("lp", {"a": [0.5, 0.8, 0.95]}, TS), [{"u": u} for u in res["src.y"]])
     np.testing.assert_allclose(res["lp.y"], [w["y"] for w in want], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(res["lp.s"][:, 0], [w["s"][0] for w in want], rtol=1e-12, atol=1e-12)
+
+
+def test_fmi3_integer_and_boolean_ports_natively_as_through_fmpy(third_party, tmp_path):
+    """FMU3Model's Float64, Int32 and Boolean inputs wired to a sine (converted to the FMU's
+    types: rounded, nonzero = true) and its Float64 and array outputs: the compiled tick's typed
+    FMI calls give the samples of the interpreted path (fmpy's accessors)."""
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "m3.fmu").write_bytes((third_party / "FMU3Model.fmu").read_bytes())
+    runs = {}
+    for native in (True, False):
+        d = tmp_path / f"m_{native}.yaml"
+        d.write_text("name: fmu3\nsimulation: {duration: 0.1}\nblocks:\n"
+                     "  s: {type: sine, amplitude: 3.0, frequency: 3.0, sample_time: 0.01}\n"
+                     f"  m: {{type: fmu, path: m3.fmu, sample_time: 0.01, native: {str(native).lower()}}}\n"
+                     "connections:\n  - s.y -> m.input\n  - s.y -> m.int32\n  - s.y -> m.boolean\n"
+                     "log: [m.output, m.vector]\n")
+        runs[native] = simulate(d)
+    assert runs[True].info["path"] == "native" and runs[False].info["path"] == "interpreted"
+    for name, values in runs[False].signals.items():
+        np.testing.assert_array_equal(runs[True].signals[name], values, err_msg=name)
