@@ -307,15 +307,15 @@ def _parse_seeds(text: str | None) -> list[int] | None:
         return None
     try:
         if ":" in text:
-            a, b = text.split(":", 1)
-            seeds = list(range(int(a), int(b)))
+            a, b = text.split(":", 1)  # both ends included, as in --grid start:stop:num
+            seeds = list(range(int(a), int(b) + 1))
         else:
             seeds = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
         seeds = []
     if not seeds or min(seeds) < 0:
-        raise DiagramError(Problem(None, f"--seeds expects non-negative integers '0,1,2' or a range 'start:stop', "
-                                         f"got '{text}'"))
+        raise DiagramError(Problem(None, f"--seeds expects non-negative integers '0,1,2' or a range 'first:last' "
+                                         f"(both included), got '{text}'"))
     return seeds
 
 
@@ -349,7 +349,7 @@ def cmd_sweep(args) -> int:
     quantiles = None
     if args.monte_carlo:
         if seeds is None or len(seeds) < 2:
-            raise DiagramError(Problem(None, "--monte-carlo needs --seeds with at least two seeds, e.g. --seeds 0:200"))
+            raise DiagramError(Problem(None, "--monte-carlo needs --seeds with at least two seeds, e.g. --seeds 0:199"))
         try:
             quantiles = [float(q) for q in args.quantiles.split(",") if q.strip()]
         except ValueError:
@@ -534,7 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="random axis: uniform(a,b), loguniform(a,b), normal(m,s), randint(a,b), choice(x,y,..)")
     p.add_argument("-n", "--samples", type=_positive_int, default=10, help="random samples (default %(default)s)")
     p.add_argument("--sample-seed", type=int, default=0, help="seed of the random sample (default %(default)s)")
-    p.add_argument("--seeds", help="noise seeds per point: '0,1,2' or 'start:stop' (default simulation.seed)")
+    p.add_argument("--seeds", help="noise seeds per point: '0,1,2' or 'first:last', both included like the ends "
+                                   "of --grid start:stop:num (0:39 is 40 seeds; default simulation.seed)")
     p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help="fixed override (repeatable)")
     p.add_argument("--path", choices=("auto", "batched", "compiled"), default="auto",
                    help="batched (compile once, native batches of runs), compiled (once per configuration) or "

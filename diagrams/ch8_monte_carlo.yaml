@@ -10,7 +10,7 @@ description: >
   rad/s), whose constant-delay margin lies between 6 and 7 ms (seed Sec. 8.4: unstable at
   7 ms). Sweep the distribution's parameters over seeds, e.g.
   `coordsim sweep diagrams/ch8_monte_carlo.yaml --monte-carlo --grid cdelay.high=0.006:0.016:6
-  --seeds 0:200`, for the probability of instability and the quantiles of J against them
+  --seeds 0:199`, for the probability of instability and the quantiles of J against them
   (`--set cdelay.distribution=normal` with cdelay.mean / cdelay.std for a truncated normal).
   Chosen here, not given by the seed: the default U(0, 8 ms) (mean 4 ms, largest draws beyond
   the constant-delay margin); the cost J = (1/N) sum_k e(k)^T e(k) [rad^2] over samples

@@ -23,3 +23,15 @@ def test_a_note_when_the_seeds_only_repeat_runs(diagram, grid, noted, tmp_path, 
     assert (NOTE in out) is noted, out
     if noted:
         assert "all 3 seeds" in out
+
+
+def test_seed_and_grid_ranges_both_include_their_ends():
+    from coordsim.cli import _parse_seeds
+    from coordsim.engine.errors import DiagramError
+    from coordsim.engine.sweep.sweep import parse_values
+
+    assert _parse_seeds("0:3") == [0, 1, 2, 3] and _parse_seeds("5:5") == [5]
+    values = parse_values("0:1:5")
+    assert values[0] == 0.0 and values[-1] == 1.0 and len(values) == 5
+    with pytest.raises(DiagramError, match="both included"):
+        _parse_seeds("3:1")

@@ -225,7 +225,7 @@ def test_csv_table(loop, tmp_path):
 def test_cli_sweep(loop, tmp_path, capsys):
     out = tmp_path / "s.csv"
     rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kp=0.5,1.0", "--random", "noise.variance=uniform(0, 0.02)",
-                   "-n", "2", "--seeds", "0:2", "--executor", "inline", "-o", str(out)])
+                   "-n", "2", "--seeds", "0:1", "--executor", "inline", "-o", str(out)])
     text = capsys.readouterr().out
     assert rc == 0 and "8 runs (4 configurations" in text and "8 ok, 0 diverged, 0 error" in text
     with open(out, newline="") as fh:
@@ -249,8 +249,8 @@ def test_cli_sweep(loop, tmp_path, capsys):
     for seeds in ("-1,2", "3:1", "a,b"):
         rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kp=0.5", f"--seeds={seeds}", "--executor", "inline",
                        "-o", str(out)])
-        assert rc == 1 and f"--seeds expects non-negative integers '0,1,2' or a range 'start:stop', got '{seeds}'" \
-            in capsys.readouterr().err
+        assert rc == 1 and (f"--seeds expects non-negative integers '0,1,2' or a range 'first:last' (both included), "
+                            f"got '{seeds}'") in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- the batched path
@@ -493,7 +493,7 @@ def test_ch8_monte_carlo_diagram_instability_grows_with_the_delay_range():
 
 def test_cli_monte_carlo_and_csv(delay_loop, tmp_path, capsys):
     out = tmp_path / "mc"
-    rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--grid", "delay.high=0.0,0.09", "--seeds", "0:6",
+    rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--grid", "delay.high=0.0,0.09", "--seeds", "0:5",
                    "-o", str(out), "--csv", "-q"])
     text = capsys.readouterr().out
     assert rc == 0 and "path: batched: tunable delay.high" in text and "p_unstable" in text
@@ -504,5 +504,5 @@ def test_cli_monte_carlo_and_csv(delay_loop, tmp_path, capsys):
         assert len(list(csv.DictReader(fh))) == 12
     rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--grid", "delay.high=0.0", "-q", "-o", str(out)])
     assert rc == 1 and "--monte-carlo needs --seeds" in capsys.readouterr().err
-    rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--metric", "JJ", "--seeds", "0:3", "-q", "-o", str(out)])
+    rc = cli_main(["sweep", str(delay_loop), "--monte-carlo", "--metric", "JJ", "--seeds", "0:2", "-q", "-o", str(out)])
     assert rc == 1 and "no metric 'JJ'" in capsys.readouterr().err

@@ -112,7 +112,7 @@ def test_a_batched_sweep_on_the_cluster_matches_in_process(scheduler, two_worker
     assert {_pid(r) for r in res.rows} <= workers  # run by the worker processes, not here
     # the CLI sends the same sweep with --scheduler
     out = Path(path).parent / "cli"
-    rc = cli_main(["sweep", str(path), "--grid", "delay.high=0.0,0.09", "--seeds", "0:4", "--scheduler", scheduler,
+    rc = cli_main(["sweep", str(path), "--grid", "delay.high=0.0,0.09", "--seeds", "0:3", "--scheduler", scheduler,
                    "-o", str(out), "-q"])
     text = capsys.readouterr().out
     assert rc == 0 and "DaskExecutor" in text and "8 ok" in text

@@ -23,7 +23,7 @@ MC = Path(coordsim.__file__).parent / "diagrams" / "ch8_monte_carlo.yaml"
 
 def _sweep_cmd(out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "coordsim.cli", "sweep", str(MC), "--grid", "cdelay.high=0.006,0.012",
-            "--seeds", "0:400", "--batch-size", "16", "-o", str(out), "-q", *extra]
+            "--seeds", "0:399", "--batch-size", "16", "-o", str(out), "-q", *extra]
 
 
 def test_resume_after_the_cli_was_killed_mid_sweep(tmp_path):
@@ -77,8 +77,8 @@ def test_resume_refuses_another_sweep_in_the_folder(tmp_path):
         return [sys.executable, "-m", "coordsim.cli", "sweep", str(MC), "--grid", "cdelay.high=0.006",
                 "--seeds", seeds, "-o", str(out), "-q", *extra]
 
-    assert subprocess.run(cmd("0:3"), check=False, cwd=tmp_path, capture_output=True, timeout=300).returncode == 0
-    other = subprocess.run(cmd("0:4", "--resume"), check=False, cwd=tmp_path, capture_output=True, text=True,
+    assert subprocess.run(cmd("0:2"), check=False, cwd=tmp_path, capture_output=True, timeout=300).returncode == 0
+    other = subprocess.run(cmd("0:3", "--resume"), check=False, cwd=tmp_path, capture_output=True, text=True,
                            timeout=300)
     assert other.returncode == 1 and "holds another sweep" in other.stderr
     assert len(rs.read_rows(out)) == 3
