@@ -122,6 +122,9 @@ blocks:
   coord: {type: master_slave_coordinator, sample_time: 0.01, master: 1}
   rates: {type: demux, sizes: 2}
   delays: {type: mux, sizes: 2}
+  seven: {type: constant, value: 7.0}
+  rule_less7: {type: sum, signs: "+-"}
+  r48: {type: product, ops: "**"}
   dist:
     type: collision_distance
     sample_time: 0.01
@@ -161,6 +164,9 @@ connections:
   - plan2.delay -> delays.u2
   - delays.y -> coord.delay
   - coord.rate -> rates.u
+  - rules.rule -> rule_less7.u1, r48.u1
+  - seven.y -> rule_less7.u2
+  - rule_less7.y -> r48.u2
 log: [plan1.y, plan2.y, robot1.q, robot2.q, robot1.p, robot2.p, perfect1.y_hat, perfect2.y_hat, nn1.y_hat,
       nn2.y_hat, nn1.e, nn2.e, rules.detect, rules.rule, rules.Pc, rules.phic, rules.phi2, rules.dphi_s,
       rules.dP_s, coord.rate, coord.master, plan2.delay, plan1.delay, dist.distance, dist.min_distance,
@@ -173,6 +179,7 @@ metrics:
   - {name: track_err_q1_rms, kind: rmse, signal: robot1.q, reference: plan1.y, unit: samples, windows: [[0, 1000]]}
   - {name: nn2_err_2step_rms, kind: rmse, signal: "nn2.e[2]", unit: samples, windows: [[2100, 2700]]}
   - {name: final_master, kind: final, signal: coord.master}
+  - {name: r48_fired, kind: max_abs, signal: r48.y}
   - {name: phic_mean, kind: mean, signal: rules.phic, unit: samples, windows: [[2350, 2420]]}
   - {name: detected_fraction, kind: mean, signal: "rules.detect[0]", unit: samples, windows: [[2350, 2420]]}
 reproduce:
@@ -191,6 +198,7 @@ reproduce:
         - {metric: slave_delay, note: "s"}
         - {metric: phic_mean, note: "rad, mean phi_c over 23.5-24.2 s, while robot 1's tip descends past the base line"}
         - {metric: detected_fraction, note: "fraction of the samples of 23.5-24.2 s with a predicted collision"}
+        - {metric: r48_fired, note: "largest rule * (rule - 7) over the run: 8 if R4-8 ever fired, 0 if never (R4-7 gives 0)"}
     - label: "printed R4-7/R4-8, perfect predictor"
       set: {rules.rules: printed, pick1.indices: [2, 3], pick2.indices: [2, 3]}
       figures:
@@ -206,6 +214,7 @@ reproduce:
         - {metric: master_delay, note: "s"}
         - {metric: phic_mean}
         - {metric: detected_fraction}
+        - {metric: r48_fired}
     - label: "corrected R4-7/R4-8, perfect predictor"
       set: {pick1.indices: [2, 3], pick2.indices: [2, 3]}
       figures:
@@ -313,6 +322,18 @@ reproduce:
       holds_if:
         - [master_delay, "<", 0.01]
         - [slave_delay, ">", 0.0]
+    - claim: "rule R4-8 is never met (Fig. 6.11: in regions 2-4 the conditions of R4-8 fail), with the rules as printed"
+      source: "Sec. 6.4.4, Fig. 6.11"
+      case: "printed R4-7/R4-8, NN predictor (seed's set-up)"
+      holds_if: [[r48_fired, "<", 0.5]]
+      expected: fails
+      note: "R4-8 fires once robot 1's tip has passed below the line of the bases (phi_c < 0) while the held-back robot 2 is still inside the angular margin (plot 'which rule fires'); the seed's Fig. 6.11 ends its regions before that"
+    - claim: "rule R4-8 is never met, with the corrected rules"
+      source: "Sec. 6.4.4, Fig. 6.11; corrected reading"
+      case: "corrected R4-7/R4-8, NN predictor"
+      holds_if: [[r48_fired, "<", 0.5]]
+      expected: fails
+      note: "as with the printed rules: R4-8 fires after robot 1's tip has passed below the line of the bases (plot 'which rule fires')"
     - claim: "the general rules R4-1..R4-6 as printed detect the collision, and holding the slave avoids it"
       expected: fails
       source: "Sec. 6.4.2"
@@ -371,3 +392,8 @@ reproduce:
       cases: ["printed R4-7/R4-8, NN predictor (seed's set-up)", "printed R4-7/R4-8 but the Eq. 6.5/6.6 denominator corrected, NN predictor", "printed R4-7/R4-8 but the angular test corrected (no blind band), NN predictor"]
       panels: ["rules.phic", "rules.detect[0]", "dist.distance"]
       window: [20.5, 25.5]
+    - title: "which rule fires (7: R4-7, 8: R4-8) and the colliding angle phi_c, printed and corrected R4-7/R4-8"
+      seed_figure: "Fig. 6.11"
+      cases: ["printed R4-7/R4-8, NN predictor (seed's set-up)", "corrected R4-7/R4-8, NN predictor"]
+      panels: ["rules.rule", "rules.phic", "dist.distance"]
+      window: [21.0, 26.0]
