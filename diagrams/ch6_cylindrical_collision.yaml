@@ -209,6 +209,8 @@ metrics:
   - {name: nn2_err_2step_rms, kind: rmse, signal: "nn2.e[2]", unit: samples, windows: [[2400, 3300]]}
   - {name: final_master, kind: final, signal: coord.master}
   - {name: retraction_max, kind: max_abs, signal: kbc2.c}
+  - {name: nn2_phi2_conv, kind: rmse, signal: "nn2.e[2]", unit: samples, windows: [[0, 50], [200, 250]]}
+  - {name: nn2_P2_conv, kind: rmse, signal: "nn2.e[3]", unit: samples, windows: [[0, 50], [200, 250]]}
 reproduce:
   experiment: "Ch. 6.3 two cylindrical robots, collision avoidance (seed Figs. 6.4-6.6)"
   cases:
@@ -224,6 +226,10 @@ reproduce:
         - {metric: samples_in_collision}
         - {metric: retraction_max, note: "m, largest retraction c of robot 2's position reference"}
         - {metric: master_delay, note: "s, how far robot 1's plan was held back"}
+        - {metric: nn2_phi2_conv, index: 0, label: "nn2 2-step phi error, samples 0-50", note: "rad RMS"}
+        - {metric: nn2_phi2_conv, index: 1, label: "nn2 2-step phi error, samples 200-250", note: "rad RMS"}
+        - {metric: nn2_P2_conv, index: 0, label: "nn2 2-step P error, samples 0-50", note: "m RMS"}
+        - {metric: nn2_P2_conv, index: 1, label: "nn2 2-step P error, samples 200-250", note: "m RMS"}
     - label: "position reference, printed R3-1/R3-2, perfect predictor"
       set: {kbc2.rules: printed, rules.rules: printed, pick1.indices: [2, 3], pick2.indices: [2, 3]}
       figures:
@@ -332,6 +338,14 @@ reproduce:
         - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
         - [min_distance, ">", 0.0]
       note: "the single erratum that makes it fail is the printed angular test (Eq. 6.3 with the sign conditions of R3-1/R3-2): robot 2 keeps sweeping while it retracts, its predicted angle crosses the blind band -phi_s < dphi < 0, the retraction is released there (retraction_max hits the P_min bound late) and the links meet; with only the angular test corrected the claim holds, with only atan2 it still fails (the two single-switch cases)"
+    - claim: "the NN-based predictor converges within 250 sampling intervals (here: robot 2's RMS 2-step errors over samples 200-250 are below those over samples 0-50 and below 0.01 rad and 0.01 m)"
+      source: "Sec. 6.3.4, Fig. 6.4"
+      case: "position reference, printed R3-1/R3-2, NN predictor (seed's set-up)"
+      holds_if:
+        - ["nn2 2-step phi error, samples 200-250", "<", "nn2 2-step phi error, samples 0-50"]
+        - ["nn2 2-step P error, samples 200-250", "<", "nn2 2-step P error, samples 0-50"]
+        - ["nn2 2-step phi error, samples 200-250", "<", 0.01]
+        - ["nn2 2-step P error, samples 200-250", "<", 0.01]
     - claim: "the same with the corrected rules (atan2, wrapped elevations, one angular interval)"
       source: "Sec. 6.3.4, Fig. 6.5; corrected reading"
       case: "position reference, corrected rules, NN predictor"
