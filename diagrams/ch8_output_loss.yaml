@@ -7,7 +7,7 @@ description: >
   (Kp 157.90, KD 18.85, Ts = 10 ms) and the exact single-arm model (the servos know nothing of
   the object). Only the tables' "without the KBC / NNBC" column is reproduced here: with no
   coordinator the lost outputs are those of the servos, and `cdelay` holds both arms' torques
-  (the coordinated columns need the coordinators' diagrams with a loss element on their output). The cost is Eq. 8.24,
+  (the coordinated columns are ch8_two_robots, with the loss element on the coordinated output). The cost is Eq. 8.24,
   J = (1/N) sum_k (E_I^T E_I + E_e^T E_e) over samples 1000-1999, with E_I = (f1 - f2)/2 the
   internal force and E_e = f_ext,d - (f1 + f2) the external-force error, f_ext,d = m (a_d + [0, g])
   the force that moves the object along its plan (the seed's J equals the sum of the squared
@@ -121,7 +121,7 @@ reproduce:
         - [{case: "10 outputs lost at maximum velocity", figure: "J reduction vs no loss (%)"}, "<", 1.0]
         - [{case: "10 outputs lost at minimum velocity", figure: "J reduction vs no loss (%)"}, ">", -1.0]
         - [{case: "10 outputs lost at minimum velocity", figure: "J reduction vs no loss (%)"}, "<", 1.0]
-      note: "only the seed's uncoordinated column is reproduced here; its claims for the KBC and the NNBC need the coordinators' diagrams with a loss element"
+      note: "only the seed's uncoordinated column is reproduced here; the KBC and NNBC columns and their claims are in ch8_two_robots"
   plots:
     - title: "internal force, external-force error, lost outputs at the two loss instants"
       seed_figure: "Table 8.2"
