@@ -73,6 +73,9 @@ metrics:
   - {name: rms_e_ext, kind: rmse, signal: e_ext.y, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
   - {name: rms_position, kind: rmse, signal: object.p, reference: trajectory.y, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
 analysis:
+  # the loop is linearised at the initial state with gravity off (at rest on the plan: an equilibrium);
+  # the servos' single-arm models do not know the object, so the loop is not the seed's double integrator
+  operating_point: {at: initial, set: {object.g: 0.0, servo1.g: 0.0, servo2.g: 0.0}}
   loops:
     - {name: "group 1 (both arms)", block: servo1, alpha: 0.1, seed_bound: 0.0530}
   losses:

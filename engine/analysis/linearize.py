@@ -359,6 +359,54 @@ def operating_point(path: str | Path, overrides: dict | None = None, at="initial
     return system, lay, op
 
 
+# --------------------------------------------------------------------------- fixed modes
+
+
+def fixed_modes(A, B, C, tol: float = 1e-9) -> np.ndarray:
+    """Eigenvalues of the modes of (A, B, C) that are uncontrollable from B or unobservable at C
+    (a Kalman decomposition by SVDs of the controllability and observability matrices): the
+    modes no feedback from the output to the input moves."""
+    A, B, C = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C))
+    n = A.shape[0]
+    fixed: list = []
+    if n == 0:
+        return np.zeros(0, dtype=complex)
+
+    def split(M):
+        U, sv, _ = np.linalg.svd(M, full_matrices=True)
+        r = int(np.sum(sv > tol * max(1.0, sv[0] if sv.size else 0.0)))
+        return U[:, :r], U[:, r:]
+
+    K = [B]
+    for _ in range(n - 1):
+        K.append(A @ K[-1])
+    Vc, Vu = split(np.hstack(K))
+    if Vu.shape[1]:
+        fixed += list(np.linalg.eigvals(Vu.T @ A @ Vu))
+    Ac, Cc = Vc.T @ A @ Vc, C @ Vc
+    m = Ac.shape[0]
+    if m:
+        O = [Cc]
+        for _ in range(m - 1):
+            O.append(O[-1] @ Ac)
+        _, Wn = split(np.vstack(O).T)
+        if Wn.shape[1]:
+            fixed += list(np.linalg.eigvals(Wn.T @ Ac @ Wn))
+    return np.array(fixed, dtype=complex)
+
+
+def remove_modes(ev, fixed, rtol: float = 1e-6) -> np.ndarray:
+    """``ev`` without one close match (relative ``rtol``) of each value of ``fixed``."""
+    ev = list(np.asarray(ev, dtype=complex))
+    for f in np.asarray(fixed, dtype=complex):
+        if not ev:
+            break
+        j = int(np.argmin([abs(e - f) for e in ev]))
+        if abs(ev[j] - f) <= rtol * max(1.0, abs(f)):
+            ev.pop(j)
+    return np.array(ev, dtype=complex)
+
+
 # --------------------------------------------------------------------------- Tustin
 
 
@@ -651,6 +699,23 @@ class LinearLoop:
             out.append(F)
         return out
 
+    def fixed_modes(self) -> np.ndarray:
+        """Eigenvalues (per period) of the modes the loop does not touch: uncontrollable from
+        v or unobservable at u_c in the open loop G. They are eigenvalues of the closed loop for
+        every delay, so they do not enter the margins (see :meth:`rho`); a constraint of a
+        closed chain or an unused integrator is one."""
+        if hasattr(self, "_fixed"):
+            return self._fixed
+        G = self.discrete_open_loop()
+        fixed = fixed_modes(G.A, G.B, G.C)
+        self._fixed = np.array(fixed, dtype=complex)
+        return self._fixed
+
+    def _loop_eigs(self, ev: np.ndarray) -> np.ndarray:
+        """The eigenvalues of a closed-loop monodromy without the fixed modes."""
+        fixed = self.fixed_modes()
+        return remove_modes(ev, fixed) if fixed.size else ev
+
     def monodromy(self, xi: float) -> np.ndarray:
         Phi = None
         for F in self.tick_matrices(xi):
@@ -659,14 +724,14 @@ class LinearLoop:
 
     def rho(self, xi: float) -> float:
         """Spectral radius of the closed loop per sample of the element (stable iff < 1)."""
-        ev = np.linalg.eigvals(self.monodromy(xi))
+        ev = self._loop_eigs(np.linalg.eigvals(self.monodromy(xi)))
         r = float(np.max(np.abs(ev))) if ev.size else 0.0
         return r ** (self.NE / self.P)
 
     def poles(self, xi: float) -> np.ndarray:
         """Eigenvalues per sample of the element (z-plane at Ts): those of the monodromy over
         one period, as the NE/P-th power (principal branch) when the period is longer."""
-        ev = np.linalg.eigvals(self.monodromy(xi))
+        ev = self._loop_eigs(np.linalg.eigvals(self.monodromy(xi)))
         if self.P == self.NE:
             return ev
         return ev.astype(complex) ** (self.NE / self.P)

@@ -79,9 +79,25 @@ def sampled_margin(loop, xi_max: float | None = None, step: float | None = None)
 
 
 def _tf_coeffs(L: control.StateSpace):
+    """(num, den) of a SISO continuous system without its fixed (uncontrollable or
+    unobservable) modes, which would cancel between them."""
+    from .linearize import fixed_modes
+
+    fixed = fixed_modes(L.A, L.B, L.C) if L.nstates else np.zeros(0)
     tf = control.ss2tf(L)
     num = np.asarray(tf.num[0][0], float)
     den = np.asarray(tf.den[0][0], float)
+    for f in fixed:
+        root = [1.0, -f.real] if abs(f.imag) < 1e-9 * max(1.0, abs(f)) else None
+        if root is None:
+            if f.imag < 0:
+                continue            # the pair is divided out with its conjugate
+            root = [1.0, -2 * f.real, abs(f) ** 2]
+        qd, rd = np.polydiv(den, root)
+        qn, rn = np.polydiv(num, root)
+        if np.max(np.abs(rd), initial=0) <= 1e-8 * np.max(np.abs(den)) and \
+                np.max(np.abs(rn), initial=0) <= 1e-8 * max(np.max(np.abs(num)), 1e-300):
+            den, num = qd, qn
     for c in (num, den):
         c[np.abs(c) < 1e-12 * max(np.max(np.abs(c)), 1e-300)] = 0.0
     num = np.trim_zeros(num, "f")
@@ -124,9 +140,13 @@ def _char_loci_margin(L: control.StateSpace) -> AnalysisFigure:
     has modulus 1 (det(I + L(jw) e^{-jw xi}) = 0)."""
     name = "continuous delay margin"
     method = "determinant condition: characteristic loci of L(jw) on a log grid, crossings refined"
+    from .linearize import fixed_modes, remove_modes
+
     A = np.asarray(L.A, float)
     cl = control.feedback(L, np.eye(L.ninputs))
-    if cl.nstates and np.max(np.linalg.eigvals(np.asarray(cl.A, float)).real) >= 0:
+    ev = remove_modes(np.linalg.eigvals(np.asarray(cl.A, float)), fixed_modes(L.A, L.B, L.C)) if cl.nstates \
+        else np.zeros(0)
+    if ev.size and np.max(ev.real) >= 0:
         return AnalysisFigure(name, 0.0, True, "continuous", method, detail={"note": "closed loop unstable without delay"})
     mags = np.abs(np.linalg.eigvals(A)) if A.size else np.zeros(0)
     mags = mags[mags > 0]

@@ -160,3 +160,21 @@ def test_a_loop_that_does_not_close_or_a_bad_break_is_located(write_text):
     text = DEAD_ZONE.replace("  - plant.y -> pi.y\n", "  - setpoint.y -> pi.y\n")
     problems = validate(write_text(text, "c.yaml"))
     assert any("no feedback loop through 'cdelay'" in p.message for p in problems), problems
+
+
+def test_fixed_modes_are_left_out_of_the_loop():
+    """Modes the loop cannot move (uncontrollable or unobservable) are eigenvalues for every
+    delay: a Kalman decomposition finds them; the closed chain of two arms holding an object has
+    its constraint e'' = 0 (e = e1 - e2, two axes) as four modes at z = 1."""
+    from coordsim.engine.analysis.linearize import fixed_modes
+
+    A = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.2, -0.3]])
+    B = np.array([[0.0], [1.0], [1.0]])              # the first mode is not driven
+    C = np.array([[1.0, 1.0, 0.0]])                  # the third is not seen
+    np.testing.assert_allclose(np.sort_complex(fixed_modes(A, B, C)), [-0.3, 1.0], atol=1e-12)
+    ov = {"object.g": 0.0, "servo1.g": 0.0, "servo2.g": 0.0}
+    system, lay, op = operating_point("diagrams/ch8_output_loss.yaml", ov)
+    loop = linearize_loop(system, lay, op)
+    near_one = [f for f in loop.fixed_modes() if abs(f - 1) < 1e-6]
+    assert len(near_one) == 4
+    assert np.max(np.abs(np.linalg.eigvals(loop.monodromy(0.0)))) >= 1 - 1e-9 > loop.rho(0.0)
