@@ -525,8 +525,9 @@ def test_vector_start_values_keep_their_element_types():
 # variables named like a Modelica tool names them (consumerFeed.p, tank.level, y.sum) and 0-based
 # array elements (f[0], f[1]); it reads an input at initialisation (level(t0) = 10 p(t0)), and it
 # requests termination when a step passes its parameter t_stop.
-#   level' = f[0] - f[1] (explicit Euler inside doStep, exact for inputs held over the step)
-#   y.sum  = gain (p + f[0] + f[1]) + level
+#   level' = f[0] - f[1] - drain k(valve), k = 1 if valve else 0.5 (explicit Euler inside doStep,
+#            exact for inputs held over the step; drain an Integer/Int32 input, valve a Boolean)
+#   y.sum  = gain (p + f[0] + f[1]) + level,  code = 2 drain + valve (an Integer/Int32 output)
 
 TANK_MODEL = r"""
 #include <math.h>
@@ -535,8 +536,10 @@ TANK_MODEL = r"""
 enum { P, F0, F1, GAIN, LEVEL, YSUM, TSTOP, NREAL };
 enum { M_INST, M_INIT, M_STEP, M_TERMINATED };
 static const double START[NREAL] = {1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 1e300};
-typedef struct { double r[NREAL]; double time; int mode; int terminated; } Tank;
-static void tank_reset(Tank *m) { memcpy(m->r, START, sizeof START); m->time = 0.0; m->mode = M_INST; m->terminated = 0; }
+enum { DRAIN = 8, VALVE = 9, CODE = 10 };
+typedef struct { double r[NREAL]; double time; int mode; int terminated; int drain, valve; } Tank;
+static void tank_reset(Tank *m) {
+    memcpy(m->r, START, sizeof START); m->time = 0.0; m->mode = M_INST; m->terminated = 0; m->drain = m->valve = 0; }
 static void tank_calc(Tank *m) {
     if (m->mode == M_INIT) m->r[LEVEL] = 10.0 * m->r[P];  /* the initial level reads the input */
     m->r[YSUM] = m->r[GAIN] * (m->r[P] + m->r[F0] + m->r[F1]) + m->r[LEVEL];
@@ -552,7 +555,7 @@ static int tank_step(Tank *m, double t, double h) {
     double end = t + h;
     int stop = end > m->r[TSTOP] + 1e-12 * (1.0 + fabs(end));
     if (stop) end = m->r[TSTOP];
-    m->r[LEVEL] += (end - t) * (m->r[F0] - m->r[F1]);
+    m->r[LEVEL] += (end - t) * (m->r[F0] - m->r[F1] - m->drain * (m->valve ? 1.0 : 0.5));
     m->time = end;
     if (stop) m->terminated = 1;
     tank_calc(m);
@@ -587,6 +590,20 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Tank *m = &((Inst *)c)->m; size_t i;
     for (i = 0; i < n; i++) if (tank_set(m, vr[i], v[i])) return fmi2Error;
+    return fmi2OK; }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    size_t i; for (i = 0; i < n; i++) { if (vr[i] != DRAIN) return fmi2Error; ((Inst *)c)->m.drain = v[i]; }
+    return fmi2OK; }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    size_t i; for (i = 0; i < n; i++) { if (vr[i] != VALVE) return fmi2Error; ((Inst *)c)->m.valve = v[i] != 0; }
+    return fmi2OK; }
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    Tank *m = &((Inst *)c)->m; size_t i;
+    for (i = 0; i < n; i++) {
+        if (vr[i] == CODE) v[i] = 2 * m->drain + m->valve; else if (vr[i] == DRAIN) v[i] = m->drain; else return fmi2Error; }
+    return fmi2OK; }
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    size_t i; for (i = 0; i < n; i++) { if (vr[i] != VALVE) return fmi2Error; v[i] = ((Inst *)c)->m.valve; }
     return fmi2OK; }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
     Tank *m = &((Inst *)c)->m; (void)noSet;
@@ -627,6 +644,20 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     Tank *m = &((Inst *)c)->m; size_t i; (void)nv;
     for (i = 0; i < n; i++) if (tank_set(m, vr[i], v[i])) return fmi3Error;
     return fmi3OK; }
+fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
+    size_t i; (void)nv; for (i = 0; i < n; i++) { if (vr[i] != DRAIN) return fmi3Error; ((Inst *)c)->m.drain = v[i]; }
+    return fmi3OK; }
+fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Boolean v[], size_t nv) {
+    size_t i; (void)nv; for (i = 0; i < n; i++) { if (vr[i] != VALVE) return fmi3Error; ((Inst *)c)->m.valve = v[i]; }
+    return fmi3OK; }
+fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Int32 v[], size_t nv) {
+    Tank *m = &((Inst *)c)->m; size_t i; (void)nv;
+    for (i = 0; i < n; i++) {
+        if (vr[i] == CODE) v[i] = 2 * m->drain + m->valve; else if (vr[i] == DRAIN) v[i] = m->drain; else return fmi3Error; }
+    return fmi3OK; }
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Boolean v[], size_t nv) {
+    size_t i; (void)nv; for (i = 0; i < n; i++) { if (vr[i] != VALVE) return fmi3Error; v[i] = ((Inst *)c)->m.valve; }
+    return fmi3OK; }
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean *event,
                       fmi3Boolean *terminate, fmi3Boolean *early, fmi3Float64 *last) {
     Tank *m = &((Inst *)c)->m; (void)noSet;
@@ -635,38 +666,49 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     return fmi3OK; }
 """
 
-_TANK_VARS = [  # name, causality, variability, initial, start (None: calculated)
-    ("consumerFeed.p", "input", "continuous", None, "1.0"), ("f[0]", "input", "continuous", None, "0.0"),
-    ("f[1]", "input", "continuous", None, "0.0"), ("gain", "input", "continuous", None, "2.0"),
-    ("tank.level", "output", "continuous", "calculated", None), ("y.sum", "output", "continuous", "calculated", None),
-    ("t_stop", "parameter", "fixed", "exact", "1e300"),
+_TANK_VARS = [  # name, causality, variability, initial, start (None: calculated), FMI 2 / FMI 3 type
+    ("consumerFeed.p", "input", "continuous", None, "1.0", "Real"), ("f[0]", "input", "continuous", None, "0.0", "Real"),
+    ("f[1]", "input", "continuous", None, "0.0", "Real"), ("gain", "input", "continuous", None, "2.0", "Real"),
+    ("tank.level", "output", "continuous", "calculated", None, "Real"),
+    ("y.sum", "output", "continuous", "calculated", None, "Real"),
+    ("t_stop", "parameter", "fixed", "exact", "1e300", "Real"), None,  # vr 7: FMI 3's time
+    ("drain", "input", "discrete", None, "0", "Integer"), ("valve", "input", "discrete", None, "false", "Boolean"),
+    ("code", "output", "discrete", "calculated", None, "Integer"),
 ]
 
 
 def _tank_description(version: str, mid: str, guid: str) -> str:
     three = version.startswith("3")
     rows = []
-    for vr, (name, causality, variability, initial, start) in enumerate(_TANK_VARS):
+    for vr, row in enumerate(_TANK_VARS):
+        if row is None:
+            if three:
+                rows.append(f'<Float64 name="time" valueReference="{vr}" causality="independent" variability="continuous"/>')
+            continue
+        name, causality, variability, initial, start, kind = row
         attrs = f'name="{name}" valueReference="{vr}" causality="{causality}" variability="{variability}"'
         attrs += f' initial="{initial}"' if initial else ""
         if three:
-            rows.append(f"<Float64 {attrs}" + (f' start="{start}"' if start else "") + "/>")
+            tag = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}[kind]
+            rows.append(f"<{tag} {attrs}" + (f' start="{start}"' if start else "") + "/>")
         else:
-            rows.append(f"<ScalarVariable {attrs}><Real" + (f' start="{start}"' if start else "") + "/></ScalarVariable>")
+            rows.append(f"<ScalarVariable {attrs}><{kind}" + (f' start="{start}"' if start else "") + "/></ScalarVariable>")
     if three:
-        rows.append('<Float64 name="time" valueReference="7" causality="independent" variability="continuous"/>')
         structure = ('<Output valueReference="4" dependencies=""/><Output valueReference="5" dependencies="0 1 2 3"/>'
+                     '<Output valueReference="10" dependencies="8 9"/>'
                      '<InitialUnknown valueReference="4" dependencies="0"/>'
-                     '<InitialUnknown valueReference="5" dependencies="0 1 2 3"/>')
+                     '<InitialUnknown valueReference="5" dependencies="0 1 2 3"/>'
+                     '<InitialUnknown valueReference="10" dependencies="8 9"/>')
         return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription fmiVersion="3.0" modelName="tank" '
                 f'instantiationToken="{guid}" variableNamingConvention="structured">'
                 f'<CoSimulation modelIdentifier="{mid}" canHandleVariableCommunicationStepSize="true"/>'
                 '<DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>'
                 f'<ModelVariables>{"".join(rows)}</ModelVariables><ModelStructure>{structure}</ModelStructure>'
                 '</fmiModelDescription>')
-    structure = ('<Outputs><Unknown index="5" dependencies=""/><Unknown index="6" dependencies="1 2 3 4"/></Outputs>'
+    structure = ('<Outputs><Unknown index="5" dependencies=""/><Unknown index="6" dependencies="1 2 3 4"/>'
+                 '<Unknown index="10" dependencies="8 9"/></Outputs>'
                  '<InitialUnknowns><Unknown index="5" dependencies="1"/><Unknown index="6" dependencies="1 2 3 4"/>'
-                 '</InitialUnknowns>')
+                 '<Unknown index="10" dependencies="8 9"/></InitialUnknowns>')
     return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription fmiVersion="2.0" modelName="tank" '
             f'guid="{guid}" variableNamingConvention="structured">'
             f'<CoSimulation modelIdentifier="{mid}" canHandleVariableCommunicationStepSize="true">'
@@ -753,10 +795,11 @@ def test_source_only_fmu_is_compiled_once_into_the_cache(tanks, version, tmp_pat
     again = FmuBlock.from_params("tank2", {"path": str(src)})
     assert again.info.archive == b.info.archive and Path(again.info.archive).stat().st_mtime_ns == stamp
     # ports under the FMU's own names; sample time from DefaultExperiment stepSize
-    assert [p.name for p in b.input_ports()] == ["consumerFeed.p", "f[0]", "f[1]", "gain"]
-    assert [p.name for p in b.output_ports()] == ["tank.level", "y.sum"]
-    assert b.sample_time == 0.1 and b.feedthrough() == {(i, "y.sum") for i in ("consumerFeed.p", "f[0]", "f[1]", "gain")}
-    assert [p.default for p in b.input_ports()] == [(1.0,), (0.0,), (0.0,), (2.0,)]
+    assert [p.name for p in b.input_ports()] == ["consumerFeed.p", "f[0]", "f[1]", "gain", "drain", "valve"]
+    assert [p.name for p in b.output_ports()] == ["tank.level", "y.sum", "code"]
+    assert b.sample_time == 0.1 and b.feedthrough() == (
+        {(i, "y.sum") for i in ("consumerFeed.p", "f[0]", "f[1]", "gain")} | {("drain", "code"), ("valve", "code")})
+    assert [p.default for p in b.input_ports()] == [(1.0,), (0.0,), (0.0,), (2.0,), (0.0,), (0.0,)]
 
 
 def test_broken_sources_give_the_compiler_message(tmp_path):
@@ -788,7 +831,8 @@ def test_quoted_fmu_names_wired_logged_unwired_inputs_at_start_and_inputs_applie
     d.write_text(TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}"))
     res = simulate(d)
     assert res.info["path"] == ("native" if native else "interpreted") and res.info["status"] == "ok"
-    assert res.info["unwired_inputs"] == {'tank."f[1]"': [0.0], "tank.gain": [2.0]}
+    assert res.info["unwired_inputs"] == {'tank."f[1]"': [0.0], "tank.gain": [2.0], "tank.drain": [0.0],
+                                          "tank.valve": [0.0]}
     level, ysum = res['tank."tank.level"'][:, 0], res['tank."y.sum"'][:, 0]
     t = res.t
     np.testing.assert_allclose(level, 30.0 + 0.7 * t, rtol=0, atol=1e-12)  # analytic
@@ -864,9 +908,9 @@ def test_sample_time_falls_back_to_default_experiment_or_a_located_error(tanks, 
 def test_port_table_renames_and_reads_computed_variables(tanks, third_party):
     b = FmuBlock.from_params("tank", {"path": str(tanks["2.0"]), "ports": {"p": "consumerFeed.p", "f": ["f[0]", "f[1]"],
                                                                            "level": "tank.level"}})
-    assert [(p.name, p.size) for p in b.input_ports()] == [("p", 1), ("f", 2), ("gain", 1)]
-    assert [p.name for p in b.output_ports()] == ["level", "y.sum"]
-    assert b.feedthrough() == {(i, "y.sum") for i in ("p", "f", "gain")}
+    assert [(p.name, p.size) for p in b.input_ports()] == [("p", 1), ("f", 2), ("gain", 1), ("drain", 1), ("valve", 1)]
+    assert [p.name for p in b.output_ports()] == ["level", "y.sum", "code"]
+    assert b.feedthrough() == {(i, "y.sum") for i in ("p", "f", "gain")} | {("drain", "code"), ("valve", "code")}
     for ports, message in (({"p": "consumerFeed.q"}, "no variable 'consumerFeed.q' \\(did you mean 'consumerFeed.p'\\?\\)"),
                            ({"x": ["f[0]", "tank.level"]}, "mixes inputs and other variables"),
                            ({"a.b": "gain"}, "'a.b' is not an identifier"),
@@ -1042,7 +1086,8 @@ def test_an_imported_fmu_is_not_exported_again(tanks, tmp_path):
 def test_start_values_of_inputs_are_the_unwired_defaults(tanks):
     b = FmuBlock.from_params("tank", {"path": str(tanks["2.0"]), "start_values": {"gain": 5.0, "f[1]": -1.5}})
     assert {p.name: p.default for p in b.input_ports()} == {"consumerFeed.p": (1.0,), "f[0]": (0.0,),
-                                                             "f[1]": (-1.5,), "gain": (5.0,)}
+                                                             "f[1]": (-1.5,), "gain": (5.0,), "drain": (0.0,),
+                                                             "valve": (0.0,)}
 
 
 def test_native_fmu_in_a_multirate_diagram_matches_the_interpreted_path(tanks, tmp_path):
@@ -1107,3 +1152,31 @@ def test_fmi3_integer_and_boolean_ports_natively_as_through_fmpy(third_party, tm
     assert runs[True].info["path"] == "native" and runs[False].info["path"] == "interpreted"
     for name, values in runs[False].signals.items():
         np.testing.assert_array_equal(runs[True].signals[name], values, err_msg=name)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_integer_and_boolean_ports_wired(tanks, version, tmp_path):
+    """drain (FMI 2 Integer / FMI 3 Int32) and valve (Boolean) wired to steps: level' = 0.7 -
+    drain k, k = 1 with the valve open, else 0.5; code = 2 drain + valve. The same samples,
+    computed here, on the compiled and the interpreted path."""
+    from coordsim.engine.simulate import simulate
+
+    (tmp_path / "tank.fmu").write_bytes(tanks[version].read_bytes())
+    for native in (True, False):
+        text = TANK_DIAGRAM.format(duration=1.0, fmu="tank.fmu", extra=f", native: {str(native).lower()}")
+        text = text.replace("  g: {type: gain, k: 2.0}\n", "  g: {type: gain, k: 2.0}\n"
+                            "  dr: {type: step, step_time: 0.3, initial: 0.0, final: 2.0}\n"
+                            "  va: {type: step, step_time: 0.6, initial: 0.0, final: 1.0}\n")
+        text = text.replace("  - tank.\"tank.level\" -> g.u\n",
+                            "  - tank.\"tank.level\" -> g.u\n  - dr.y -> tank.drain\n  - va.y -> tank.valve\n")
+        text = text.replace("  - g.y\n", "  - g.y\n  - tank.code\n")
+        d = tmp_path / f"typed_{native}.yaml"
+        d.write_text(text)
+        res = simulate(d)
+        assert res.info["path"] == ("native" if native else "interpreted")
+        t = res.t
+        drain, valve = np.where(t >= 0.3 - 1e-12, 2, 0), np.where(t >= 0.6 - 1e-12, 1, 0)
+        rate = 0.7 - drain * np.where(valve == 1, 1.0, 0.5)
+        level = 30.0 + np.concatenate([[0.0], np.cumsum(0.1 * rate[:-1])])
+        np.testing.assert_allclose(res['tank."tank.level"'][:, 0], level, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(res["tank.code"][:, 0], 2 * drain + valve)
