@@ -79,21 +79,29 @@ def test_co_simulation_fmu_equals_coordsim_run(built, key, diagram, duration):
 
 def test_co_simulation_diagram_refuses_off_grid_steps(built, tmp_path):
     import fmpy
+    from fmpy import calloc, free
     from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
     path = built["arm2"]
     md = fmpy.read_model_description(str(path))
     messages = []
+    cb = fmi2CallbackFunctions()  # kept alive for the instance's lifetime
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: messages.append(msg.decode()))
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     s = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path), str(tmp_path / "x")),
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName="off")
-    s.instantiate(loggingOn=False, callbacks=None)
+    s.instantiate(callbacks=cb)
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     s.exitInitializationMode()
     s.doStep(0.0, 0.03)
     with pytest.raises(FMICallException):
         s.doStep(0.03, 0.005)
+    assert "fmi2DoStep: communicationStepSize = 0.005" in messages[-1] and "not on the grid startTime + k*0.01" in messages[-1]
+    s.freeInstance()
     root = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml"))
     assert "communication points must lie on the grid" in root.get("description")
 
