@@ -938,6 +938,15 @@ def _margins_section(doc: _Doc, spec: AnalysisSpec, margins: dict) -> None:
               f"(base tick {lin.h * 1e3:g} ms, period {lin.P} tick(s)); equilibrium residual at the operating "
               f"point (largest |dx/dt| or |z(k+1) - z(k)| of a loop block): {resid:.3g}"
               + ("" if resid < 1e-9 else " (not an equilibrium: the linearisation is frozen at this instant)") + ".")
+        fixed = lin.fixed_modes() ** (lin.NE / lin.P)
+        fixed = fixed[np.abs(fixed) > 1e-9]
+        if fixed.size:
+            big = fixed[np.abs(fixed) >= 1 - 1e-6]
+            doc.p(f"{lp.name}: {fixed.size} mode(s) the loop cannot move (uncontrollable from the break or "
+                  f"unobservable at it; the same for every delay, left out of the margins): |z| = "
+                  + ", ".join(f"{abs(z):.6g}" for z in sorted(fixed, key=abs, reverse=True)[:8])
+                  + (f". {big.size} of them on or outside the unit circle: the diagram is not asymptotically "
+                     f"stable at this point whatever the delay" if big.size else "") + ".")
     header = ["figure", "what it is"] + [lp.name for lp in loops]
     rows = [["break point", "element, its sample time"] + [f"{lp.linear.break_at[0]}, {_ms(lp.Ts)}" for lp in loops]]
     sm = [getattr(lp.linear, "seed_model", {}) for lp in loops]
