@@ -631,7 +631,15 @@ class LinearLoop:
 
     def _zoh(self, sigma: float):
         """Exact integrals over one tick: (Phi, Gh, Gbefore, Gafter) with x+ = Phi x + Gh held+
-        + Gbefore v_before + Gafter v_after, v switching at sigma."""
+        + Gbefore v_before + Gafter v_after, v switching at sigma (cached per sigma)."""
+        cache = self.__dict__.setdefault("_zoh_cache", {})
+        if sigma not in cache:
+            if len(cache) > 64:
+                cache.clear()
+            cache[sigma] = self._zoh_compute(sigma)
+        return cache[sigma]
+
+    def _zoh_compute(self, sigma: float):
         Ac, Bh, Bv = self._flow()
         h = self.h
         nx = Ac.shape[0]
@@ -648,54 +656,61 @@ class LinearLoop:
         return Phi, Gh, E1 @ G0, G1
 
     def tick_matrices(self, xi: float) -> list[np.ndarray]:
-        """The P tick maps a(k+1) = F_k a(k) of the loop closed through the delay xi >= 0 [s];
-        a = [s; w(k-1); ...; w(k-L)], w the element's held input, L = q + 1 (xi = q h + sigma)."""
+        """The P tick maps a(k+1) = F_k a(k) of the loop closed through the delay xi >= 0 [s].
+
+        a = [s; c_0; ...; c_{L-1}]: the model state and the element's last L = m + 2 samples
+        w (m = floor(xi / Ts)), newest first; they shift at the element's hits. On the tick
+        [t_k, t_k + h) the consumers see w_{floor((t - xi)/Ts)}: one value, or two with the
+        switch at the offset where (t - xi)/Ts crosses an integer (exact ZOH on both parts)."""
         xs, zs, hs, nx, nxz, ns = self._index()
         nv = self.nv
-        q, sigma = _split_delay(float(xi), self.h)
-        L = q + 1
+        xi = float(xi)
+        Ts, h = self.Ts, self.h
+        m = int(math.floor(xi / Ts + 1e-12))
+        L = m + 2
         N = ns + L * nv
-        Phi, Gh, Gb, Ga = self._zoh(sigma)
-        lines = lambda j: slice(ns + (j - 1) * nv, ns + j * nv)      # w(k - j)
+        I_N = np.eye(N)
+        slot = lambda i: slice(ns + i * nv, ns + (i + 1) * nv)
+        S = np.zeros((ns, N)); S[:, :ns] = np.eye(ns)
         out = []
         for k in range(self.P):
             Nd, Uc, hitE = self._phase(k)
-            # v(t_k) in terms of a (or of w_k when xi = 0)
-            Vk = np.zeros((nv, N))
-            S = np.zeros((ns, N)); S[:, :ns] = np.eye(ns)
-            algebraic = sigma == 0 and q == 0
-            if sigma > 0:
-                Vk[:, lines(q + 1)] = np.eye(nv)
-            elif q >= 1:
-                Vk[:, lines(q)] = np.eye(nv)
-            if algebraic:
+            r = (k % self.NE) * h
+            d0 = int(math.floor((r - xi) / Ts + 1e-9))
+            t_sw = (d0 + 1) * Ts + xi - r
+            sigma = t_sw if t_sw < h * (1 - 1e-12) and t_sw > h * 1e-12 else 0.0
+
+            def w(d, new):
+                """w_{j+d} (j this tick's sample) as rows over a (``new``: w_j at a hit)."""
                 if hitE:
-                    Us, Uv = Uc[:, :ns], Uc[:, ns:]
-                    try:
-                        Wk = np.linalg.solve(np.eye(nv) - Uv, Us @ S)
-                    except np.linalg.LinAlgError:
-                        raise DiagramError(Problem(None, f"the loop through {self.element} is an algebraic loop "
-                                                         f"without delay (singular I - D)")) from None
-                else:
-                    Wk = np.zeros((nv, N)); Wk[:, lines(1)] = np.eye(nv)
-                Vk = Wk
+                    return new if d == 0 else I_N[slot(-d - 1)]
+                return I_N[slot(-d)]
+
+            if hitE and d0 >= 0:                      # no delay: v(t_k) is this tick's sample
+                Us, Uv = Uc[:, :ns], Uc[:, ns:]
+                try:
+                    Wnew = np.linalg.solve(np.eye(nv) - Uv, Us @ S)
+                except np.linalg.LinAlgError:
+                    raise DiagramError(Problem(None, f"the loop through {self.element} is an algebraic loop "
+                                                     f"without delay (singular I - D)")) from None
+                Vk = Wnew
             else:
-                if hitE:
-                    Wk = Uc @ np.vstack([S, Vk])
-                else:
-                    Wk = np.zeros((nv, N)); Wk[:, lines(1)] = np.eye(nv)
-            Vafter = Wk if q == 0 else np.eye(N)[lines(q)]
-            Vbefore = np.eye(N)[lines(q + 1)] if sigma > 0 else np.zeros((nv, N))
-            SV = np.vstack([S, Vk])
+                Vk = w(d0, None)
+                Wnew = Uc @ np.vstack([S, Vk]) if hitE else None
+            Vafter = w(d0 + 1, Wnew) if sigma > 0 else Vk
+            Phi, Gh, Gb, Ga = self._zoh(sigma)
             F = np.zeros((N, N))
-            disc = Nd @ SV                                            # next [z; held]
+            disc = Nd @ np.vstack([S, Vk])            # next [z; held]
             F[nx:ns] = disc
             if nx:
-                held_next = disc[nxz - nx:]
-                F[:nx] = Phi @ S[:nx] + Gh @ held_next + Gb @ Vbefore + Ga @ Vafter
-            F[lines(1)] = Wk
-            for j in range(2, L + 1):
-                F[lines(j)] = np.eye(N)[lines(j - 1)]
+                F[:nx] = Phi @ S[:nx] + Gh @ disc[nxz - nx:] + Gb @ Vk + Ga @ Vafter
+            if hitE:
+                F[slot(0)] = Wnew
+                for i in range(1, L):
+                    F[slot(i)] = I_N[slot(i - 1)]
+            else:
+                for i in range(L):
+                    F[slot(i)] = I_N[slot(i)]
             out.append(F)
         return out
 

@@ -60,7 +60,7 @@ def sampled_margin(loop, xi_max: float | None = None, step: float | None = None)
               + (f", period {loop.P} ticks, monodromy matrix" if loop.P > 1 else "")
               + (", all channels delayed together: determinant condition" if mimo else "") + ")")
     xi_max = 20 * Ts if xi_max is None else float(xi_max)
-    step = min(Ts, loop.h) / 25 if step is None else float(step)
+    step = Ts / 25 if step is None else float(step)
     rho0 = loop.rho(0.0)
     if rho0 >= 1:
         return AnalysisFigure(name, 0.0, True, "sampled-data", method,

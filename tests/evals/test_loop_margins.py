@@ -299,3 +299,15 @@ def test_multirate_loop_controller_at_twice_the_sensors_sample_time(write_text):
     figs = loop_figures(loop, xi_max=T * 0.999)
     ref = _margin(rho, T / 100, T * 0.999)
     assert math.isfinite(ref) and figs["sampled"].value == pytest.approx(ref, rel=1e-7)
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.005])
+def test_a_finer_base_tick_gives_the_same_margins(dt):
+    """With simulation.dt below the loop's sample time the model is periodic over Ts / dt ticks;
+    the loop is the same, and so are its margins."""
+    a = loop_figures(_loop(MSD))
+    loop = _loop(MSD, {"simulation.dt": dt})
+    assert loop.P == round(0.05 / dt) and loop.h == pytest.approx(dt)
+    b = loop_figures(loop)
+    for key in ("sampled", "gain_margin", "phase_margin"):
+        assert b[key].value == pytest.approx(a[key].value, rel=1e-9), key
