@@ -1070,11 +1070,12 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
                         taylor = np.roots([a, b, cc])
                         ax.plot(taylor.real, taylor.imag, "x", color=c, ms=3, alpha=0.5)
             ax.axvline(0, color="k", lw=0.8)
-            finite = poles[np.isfinite(poles)]
-            if finite.size:
-                span = max(1.0, float(np.max(np.abs(finite[np.abs(finite) < 1e6])) if np.any(np.abs(finite) < 1e6) else 1.0))
-                ax.set_xlim(-1.2 * span, 0.6 * span)
-                ax.set_ylim(-1.2 * span, 1.2 * span)
+            design = poles[0][np.isfinite(poles[0])]          # the closed-loop poles without delay
+            if design.size:
+                span = float(np.max(np.abs(design)))
+                span = span if span > 0 else 1.0
+                ax.set_xlim(-1.6 * span, 1.0 * span)
+                ax.set_ylim(-2.5 * span, 2.5 * span)
             ax.set_title(f"{lp.name}: s-plane (dots exact" + (", x Eq. 8.16)" if ct else ")"), fontsize=9)
         else:
             ax.text(0.5, 0.5, "MIMO loop (coupled): see the z-plane", ha="center", va="center", transform=ax.transAxes)
