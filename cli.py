@@ -94,6 +94,23 @@ def _status(args):
     return say
 
 
+def _results_folder_of_file(path: str) -> Path:
+    """:func:`_results_folder` of the diagram file at ``path`` from its ``name:`` alone, before
+    it is read in full (an unreadable file falls back to its stem; reading it reports why)."""
+    from types import SimpleNamespace
+
+    import yaml
+
+    try:
+        with open(path) as fh:
+            raw = yaml.safe_load(fh)
+        name = raw.get("name") if isinstance(raw, dict) else None
+    except (OSError, yaml.YAMLError):
+        name = None
+    return _results_folder(SimpleNamespace(name=name if isinstance(name, str) and name else Path(path).stem,
+                                           path=path))
+
+
 def cmd_run(args) -> int:
     say = _status(args)
     if say is not None:
@@ -359,7 +376,7 @@ def cmd_sweep(args) -> int:
         if args.metric not in names:
             raise DiagramError(Problem(None, f"--metric: the diagram has no metric '{args.metric}' "
                                              f"(metrics: {', '.join(names) or 'none'})"))
-    out = Path(args.output) if args.output else Path("results") / Path(args.diagram).stem / "sweep"
+    out = Path(args.output) if args.output else _results_folder_of_file(args.diagram) / "sweep"
     csv_path = None
     if out.suffix == ".csv":  # `-o table.csv`: the CSV there, the Parquet parts beside it in table/
         csv_path, out = out, out.with_suffix("")
@@ -548,7 +565,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retries", type=int, default=3, help="Dask: resubmissions of a failed task (default %(default)s)")
     p.add_argument("--batch-size", type=int, help="most runs per work unit (default 256 batched, 32 compiled)")
     p.add_argument("--jit", choices=("auto", "on", "off"), help="compile to C (auto: for batches of many seeds)")
-    p.add_argument("-o", "--output", help="results folder (default results/<diagram>/sweep); a name ending in "
+    p.add_argument("-o", "--output", help="results folder (default results/<name>/sweep); a name ending in "
                                           ".csv writes that CSV and keeps the parts in the folder of its stem")
     p.add_argument("--csv", nargs="?", const="", metavar="FILE",
                    help="also write the table as CSV (default FILE: <results folder>/sweep.csv)")

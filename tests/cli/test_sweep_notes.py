@@ -35,3 +35,13 @@ def test_seed_and_grid_ranges_both_include_their_ends():
     assert values[0] == 0.0 and values[-1] == 1.0 and len(values) == 5
     with pytest.raises(DiagramError, match="both included"):
         _parse_seeds("3:1")
+
+
+def test_the_default_sweep_folder_is_named_by_the_diagrams_name(tmp_path, monkeypatch, capsys):
+    text = (ROOT / "diagrams" / "ch7_thermal_pi.yaml").read_text()
+    (tmp_path / "copy.yaml").write_text(text)
+    monkeypatch.chdir(tmp_path)
+    assert cli_main(["sweep", "copy.yaml", "--grid", "pi.kp=2.0,2.2", "--executor", "inline", "-q"]) == 0
+    assert "table: results/ch7_thermal_pi/sweep/" in capsys.readouterr().out
+    assert any((tmp_path / "results" / "ch7_thermal_pi" / "sweep").iterdir())
+    assert not (tmp_path / "results" / "copy").exists()
