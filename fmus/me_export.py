@@ -56,7 +56,8 @@ def model_exchange_functions(system, placeholders, n_in: int, where: str):
     """The five CasADi functions of the ME FMU (see fmus/c/fmi2_me.c) and the layout."""
     from ..engine.compiler import TickBuilder, _Algebra, make_layout
 
-    python = sorted(n for n, b in system.blocks.items() if not b.SYMBOLIC)
+    python = sorted(n for n, b in system.blocks.items()
+                    if not b.SYMBOLIC or getattr(b, "HOLDS_RUN_STATE", False))  # an fmu block calls a loaded FMU
     if python:
         raise FmuNotExportable(f"{where} holds plain-Python or FMU block(s) {', '.join(python)}; only symbolic "
                                "(CasADi) blocks can be exported")

@@ -406,7 +406,7 @@ def test_matrix_parameter_is_row_major():
 
 
 @pytest.mark.parametrize("block, message", [
-    (PyBlock("py", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, TS), "Python block"),
+    (PyBlock("py", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, TS), "is a Python or FMU block"),
     (Noisy("noisy", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, TS), "noise value\\(s\\) per tick that reach its equations"),
     (Continuous("c", {}, None), "continuous state: it needs a communication step"),
     (PI("nots", {"kp": 1.0, "ki": 1.0, "z0": 0.0}, None), "has discrete state but no sample time"),
