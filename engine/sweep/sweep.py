@@ -494,7 +494,9 @@ def _first_line(exc: BaseException) -> str:
 
 
 def _worker_id() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
+    """The ``worker`` column: the process that ran the row, ``pid 1234 on HOST`` (``HOST:1234``
+    was read as an execution path when the host is called ``vm``)."""
+    return f"pid {os.getpid()} on {socket.gethostname()}"
 
 
 def run_batch(batch: Batch) -> list[dict]:

@@ -85,7 +85,7 @@ def two_workers(scheduler, tmp_path):
 
 
 def _pid(row) -> int:
-    return int(row["worker"].rsplit(":", 1)[1])
+    return int(row["worker"].split()[1])  # "pid 1234 on HOST"
 
 
 def test_a_batched_sweep_on_the_cluster_matches_in_process(scheduler, two_workers, write_text, capsys, delay_loop_text):
