@@ -88,6 +88,8 @@ class BlockLinearization:
     u0: np.ndarray
     y0: np.ndarray
     n0: np.ndarray = None     # derivatives (continuous) or next state (discrete) at the point
+    support: tuple = None     # (|C|, |D|, |A|, |B|) largest at the point and on both sides of it
+    problem: Problem = None   # not differentiable at the point (check="defer")
 
     def residual(self) -> float:
         """How far the point is from an equilibrium of the block: max |dx/dt| (continuous) or
@@ -188,25 +190,32 @@ def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceL
         if not np.all(np.isfinite(M)):
             raise DiagramError(Problem(loc, f"the Jacobian of the equations is not finite at the operating point "
                                             f"(t = {t:g} s): the loop cannot be linearised there", block.name))
+    n_y = Y0.size
+    problem, support = None, None
     if check and nX + nU:
-        _check_differentiable(block, t, X0, U0, nX, ev, (Y0, N0, CY, DY, AN, BN), loc)
+        problem, Jany = _check_differentiable(block, t, X0, U0, nX, ev, (Y0, N0, CY, DY, AN, BN), loc)
+        if problem is not None and check != "defer":
+            raise DiagramError(problem)
+        support = (Jany[:n_y, :nX], Jany[:n_y, nX:], Jany[n_y:, :nX], Jany[n_y:, nX:])
     ins = tuple((p.name, p.size) for p in block.input_ports())
     outs = tuple((p.name, p.size) for p in block.output_ports())
     kind = "discrete" if block.sample_time is not None else "continuous"
-    n_y = Y0.size
     return BlockLinearization(block.name, block.TYPE, kind, block.sample_time,
                               AN.reshape(nX, nX), BN.reshape(nX, nU), CY.reshape(n_y, nX), DY.reshape(n_y, nU),
-                              ins, outs, X0, U0, Y0.reshape(-1), N0.reshape(-1))
+                              ins, outs, X0, U0, Y0.reshape(-1), N0.reshape(-1), support, problem)
 
 
 def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
-    """One-sided Jacobians and a central difference along every coordinate agree with the
-    Jacobian at the point, or the point lies on a kink/jump: DiagramError."""
+    """(problem, Jany): ``problem`` None when the one-sided Jacobians and a central difference
+    along every coordinate agree with the Jacobian at the point, else the first kink or jump
+    found; ``Jany`` the elementwise largest |Jacobian| at the point and on both sides."""
     p0 = np.concatenate([X0, U0])
     Y0, N0, CY, DY, AN, BN = at0
     J0 = np.vstack([np.hstack([CY, DY]), np.hstack([AN, BN])]) if (Y0.size + N0.size) else np.zeros((0, p0.size))
     scale = 1.0 + np.max(np.abs(J0), initial=0.0)
     names = _coord_names(block, nX)
+    Jany = np.abs(J0)
+    problem = None
     for i in range(p0.size):
         d = 1e-7 * (1.0 + abs(p0[i]))
         sides = []
@@ -217,6 +226,9 @@ def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
             J = np.vstack([np.hstack([cy, dy]), np.hstack([an, bn])])
             sides.append((np.concatenate([Y.reshape(-1), N.reshape(-1)]), J))
         (fp, Jp), (fm, Jm) = sides
+        Jany = np.maximum(Jany, np.maximum(np.abs(Jp), np.abs(Jm)))
+        if problem is not None:
+            continue
         fd = (fp - fm) / (2 * d)
         col = J0[:, i]
         jump = np.max(np.abs(Jp - Jm), initial=0.0) > DIFF_TOL * scale
@@ -231,11 +243,12 @@ def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
                 what = ("the function jumps or bends there (central difference "
                         f"{fd[j]:.4g} against the Jacobian {col[j]:.4g} for {_row_name(block, nX, j)})")
                 sl = ""
-            raise DiagramError(Problem(loc, f"the equations of this block are not differentiable at the operating "
-                                            f"point (t = {t:g} s): at {names[i]} = {p0[i]:.6g} {what}{sl}, so the "
-                                            f"Jacobian is not defined and the loop cannot be linearised there; "
-                                            f"choose another operating point or take the nonlinearity out of the loop",
-                                       block.name))
+            problem = Problem(loc, f"the equations of this block are not differentiable at the operating "
+                                   f"point (t = {t:g} s): at {names[i]} = {p0[i]:.6g} {what}{sl}, so the "
+                                   f"Jacobian is not defined and the loop cannot be linearised there; "
+                                   f"choose another operating point or take the nonlinearity out of the loop",
+                              block.name)
+    return problem, Jany
 
 
 # --------------------------------------------------------------------------- operating point
@@ -874,7 +887,7 @@ def _prune_unobservable(b: BlockLinearization, names: list | None = None):
     from dataclasses import replace
     dropped = [(names[j] if names and j < len(names) else f"#{j}") for j in range(n) if j not in used]
     nb = replace(b, A=b.A[np.ix_(keep, keep)], B=b.B[keep], C=b.C[:, keep], x0=b.x0[keep],
-                 n0=None if b.n0 is None else b.n0[keep])
+                 n0=None if b.n0 is None else b.n0[keep], support=None)
     return nb, dropped
 
 
@@ -889,23 +902,24 @@ def _active_blocks(system, lins: dict, names: list, consumers: set, end: str, br
     g = nx.DiGraph()
     for n in names:
         b = lins[n]
+        Cs, Ds, _, Bs = b.support if b.support is not None else (b.C, b.D, b.A, b.B)
         st = (n, "#state")
         if b.A.shape[0]:
             g.add_node(st)
         for p, _ in b.outputs:
             osl = b.out_slice(p)
             g.add_node((n, p))
-            if b.A.shape[0] and np.any(b.C[osl]):
+            if b.A.shape[0] and np.any(Cs[osl]):
                 g.add_edge(st, (n, p))
         for ip, _ in b.inputs:
             s_ = system.source.get((n, ip))
             if s_ is None or not (s_ == brk or s_[0] in lins):
                 continue
             isl = b.in_slice(ip)
-            if b.A.shape[0] and np.any(b.B[:, isl]):
+            if b.A.shape[0] and np.any(Bs[:, isl]):
                 g.add_edge(s_, st)
             for p, _ in b.outputs:
-                if np.any(b.D[b.out_slice(p), isl]):
+                if np.any(Ds[b.out_slice(p), isl]):
                     g.add_edge(s_, (n, p))
     if brk not in g or src not in g:
         return []
@@ -986,12 +1000,13 @@ def linearize_loop(system, lay, op: OperatingPoint, break_at: str | None = None,
         return linearize_block(b, op.t, X, u, h, bloc, check=check)
 
     problems = []
-    # first without the differentiability check: the blocks whose Jacobians actually carry the
-    # loop (a disabled coordinator's inputs do not reach its output) ...
+    # every block linearised with its one-sided Jacobians; the loop is made of the blocks whose
+    # Jacobians (at the point or beside it) carry it -- a disabled coordinator's inputs do not
+    # reach its output -- and those must be differentiable at the point
     raw = {}
     for n in names:
         try:
-            raw[n] = lin(n, False)
+            raw[n] = lin(n, "defer")
         except DiagramError as exc:
             problems.extend(exc.problems)
     if problems:
@@ -1000,15 +1015,10 @@ def linearize_loop(system, lay, op: OperatingPoint, break_at: str | None = None,
     if not names:
         raise DiagramError(Problem(loc, f"analysis loop: the loop through '{element}' is open at the operating "
                                         f"point (the Jacobians along it are zero)"))
-    # ... then those checked
-    lins = {}
-    for n in names:
-        try:
-            lins[n] = lin(n, True)
-        except DiagramError as exc:
-            problems.extend(exc.problems)
+    problems = [raw[n].problem for n in names if raw[n].problem is not None]
     if problems:
         raise DiagramError(problems)
+    lins = {n: raw[n] for n in names}
     notes = []
     for n in names:
         blk = system.blocks[n]

@@ -178,3 +178,13 @@ def test_fixed_modes_are_left_out_of_the_loop():
     near_one = [f for f in loop.fixed_modes() if abs(f - 1) < 1e-6]
     assert len(near_one) == 4
     assert np.max(np.abs(np.linalg.eigvals(loop.monodromy(0.0)))) >= 1 - 1e-9 > loop.rho(0.0)
+
+
+def test_a_kink_whose_branch_at_the_point_has_slope_zero_is_still_found(write_text):
+    """y = if_else(u >= 0, 0, u) at u = 0: CasADi's Jacobian there is 0 (the loop would look
+    open), the slope below is 1; the block is named, not an 'open loop'."""
+    text = DEAD_ZONE.replace("  dz: {type: dead_zone, lower: 0.0, upper: 0.5, mode: shift}\n",
+                             "  dz: {type: ode, states: [x], rhs: ['-x'], inputs: [u], outputs: {y: 'if_else(u >= 0, 0, u)'}}\n")
+    problems = validate(write_text(text, "k.yaml"))
+    assert len(problems) == 1 and problems[0].block == "dz", problems
+    assert "not differentiable" in problems[0].message and "0 above" in problems[0].message
