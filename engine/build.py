@@ -122,9 +122,13 @@ def instantiate(spec, problems: list) -> Block | None:
     if not ok:
         return None
     key = _block_key(cls, spec, params)
-    if key is not None and key in _BLOCKS:
-        _BLOCKS.move_to_end(key)
-        return _BLOCKS[key]
+    cached = _BLOCKS.get(key) if key is not None else None
+    if cached is not None:
+        try:
+            _BLOCKS.move_to_end(key)
+        except KeyError:  # dropped by another thread meanwhile
+            pass
+        return cached
     try:
         block = cls(spec.name, params, spec.sample_time)
     except ParameterError as exc:
@@ -153,7 +157,10 @@ def instantiate(spec, problems: list) -> Block | None:
     if key is not None:
         _BLOCKS[key] = block
         while len(_BLOCKS) > BLOCK_CACHE_SIZE:
-            _BLOCKS.popitem(last=False)
+            try:
+                _BLOCKS.popitem(last=False)
+            except KeyError:
+                break
     return block
 
 
