@@ -299,15 +299,17 @@ def test_non_finite_output_is_an_fmi_error_naming_the_output(tmp_path, version):
 
 
 @pytest.mark.slow
-def test_nnbc_at_default_inputs_is_an_error_not_nan(tmp_path):
-    """The issue's case: the NNBC at default inputs returned NaN with status OK (~20 s of gcc)."""
-    path = export_block(DIAGRAMS / "ch7_two_robots_nnbc.yaml", "nnbc", tmp_path / "nnbc.fmu")
+@pytest.mark.parametrize("diagram, block", [("ch7_two_robots_nnbc.yaml", "nnbc"), ("ch5_two_robots_kbc.yaml", "kbc_p")])
+def test_coordinators_at_default_inputs_are_an_error_not_nan(tmp_path, diagram, block):
+    """The issue's cases: the NNBC and the perfect-predictor KBC at default inputs returned NaN
+    with status OK; now an fmi2Error naming the output (~20 s and ~40 s of gcc)."""
+    path = export_block(DIAGRAMS / diagram, block, tmp_path / f"{block}.fmu")
     m = Master(path, tmp_path).init()
     outs = [v.name for v in m.md.modelVariables if v.causality == "output"]
     try:
         values = m.get(outs)
     except Exception:
-        assert re.search(r"output '[^']+' is (NaN|infinite)", m.messages[-1]), m.messages
+        assert re.search(r"fmi2GetReal: output '[^']+' is (NaN|infinite) at t = 0 \(inputs: ", m.messages[-1]), m.messages
     else:
         assert np.all(np.isfinite(values))
 
