@@ -39,7 +39,7 @@ import numpy as np
 
 from .. import __version__
 from . import model_description as md
-from .errors import FmuError, FmuNotExportable
+from .errors import FmuNotExportable
 from .export import (C_DIR, TickMetadata, _GUID_NAMESPACE, _c_double, _c_string, _compile, _compiler,
                      _identifier, _platform, _sparsity_rows, _validate, _write_zip)
 from .subsystem import _Inport, prepare_diagram

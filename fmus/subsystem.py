@@ -35,7 +35,7 @@ import numpy as np
 
 from ..engine.block import Block, Port
 from ..engine.errors import DiagramError, Problem, SourceLocation
-from .errors import FmuError, FmuNotExportable
+from .errors import FmuNotExportable
 
 
 def changes_initial_state(block: Block, name: str) -> bool:

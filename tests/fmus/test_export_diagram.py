@@ -156,7 +156,6 @@ def _me_instance(path, tmp_path, name):
 @pytest.mark.parametrize("key", ["arm_me", "plant_me"])
 def test_directional_derivatives_equal_finite_differences(built, tmp_path, key):
     md, m = _me_instance(built[key], tmp_path, key)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     states = [d.variable.derivative for d in md.derivatives]
     ders = [d.variable for d in md.derivatives]
     inputs = [v for v in md.modelVariables if v.causality == "input"]

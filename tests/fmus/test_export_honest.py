@@ -176,7 +176,6 @@ def test_declared_dependencies_match_engine_feedthrough(controllers, key):
         outputs = {o.get("valueReference"): o for o in root.find("ModelStructure").findall("Output")}
         initial = {o.get("valueReference"): o for o in root.find("ModelStructure").findall("InitialUnknown")}
         name_of = lambda ref: by_vr[ref].get("name")  # noqa: E731
-        out_key = lambda u: u.get("valueReference")  # noqa: E731
     else:
         svs = root.find("ModelVariables").findall("ScalarVariable")
         by_vr = {str(i + 1): sv for i, sv in enumerate(svs)}
