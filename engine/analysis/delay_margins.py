@@ -32,7 +32,6 @@ from typing import Any, Callable, Mapping
 
 import control
 import numpy as np
-import scipy.linalg as sla
 import scipy.signal as ssig
 from scipy import optimize
 

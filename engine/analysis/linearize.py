@@ -42,11 +42,10 @@ from pathlib import Path
 import casadi as ca
 import control
 import numpy as np
-import scipy.linalg as sla
 
 from ..block import Context
 from ..errors import DiagramError, Problem, SourceLocation
-from .delay_margins import _split_delay, _zoh_integral
+from .delay_margins import _zoh_integral
 
 __all__ = [
     "BlockLinearization",

@@ -29,7 +29,6 @@ import math
 
 import control
 import numpy as np
-from scipy import optimize
 
 from .delay_margins import (
     AnalysisFigure,

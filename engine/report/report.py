@@ -247,8 +247,8 @@ def read_analysis(path: str | Path) -> AnalysisSpec:
     """Load the diagram, parse and check its ``analysis:`` section (every problem at once, as
     a DiagramError); each loop is found in the diagram (with its overrides) and, at an initial
     operating point, linearised -- a loop that cannot be linearised is a located problem.
-    ``coordsim validate`` calls this (through :func:`check_analysis`)."""
-    from ..build import build_system
+    This is the section's registered check, which ``coordsim validate`` runs;
+    :func:`check_analysis` returns the same problems as a list."""
     from ..diagram.reader import load_diagram
 
     path = str(path)

@@ -11,7 +11,6 @@ import scipy.signal as ssig
 from coordsim.engine.analysis.linearize import linearize_block, linearize_loop, operating_point, tustin_d2c
 from coordsim.engine.build import build_system
 from coordsim.engine.diagram.reader import load_diagram
-from coordsim.engine.errors import DiagramError
 from coordsim.engine.validate import validate
 
 PENDULUM = """

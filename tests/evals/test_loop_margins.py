@@ -17,7 +17,6 @@ from coordsim.cli import main as cli_main
 from coordsim.engine.analysis.linearize import linearize_loop, operating_point
 from coordsim.engine.analysis.loop_margins import loop_figures
 from coordsim.engine.report import report as rp
-from coordsim.engine.sweep.sweep import InlineExecutor
 
 ROOT = Path(__file__).resolve().parents[2]
 MSD = ROOT / "diagrams" / "examples" / "msd_pi_delay.yaml"
