@@ -29,8 +29,9 @@ def test_batch_equals_single_runs(diagram):
 
 
 def test_untunable_parameter_is_refused_clearly(diagram):
+    # computing_delay checks loss_probability <= 1 in its setup: a symbol has no truth value
     with pytest.raises(DiagramError) as info:
-        BatchSystem(diagram, ["ctrl.kp"])
+        BatchSystem(diagram, ["delay.loss_probability"])
     assert "cannot be tunable" in str(info.value) and "recompiling" in str(info.value)
     with pytest.raises(DiagramError, match="no block 'ctl'"):
         BatchSystem(diagram, ["ctl.kp"])

@@ -300,16 +300,17 @@ def test_the_batched_path_compiles_once_for_many_units(delay_loop, monkeypatch):
 
 
 def test_untunable_parameters_group_the_batches_or_fall_back(delay_loop):
-    # ctrl.kp is not tunable (pid): one compilation per kp, each batched over delay.high and seeds
-    pts = sw.grid({"ctrl.kp": [2.0, 4.0], "delay.high": [0.02, 0.08]})
+    # delay.loss_probability is not tunable (computing_delay checks it <= 1 in its setup): one
+    # compilation per value, each batched over delay.high and seeds
+    pts = sw.grid({"delay.loss_probability": [0.0, 0.2], "delay.high": [0.02, 0.08]})
     res = sw.sweep(delay_loop, pts, seeds=range(4))
     assert res.info["path"] == "batched" and res.info["configurations"] == 2
-    assert "2 compilations (one per value of ctrl.kp)" in res.info["path_detail"]
-    assert "ctrl.kp" in res.info["path_detail"] and "cannot be tunable" in res.info["path_detail"]
+    assert "2 compilations (one per value of delay.loss_probability)" in res.info["path_detail"]
+    assert "delay.loss_probability" in res.info["path_detail"] and "cannot be tunable" in res.info["path_detail"]
     ref = sw.sweep(delay_loop, pts, seeds=range(4), mode="compiled", executor=sw.InlineExecutor())
     assert [r["rmse"] for r in res.rows] == pytest.approx([r["rmse"] for r in ref.rows], rel=1e-12, abs=0)
     # one run per configuration: nothing to batch, and the table says why
-    few = sw.sweep(delay_loop, sw.grid({"ctrl.kp": [2.0, 3.0, 4.0]}), executor=sw.InlineExecutor())
+    few = sw.sweep(delay_loop, sw.grid({"delay.loss_probability": [0.0, 0.1, 0.2]}), executor=sw.InlineExecutor())
     assert few.info["path"] == "compiled" and "too few to batch" in few.info["path_detail"]
     # jit off rules the batched path out; asking for it then is an error before any run
     off = sw.sweep(delay_loop, sw.grid({"delay.high": [0.02, 0.08]}), seeds=range(4), jit="off",
