@@ -82,3 +82,48 @@ analysis:
     signal: arm.q
     reference: traj.qd
   realtime: {examples: true, blocks: true, timing: true}
+reproduce:
+  experiment: "Ch. 8.4 on one arm: computing delay with and without the KBC, gain group 1 (seed Fig. 8.2)"
+  cases:
+    - label: "without coordinator, xi = 0"
+      set: {kbc/kbc.start_time: 1.0e+9}
+      figures: [{metric: J, note: "rad^2, the single-arm cost over samples 500-999"}]
+    - label: "with the KBC, xi = 0"
+      figures: [{metric: J}]
+    - label: "without coordinator, xi = 20 ms"
+      set: {kbc/kbc.start_time: 1.0e+9, hold.n: 2}
+      figures: [{metric: J}]
+    - label: "with the KBC, xi = 20 ms"
+      set: {hold.n: 2}
+      figures: [{metric: J}]
+    - label: "without coordinator, xi = 30 ms"
+      set: {kbc/kbc.start_time: 1.0e+9, hold.n: 3}
+      figures: [{metric: J}]
+    - label: "with the KBC, xi = 30 ms"
+      set: {hold.n: 3}
+      figures: [{metric: J}]
+    - label: "with the KBC, its predictors' input delay d0 = 3 (1 + the delay's samples), xi = 20 ms"
+      set: {hold.n: 2, kbc/stp1.d0: 3, kbc/stp2.d0: 3}
+      figures: [{metric: J}]
+  claims:
+    - claim: "the KBC improves the performance (lowers J) without a computing delay"
+      source: "Sec. 8.4, Fig. 8.2"
+      holds_if: [[{case: "with the KBC, xi = 0", figure: J}, "<", {case: "without coordinator, xi = 0", figure: J}]]
+    - claim: "the system performance is improved by adding the KBC for different computing time delays (here: the KBC's run at 20 and 30 ms, which the uncoordinated arm tolerates, does not diverge)"
+      source: "Sec. 8.4, Fig. 8.2"
+      expected: fails
+      runs_through: ["without coordinator, xi = 20 ms", "without coordinator, xi = 30 ms", "with the KBC, xi = 20 ms", "with the KBC, xi = 30 ms"]
+      note: "the arm under the KBC diverges at 20 ms and 30 ms where it runs through without it; giving the KBC's self-tuning predictors the delay in their input delay (d0 = 3) does not remove it (case 'd0 = 3'): the cause is not yet found"
+  plots:
+    - title: "J against the computing delay, one arm, gain group 1: without and with the KBC"
+      seed_figure: "Fig. 8.2"
+      figure: J
+      x_label: "computing delay xi [ms]"
+      log_y: true
+      curves:
+        - {label: "without coordinator", cases: ["without coordinator, xi = 0", "without coordinator, xi = 20 ms", "without coordinator, xi = 30 ms"], x: [0, 20, 30]}
+        - {label: "with the KBC", cases: ["with the KBC, xi = 0", "with the KBC, xi = 20 ms", "with the KBC, xi = 30 ms"], x: [0, 20, 30]}
+    - title: "the arm under the KBC at 20 ms of delay: joint 1 and the KBC's correction"
+      cases: ["without coordinator, xi = 20 ms", "with the KBC, xi = 20 ms"]
+      panels: [["traj.qd[0]", "arm.q[0]"], "kbc.c[0]"]
+      window: [0.0, 4.0]
