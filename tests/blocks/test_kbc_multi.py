@@ -14,12 +14,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import coordsim.blocks  # noqa: F401  (registers the built-in blocks)
 from coordsim.blocks import robots
-from coordsim.blocks.kbc import CONVERGED, INACTIVE, eq_8_23
+from coordsim.blocks.kbc import BOUND_HIT, CONVERGED, INACTIVE, eq_8_23
 from coordsim.blocks.kbc_multi import internal_force_sensitivity
 from coordsim.engine.block import REGISTRY, Context
 from coordsim.engine.errors import ParameterError
@@ -172,6 +172,7 @@ def random_state(rng, px):
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.floats(0.55, 1.45), st.floats(-0.25, 0.25), st.integers(0, 10**6))
+@example(px=1.45, ax=0.25, seed=919567)  # arm 1 Y alone would need -6.1 m/s^2, beyond a0 = -5
 def test_perfect_predictor_is_exact_and_meets_the_tolerance(px, ax, seed):
     rng = np.random.default_rng(seed)
     chain, x = random_state(rng, px)
@@ -183,9 +184,15 @@ def test_perfect_predictor_is_exact_and_meets_the_tolerance(px, ax, seed):
     actual = physical_fI(chain, x, p, v, a + c[0:2], a + c[2:4])
     np.testing.assert_allclose(num(out["f_int_hat"]), actual, atol=1e-8)
     np.testing.assert_allclose(num(out["f_int_hat0"]), physical_fI(chain, x, p, v, a, a), atol=1e-8)
-    # ... and, with the correction inside the bounds, it meets the tolerance in X and Y.
+    # ... and it meets the tolerance in X and Y.
     assert np.all(np.abs(actual) <= 0.05 + 1e-9)
-    assert np.all(num(out["status"]) == CONVERGED)
+    # Each element's last search converged -- unless that element alone cannot reach the target
+    # within its bounds: then its search stops at the bound (the bound-hit rule, c within delta
+    # of a0/b0) and the arm searched after it takes the rest, so the tolerance above still holds.
+    status, d = num(out["status"]), b.p["delta"]
+    at_bound = (np.abs(c - b.a0) <= d) | (np.abs(c - b.b0) <= d)
+    assert np.all(status[~at_bound] == CONVERGED)
+    assert np.all(np.isin(status[at_bound], [CONVERGED, BOUND_HIT]))
     np.testing.assert_allclose(num(out["a1_dm"]) - a, c[0:2], atol=1e-12)
     np.testing.assert_allclose(num(out["a2_dm"]) - a, c[2:4], atol=1e-12)
 
