@@ -1605,19 +1605,19 @@ def block_step_function(block):
     ``u`` all input ports stacked, ``y`` all output ports stacked."""
     import casadi as ca
 
-    from ..block import Context
+    from .. import symbolic
 
+    fns = symbolic.functions(block)  # the block's functions, shared with the build (built once)
     Ts = block.sample_time
     k = ca.SX.sym("k")
     z = ca.SX.sym("z", block.n_dstate)
     w = ca.SX.sym("w", block.n_noise)
-    u = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
-    ctx = Context(k * Ts, k, ca.SX(0, 1), z, u, w, Ts)
-    outs = block.outputs(ctx)
-    ys = [ca.SX(outs[p.name]) for p in block.output_ports()]
+    u = [ca.SX.sym(p.name, p.size) for p in block.input_ports()]
+    args = [k * Ts, k, ca.SX(0, 1), z, w, *u]
+    ys = fns.outputs.call(args)
     y = ca.vertcat(*ys) if ys else ca.SX(0, 1)
-    zn = ca.SX(block.update(ctx)) if block.n_dstate else ca.SX(0, 1)
-    U = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
+    zn = fns.update.call(args)[0] if block.n_dstate else ca.SX(0, 1)
+    U = ca.vertcat(*u) if u else ca.SX(0, 1)
     return ca.Function(f"{block.name.replace('/', '_')}_step", [z, k, w, U], [zn, y], ["z", "k", "w", "u"],
                        ["z_next", "y"])
 
@@ -1847,10 +1847,11 @@ def operating_inputs(path: str, system, blocks, t_op: float) -> tuple[dict, str]
     from ..diagram.reader import SignalRef, load_diagram
     from ..simulate import simulate
 
-    srcs = {}
+    srcs = {}  # wired inputs only: an unwired one (a port with a default) holds its default value
     for b in blocks:
         for p in b.input_ports():
-            srcs[(b.name, p.name)] = system.source[(b.name, p.name)]
+            if (b.name, p.name) in system.source:
+                srcs[(b.name, p.name)] = system.source[(b.name, p.name)]
     Ts = min(b.sample_time for b in blocks)
     duration = t_op if t_op > 0 else Ts
     d = load_diagram(path, {"simulation.duration": duration, "simulation.jit": "off"})
@@ -1859,8 +1860,13 @@ def operating_inputs(path: str, system, blocks, t_op: float) -> tuple[dict, str]
     i = int(np.argmin(np.abs(np.asarray(res.t) - t_op)))
     out = {}
     for b in blocks:
-        vals = [np.asarray(res[f"{blk}.{port}"][i], dtype=float).reshape(-1)
-                for blk, port in (srcs[(b.name, p.name)] for p in b.input_ports())]
+        vals = []
+        for p in b.input_ports():
+            if (b.name, p.name) in srcs:
+                blk, port = srcs[(b.name, p.name)]
+                vals.append(np.asarray(res[f"{blk}.{port}"][i], dtype=float).reshape(-1))
+            else:
+                vals.append(np.broadcast_to(np.asarray(p.default, dtype=float).reshape(-1), (p.size,)).copy())
         out[b.name] = np.concatenate(vals) if vals else np.zeros(0)
     return out, f"inputs: the diagram's own signals at t = {float(res.t[i]):g} s (a short simulation)"
 
