@@ -117,6 +117,7 @@ def cmd_run(args) -> int:
         say(f"loading {args.diagram}")
     from coordsim.engine.diagram.reader import load_diagram, parse_overrides
     from coordsim.engine.errors import SimulationError
+    from coordsim.engine.isolation import RunInterrupted
     from coordsim.engine.simulate import simulate
 
     from coordsim.engine.results import results_lock
@@ -135,6 +136,14 @@ def cmd_run(args) -> int:
                 err.results.write(out_dir, plot=not args.no_plot)
                 n = err.results.info.get("ticks", 0)
                 upto = f"up to t = {(n - 1) * err.results.info['base_tick_s']:.6g} s" if n else "(none: the first tick failed)"
+                print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
+            raise
+        except RunInterrupted as intr:  # Ctrl-C: keep what was computed (run.json status interrupted), exit 130
+            if intr.results is not None:
+                _record_invocation(intr.results, args)
+                intr.results.write(out_dir, plot=not args.no_plot)
+                n = intr.results.info.get("ticks", 0)
+                upto = f"up to t = {(n - 1) * intr.results.info['base_tick_s']:.6g} s" if n else "(none)"
                 print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
             raise
         _record_invocation(res, args)
@@ -169,9 +178,21 @@ def cmd_validate(args) -> int:
     from coordsim.engine.validate import check
 
     overrides = parse_overrides(args.set or [])
-    ok = True
+    ok, internal = True, False
     for path in args.diagrams:
-        v = check(path, overrides)
+        try:
+            v = check(path, overrides)
+        except DiagramError as exc:  # raised rather than returned: still this file's problems
+            print(f"{path}: {exc}", file=sys.stderr)
+            ok = False
+            continue
+        except Exception as exc:  # a bug of ours in this file: say so, and go on with the next files
+            import traceback
+            print(f"{path}: internal error: {type(exc).__name__}: {exc}\n(please report this with the diagram; "
+                  f"details follow)", file=sys.stderr)
+            traceback.print_exc(limit=-3, file=sys.stderr)
+            ok, internal = False, True
+            continue
         if v.problems:  # report every file, then fail
             print(f"{path}: {DiagramError(v.problems)}", file=sys.stderr)
             ok = False
@@ -183,7 +204,7 @@ def cmd_validate(args) -> int:
         else:
             kind = "compiled" if system.symbolic else "interpreted"
             print(f"{path}: ok ({len(system.blocks)} blocks, {len(system.source)} connections, {kind} path)")
-    return EXIT_OK if ok else EXIT_INVALID
+    return EXIT_RUNTIME if internal else EXIT_OK if ok else EXIT_INVALID
 
 
 def cmd_graph(args) -> int:
@@ -634,6 +655,18 @@ def _terminate(signum, frame):
     raise _Terminated()
 
 
+def _interrupt(signum, frame):
+    """SIGINT: recorded (so that a KeyboardInterrupt raised by a block's own code is told from
+    it, :func:`coordsim.engine.isolation.user_interrupt`), then raised as KeyboardInterrupt."""
+    from coordsim.engine.isolation import note_sigint
+
+    note_sigint()
+    raise KeyboardInterrupt
+
+
+_interrupt.records_sigint = True
+
+
 def main(argv: list[str] | None = None) -> int:
     import threading
 
@@ -644,12 +677,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
+    previous_int = signal.signal(signal.SIGINT, _interrupt) if in_main_thread else None
     try:
         return _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable)
     finally:
         if in_main_thread:  # a command-line process has done its work: a SIGTERM while Python shuts down
             # (which takes a moment once matplotlib is loaded) no longer kills it half-way to its exit code
             signal.signal(signal.SIGTERM, previous if argv is not None else signal.SIG_IGN)
+            signal.signal(signal.SIGINT, previous_int if previous_int is not None else signal.default_int_handler)
 
 
 def _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable) -> int:

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..engine.block import Block, Param, Port, register
 from ..engine.errors import ParameterError, RunEnded
+from ..engine.isolation import IsolatedBlock
 from ..fmus.archive import MIB, ArchiveLimits
 from ..fmus.errors import FmuError
 from ..fmus.importer import INTERFACES, SOLVERS, FmuRunner, FmuTerminated, inspect_fmu
@@ -102,6 +103,18 @@ class FmuBlock(Block):
     temporary folder that ``stop`` removes. A source-only FMU (C sources, no binary for this
     platform) is compiled when the block is built, into a cached copy (the user's file is not
     changed; see :func:`coordsim.fmus.importer.compiled_archive`).
+
+    Isolation (``isolate``, default false): with ``isolate: true`` the FMU is loaded and called
+    in a child process (:mod:`coordsim.engine.isolation`), through fmpy, so the diagram runs
+    on the interpreted path. A segmentation fault, ``abort()`` or ``exit()`` inside the FMU, or
+    a call that does not return within ``timeout`` seconds of wall time (0: no limit), is then
+    this block's failure at its simulated time (exit 2, the samples before it written) instead
+    of the end of coordsim; Ctrl-C interrupts a call that hangs; the child's extraction folder
+    is removed even when the FMU crashed. The default is false because an FMU is native code
+    that runs with the user's rights in either mode (a child process of the same user is no
+    sandbox: isolation contains crashes and hangs, not malice), while isolation costs the
+    compiled path and a round trip between processes per call; use it for an FMU that may
+    crash or hang (untested, from a third party, under development).
     """
 
     TYPE = "fmu"
@@ -129,6 +142,10 @@ class FmuBlock(Block):
               "(0: unbounded / one step per interval)", unit="s", minimum=0.0),
         Param("native", "bool", True, doc="co-simulation FMUs: call the FMU from the compiled tick, so the "
               "diagram keeps its native path (false: the interpreted path, through fmpy)"),
+        Param("isolate", "bool", False, doc="load and call the FMU in a child process: a crash or hang of the "
+              "FMU becomes this block's failure instead of the end of the run (the interpreted path)"),
+        Param("timeout", "float", 60.0, doc="with isolate: longest wall time of one sample's FMI calls "
+              "(0: no limit)", unit="s", minimum=0.0),
     )
 
     def setup(self):
@@ -174,8 +191,11 @@ class FmuBlock(Block):
         self.runner: FmuRunner | None = None
         self._partial_at: float | None = None
         self.native = None  # the compiled bridge (coordsim.fmus.native_fmu) when the FMU runs in the tick
+        self._child: IsolatedBlock | None = None
         self.native_reason = "parameter native is false"
-        if self.p["native"]:
+        if self.p["isolate"]:
+            self.native_reason = "isolate: true (the FMU runs in a child process)"
+        elif self.p["native"]:
             from ..fmus import native_fmu
 
             self.native_reason = native_fmu.eligible(self.info)
@@ -251,6 +271,11 @@ class FmuBlock(Block):
     # -- run lifecycle --------------------------------------------------------------------
     def start(self, t0: float) -> None:
         self.stop()
+        if self.p["isolate"]:
+            self._child = IsolatedBlock(type(self), self.name, {**self.p, "isolate": False, "native": False},
+                                        self.sample_time, self.p["timeout"])
+            self._child.start(float(t0))
+            return
         runner = FmuRunner(self.info, self.p["instance_name"] or self.name, self.limits,
                            solver=self.p["solver"], rel_tol=self.p["rel_tol"], max_step=self.p["max_step"] or None)
         runner.start(float(t0), self.start_values, initialize=False)  # left at the first outputs(), inputs set
@@ -260,7 +285,7 @@ class FmuBlock(Block):
         self._partial_at = None  # instant whose outputs() lacked inputs, until update() runs
 
     def _running(self) -> FmuRunner:
-        if self.runner is None:
+        if self.runner is None and self._child is None:
             raise FmuError(f"block '{self.name}': FMU '{self.p['path']}' is not started (call start(t0) first)",
                            file=self.info.file)
         return self.runner
@@ -285,6 +310,8 @@ class FmuBlock(Block):
     def outputs(self, ctx) -> dict[str, Any]:
         if self.native is not None and not isinstance(ctx.t, (int, float, np.floating, np.integer)):
             return self._symbolic_outputs(ctx)
+        if self._child is not None:
+            return self._child.outputs(ctx)
         runner = self._running()
         t = float(ctx.t)
         if self._partial_at is not None and runner.time < t - 1e-9 * self.step:
@@ -309,6 +336,8 @@ class FmuBlock(Block):
     def update(self, ctx):
         if self.native is not None and not isinstance(ctx.t, (int, float, np.floating, np.integer)):
             return self._symbolic_update(ctx)
+        if self._child is not None:
+            return self._child.update(ctx)
         runner = self._running()
         t = float(ctx.t)
         self._partial_at = None
@@ -327,6 +356,9 @@ class FmuBlock(Block):
         return np.array([t]) if self.n_dstate else np.zeros(0)  # native: the state is the next sample time
 
     def stop(self) -> None:
+        child, self._child = getattr(self, "_child", None), None
+        if child is not None:
+            child.close()
         runner, self.runner = getattr(self, "runner", None), None
         if getattr(self, "native", None) is not None and self.native.runner is not None:
             self.native.unbind()

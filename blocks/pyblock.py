@@ -14,6 +14,7 @@ import numpy as np
 
 from ..engine.block import Block, Context, Param, Port, register
 from ..engine.errors import ParameterError, SimulationError
+from ..engine.isolation import IsolatedBlock, user_interrupt
 
 
 def check_callable(module: str, attr: str, param: str) -> None:
@@ -97,6 +98,14 @@ class PythonBlock(Block):
     (optional) advances the state. Ports and their sizes are declared by ``inputs`` and
     ``outputs`` (name -> size); ``feedthrough: false`` declares that no output depends on the
     inputs at the same instant (then ``outputs_fn`` receives an empty ``u``).
+
+    ``isolate: true`` runs the module in a child process (:mod:`coordsim.engine.isolation`):
+    a segmentation fault, ``abort()``, ``os._exit`` or a call that takes longer than
+    ``timeout`` seconds of wall time (0: no limit) becomes this block's failure at its
+    simulated time, with the samples before it kept; Ctrl-C still interrupts the run. Each
+    call then costs a round trip between the processes (tens of microseconds). In either mode
+    a ``SystemExit`` or a ``KeyboardInterrupt`` raised by the functions (not by a real Ctrl-C)
+    is the block's failure, not the end of the process.
     """
 
     TYPE = "python"
@@ -110,6 +119,10 @@ class PythonBlock(Block):
         Param("outputs", "any", doc="mapping output port -> size"),
         Param("state0", "vector", None, doc="initial discrete state"),
         Param("feedthrough", "bool", True, doc="outputs depend on the inputs at the same instant"),
+        Param("isolate", "bool", False, doc="run the module in a child process: a crash or hang of its code "
+              "becomes this block's failure instead of the end of the run"),
+        Param("timeout", "float", 60.0, doc="with isolate: longest wall time of one call of a function "
+              "(0: no limit)", unit="s", minimum=0.0),
     )
 
     def setup(self):
@@ -125,6 +138,7 @@ class PythonBlock(Block):
         if self.p["update_fn"]:
             check_callable(module, self.p["update_fn"], "update_fn")
         self._out_fn = self._upd_fn = None  # imported when a run starts
+        self._child: IsolatedBlock | None = None
         z0 = self.p["state0"]
         self._z0 = np.zeros(0) if z0 is None else np.asarray(z0, dtype=float)
         if self._z0.size and not self.p["update_fn"]:
@@ -153,7 +167,14 @@ class PythonBlock(Block):
         return self._z0.copy()
 
     def start(self, t0: float) -> None:
-        """Import the module (its top-level code runs here, not at validation)."""
+        """Import the module (its top-level code runs here, not at validation; with
+        ``isolate``, in a new child process)."""
+        if self.p["isolate"]:
+            self.stop()
+            self._child = IsolatedBlock(type(self), self.name, {**self.p, "isolate": False}, self.sample_time,
+                                        self.p["timeout"])
+            self._child.start(t0)
+            return
         try:
             self._out_fn = load_callable(self._module, self.p["outputs_fn"], "outputs_fn")
             self._upd_fn = (load_callable(self._module, self.p["update_fn"], "update_fn")
@@ -161,8 +182,14 @@ class PythonBlock(Block):
         except ParameterError as exc:
             raise SimulationError(f"block '{self.name}': {exc}") from None
 
+    def stop(self) -> None:
+        """End the child process of an isolated block (its temporary folder removed)."""
+        child, self._child = getattr(self, "_child", None), None
+        if child is not None:
+            child.close()
+
     def _loaded(self):
-        if self._out_fn is None:
+        if self._out_fn is None and self._child is None:
             self.start(0.0)
 
     def _fail(self, fn: str, t, what: str):
@@ -170,10 +197,14 @@ class PythonBlock(Block):
 
     def outputs(self, ctx: Context):
         self._loaded()
+        if self._child is not None:
+            return self._child.outputs(ctx)
         u = ctx.u if self.p["feedthrough"] else {}
         try:
             out = self._out_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(u))
-        except (Exception, SystemExit) as exc:  # sys.exit in user code is the block's failure, not the process's
+        except (Exception, SystemExit, KeyboardInterrupt) as exc:  # sys.exit in user code is the block's failure
+            if isinstance(exc, KeyboardInterrupt) and not user_interrupt(exc):
+                raise  # the user's Ctrl-C
             raise self._fail("outputs_fn", ctx.t, f"raised {type(exc).__name__}: {exc}") from exc
         if not isinstance(out, dict):
             raise self._fail("outputs_fn", ctx.t, f"must return a dict port -> values, got {type(out).__name__}")
@@ -192,12 +223,16 @@ class PythonBlock(Block):
 
     def update(self, ctx: Context):
         self._loaded()
+        if self._child is not None:
+            return self._child.update(ctx)
         if self._upd_fn is None:
             return np.zeros(0)
         try:
             raw = self._upd_fn(float(ctx.t), np.array(ctx.z, dtype=float), dict(ctx.u))
             z = np.atleast_1d(np.asarray(raw, dtype=float)).ravel()
-        except (Exception, SystemExit) as exc:
+        except (Exception, SystemExit, KeyboardInterrupt) as exc:
+            if isinstance(exc, KeyboardInterrupt) and not user_interrupt(exc):
+                raise
             raise self._fail("update_fn", ctx.t, f"raised {type(exc).__name__}: {exc}") from exc
         if z.size != self.n_dstate:
             raise self._fail("update_fn", ctx.t, f"returned {z.size} values, the state has {self.n_dstate}")

@@ -30,6 +30,7 @@ from .compiler import (
 )
 from .diagram.reader import Diagram, load_diagram
 from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
+from .isolation import RunInterrupted, sigint_count
 from .native import NativeTick, build_native, compiler
 from .results import Results
 from .stdio import quiet_stderr
@@ -87,9 +88,11 @@ class CompiledSystem:
             b.start(0.0)
         stopped = None  # (tick, SimulationError) when a tick could not be computed
         ended = None  # RunEnded: a block ended the run normally before its duration
+        interrupted, reached, sigints = False, 0, sigint_count()  # Ctrl-C; interpreted ticks completed
         try:
             m = self.chunk_size()
             while done < n:
+                t_chunk = time.perf_counter()
                 if self.path == "interpreted":
                     states = np.empty((lay.n_state, min(m, n - done)))
                     for j in range(states.shape[1]):
@@ -115,6 +118,9 @@ class CompiledSystem:
                         logs[:, k] = lg
                         states[:, j] = S_next
                         S = S_next
+                        reached = k + 1
+                        if sigint_count() != sigints:  # a Ctrl-C that a CasADi call swallowed
+                            raise KeyboardInterrupt
                         if not (np.all(np.isfinite(lg)) and np.all(np.isfinite(S_next))):
                             states = states[:, :j + 1]
                             break
@@ -161,6 +167,8 @@ class CompiledSystem:
                         else:
                             stopped, count = (k_end, _block_failure(k_end * lay.h, exc)), max(0, min(count, k_end - done))
                         chunk_logs, states = logs[:, done:done + count], np.zeros((lay.n_state, 0))
+                if sigint_count() != sigints:  # a Ctrl-C swallowed (made a RuntimeError) by a CasADi call
+                    raise KeyboardInterrupt
                 # a divergence before a failing tick is the finding, not the failure it caused
                 failure = self._check(chunk_logs, states, done, sim.divergence_bound)
                 if failure is not None or stopped is not None:
@@ -169,8 +177,16 @@ class CompiledSystem:
                     done += count
                     break
                 done += count
+                if self.path != "interpreted" and not sim.chunk:  # Ctrl-C is handled between chunks
+                    m = _bounded_chunk(m, count, time.perf_counter() - t_chunk)
                 if bar is not None:
                     bar.update(count)
+        except KeyboardInterrupt:  # Ctrl-C: the samples computed so far are the run's results
+            interrupted = time.time()
+        except SystemError as exc:  # a Ctrl-C inside a CasADi conversion comes out as SystemError
+            if not (isinstance(exc.__cause__, KeyboardInterrupt) or sigint_count() != sigints):
+                raise
+            interrupted = time.time()
         finally:
             if bar is not None:
                 bar.close()
@@ -183,6 +199,13 @@ class CompiledSystem:
         unwired = sys_.unwired_inputs()
         if unwired:
             info["unwired_inputs"] = unwired
+        if interrupted:
+            upto = max(done, reached)
+            res = Results.from_logs(sys_, lay, logs[:, :upto], {**info, "ticks": upto}, final_state=None)
+            res.info["status"] = "interrupted"
+            res.info["error"] = f"interrupted (Ctrl-C) after {upto} of {n} ticks"
+            res.info["interrupted_at"] = interrupted  # wall-clock time (Unix s) the run stopped
+            raise RunInterrupted(res)
         if stopped is not None and failure is None:
             k_bad, err = stopped
             res = Results.from_logs(sys_, lay, logs[:, :k_bad], {**info, "ticks": k_bad}, final_state=None)
@@ -275,6 +298,17 @@ def native_flags(tick: ca.Function) -> tuple[str, ...]:
     except Exception:  # not an SX function
         return ("-O1",)
     return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-O1",)
+
+
+CHUNK_WALL_S = 0.2  # a compiled chunk runs in C, where Ctrl-C waits: chunks are kept about this short
+
+
+def _bounded_chunk(m: int, count: int, elapsed: float) -> int:
+    """The next chunk length: ``m``, shortened when the chunk of ``count`` ticks just run took
+    more than twice :data:`CHUNK_WALL_S` of wall time (so that Ctrl-C is seen within ~0.5 s)."""
+    if elapsed <= 2 * CHUNK_WALL_S or count <= 1:
+        return m
+    return max(1, min(m, int(count * CHUNK_WALL_S / elapsed)))
 
 
 def _block_failure(t: float, exc: Exception) -> SimulationError:

@@ -1,0 +1,383 @@
+"""Blocks run in a child process, and what a Ctrl-C means to a run.
+
+:class:`IsolatedBlock` runs one numeric (Python-evaluated) block in a child Python process:
+the child rebuilds the block from its class and parameters and then answers ``start``,
+``outputs``, ``update`` and ``stop`` requests over a pair of pipes (length-prefixed pickles).
+Whatever the block's code does -- a segmentation fault, ``abort()``, ``os._exit``, a hang --
+happens in the child: the parent sees the pipe close (or no answer within ``timeout`` s of wall
+time) and raises a :class:`SimulationError` naming the block, the call, the simulated time and
+how the child ended (e.g. ``killed by signal SIGSEGV``). The engine keeps the samples before
+that tick, as for any failing block.
+
+The child ignores SIGINT (a terminal's Ctrl-C goes to the whole process group): the parent
+waits for each answer in ``select``, which a Ctrl-C interrupts, and then kills the child. The
+child gets SIGKILL when its parent dies (``PR_SET_PDEATHSIG`` on Linux). Its temporary folder
+(``TMPDIR`` of the child: an FMU's extraction goes there) is removed by the parent on every
+way out, including a child that crashed.
+
+An isolated block is no sandbox: the child runs as the same user. It contains crashes and
+hangs, not malice.
+
+Interrupts: :func:`note_sigint` is called by the command line's SIGINT handler, so that a
+``KeyboardInterrupt`` raised by a block's own code can be told from the user's Ctrl-C
+(:func:`sigint_seen`). :class:`RunInterrupted` is the ``KeyboardInterrupt`` a run raises when
+interrupted, carrying the samples computed before (``results``, status ``interrupted``).
+"""
+from __future__ import annotations
+
+import os
+import pickle
+import select
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .errors import SimulationError
+
+_HEADER = struct.Struct("<Q")
+_state = {"sigints": 0}
+
+
+def note_sigint() -> None:
+    """Record that a real SIGINT arrived (called from a SIGINT handler)."""
+    _state["sigints"] += 1
+
+
+def sigint_count() -> int:
+    """How many real SIGINTs :func:`note_sigint` recorded: a run compares it before and after
+    a call that may have swallowed the KeyboardInterrupt (a CasADi call turns one raised
+    inside it into a ``RuntimeError`` or ``SystemError``)."""
+    return _state["sigints"]
+
+
+def sigint_seen() -> bool:
+    """Whether a real SIGINT was recorded by :func:`note_sigint` (since the process started)."""
+    return _state["sigints"] > 0
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C; ``results``: the samples of the chunks completed before it
+    (``info['status'] == 'interrupted'``), or None."""
+
+    def __init__(self, results=None):
+        super().__init__("interrupted")
+        self.results = results
+
+
+def user_interrupt(exc: BaseException) -> bool:
+    """True for a ``KeyboardInterrupt`` raised by a block's own code rather than by a real
+    SIGINT: always in an isolated child (it ignores SIGINT), else when none was recorded by
+    :func:`note_sigint` while a SIGINT handler that records them is installed."""
+    if not isinstance(exc, KeyboardInterrupt) or isinstance(exc, RunInterrupted):
+        return False
+    if os.environ.get("COORDSIM_ISOLATED_CHILD") == "1":
+        return True
+    return getattr(signal.getsignal(signal.SIGINT), "records_sigint", False) and not sigint_seen()
+
+
+# -- pipes ----------------------------------------------------------------------------------
+def _send(fd: int, obj) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    view = memoryview(_HEADER.pack(len(data)) + data)
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
+
+
+def _read_exact(fd: int, n: int) -> bytes | None:
+    chunks, got = [], 0
+    while got < n:
+        part = os.read(fd, n - got)
+        if not part:
+            return None
+        chunks.append(part)
+        got += len(part)
+    return b"".join(chunks)
+
+
+def _receive(fd: int):
+    head = _read_exact(fd, _HEADER.size)
+    if head is None:
+        raise EOFError
+    body = _read_exact(fd, _HEADER.unpack(head)[0])
+    if body is None:
+        raise EOFError
+    return pickle.loads(body)
+
+
+def _pack_exception(exc: BaseException):
+    """An exception as (module, class name, args, attributes, text): rebuilt without calling
+    its constructor, so exceptions with keyword-only or extra constructor arguments survive."""
+    attrs = {}
+    for k, v in getattr(exc, "__dict__", {}).items():
+        try:
+            pickle.dumps(v)
+        except Exception:
+            continue
+        attrs[k] = v
+    try:
+        pickle.dumps(exc.args)
+        args = exc.args
+    except Exception:
+        args = (str(exc),)
+    return type(exc).__module__, type(exc).__qualname__, args, attrs, f"{type(exc).__name__}: {exc}"
+
+
+def _unpack_exception(packed) -> BaseException:
+    module, qualname, args, attrs, text = packed
+    try:
+        import importlib
+
+        cls = importlib.import_module(module)
+        for part in qualname.split("."):
+            cls = getattr(cls, part)
+        if not (isinstance(cls, type) and issubclass(cls, BaseException)):
+            raise TypeError(qualname)
+        if not issubclass(cls, Exception):  # SystemExit etc. in the child are its failures
+            return SimulationError(text)
+        exc = cls.__new__(cls)
+        exc.args = tuple(args)
+        exc.__dict__.update(attrs)
+        return exc
+    except Exception:
+        return SimulationError(text)
+
+
+def _signal_name(code: int) -> str:
+    try:
+        name = signal.Signals(-code).name
+    except ValueError:
+        return f"killed by signal {-code}"
+    what = {"SIGSEGV": "segmentation fault", "SIGABRT": "abort", "SIGBUS": "bus error",
+            "SIGFPE": "floating-point exception", "SIGILL": "illegal instruction",
+            "SIGKILL": "killed"}.get(name)
+    return f"killed by signal {name}" + (f" ({what})" if what else "")
+
+
+# -- the parent's side ----------------------------------------------------------------------
+class IsolatedBlock:
+    """A block of class ``cls`` built with ``name``, ``params`` and ``sample_time`` in a child
+    process. ``timeout`` [s of wall time] bounds each call (None: unbounded; Ctrl-C still
+    works). Calls: :meth:`start` (t0), :meth:`outputs` / :meth:`update` (a
+    :class:`~coordsim.engine.block.Context` with numbers), :meth:`close` (always; idempotent).
+    """
+
+    def __init__(self, cls: type, name: str, params: dict, sample_time: float | None,
+                 timeout: float | None = None):
+        self.name = name
+        self.timeout = timeout if timeout and timeout > 0 else None
+        self.tmp = Path(tempfile.mkdtemp(prefix="coordsim-isolated-"))
+        env = dict(os.environ, TMPDIR=str(self.tmp), COORDSIM_ISOLATED_CHILD="1")
+        to_child_r, self._to_child = os.pipe()
+        self._from_child, from_child_w = os.pipe()
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-c", "from coordsim.engine.isolation import _serve; _serve()",
+                 str(to_child_r), str(from_child_w), str(os.getpid())],
+                pass_fds=(to_child_r, from_child_w), stdin=subprocess.DEVNULL, stdout=2, env=env,
+                close_fds=True)
+        except BaseException:
+            for fd in (to_child_r, from_child_w, self._to_child, self._from_child):
+                os.close(fd)
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise
+        finally:
+            if getattr(self, "proc", None) is not None:
+                os.close(to_child_r)
+                os.close(from_child_w)
+        self._busy = False
+        self._closed = False
+        self.call("build", f"{cls.__module__}", cls.__qualname__, name, params, sample_time, t=None,
+                  timeout=max(60.0, self.timeout or 0.0))
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def call(self, method: str, *args, t: float | None, timeout: float | None = "default"):
+        """Send one request and wait for its answer; a child that dies or does not answer in
+        time is a :class:`SimulationError`; an exception of the block is raised as itself."""
+        if self._closed:
+            raise SimulationError(f"block '{self.name}': its isolated process has ended")
+        limit = self.timeout if timeout == "default" else timeout
+        self._busy = True
+        try:
+            _send(self._to_child, (method, args))
+        except (BrokenPipeError, OSError):
+            raise self._died(method, t) from None
+        deadline = None if limit is None else time.monotonic() + limit
+        while True:
+            wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+            ready, _, _ = select.select([self._from_child], [], [], wait)  # Ctrl-C interrupts this
+            if ready:
+                break
+            if deadline is not None and time.monotonic() >= deadline:
+                self._kill()
+                at = "" if t is None else f" at t = {t:.6g} s"
+                raise SimulationError(f"block '{self.name}'{at}: {method} did not return within {limit:g} s "
+                                      f"of wall time (a hang?); its isolated process was killed")
+        try:
+            kind, value = _receive(self._from_child)
+        except (EOFError, OSError):
+            raise self._died(method, t) from None
+        self._busy = False
+        if kind == "ok":
+            return value
+        raise _unpack_exception(value)
+
+    def _died(self, method: str, t: float | None) -> SimulationError:
+        try:
+            code = self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self._kill()
+            code = self.proc.returncode
+        self._finish()
+        how = _signal_name(code) if code is not None and code < 0 else f"exited with status {code}"
+        at = "" if t is None else f" at t = {t:.6g} s"
+        return SimulationError(f"block '{self.name}'{at}: its isolated process (pid {self.proc.pid}) {how} "
+                               f"during {method}")
+
+    def _kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        try:
+            self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            pass
+        self._finish()
+
+    def _finish(self) -> None:
+        if not self._closed:
+            self._closed = True
+            for fd in (self._to_child, self._from_child):
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def start(self, t0: float) -> None:
+        self.call("start", float(t0), t=float(t0))
+
+    def outputs(self, ctx) -> dict:
+        return self.call("outputs", *_ctx_args(ctx), t=float(ctx.t))
+
+    def update(self, ctx):
+        return self.call("update", *_ctx_args(ctx), t=float(ctx.t))
+
+    def close(self) -> None:
+        """Stop the block in the child (when it is idle and alive) and end the child; the
+        child's temporary folder is removed whatever happened."""
+        if self._closed:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return
+        try:
+            if not self._busy and self.proc.poll() is None:
+                try:
+                    self.call("stop", t=None, timeout=10.0)
+                except SimulationError:
+                    pass
+                except Exception:
+                    pass
+        finally:
+            if not self._closed:
+                try:
+                    os.close(self._to_child)  # EOF: the child's loop ends
+                except OSError:
+                    pass
+                try:
+                    self.proc.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    pass
+                except KeyboardInterrupt:
+                    self._kill()
+                    raise
+                self._kill()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _ctx_args(ctx):
+    import numpy as np
+
+    def arr(v):
+        return None if v is None else np.asarray(v, dtype=float)
+
+    return (float(ctx.t), float(ctx.k), arr(ctx.x), arr(ctx.z), {k: arr(v) for k, v in ctx.u.items()},
+            arr(ctx.w), ctx.dt)
+
+
+# -- the child's side -----------------------------------------------------------------------
+def _die_with_parent(parent: int) -> None:
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except Exception:
+        pass
+    if os.getppid() != parent:  # the parent died before prctl
+        os._exit(1)
+
+
+def _serve() -> None:
+    """The child's loop: ``python -c ... _serve()`` with argv = [read fd, write fd, parent pid]."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    rfd, wfd, parent = (int(a) for a in sys.argv[1:4])
+    _die_with_parent(parent)
+    import numpy as np
+
+    from .block import Context
+
+    block = None
+    while True:
+        try:
+            method, args = _receive(rfd)
+        except EOFError:
+            break
+        try:
+            if method == "build":
+                import importlib
+
+                module, qualname, name, params, sample_time = args
+                cls = importlib.import_module(module)
+                for part in qualname.split("."):
+                    cls = getattr(cls, part)
+                block = cls(name, params, sample_time)
+                value = None
+            elif method == "start":
+                block.start(*args)
+                value = None
+            elif method in ("outputs", "update"):
+                t, k, x, z, u, w, dt = args
+                ctx = Context(t=t, k=k, x=x, z=z, u=u, w=w, dt=dt)
+                value = getattr(block, method)(ctx)
+                if method == "outputs":
+                    value = {p: np.asarray(v, dtype=float) for p, v in value.items()}
+                else:
+                    value = np.asarray(value, dtype=float)
+            elif method == "stop":
+                block.stop()
+                value = None
+            else:
+                raise ValueError(f"unknown request {method!r}")
+            reply = ("ok", value)
+        except BaseException as exc:  # SystemExit, KeyboardInterrupt of user code included
+            reply = ("err", _pack_exception(exc))
+        _send(wfd, reply)
+    if block is not None:
+        try:
+            block.stop()
+        except BaseException:
+            pass
+    os._exit(0)
