@@ -196,6 +196,9 @@ def test_revolute_general_rules_robot_2_folded_into_the_way():
     args = (2.0, 1, 1, 1, 1, 0.05, 0.2)
     assert f(col.revolute_rules(q1, q2, *args, "corrected", "general")["detect"]) == 1.0
     assert f(col.revolute_rules(q1, q2, *args, "corrected", "simplified")["detect"]) == 1.0
+    # each rule set names its own rule: R4-1 (case 1, first test) against R4-7
+    assert f(col.revolute_rules(q1, q2, *args, "corrected", "general")["rule"]) == 1.0
+    assert f(col.revolute_rules(q1, q2, *args, "corrected", "simplified")["rule"]) == 7.0
     # Printed: phi20 = arcsin(y/P20) ~ 0.43 is compared with q21 = 1.94 as if both were angles,
     # max() picks q21, i.e. the link at elevation 1.2 above the colliding robot: missed.
     assert f(col.revolute_rules(q1, q2, *args, "printed", "general")["detect"]) == 0.0
