@@ -36,16 +36,16 @@ from __future__ import annotations
 
 import math
 import re
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
-import control
 import numpy as np
 
 from ..block import Context
 from ..errors import DiagramError, Problem, SourceLocation
-from .delay_margins import _zoh_integral
+from .matrix_exp import zoh_integral as _zoh_integral
 
 __all__ = [
     "BlockLinearization",
@@ -117,25 +117,47 @@ def _ident(name: str) -> str:
     return "b_" + re.sub(r"_+", "_", re.sub(r"\W", "_", name)).strip("_")
 
 
+def _arguments(block, t, X, U: list, h: float, zeros) -> list:
+    """The argument list [t, k, x, z, w, *u] of the block's shared functions
+    (:func:`~coordsim.engine.symbolic.functions`) with ``X`` its state (continuous x or discrete
+    z, the other empty), k = t / h and noise 0; ``zeros(n)`` makes the absent parts."""
+    discrete = block.sample_time is not None
+    x = zeros(block.n_cstate) if discrete else X
+    z = X if discrete else zeros(block.n_dstate)
+    return [t, t / h, x, z, zeros(block.n_noise), *U]
+
+
 def _block_function(block, h: float):
-    """(F(t, X, U) -> [Y, N], nX, nU): Y the stacked outputs, N the derivatives (continuous)
-    or the update (discrete), X the state; noise at 0."""
+    """(F(t, X, U) -> [Y, N, dY/dX, dY/dU, dN/dX, dN/dU], nX, nU): Y the stacked outputs, N
+    the derivatives (continuous) or the update (discrete), X the state; noise at 0. Made from
+    the block's shared functions (its equations are not written again) and kept on the block
+    per tick ``h`` (a block is reused by the builds of one process)."""
+    from .. import symbolic
+
+    owner, cache = block.__dict__.get("_linearize_functions", (None, None))
+    if owner is None or owner() is not block:  # none yet, or a copy's (copy.copy shares __dict__ entries)
+        cache = {}
+        block.__dict__["_linearize_functions"] = (weakref.ref(block), cache)
+    if h in cache:
+        return cache[h]
+    fns = symbolic.functions(block)
     discrete = block.sample_time is not None
     nX = block.n_dstate if discrete else block.n_cstate
     t = ca.SX.sym("t")
     X = ca.SX.sym("X", nX)
-    u = {p.name: ca.SX.sym(p.name, p.size) for p in block.input_ports()}
-    e = ca.SX(0, 1)
-    ctx = Context(t, t / h, e if discrete else X, X if discrete else e, u, ca.SX.zeros(block.n_noise), block.sample_time)
-    outs = block.outputs(ctx)
-    Y = ca.vertcat(*[ca.vec(ca.SX(outs[p.name])) for p in block.output_ports()]) if block.output_ports() else ca.SX(0, 1)
+    u = [ca.SX.sym(p.name, p.size) for p in block.input_ports()]
+    args = _arguments(block, t, X, u, h, lambda n: ca.SX.zeros(n, 1))
+    ys = fns.outputs.call(args)
+    Y = ca.vertcat(*[ca.vec(ca.SX(y)) for y in ys]) if ys else ca.SX(0, 1)
     if nX:
-        N = ca.vec(ca.SX(block.update(ctx) if discrete else block.derivatives(ctx)))
+        N = ca.vec(ca.SX((fns.update if discrete else fns.derivatives).call(args)[0]))
     else:
         N = ca.SX(0, 1)
-    U = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
-    return ca.Function(_ident(block.name) + "_lin", [t, X, U], [Y, N, ca.jacobian(Y, X), ca.jacobian(Y, U),
-                                                                 ca.jacobian(N, X), ca.jacobian(N, U)]), nX, U.numel()
+    U = ca.vertcat(*u) if u else ca.SX(0, 1)
+    F = ca.Function(_ident(block.name) + "_lin", [t, X, U], [Y, N, ca.jacobian(Y, X), ca.jacobian(Y, U),
+                                                             ca.jacobian(N, X), ca.jacobian(N, U)])
+    cache[h] = (F, nX, U.numel())
+    return cache[h]
 
 
 def _coord_names(block, nX) -> list[str]:
@@ -178,8 +200,21 @@ def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceL
     U0 = np.concatenate([np.asarray(inputs[p.name], dtype=float).reshape(-1) for p in block.input_ports()]) \
         if block.input_ports() else np.zeros(0)
 
+    # the outputs' sparsity is structural (the same at every point): values are read as
+    # nonzeros and scattered, which is much cheaper than DM -> dense for a large sparse Jacobian
+    sps = [F.sparsity_out(i) for i in range(F.n_out())]
+    trip = [tuple(np.asarray(v, dtype=int) for v in sp.get_triplet()) for sp in sps]
+
+    def ev_nz(X, U):
+        return [np.asarray(m.nonzeros(), dtype=float) for m in F(float(t), X, U)]
+
+    def dense(i, nz):
+        out = np.zeros(sps[i].shape)
+        out[trip[i]] = nz
+        return out
+
     def ev(X, U):
-        return [np.array(m, dtype=float).reshape(m.shape) for m in F(float(t), X, U)]
+        return [dense(i, nz) for i, nz in enumerate(ev_nz(X, U))]
 
     Y0, N0, CY, DY, AN, BN = ev(X0, U0)
     if not (np.all(np.isfinite(Y0)) and np.all(np.isfinite(N0))):
@@ -192,7 +227,15 @@ def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceL
     n_y = Y0.size
     problem, support = None, None
     if check and nX + nU:
-        problem, Jany = _check_differentiable(block, t, X0, U0, nX, ev, (Y0, N0, CY, DY, AN, BN), loc)
+        offs = ((0, 0), (0, nX), (n_y, 0), (n_y, nX))  # CY, DY, AN, BN in [[CY, DY], [AN, BN]]
+        jac = (np.concatenate([trip[2 + j][0] + offs[j][0] for j in range(4)]),
+               np.concatenate([trip[2 + j][1] + offs[j][1] for j in range(4)]))
+
+        def ev_sparse(X, U):
+            nz = ev_nz(X, U)
+            return np.concatenate([dense(0, nz[0]).reshape(-1), dense(1, nz[1]).reshape(-1)]), np.concatenate(nz[2:])
+
+        problem, Jany = _check_differentiable(block, t, X0, U0, nX, ev_sparse, jac, (Y0, N0, CY, DY, AN, BN), loc)
         if problem is not None and check != "defer":
             raise DiagramError(problem)
         support = (Jany[:n_y, :nX], Jany[:n_y, nX:], Jany[n_y:, :nX], Jany[n_y:, nX:])
@@ -204,16 +247,21 @@ def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceL
                               ins, outs, X0, U0, Y0.reshape(-1), N0.reshape(-1), support, problem)
 
 
-def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
+def _check_differentiable(block, t, X0, U0, nX, ev, jac, at0, loc):
     """(problem, Jany): ``problem`` None when the one-sided Jacobians and a central difference
     along every coordinate agree with the Jacobian at the point, else the first kink or jump
-    found; ``Jany`` the elementwise largest |Jacobian| at the point and on both sides."""
+    found; ``Jany`` the elementwise largest |Jacobian| at the point and on both sides.
+
+    ``ev(X, U)`` gives ([Y; N] (dense), the Jacobian's structural nonzeros) and ``jac`` their
+    (row, column) in [[dY/dX, dY/dU], [dN/dX, dN/dU]]: off its sparsity the Jacobian is 0 at
+    every point, so both sides are compared on the nonzeros only."""
     p0 = np.concatenate([X0, U0])
     Y0, N0, CY, DY, AN, BN = at0
     J0 = np.vstack([np.hstack([CY, DY]), np.hstack([AN, BN])]) if (Y0.size + N0.size) else np.zeros((0, p0.size))
+    rows, cols = jac
     scale = 1.0 + np.max(np.abs(J0), initial=0.0)
     names = _coord_names(block, nX)
-    Jany = np.abs(J0)
+    Jany_nz = np.abs(J0[rows, cols])
     problem = None
     for i in range(p0.size):
         d = 1e-7 * (1.0 + abs(p0[i]))
@@ -221,22 +269,22 @@ def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
         for s in (1.0, -1.0):
             p = p0.copy()
             p[i] += s * d
-            Y, N, cy, dy, an, bn = ev(p[:nX], p[nX:])
-            J = np.vstack([np.hstack([cy, dy]), np.hstack([an, bn])])
-            sides.append((np.concatenate([Y.reshape(-1), N.reshape(-1)]), J))
+            sides.append(ev(p[:nX], p[nX:]))
         (fp, Jp), (fm, Jm) = sides
-        Jany = np.maximum(Jany, np.maximum(np.abs(Jp), np.abs(Jm)))
+        Jany_nz = np.maximum(Jany_nz, np.maximum(np.abs(Jp), np.abs(Jm)))
         if problem is not None:
             continue
         fd = (fp - fm) / (2 * d)
         col = J0[:, i]
-        jump = np.max(np.abs(Jp - Jm), initial=0.0) > DIFF_TOL * scale
+        gap = np.abs(Jp - Jm)
+        jump = np.max(gap, initial=0.0) > DIFF_TOL * scale
         slope = np.max(np.abs(fd - col), initial=0.0) > DIFF_TOL * (1.0 + np.max(np.abs(col), initial=0.0))
         if jump or slope:
             if jump:
-                j, c = np.unravel_index(int(np.argmax(np.abs(Jp - Jm))), Jp.shape)
+                e = int(np.argmax(gap))
+                j, c = int(rows[e]), int(cols[e])
                 what = "the slopes on the two sides differ"
-                sl = f" (d[{_row_name(block, nX, j)}]/d[{names[c]}]: {Jm[j, c]:.4g} below, {Jp[j, c]:.4g} above)"
+                sl = f" (d[{_row_name(block, nX, j)}]/d[{names[c]}]: {Jm[e]:.4g} below, {Jp[e]:.4g} above)"
             else:
                 j = int(np.argmax(np.abs(fd - col)))
                 what = ("the function jumps or bends there (central difference "
@@ -247,6 +295,8 @@ def _check_differentiable(block, t, X0, U0, nX, ev, at0, loc):
                                    f"Jacobian is not defined and the loop cannot be linearised there; "
                                    f"choose another operating point or take the nonlinearity out of the loop",
                               block.name)
+    Jany = np.abs(J0)
+    Jany[rows, cols] = Jany_nz
     return problem, Jany
 
 
@@ -279,6 +329,8 @@ def _signal_values(system, lay, S, k: int) -> dict:
     step 1: continuous outputs evaluated, discrete ones at a hit evaluated, else held."""
     h = lay.h
     t = k * h
+    from .. import symbolic
+
     vals: dict = {}
     cache: dict = {}
     fns: dict = {}
@@ -292,16 +344,15 @@ def _signal_values(system, lay, S, k: int) -> dict:
             for p in b.input_ports():
                 src = system.source.get((name, p.name))
                 u[p.name] = vals.get(src, np.zeros(p.size)) if src is not None else np.zeros(p.size)
-            if b.SYMBOLIC:
+            if b.SYMBOLIC:  # the block's shared outputs function (no Jacobian needed here)
                 if name not in fns:
-                    fns[name] = _block_function(b, h)[0]
+                    fns[name] = symbolic.functions(b).outputs
                 X = _block_state(b, lay, S)
-                U = np.concatenate([u[p.name].reshape(-1) for p in b.input_ports()]) if b.input_ports() else np.zeros(0)
-                Y = np.asarray(fns[name](float(t), X, U)[0], dtype=float).reshape(-1)
-                out, off = {}, 0
-                for p in b.output_ports():
-                    out[p.name] = Y[off:off + p.size]
-                    off += p.size
+                args = _arguments(b, float(t), X, [np.asarray(u[p.name], dtype=float).reshape(-1)
+                                                    for p in b.input_ports()], h, np.zeros)
+                ys = fns[name](*args)
+                ys = [ys] if len(b.output_ports()) == 1 else ys
+                out = {p.name: np.array(y, dtype=float).reshape(-1) for p, y in zip(b.output_ports(), ys)}
             else:
                 ctx = Context(float(t), float(k), _block_state(b, lay, S) if b.sample_time is None else np.zeros(0),
                               _block_state(b, lay, S) if b.sample_time is not None else np.zeros(0),
@@ -768,6 +819,8 @@ class LinearLoop:
         """G from v to u_c without delay, lifted over the period (dt = P h): input the r = P/NE
         held values of v in one period, output u_c at the r samples; r = 1 is the ordinary
         pulse transfer function of the loop. The loop's open loop in negative feedback is -G."""
+        import control  # here, not at the top: validate linearises loops without python-control
+
         xs, zs, hs, nx, nxz, ns = self._index()
         nv = self.nv
         r = self.P // self.NE
@@ -797,6 +850,8 @@ class LinearLoop:
         replaced by its Tustin equivalent (None if one has no equivalent); ``exact`` is True when
         every discrete block of the loop is static (then the continuous loop is the loop with
         the sampling ignored, the seed's continuous model)."""
+        import control
+
         names = list(self.blocks)
         mats = {}
         exact = True
@@ -848,20 +903,58 @@ class LinearLoop:
         return control.ss(Acl, Bcl, Cy[rows], Dy[rows]), exact
 
 
+class _Graph:
+    """A directed graph with reachability, for the few queries below (networkx's import costs
+    more than a linearisation)."""
+
+    def __init__(self):
+        self.succ: dict = {}
+        self.pred: dict = {}
+
+    def add_node(self, n) -> None:
+        self.succ.setdefault(n, set())
+        self.pred.setdefault(n, set())
+
+    def add_edge(self, a, b) -> None:
+        self.add_node(a)
+        self.add_node(b)
+        self.succ[a].add(b)
+        self.pred[b].add(a)
+
+    def __contains__(self, n) -> bool:
+        return n in self.succ
+
+    @staticmethod
+    def _reach(adj: dict, start) -> set:
+        seen, todo = set(), list(adj.get(start, ()))
+        while todo:
+            n = todo.pop()
+            if n not in seen:
+                seen.add(n)
+                todo.extend(adj[n])
+        seen.discard(start)  # as networkx: a node is not its own descendant, even on a cycle
+        return seen
+
+    def descendants(self, n) -> set:
+        return self._reach(self.succ, n)
+
+    def ancestors(self, n) -> set:
+        return self._reach(self.pred, n)
+
+
 def _loop_blocks(system, start_consumers: set, end_block: str, exclude: str | None) -> list[str]:
     """Blocks on a path from the consumers of the break to the block producing its input."""
-    import networkx as nx
-
-    g = nx.DiGraph()
-    g.add_nodes_from(system.blocks)
+    g = _Graph()
+    for n in system.blocks:
+        g.add_node(n)
     for (db, _), (sb, _) in system.source.items():
         if exclude is not None and (db == exclude or sb == exclude):
             continue
         g.add_edge(sb, db)
     down = set()
     for c in start_consumers:
-        down |= {c} | nx.descendants(g, c)
-    up = {end_block} | nx.ancestors(g, end_block)
+        down |= {c} | g.descendants(c)
+    up = {end_block} | g.ancestors(end_block)
     keep = down & up
     return [n for n in system.blocks if n in keep]
 
@@ -896,9 +989,7 @@ def _active_blocks(system, lins: dict, names: list, consumers: set, end: str, br
     nonzero Jacobians, on a port-level graph: input -> output port where D is nonzero, input ->
     state where B is, state -> output where C is (a disabled coordinator's inputs do not reach
     its output)."""
-    import networkx as nx
-
-    g = nx.DiGraph()
+    g = _Graph()
     for n in names:
         b = lins[n]
         Cs, Ds, _, Bs = b.support if b.support is not None else (b.C, b.D, b.A, b.B)
@@ -922,7 +1013,7 @@ def _active_blocks(system, lins: dict, names: list, consumers: set, end: str, br
                     g.add_edge(s_, (n, p))
     if brk not in g or src not in g:
         return []
-    keep_nodes = ({brk} | nx.descendants(g, brk)) & ({src} | nx.ancestors(g, src))
+    keep_nodes = ({brk} | g.descendants(brk)) & ({src} | g.ancestors(src))
     keep = {node[0] for node in keep_nodes if node != brk or node[0] in lins}
     return [n for n in names if n in keep]
 
