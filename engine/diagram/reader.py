@@ -24,8 +24,10 @@ Reading resolves sub-diagrams (blocks of type ``diagram``) by flattening them: a
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import re
+import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -279,7 +281,7 @@ def read_diagram(path: str | Path, overrides: dict[str, Any] | None = None,
     problems is only good for further checks (e.g. of its blocks' parameters), not for a run.
     ``overrides`` and ``source`` as in :func:`load_diagram`."""
     problems: list[Problem] = []
-    diagram = _read(Path(path), problems, stack=())
+    diagram = _read_top(Path(path), problems)
     if diagram is not None and overrides:
         diagram = _apply_overrides(diagram, overrides, problems, source)
     if diagram is not None:
@@ -385,8 +387,48 @@ def _resolve_parameters(d: Diagram, problems: list, overridden=(), source: str =
     return replace(d, blocks=tuple(blocks))
 
 
+# A file read without problems is kept per process and reused while none of the files its read
+# opened (it and its sub-diagrams) changed (their bytes): reproduce and report read one diagram per case and
+# check, with the case's overrides applied to a copy (Diagram and BlockSpec are frozen).
+_READ_CACHE: dict = {}
+_READ_FILES = threading.local()  # .files: the files the current top-level read opened
+
+
+def _stamps(files) -> tuple:
+    """(file, size, digest of its bytes) per file: reading is cheap beside parsing, and unlike
+    the modification time it sees a rewrite within the clock's resolution."""
+    return tuple((f, len(b), hashlib.blake2b(b, digest_size=16).digest()) for f, b in
+                 ((f, Path(f).read_bytes()) for f in files))
+
+
+def _read_top(path: Path, problems: list) -> Diagram | None:
+    """:func:`_read` of a top-level file, from the per-process cache when it is still valid."""
+    try:
+        key = (str(path.resolve()), tuple(grammar.sections()))
+        hit = _READ_CACHE.get(key)
+        if hit is not None and _stamps(f for f, _, _ in hit[0]) == hit[0]:
+            return hit[1]
+    except OSError:
+        key = None  # no such file: _read says so
+    outer = getattr(_READ_FILES, "files", None)
+    _READ_FILES.files = files = []
+    try:
+        n = len(problems)
+        diagram = _read(path, problems, stack=())
+    finally:
+        _READ_FILES.files = outer
+    if key is not None and diagram is not None and len(problems) == n:
+        try:
+            _READ_CACHE[key] = (_stamps(dict.fromkeys(files)), diagram)
+        except OSError:
+            pass
+    return diagram
+
+
 def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
     fname = str(path)
+    if getattr(_READ_FILES, "files", None) is not None:
+        _READ_FILES.files.append(str(path.resolve()))
     try:
         raw = load_marked(path)
     except DiagramError as exc:
