@@ -7,22 +7,27 @@ For each diagram in diagrams/*.yaml and diagrams/examples/*.yaml (or the ones gi
 wall time (interpreter start, imports, reading, building, the tick's set-up and the sections'
 checks: everything the user waits for) and the CPU time of the process (user + system; on a
 machine shared with other work the wall time is larger by the wait for a core), the exit code
-and whether the wall time is under the target. Target: every diagram under 2 s wall.
+and whether the wall time is under the target. Target: every diagram under 2 s wall, cold and warm.
 
-The cache folder (``COORDSIM_CACHE_DIR``) starts empty, as in every benchmark here: the first
-run of a diagram builds every block's symbolic functions and keeps them there; later runs (a
-second ``validate``, ``run`` after ``validate``, each reproduce case sharing blocks) read them.
-Both are printed: "first" is a diagram never built before, "again" the best of the other runs.
-``--cli``/``--pythonpath`` time another checkout of the tool (e.g. an older commit unpacked
-with ``git archive``) to compare.
+Each diagram gets its own new, empty cache folder (``COORDSIM_CACHE_DIR``): its first run is
+what a new user waits for ("cold": every block's symbolic functions built, and written to the
+folder); the later runs of the same diagram read them there ("warm": a second ``validate``,
+``run`` after ``validate``). Both are printed: "first" the cold run, "again" the best of the
+warm ones. The machine's load average is printed before and after (on a shared machine the
+wall time includes the wait for a core; the CPU time does not). With ``PYTHONDONTWRITEBYTECODE``
+set, every process also compiles the project's Python sources (no ``__pycache__``), and the
+output says so. ``--cli``/``--pythonpath`` time another checkout of the tool (e.g. an older
+commit unpacked with ``git archive``) to compare.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import resource
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -64,8 +69,14 @@ def main(argv=None) -> int:
     diagrams = [d.resolve() for d in args.diagrams] or bundled()
     rows, over, failed = [], [0, 0], 0
     t_all = time.perf_counter()
+    load0 = os.getloadavg()
     for d in diagrams:
-        runs = [time_validate(d, args.cli, env) for _ in range(max(1, args.repeat))]
+        folder = tempfile.mkdtemp(prefix="coordsim-validate-bench-")  # empty: the first run is cold
+        try:
+            runs = [time_validate(d, args.cli, {**env, "COORDSIM_CACHE_DIR": folder})
+                    for _ in range(max(1, args.repeat))]
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
         first, again = runs[0], (min(runs[1:]) if len(runs) > 1 else None)
         code, err = runs[-1][2], runs[-1][3]
         failed += code != 0
@@ -79,13 +90,18 @@ def main(argv=None) -> int:
         rows.append(row + [code, " / ".join(marks), err[:50] if code else ""])
         print(f"  {name}: " + ", ".join(f"{r[0]:.2f} s ({r[1]:.2f} s CPU)" for r in runs), file=sys.stderr, flush=True)
     print(f"coordsim validate, one new Python process per run ({args.cli}); target < {TARGET_S:g} s wall")
-    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end "
-          f"(the wall time of a run includes its wait for a core; CPU is user + system time)")
-    heads = ["diagram", "first wall s", "first CPU s"] + (["again wall s", "again CPU s"] if args.repeat > 1 else [])
+    load1 = os.getloadavg()
+    print(f"machine: {os.cpu_count()} cores, load average (1/5/15 min) {'/'.join(f'{v:.1f}' for v in load0)} at the "
+          f"start, {'/'.join(f'{v:.1f}' for v in load1)} at the end (the wall time of a run includes its wait for a "
+          f"core; CPU is user + system time)")
+    if env.get("PYTHONDONTWRITEBYTECODE"):
+        print("PYTHONDONTWRITEBYTECODE is set: every run also compiles the project's Python sources")
+    heads = ["diagram", "first (cold) wall s", "first CPU s"] + (["again (warm) wall s", "again CPU s"]
+                                                                  if args.repeat > 1 else [])
     print_table(heads + ["exit", f"< {TARGET_S:g} s", "error"], rows, "l" + "r" * (len(heads) - 1) + "rll")
     print(f"{len(rows)} diagrams in {time.perf_counter() - t_all:.1f} s; over the target: {over[0]} on the first run"
           + (f", {over[1]} on the runs again" if args.repeat > 1 else "") + f"; {failed} exited non-zero")
-    met = over[1 if args.repeat > 1 else 0] == 0
+    met = over[0] == 0 and over[1] == 0  # the cold run counts: it is what a new user sees
     print("target met" if met else "TARGET MISSED")
     return 0 if met else 1
 

@@ -369,11 +369,10 @@ class MultiSystemKBC(Block):
             nn_z = self._z(ctx.z, "nn")
             f_prev = self._z(ctx.z, "f_prev")
             pos = ca.vertcat(u["p1_d"], u["p2_d"])
+            net = self._network_function(ctx.dt)
 
             def predict(c):
-                nctx = Context(ctx.t, ctx.k, ca.DM.zeros(0, 1), nn_z, {"u": ca.vertcat(pos, a_d + c + exc),
-                                                                      "y": f_prev}, ca.DM.zeros(0, 1), ctx.dt)
-                return self.nnp.outputs(nctx)["y_hat"]
+                return net(ctx.t, ctx.k, nn_z, f_prev, ca.vertcat(pos, a_d + c + exc))
             return predict
         if self.mode == "perfect":
             x = ca.vertcat(u["q1"], u["q2"], u["dq1"], u["dq2"])
@@ -393,6 +392,19 @@ class MultiSystemKBC(Block):
         def predict(c):
             return u["f_hat"] + ca.repmat(ca.mtimes(dF, c + exc), self.D, 1)
         return predict
+
+    def _network_function(self, dt) -> ca.Function:
+        """The network's prediction y_hat(t, k, z_nn, f_prev, u) as one CasADi function, built
+        once per block: the search calls it at every candidate, which inlines the same
+        expressions as writing the network out each time, at a fraction of the Python work."""
+        fns = self.__dict__.setdefault("_network_fns", {})
+        if dt not in fns:
+            t, k = ca.SX.sym("t"), ca.SX.sym("k")
+            z, y = ca.SX.sym("z", self.nnp.n_dstate), ca.SX.sym("y", 4)
+            uin = ca.SX.sym("u", 8)
+            nctx = Context(t, k, ca.SX(0, 1), z, {"u": uin, "y": y}, ca.SX(0, 1), dt)
+            fns[dt] = ca.Function(f"{self.name}_nn", [t, k, z, y, uin], [self.nnp.outputs(nctx)["y_hat"]])
+        return fns[dt]
 
     def _internal(self, F):
         d = self.p["use_horizon"]
