@@ -205,8 +205,23 @@ def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceL
     sps = [F.sparsity_out(i) for i in range(F.n_out())]
     trip = [tuple(np.asarray(v, dtype=int) for v in sp.get_triplet()) for sp in sps]
 
+    # evaluated through CasADi's buffer interface: the nonzeros are written straight into numpy
+    # arrays (no DM objects, no lists; the check below evaluates F 2 (nX + nU) times)
+    buf, run = F.buffer()
+    args = [np.full(1, float(t)), np.zeros(nX), np.zeros(nU)]
+    res = [np.zeros(sp.nnz()) for sp in sps]
+    for i, a in enumerate(args):
+        if a.size:
+            buf.set_arg(i, memoryview(a))
+    for i, r in enumerate(res):
+        if r.size:
+            buf.set_res(i, memoryview(r))
+
     def ev_nz(X, U):
-        return [np.asarray(m.nonzeros(), dtype=float) for m in F(float(t), X, U)]
+        args[1][:] = X
+        args[2][:] = U
+        run()
+        return [r.copy() for r in res]
 
     def dense(i, nz):
         out = np.zeros(sps[i].shape)
