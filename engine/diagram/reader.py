@@ -404,7 +404,8 @@ def _stamps(files) -> tuple:
 def _read_top(path: Path, problems: list) -> Diagram | None:
     """:func:`_read` of a top-level file, from the per-process cache when it is still valid."""
     try:
-        key = (str(path.resolve()), tuple(grammar.sections()))
+        # the spelling too: the Diagram (its path, every location) keeps the one it was read by
+        key = (str(path), str(path.resolve()), tuple(grammar.sections()))
         hit = _READ_CACHE.get(key)
         if hit is not None and _stamps(f for f, _, _ in hit[0]) == hit[0]:
             return hit[1]
