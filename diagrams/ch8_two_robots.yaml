@@ -23,8 +23,7 @@ description: >
   kept for the gain groups 2 and 3. `simulation.jit: off` (the closed chain compiles slowly).
   The servo level's torque sums (tau1, tau2 of the part file) are discrete at 10 ms, so they
   would take a delayed torque that switches inside a sample only at the next sample: the cases
-  with a delay that is not a whole number of samples (and the report's delay sweeps) run them
-  at 1 ms (`servo/tau1.sample_time`), so that the switch at t_k + xi reaches the arms in time
+  with a delay that is not a whole number of samples run them at 1 ms (`servo/tau1.sample_time`), so that the switch at t_k + xi reaches the arms in time
   (a test compares such a run with ch8_output_loss, where the delay element drives the arms
   directly).
 simulation: {duration: 20.0, max_step: 0.001, jit: "off"}
@@ -127,18 +126,27 @@ metrics:
   - {name: rms_f_int, kind: rmse, signal: servo.f_int, unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
   - {name: rms_c, kind: rmse, signal: "kbc.c[0]", unit: samples, sample_time: 0.01, windows: [[1000, 2000]]}
 analysis:
+  # the uncoordinated loop linearised at rest on the plan with gravity off (an equilibrium, as in
+  # ch8_output_loss); the KBC's along the run at t = 10 s (its network trained): a frozen
+  # linearisation, not an equilibrium. (The NNBC's loop at t = 10 s is left out: its
+  # linearisation fails inside the analysis with a non-converging SVD.)
   loops:
-    - {name: "group 1 (both arms)", block: servo/servo1, alpha: 0.1, seed_bound: 0.0530}
+    - {name: "group 1, without coordinator", block: servo/servo1, alpha: 0.1, seed_bound: 0.0530,
+       set: {kbc.start_time: 1.0e+9, kbc.excitation_std: 0.0},
+       operating_point: {at: initial, set: {servo/chain.g: 0.0, servo/servo1.g: 0.0, servo/servo2.g: 0.0}}}
+    - {name: "group 1, with the KBC (t = 10 s)", block: servo/servo1, alpha: 0.1, seed_bound: 0.0530,
+       operating_point: 10.0}
   delay: {fraction: cdelay.delay, samples: hold.n}
   cost:
     metric: J
-    delays: {up_to_margin: 1.25, points: 6}
+    delays: [0.0, 0.02, 0.04]
     variants:
-      - {label: "without coordinator", set: {kbc.start_time: 1.0e+9, kbc.excitation_std: 0.0, servo/tau1.sample_time: 0.001, servo/tau2.sample_time: 0.001}}
-      - {label: "with the KBC", set: {servo/tau1.sample_time: 0.001, servo/tau2.sample_time: 0.001}}
-      - {label: "with the NNBC", set: {kbc.start_time: 1.0e+9, kbc.excitation_std: 0.0, nnbc.enabled: true, servo/tau1.sample_time: 0.001, servo/tau2.sample_time: 0.001}}
+      - {label: "without coordinator", set: {kbc.start_time: 1.0e+9, kbc.excitation_std: 0.0}}
+      - {label: "with the KBC"}
+      - {label: "with the NNBC", set: {kbc.start_time: 1.0e+9, kbc.excitation_std: 0.0, nnbc.enabled: true}}
   losses:
     metric: J
+    loop: "group 1, with the KBC (t = 10 s)"
     variants:
       - {label: "without coordinator", set: {kbc.start_time: 1.0e+9, kbc.excitation_std: 0.0}}
       - {label: "with the KBC"}
