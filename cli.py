@@ -346,11 +346,16 @@ def _parse_seeds(text: str | None) -> list[int] | None:
     try:
         if ":" in text:
             a, b = text.split(":", 1)  # both ends included, as in --grid start:stop:num
-            seeds = list(range(int(a), int(b) + 1))
+            first, last = int(a), int(b)
+            from coordsim.engine.sweep.sweep import MAX_RUNS
+            seeds = list(range(first, last + 1)) if last - first + 1 <= MAX_RUNS else None
         else:
             seeds = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
         seeds = []
+    if seeds is None:  # refused before the list is built
+        raise DiagramError(Problem(None, f"--seeds '{text}' gives {last - first + 1:,} seeds, more than the limit "
+                                         f"of {MAX_RUNS:,} runs per sweep"))
     if not seeds or min(seeds) < 0:
         raise DiagramError(Problem(None, f"--seeds expects non-negative integers '0,1,2' or a range 'first:last' "
                                          f"(both included), got '{text}'"))

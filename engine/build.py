@@ -135,6 +135,12 @@ def instantiate(spec, problems: list) -> Block | None:
         loc = spec.param_locs.get(exc.param, spec.loc) if exc.param else spec.loc
         problems.append(Problem(loc, str(exc), spec.name))
         return None
+    except DiagramError:
+        raise
+    except (ValueError, IndexError, OverflowError, MemoryError) as exc:  # parameters the block's setup cannot use
+        problems.append(Problem(spec.loc, f"block type '{spec.type}' cannot be set up from these parameters "
+                                          f"({type(exc).__name__}: {exc})", spec.name))
+        return None
     sizes = [p.size for p in tuple(block.input_ports()) + tuple(block.output_ports())]
     if max(sizes + [0]) > MAX_PORT_SIZE or max(block.n_cstate, block.n_dstate, block.n_noise) > MAX_STATE_SIZE:
         problems.append(Problem(spec.loc, f"block is too large (port sizes up to {max(sizes + [0])}, "

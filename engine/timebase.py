@@ -7,6 +7,17 @@ from fractions import Fraction
 from .errors import DiagramError, Problem
 
 MAX_TICKS_PER_SAMPLE = 1000  # base ticks per smallest sample time before we call the rates incommensurate
+MIN_TIME = 1e-12  # s: the shortest duration, sample time, dt or max_step a diagram may give
+MAX_TIME = 1e12   # s: the longest (about 31,700 years); with MIN_TIME, tick counts stay exact integers
+
+
+def time_range_problem(value: float, what: str) -> str | None:
+    """The message for a time ``value`` [s] outside [MIN_TIME, MAX_TIME] (None when inside).
+    Every duration, sample time, ``dt`` and ``max_step`` a file gives passes here before use, so
+    tick and substep counts (ratios of two of them) are finite and at most MAX_TIME / MIN_TIME."""
+    if MIN_TIME <= value <= MAX_TIME:
+        return None
+    return f"{what} must be between {MIN_TIME:g} s and {MAX_TIME:g} s, got {value!r}"
 
 
 def _fraction(x: float) -> Fraction:
@@ -28,6 +39,10 @@ def common_tick(blocks: dict, sim) -> float:
         g = Fraction(math.gcd(g.numerator * f.denominator, f.numerator * g.denominator),
                      g.denominator * f.denominator)
     smallest = min(times)
+    for t in times:
+        msg = time_range_problem(t, "a sample time")
+        if msg:
+            raise DiagramError(Problem(sim.loc, msg))
     if g == 0 or float(g) < smallest / MAX_TICKS_PER_SAMPLE:
         listed = ", ".join(sorted({f"{t:g} s" for t in times}))
         raise DiagramError(Problem(sim.loc, f"the sample times ({listed}) have no common base tick of at least "
@@ -38,5 +53,11 @@ def common_tick(blocks: dict, sim) -> float:
 
 def tick_count(duration: float, h: float) -> int:
     """Number of base ticks of a run: t_k = k h for k = 0 .. floor(duration / h) (the last tick
-    at or before ``duration``; a relative 1e-9 absorbs the rounding of decimal durations)."""
-    return int(math.floor(duration / h + 1e-9)) + 1
+    at or before ``duration``; a relative 1e-9 absorbs the rounding of decimal durations).
+    DiagramError (unlocated) if the ratio is not a finite number; the reader keeps both within
+    [MIN_TIME, MAX_TIME], so for a diagram it always is."""
+    ratio = duration / h if h > 0 else math.inf
+    if not math.isfinite(ratio) or ratio < 0:
+        raise DiagramError(Problem(None, f"simulation: duration {duration:g} s over a base tick of {h:g} s "
+                                         f"is not a finite number of ticks"))
+    return int(math.floor(ratio + 1e-9)) + 1

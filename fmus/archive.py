@@ -6,6 +6,8 @@ or other special files, no encrypted or duplicate members, no member larger than
 (the declared size is checked first and the real size again while extracting). Extraction
 goes only into a private temporary folder (mode 0700) made for it. Every rejection raises
 :class:`~coordsim.fmus.errors.FmuArchiveError` with a message naming the file and member.
+:func:`refuse_dtd` refuses an XML document (``modelDescription.xml``) that declares a DOCTYPE
+or an entity anywhere, in whatever encoding it is written.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import shutil
 import stat
 import tempfile
 import zipfile
+import xml.parsers.expat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -189,3 +192,30 @@ def _is_mac() -> bool:
     import sys
 
     return sys.platform == "darwin"
+
+
+class _Declared(Exception):
+    pass
+
+
+def refuse_dtd(data: bytes, file: str, member: str = "modelDescription.xml") -> None:
+    """Raise :class:`FmuArchiveError` if the XML document ``data`` declares a DOCTYPE, an entity
+    or refers to an external entity. The check runs on the document as the XML parser decodes
+    it (a byte order mark or the declared encoding: UTF-16 and UTF-32 included) and stops at the
+    first declaration, before any entity is expanded, wherever in the document it is. A
+    document that cannot be decoded or is not well-formed is left to the caller's parser."""
+    def declared(*_args):
+        raise _Declared
+
+    parser = xml.parsers.expat.ParserCreate()
+    parser.SetParamEntityParsing(xml.parsers.expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    parser.StartDoctypeDeclHandler = declared
+    parser.EntityDeclHandler = declared
+    parser.UnparsedEntityDeclHandler = declared
+    parser.ExternalEntityRefHandler = declared
+    try:
+        parser.Parse(data, True)
+    except _Declared:
+        raise FmuArchiveError(f"{file}: {member} declares a DOCTYPE/ENTITY; refusing to parse it", file) from None
+    except (xml.parsers.expat.ExpatError, ValueError, LookupError):
+        return  # not well-formed or an unknown encoding: the caller's parser says so

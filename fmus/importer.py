@@ -192,9 +192,7 @@ def _signal(name: str, vs) -> FmuSignal:
 
 
 def _check_xml(data: bytes, file: str) -> None:
-    head = data[:4096].lower()
-    if b"<!doctype" in head or b"<!entity" in data.lower():
-        raise FmuArchiveError(f"{file}: modelDescription.xml declares a DOCTYPE/ENTITY; refusing to parse it", file)
+    archive.refuse_dtd(data, file)  # on the decoded document: any encoding, any position
 
 
 def _choose_interface(md, interface: str, file: str) -> str:

@@ -38,6 +38,7 @@ from ..errors import DiagramError, Problem, SourceLocation, did_you_mean
 from ..metrics import METRIC_PARAMS
 from ..metrics import read_params as read_metric_params
 from ..plain import to_plain
+from ..timebase import time_range_problem
 from . import grammar
 from .grammar import BLOCK_RESERVED, METRIC_KINDS, SOLVERS, check_keys, diagram_grammar, known_keys
 from .yamlsrc import MarkedDict, MarkedList, load_marked, load_value
@@ -168,7 +169,7 @@ def _unknown_key(key: str, allowed, loc: SourceLocation, where: str) -> Problem:
     return Problem(loc, f"unknown key '{key}' in {where}" + did_you_mean(key, allowed, f"; allowed: {', '.join(allowed)}"))
 
 
-def _number(value, loc, problems, what, positive=False, allow_none=False):
+def _number(value, loc, problems, what, positive=False, allow_none=False, seconds=False):
     if value is None and allow_none:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -179,6 +180,9 @@ def _number(value, loc, problems, what, positive=False, allow_none=False):
         return None
     if positive and not value > 0:
         problems.append(Problem(loc, f"{what} must be > 0, got {value!r}"))
+        return None
+    if seconds and (msg := time_range_problem(value, what)):  # a time [s]: bounded before any use
+        problems.append(Problem(loc, msg))
         return None
     return float(value)
 
@@ -193,10 +197,10 @@ def _read_sim(raw, problems) -> SimSpec | None:
         problems.append(Problem(raw.loc, "simulation: missing 'duration' (simulated time in s)"))
         duration = None
     else:
-        duration = _number(raw["duration"], raw.value_loc("duration"), problems, "simulation.duration", positive=True)
-    dt = _number(raw.get("dt"), raw.value_loc("dt"), problems, "simulation.dt", positive=True, allow_none=True)
+        duration = _number(raw["duration"], raw.value_loc("duration"), problems, "simulation.duration", positive=True, seconds=True)
+    dt = _number(raw.get("dt"), raw.value_loc("dt"), problems, "simulation.dt", positive=True, allow_none=True, seconds=True)
     max_step = _number(raw.get("max_step"), raw.value_loc("max_step"), problems,
-                       "simulation.max_step", positive=True, allow_none=True)
+                       "simulation.max_step", positive=True, allow_none=True, seconds=True)
     bound = _number(raw.get("divergence_bound", 1e12), raw.value_loc("divergence_bound"), problems,
                     "simulation.divergence_bound", positive=True)
     solver = raw.get("solver", "rk4")
@@ -342,7 +346,7 @@ def _apply_overrides(d: Diagram, overrides: dict, problems: list, source: str = 
             continue
         b = blocks[bname]
         if pname == "sample_time":
-            ts = _number(value, cli, problems, key, positive=True)
+            ts = _number(value, cli, problems, key, positive=True, seconds=True)
             blocks[bname] = replace(b, sample_time=ts)
         else:
             params = dict(b.params)
@@ -438,7 +442,12 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
     if not isinstance(raw, MarkedDict):
         problems.append(Problem(SourceLocation(fname, 1, 1), "a diagram file must be a YAML mapping with 'blocks' and 'connections'"))
         return None
-    check_keys(raw, diagram_grammar(), problems)  # every section's keys, by the grammar
+    grammar_ = diagram_grammar()
+    if raw and not any(isinstance(k, str) and k in grammar_.keys for k in raw):  # quote nothing of a foreign file
+        problems.append(Problem(SourceLocation(fname, 1, 1), f"not a diagram: none of its {len(raw):,} top-level keys is a "
+                                                             f"diagram section ({', '.join(grammar_.keys)})"))
+        return None
+    check_keys(raw, grammar_, problems)  # every section's keys, by the grammar
     sim = _read_sim(raw.get("simulation"), problems)
     parameters = {}
     if "parameters" in raw:
@@ -487,7 +496,7 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
         ts = None
         if "sample_time" in body:
             ts = _number(body["sample_time"], body.value_loc("sample_time"), problems,
-                         f"block '{bname}': sample_time", positive=True)
+                         f"block '{bname}': sample_time", positive=True, seconds=True)
         params = {k: v for k, v in body.items() if k not in BLOCK_RESERVED}
         blocks.append(BlockSpec(bname, str(btype), params, ts, body.loc,
                                 {k: body.loc_of(k) for k in params}, body.value_loc("type")))
@@ -596,7 +605,7 @@ def _read(path: Path, problems: list, stack: tuple) -> Diagram | None:
         inner_subs_in[port] = tuple(resolved)
     exposed_out = {k: resolve_out(v) for k, v in exposed_out.items()}
 
-    extras = {k: raw[k] for k in ("analysis", "reproduce") if k in raw}
+    extras = {k: raw[k] for k in grammar.sections() if k in raw}  # every registered section
     name = raw.get("name", path.stem)
     aliases = {}
     for sub_name, (sub, *_) in subs.items():
@@ -664,7 +673,7 @@ def _read_subdiagram(path: Path, bname: str, body: MarkedDict, problems: list, s
                     continue
                 b = blocks[inner]
                 if pname == "sample_time":
-                    blocks[inner] = replace(b, sample_time=_number(value, overrides.loc_of(key), problems, "sample_time", positive=True))
+                    blocks[inner] = replace(b, sample_time=_number(value, overrides.loc_of(key), problems, "sample_time", positive=True, seconds=True))
                 else:
                     blocks[inner] = replace(b, params={**b.params, pname: value},
                                             param_locs={**b.param_locs, pname: overrides.loc_of(key)})
@@ -708,7 +717,7 @@ def _read_metric(m, problems) -> MetricSpec | None:
             parsed.append((float(w[0]), float(w[1])))
     ts = m.get("sample_time")
     if ts is not None:
-        ts = _number(ts, m.value_loc("sample_time"), problems, f"metric '{name}': sample_time", positive=True)
+        ts = _number(ts, m.value_loc("sample_time"), problems, f"metric '{name}': sample_time", positive=True, seconds=True)
     params, bad = read_metric_params(kind, {k: m[k] for k in METRIC_PARAMS if k in m})
     for key, message in bad:
         problems.append(Problem(m.value_loc(key), f"metric '{name}': {message}"))

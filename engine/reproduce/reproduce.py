@@ -292,7 +292,7 @@ def _case(path: Path, case, cloc) -> CaseSpec:
         for key in ("index", "element"):
             if key in fig and (isinstance(fig[key], bool) or not isinstance(fig[key], int) or fig[key] < 0):
                 raise DiagramError(Problem(floc, f"figure '{fig['metric']}': '{key}' must be a non-negative integer"))
-        if fig["metric"] not in windows:
+        if not isinstance(fig["metric"], str) or fig["metric"] not in windows:
             raise DiagramError(Problem(floc, f"figure '{fig['metric']}': the case's diagram has no metric "
                                              f"'{fig['metric']}' (metrics: {', '.join(windows) or 'none'})"))
         n_win = windows[fig["metric"]]
@@ -357,7 +357,7 @@ def _claim(spec, cloc, names: dict) -> ClaimSpec:
 
     comparisons = []
     for item in spec.get("holds_if") or []:
-        if not isinstance(item, list) or len(item) != 3 or item[1] not in OPERATORS:
+        if not isinstance(item, list) or len(item) != 3 or not isinstance(item[1], str) or item[1] not in OPERATORS:
             raise DiagramError(Problem(getattr(item, "loc", cloc), f"{what}: each 'holds_if' entry is "
                                                                     f"[figure, op, figure or number] with op one of "
                                                                     f"{', '.join(OPERATORS)}, got {item!r}"))

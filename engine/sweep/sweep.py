@@ -78,6 +78,14 @@ from ..errors import (
 SEED_KEY = "simulation.seed"
 STATUSES = ("ok", "diverged", "error")
 _WHERE = SourceLocation("sweep")
+MAX_RUNS = 1_000_000  # configurations x seeds of one sweep: grids, samples and seed lists beyond are refused before they are built
+
+
+def _check_count(n: int, what: str) -> None:
+    """Refuse ``n`` (a count of points or runs, computed before any list is built) above MAX_RUNS."""
+    if n > MAX_RUNS:
+        raise DiagramError(Problem(_WHERE, f"{what} gives {n:,} runs, more than the limit of {MAX_RUNS:,} per sweep: "
+                                           f"use fewer values, or split the sweep"))
 POINT_SOURCE = "sweep point (--set, --grid, --random)"  # where a configuration's values come from, in messages
 
 
@@ -93,6 +101,7 @@ def grid(axes: Mapping[str, Sequence[Any]]) -> list[dict]:
     for k in keys:
         if isinstance(axes[k], (str, bytes)) or not isinstance(axes[k], Sequence) or len(axes[k]) == 0:
             raise DiagramError(Problem(_WHERE, f"grid axis '{k}' needs a non-empty list of values"))
+    _check_count(math.prod(len(axes[k]) for k in keys), f"the grid ({' x '.join(str(len(axes[k])) for k in keys)} values)")
     return [dict(zip(keys, combo)) for combo in itertools.product(*(list(axes[k]) for k in keys))]
 
 
@@ -150,6 +159,7 @@ def random_points(dists: Mapping[str, Distribution], n: int, seed: int = 0) -> l
     parameters drawn in the order given, so a fixed seed gives the same points)."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise DiagramError(Problem(_WHERE, f"the number of random samples must be an integer >= 1, got {n!r}"))
+    _check_count(int(n), f"{int(n):,} random samples")
     rng = np.random.default_rng(seed)
     cols = {k: d.draw(rng, int(n)) for k, d in dists.items()}
     return [{k: cols[k][i] for k in dists} for i in range(int(n))]
@@ -157,9 +167,10 @@ def random_points(dists: Mapping[str, Distribution], n: int, seed: int = 0) -> l
 
 def combine(*point_lists: Sequence[Mapping]) -> list[dict]:
     """Product of point lists: every point of the first with every point of the next, ..."""
+    lists = [list(pts) or [{}] for pts in point_lists]
+    _check_count(math.prod(len(pts) for pts in lists), "the product of the point lists")
     out = [{}]
-    for pts in point_lists:
-        pts = list(pts) or [{}]
+    for pts in lists:
         out = [{**a, **b} for a in out for b in pts]
     return out
 
@@ -192,6 +203,7 @@ def parse_values(text: str) -> list:
             raise DiagramError(Problem(_WHERE, f"'{text}': start:stop:num needs two numbers and an integer")) from None
         if num < 1:
             raise DiagramError(Problem(_WHERE, f"'{text}': num must be >= 1"))
+        _check_count(num, f"'{text}'")
         return np.linspace(a, b, num).tolist()
     parts, depth, cur = [], 0, ""
     for ch in s:
@@ -1012,11 +1024,12 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     if not Path(path).is_file():
         raise DiagramError(Problem(_WHERE, f"diagram '{path}' not found"))
     base = dict(base or {})
-    pts = [{**base, **dict(p)} for p in points] or [dict(base)]
     if seeds is not None:
         seeds = [int(s) for s in seeds]
         if not seeds:
             raise DiagramError(Problem(_WHERE, "seeds is empty"))
+    _check_count(len(points) * (len(seeds) if seeds is not None else 1), "the points times the seeds")
+    pts = [{**base, **dict(p)} for p in points] or [dict(base)]
     params = list(dict.fromkeys(k for p in pts for k in p if k != SEED_KEY))
     check_names(path, [k for p in pts for k in p])
     first = {k: v for k, v in pts[0].items() if k != SEED_KEY}
