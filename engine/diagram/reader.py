@@ -336,8 +336,9 @@ def _apply_overrides(d: Diagram, overrides: dict, problems: list, source: str = 
             base = {k: getattr(sim, k) for k in SIM_KEYS} if sim else {}
             base = {k: v for k, v in base.items() if v is not None}
             base[pname] = {"on": True, "off": False}.get(value, value) if pname == "jit" else value
-            merged = MarkedDict(base)
-            merged.loc, merged.key_locs, merged.value_locs = cli, {}, {}
+            merged = MarkedDict(base)  # problems of the file's keys stay located in the file
+            merged.loc = sim.loc if sim is not None and sim.loc is not None else cli
+            merged.key_locs, merged.value_locs = {pname: cli}, {pname: cli}
             new = _read_sim(merged, problems)
             sim = new or sim
             continue
