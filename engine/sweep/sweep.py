@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import difflib
 import hashlib
 import itertools
 import json
@@ -73,6 +72,7 @@ from ..errors import (
     DivergenceError,
     Problem,
     SourceLocation,
+    did_you_mean,
 )
 
 SEED_KEY = "simulation.seed"
@@ -121,10 +121,8 @@ class Distribution:
     def __post_init__(self):
         k, a = self.kind, self.args
         if k not in self.KINDS:
-            hint = difflib.get_close_matches(k, self.KINDS, n=1)
             raise DiagramError(Problem(_WHERE, f"unknown distribution '{k}'"
-                                       + (f" (did you mean '{hint[0]}'?)" if hint else
-                                          f"; allowed: {', '.join(self.KINDS)}")))
+                                       + did_you_mean(k, self.KINDS, f"; allowed: {', '.join(self.KINDS)}")))
         if k == "choice":
             if len(a) == 0:
                 raise DiagramError(Problem(_WHERE, "choice() needs at least one value"))
@@ -257,23 +255,17 @@ def check_names(diagram_path: str | Path, keys: Iterable[str]) -> None:
             continue
         if bname == "parameters":  # a diagram parameter ($name), as with run --set parameters.name=
             if pname not in d.parameters:
-                hint = difflib.get_close_matches(pname, list(d.parameters), n=1)
                 problems.append(Problem(_WHERE, f"parameter '{key}': the diagram has no parameter '{pname}'"
-                                        + (f" (did you mean 'parameters.{hint[0]}'?)" if hint else
-                                           f"; parameters: {', '.join(d.parameters) or 'none'}")))
+                                        + did_you_mean(pname, list(d.parameters), f"; parameters: {', '.join(d.parameters) or 'none'}", form=f"'parameters.{{}}'")))
             continue
         if bname == "simulation":
             if pname not in SIM_KEYS:
-                hint = difflib.get_close_matches(pname, SIM_KEYS, n=1)
                 problems.append(Problem(_WHERE, f"parameter '{key}': no simulation key '{pname}'"
-                                        + (f" (did you mean 'simulation.{hint[0]}'?)" if hint else
-                                           f"; allowed: {', '.join(SIM_KEYS)}")))
+                                        + did_you_mean(pname, SIM_KEYS, f"; allowed: {', '.join(SIM_KEYS)}", form=f"'simulation.{{}}'")))
             continue
         if bname not in blocks:
-            hint = difflib.get_close_matches(bname, list(blocks), n=1)
             problems.append(Problem(_WHERE, f"parameter '{key}': no block '{bname}'"
-                                    + (f" (did you mean '{hint[0]}'?)" if hint else
-                                       f"; blocks: {', '.join(blocks)}")))
+                                    + did_you_mean(bname, list(blocks), f"; blocks: {', '.join(blocks)}")))
             continue
         if pname == "sample_time":
             continue
@@ -282,11 +274,9 @@ def check_names(diagram_path: str | Path, keys: Iterable[str]) -> None:
             continue  # reported by the build of the first configuration
         names = [p.name for p in cls.PARAMS]
         if pname not in names:
-            hint = difflib.get_close_matches(pname, names, n=1, cutoff=0.5)
             problems.append(Problem(_WHERE, f"parameter '{key}': block '{bname}' ({blocks[bname].type}) "
                                             f"has no parameter '{pname}'"
-                                    + (f" (did you mean '{bname}.{hint[0]}'?)" if hint else
-                                       f"; parameters: {', '.join(names)}")))
+                                    + did_you_mean(pname, names, f"; parameters: {', '.join(names)}", form=f"'{bname}.{{}}'", cutoff=0.5)))
     if problems:
         raise DiagramError(problems)
 
@@ -1244,10 +1234,8 @@ def monte_carlo(diagram: str | Path, points: Sequence[Mapping[str, Any]], seeds:
 
     names = [m.name for m in load_diagram(diagram).metrics]
     if metric not in names:
-        hint = difflib.get_close_matches(metric, names, n=1)
         raise DiagramError(Problem(_WHERE, f"the diagram has no metric '{metric}'"
-                                   + (f" (did you mean '{hint[0]}'?)" if hint else
-                                      f"; metrics: {', '.join(names) or 'none'}")))
+                                   + did_you_mean(metric, names, f"; metrics: {', '.join(names) or 'none'}")))
     if seeds is None or len(list(seeds)) < 2:
         raise DiagramError(Problem(_WHERE, "a Monte-Carlo sweep needs at least two seeds"))
     res = sweep(diagram, points, seeds=seeds, **sweep_kwargs)
