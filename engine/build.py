@@ -378,15 +378,21 @@ def _physical_memory() -> int | None:
         return None
 
 
+LOG_PEAK_FACTOR = 24  # peak memory of a run / its logged float64 samples: 19.2-20.1 measured (1M and 2M ticks of
+# ch7_thermal_pi, CSV, NPZ and plots written), with a margin; tests/engine/test_bounded_input.py measures it (slow)
+
+
 def _check_log_memory(diagram: Diagram, blocks: dict, log: list) -> None:
-    """The logged samples of the whole run (float64) must fit in half the machine's memory."""
+    """The peak memory of the whole run -- LOG_PEAK_FACTOR times its logged samples (float64),
+    which are held, converted and plotted at the end -- must fit in half the machine's memory."""
     h = common_tick(blocks, diagram.sim)
     ticks = tick_count(diagram.sim.duration, h)
     width = sum(1 if r.index is not None else blocks[r.block].port(r.port, inputs=False).size for r in log)
-    need, have = 8.0 * ticks * max(width, 1), _physical_memory()
+    need, have = LOG_PEAK_FACTOR * 8.0 * ticks * max(width, 1), _physical_memory()
     if have and need > 0.5 * have:
         raise DiagramError(Problem(diagram.sim.loc, f"simulation: duration {diagram.sim.duration:g} s is {ticks:,} "
                                                     f"ticks of {h:g} s; logging {width} values per tick needs "
+                                                    f"{8.0 * ticks * max(width, 1) / 2**30:,.1f} GiB of samples, at the peak "
                                                     f"{need / 2**30:,.1f} GiB, more than half of this machine's "
                                                     f"{have / 2**30:,.1f} GiB: shorten the run or log fewer signals"))
 

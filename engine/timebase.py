@@ -8,7 +8,7 @@ from .errors import DiagramError, Problem
 
 MAX_TICKS_PER_SAMPLE = 1000  # base ticks per smallest sample time before we call the rates incommensurate
 MIN_TIME = 1e-12  # s: the shortest duration, sample time, dt or max_step a diagram may give
-MAX_TIME = 1e12   # s: the longest (about 31,700 years); with MIN_TIME, tick counts stay exact integers
+MAX_TIME = 1e15   # s: the longest (about 3e7 years); with MIN_TIME, every tick or substep count is finite
 
 
 def time_range_problem(value: float, what: str) -> str | None:

@@ -288,3 +288,37 @@ def test_sweep_refuses_points_times_seeds_over_the_limit(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "coordsim.cli", "sweep", str(path), "--seeds", "0:99999999",
                            "-o", str(tmp_path / "s2")], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 1 and "100,000,000 seeds, more than the limit" in proc.stderr
+
+
+# --------------------------------------------------------------------------- memory
+
+
+_PEAK = r"""
+import resource, sys
+from coordsim import cli
+rc = cli.main(["run", sys.argv[1], "-o", sys.argv[2], "-q"])
+print(rc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+@pytest.mark.slow
+def test_the_memory_check_accounts_for_the_peak_of_a_run(tmp_path):
+    """The peak memory of a run grows by at most LOG_PEAK_FACTOR times its logged samples (so
+    the log check, which assumes that factor, keeps runs within the machine's memory)."""
+    import numpy as np
+    from coordsim.engine.build import LOG_PEAK_FACTOR
+
+    peaks = {}
+    for name, duration in (("short", 800), ("long", 8_000_000)):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(re.sub(r"duration: 31992.*", f"duration: {duration}", PI))
+        proc = subprocess.run([sys.executable, "-c", _PEAK, str(path), str(tmp_path / name)], capture_output=True,
+                              text=True, timeout=600, cwd=ROOT)
+        rc, kib = proc.stdout.split()[-2:]
+        assert rc == "0", proc.stderr
+        peaks[name] = int(kib) * 1024
+    with np.load(tmp_path / "long" / "signals.npz") as z:
+        logged = sum(z[k].nbytes for k in z.files if k != "t" and z[k].dtype.kind == "f")
+    assert logged >= 8 * 4 * 1_000_000  # four signals of 1,000,001 samples
+    factor = (peaks["long"] - peaks["short"]) / logged
+    assert factor <= LOG_PEAK_FACTOR, factor
