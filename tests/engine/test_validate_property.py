@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, event, given, settings
 from hypothesis import strategies as st
 
 from coordsim.engine.compiler import base_tick
@@ -145,11 +145,14 @@ def _check_invariant(tree: Path, rel: str, data) -> None:
     overrides = {"simulation.duration": _short_duration(original)}
     first = check(path, overrides)
     if not first.ok:
-        return  # validate found a problem: nothing to run
+        event("validate found a problem")
+        return  # nothing to run
     if first.diagram.sim is not None:  # a mutated sample time or dt: a few ticks of the mutant's own
         overrides = {"simulation.duration": TICKS * base_tick(first.system)}
         if validate(path, overrides):
+            event("validate found a problem")
             return
+    event("valid: run")
     try:
         simulate(path, overrides, jit="off")
     except DiagramError as exc:
