@@ -94,6 +94,13 @@ def _make_loader(file: str, base=yaml.SafeLoader):
         out.item_locs = [_location(file, child) for child in node.value]
         return out
 
+    def construct_int(loader, node):
+        try:
+            return base.construct_yaml_int(loader, node)
+        except ValueError as exc:  # more digits than Python converts (sys.get_int_max_str_digits)
+            raise DiagramError(Problem(_location(file, node), f"integer too long to read ({exc})")) from None
+
+    _Loader.add_constructor("tag:yaml.org,2002:int", construct_int)
     # YAML 1.2 floats: 1e-3, 1E6 and 2.5e+3 are numbers (YAML 1.1 would read strings)
     _Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
     _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)

@@ -172,6 +172,18 @@ def test_times_at_the_limits_are_accepted_by_the_reader(tmp_path):
     assert len(msgs) == 1 and "GiB" in msgs[0] and "between" not in msgs[0]
 
 
+@pytest.mark.parametrize("number,message", [("9" * 5000, "integer too long to read"),
+                                            ("1" + "0" * 5000 + ".5", "must be a finite number")])
+def test_numbers_with_thousands_of_digits_are_located_problems(tmp_path, number, message):
+    text = PI.replace("duration: 31992", f"duration: {number}")
+    path = tmp_path / "digits.yaml"
+    path.write_text(text)
+    probs = check(path).problems
+    assert len(probs) == 1 and message in probs[0].message, probs
+    assert (probs[0].location.line, probs[0].location.col) == (11, len("  duration: ") + 1)
+    assert text.splitlines()[10].startswith("  duration: ")
+
+
 def test_tick_count_refuses_an_infinite_ratio():
     with pytest.raises(DiagramError, match="not a finite number of ticks"):
         tick_count(1e308, 5e-324)
