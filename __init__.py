@@ -22,7 +22,7 @@ __version__ = "0.1.0"
 
 # public name -> (module under coordsim, attribute)
 _API = {
-    "load": ("engine.diagram.reader", "load_diagram"),
+    "load": ("engine.validate", "load"),
     "Diagram": ("engine.diagram.reader", "Diagram"),
     "validate": ("engine.validate", "validate"),
     "simulate": ("engine.simulate", "simulate"),

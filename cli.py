@@ -115,7 +115,8 @@ def cmd_run(args) -> int:
     say = _status(args)
     if say is not None:
         say(f"loading {args.diagram}")
-    from coordsim.engine.diagram.reader import load_diagram, parse_overrides
+    from coordsim.engine.diagram.reader import parse_overrides
+    from coordsim.engine.validate import load as load_checked
     from coordsim.engine.errors import SimulationError
     from coordsim.engine.isolation import RunInterrupted
     from coordsim.engine.simulate import simulate
@@ -123,7 +124,7 @@ def cmd_run(args) -> int:
     from coordsim.engine.results import results_lock
 
     overrides = parse_overrides(args.set or [])
-    diagram = load_diagram(args.diagram, overrides)
+    diagram = load_checked(args.diagram, overrides)  # reading and block problems reported together
     out_dir = Path(args.output) if args.output else _results_folder(diagram)
     _check_output_folder(out_dir)
     with results_lock(out_dir):  # held for the whole run: a second run into the folder is refused now

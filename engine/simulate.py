@@ -28,13 +28,14 @@ from .compiler import (
     initial_state,
     make_layout,
 )
-from .diagram.reader import Diagram, load_diagram
+from .diagram.reader import Diagram
 from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
 from .isolation import RunInterrupted, sigint_count
 from .native import NativeTick, build_native, compiler
 from .results import Results
 from .stdio import quiet_stderr
 from .timebase import tick_count
+from .validate import load as load_checked
 
 
 @dataclass
@@ -407,7 +408,7 @@ def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, se
     Metrics declared in the diagram are computed and stored in ``results.metrics``.
     ``status`` (a function of one str) is told of each step before it starts (compiling, running).
     """
-    d = diagram if isinstance(diagram, Diagram) else load_diagram(diagram, overrides)
+    d = diagram if isinstance(diagram, Diagram) else load_checked(diagram, overrides)
     system = build_system(d)
     if status is not None:
         status(f"compiling the step function of {len(system.blocks)} blocks")
@@ -434,5 +435,5 @@ def compile_diagram(diagram: str | Path | Diagram, overrides: dict | None = None
     """Load (if a path), build and compile a diagram once; run it as often as needed with
     :meth:`CompiledSystem.run` (each run gives :class:`Results`; metrics are not computed —
     :func:`simulate` does that)."""
-    d = diagram if isinstance(diagram, Diagram) else load_diagram(diagram, overrides)
+    d = diagram if isinstance(diagram, Diagram) else load_checked(diagram, overrides)
     return compile_system(build_system(d), jit)

@@ -282,3 +282,15 @@ def test_a_flattened_name_cannot_shadow_a_sub_diagram_block(tmp_path):
                     "  ref: {type: constant, value: 1.0}\nconnections:\n  - ref.y -> ax.r\n")
     proc = cli("validate", path)
     assert proc.returncode == 1 and "block 'ax/ctrl' is also the inner block 'ctrl' of sub-diagram 'ax'" in proc.stderr
+
+
+def test_run_reports_reading_and_block_problems_together(tmp_path):
+    path = tmp_path / "two.yaml"
+    path.write_text("simulation: {duration: 1.0, solvr: rk4}\nblocks:\n"
+                    "  ref: {type: constant, value: 1.0, sample_time: 0.1}\n  g: {type: gain, kk: 2.0}\n"
+                    "connections: [ref.y -> g.u]\n")
+    for command in ("validate", "run"):
+        proc = cli(command, path)
+        assert proc.returncode == 1
+        assert "two.yaml:1:29: unknown key 'solvr' in simulation" in proc.stderr, command
+        assert "two.yaml:4:19: block 'g': unknown parameter 'kk' (did you mean 'k'?)" in proc.stderr, command
