@@ -276,6 +276,9 @@ class IsolatedBlock:
         if self._closed:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return
+        if self._busy:  # a call was interrupted (Ctrl-C) or failed half-way: the child may be stuck in it
+            self._kill()
+            return
         try:
             if not self._busy and self.proc.poll() is None:
                 try:

@@ -85,12 +85,12 @@ class CompiledSystem:
         t0 = time.perf_counter()
         done = 0
         failure = None
-        for b in sys_.blocks.values():  # no-op but for blocks with a run lifecycle (FMUs), on every path
-            b.start(0.0)
         stopped = None  # (tick, SimulationError) when a tick could not be computed
         ended = None  # RunEnded: a block ended the run normally before its duration
         interrupted, reached, sigints = False, 0, sigint_count()  # Ctrl-C; interpreted ticks completed
         try:
+            for b in sys_.blocks.values():  # no-op but for blocks with a run lifecycle (FMUs), on every path;
+                b.start(0.0)  # inside the try: a failing or interrupted start stops the blocks started
             m = self.chunk_size()
             while done < n:
                 t_chunk = time.perf_counter()

@@ -444,6 +444,36 @@ def compiled_archive(file: str, md, mid: str, binary: str, limits: ArchiveLimits
         archive.remove_tree(work)
 
 
+def remove_stale_extractions(folder: str | os.PathLike | None = None) -> list[Path]:
+    """Remove the FMU extraction folders (``coordsim-fmu-<pid>-*`` in ``folder``, default the
+    temporary folder) of processes of this user that no longer exist: those of a run that
+    crashed (a segmentation fault or SIGKILL runs no cleanup). Each run's own folder is removed
+    at :meth:`FmuRunner.stop` on every other way out (an error, Ctrl-C, SIGTERM). Returns what
+    was removed."""
+    removed = []
+    base = Path(folder) if folder is not None else Path(tempfile.gettempdir())
+    try:
+        entries = list(base.glob("coordsim-fmu-*-*"))
+    except OSError:
+        return removed
+    for entry in entries:
+        pid = entry.name[len("coordsim-fmu-"):].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            if entry.is_symlink() or not entry.is_dir() or entry.stat().st_uid != os.getuid():
+                continue
+            os.kill(int(pid), 0)
+            continue  # that process still runs
+        except ProcessLookupError:
+            pass
+        except OSError:  # PermissionError: another user's process of that pid; not ours to judge
+            continue
+        archive.remove_tree(entry)
+        removed.append(entry)
+    return removed
+
+
 @lru_cache(maxsize=None)
 def _fmi_call_exception():
     from fmpy.fmi1 import FMICallException
@@ -560,7 +590,8 @@ class FmuRunner:
         with, outputs read there (:meth:`get_outputs`) are its initial values, and the first
         :meth:`do_step` or an explicit :meth:`exit_initialization` leaves it."""
         info = self.info
-        self.dir = archive.private_tempdir()
+        remove_stale_extractions()
+        self.dir = archive.private_tempdir(prefix=f"coordsim-fmu-{os.getpid()}-")
         try:
             archive.extract(info.archive or info.file, self.dir, self.limits)
             try:

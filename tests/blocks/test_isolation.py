@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 # that starts at t >= crash_at it fails the way `how` says: 0 segfault, 1 abort(), 2 exit(3),
 # 3 hang, 4 fmi2Error with a log line.
 CRASHER = r"""
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
@@ -61,7 +62,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         if (m->how == 0) { volatile int *p = NULL; *p = 1; }
         if (m->how == 1) abort();
         if (m->how == 2) exit(3);
-        if (m->how == 3) for (;;) sleep(1);
+        if (m->how == 3) { fputs("crasher: hanging\n", stderr); fflush(stderr); for (;;) sleep(1); }
         if (m->how == 4) {
             m->cb.logger(m->cb.componentEnvironment, "crasher", fmi2Error, "logError", "the pump is on fire");
             return fmi2Error; }
@@ -246,3 +247,76 @@ def test_crashing_python_block_is_a_located_block_failure(tmp_path, fn, isolate,
     assert proc.returncode == 2, proc.stderr  # a KeyboardInterrupt of user code is no Ctrl-C (exit 130)
     assert "block 'p'" in proc.stderr and "t = 0.5 s" in proc.stderr and expect in proc.stderr, proc.stderr
     assert [round(t, 12) for t in _times(tmp_path / "res")] == [round(0.1 * k, 12) for k in range(5)]
+
+
+def _interrupt_when_running(cmd, folder: Path, env, after: float = 0.3, marker: str = "running "):
+    """Start ``cmd``, send SIGINT ``after`` s after the line of its output that starts with
+    ``marker``: (exit code, output, seconds from the signal to the exit)."""
+    import signal
+    import time
+
+    import threading
+
+    proc = subprocess.Popen(cmd, cwd=folder, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    watchdog = threading.Timer(90, proc.kill)  # a run that never shows the marker fails the test, not hangs it
+    watchdog.daemon = True
+    watchdog.start()
+    out = []
+    for line in proc.stdout:
+        out.append(line)
+        if marker in line:
+            break
+    time.sleep(after)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stdout.read()
+    code = proc.wait(timeout=60)
+    return code, "".join(out) + rest, time.monotonic() - sent
+
+
+def _env(tmp: Path) -> dict:
+    import tempfile
+
+    env = dict(os.environ, TMPDIR=str(tmp))
+    env.setdefault("COORDSIM_CACHE_DIR", str(Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}"))
+    return env
+
+
+def test_ctrl_c_ends_an_isolated_fmu_call_that_hangs(crasher, tmp_path):
+    """No timeout: the FMU's doStep from t = 1 s never returns; Ctrl-C still ends the run at
+    once (exit 130), the samples before t = 1 s written, the child killed, its folder removed."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    d = _diagram(tmp_path, crasher, "hang", timeout=0)
+    code, out, took = _interrupt_when_running(
+        [sys.executable, str(ROOT / "cli.py"), "run", str(d), "-o", "res", "--no-plot", "--progress"],
+        tmp_path, _env(tmp), after=0.2, marker="crasher: hanging")
+    assert code == 130, out
+    assert took < 3.0, took  # the signal, the samples written, the process gone
+    run = json.loads((tmp_path / "res" / "run.json").read_text())
+    assert run["status"] == "interrupted"
+    assert [round(t, 12) for t in _times(tmp_path / "res")] == [round(0.1 * k, 12) for k in range(10)]
+    assert list(tmp.iterdir()) == []
+
+
+def test_extraction_removed_after_ctrl_c_and_after_a_crash_in_process(crasher, tmp_path):
+    """In this process (no isolation) the FMU's extraction is removed on Ctrl-C; after a crash
+    nothing can run in the dead process, so the next run removes the folder it left."""
+    from coordsim.fmus.importer import remove_stale_extractions
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    long = tmp_path / "long.yaml"
+    long.write_text(_diagram(tmp_path, crasher, "segfault", isolate=False, crash_at=1e9).read_text()
+                    .replace("duration: 2.0", "duration: 1.0e5"))
+    code, out, _ = _interrupt_when_running(
+        [sys.executable, str(ROOT / "cli.py"), "run", str(long), "-o", "res", "--no-plot", "--progress"],
+        tmp_path, _env(tmp))
+    assert code == 130, out
+    assert json.loads((tmp_path / "res" / "run.json").read_text())["status"] == "interrupted"
+    assert list(tmp.iterdir()) == [], "Ctrl-C left an FMU extraction behind"
+    proc = _run(tmp_path, _diagram(tmp_path, crasher, "segfault", isolate=False), "crashed", tmp=tmp)
+    assert proc.returncode == -11  # the segfault ends this process: what isolate: true is for
+    left = list(tmp.glob("coordsim-fmu-*"))
+    assert len(left) == 1 and (left[0] / "modelDescription.xml").exists()
+    assert remove_stale_extractions(tmp) == left and list(tmp.glob("coordsim-fmu-*")) == []
