@@ -30,7 +30,8 @@ CHEAP = ["ch7_thermal_pi.yaml", "ch3_robot_computed_torque.yaml", "ch8_monte_car
 SEED = 20261218
 N_MUTANTS = 160
 CHILD_MEMORY = 3 << 30  # bytes of address space the validating child may take
-CHILD_SECONDS = 240  # for all mutants together (they take ~30 s on a loaded 2-core machine)
+CHILD_SECONDS = 240  # for all mutants together (they take ~10-30 s on a loaded 2-core machine)
+MUTANT_SECONDS = 60  # for one mutant (the slowest bundled diagram here validates in ~1 s)
 
 ODD_NUMBERS = ["1e308", "-1e308", "1.7976931348623157e308", "5e-324", "-5e-324", "1e999", ".nan", ".inf",
                "-.inf", "99999999999999999999999999", "-99999999999999999999", "0x7fffffffffffffff", "1_000",
@@ -176,14 +177,36 @@ for path in open(sys.argv[1]).read().split("\n"):
 
 
 def run_validate(paths: list[Path], tmp: Path) -> list[dict]:
+    """Validate ``paths`` in one child process; fail naming the mutant at which the child died,
+    hung for more than MUTANT_SECONDS or the whole exceeded CHILD_SECONDS."""
+    import selectors
+    import time
+
     listing = tmp / "mutants.txt"
     listing.write_text("\n".join(str(p) for p in paths))
-    proc = subprocess.run([sys.executable, "-c", _CHILD, str(listing), str(CHILD_MEMORY)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=CHILD_SECONDS)
-    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    if len(rows) < len(paths):
-        last = paths[len(rows)]
-        pytest.fail(f"the validating child died at {last} (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(listing), str(CHILD_MEMORY)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rows, start = [], time.monotonic()
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    try:
+        while len(rows) < len(paths):
+            left = min(MUTANT_SECONDS, CHILD_SECONDS - (time.monotonic() - start))
+            if left <= 0 or not sel.select(timeout=left):
+                pytest.fail(f"validate took more than {MUTANT_SECONDS} s on {paths[len(rows)]} "
+                            f"(or all mutants more than {CHILD_SECONDS} s)")
+            line = proc.stdout.readline()
+            if not line:
+                proc.wait(timeout=30)
+                pytest.fail(f"the validating child died at {paths[len(rows)]} (exit {proc.returncode}):\n"
+                            f"{proc.stderr.read()[-3000:]}")
+            if line.startswith("{"):
+                rows.append(json.loads(line))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        sel.close()
     return rows
 
 
