@@ -1,0 +1,205 @@
+"""Cold and warm compile time of every bundled diagram, each in a new Python process, split into
+its phases.
+
+    python bench/compile_bench.py [--timeout 600] [DIAGRAM ...]
+
+For each diagram (diagrams/*.yaml, diagrams/examples/*.yaml, or the ones given) two processes
+run ``coordsim.compile(path)`` with the same new, empty cache folder (``COORDSIM_CACHE_DIR``):
+"cold" (the first: nothing cached, gcc runs) and "warm" (the second: the block functions and
+the C library come from the cache). Each process times the call as a whole and its phases, by
+wrapping the public pieces it calls from the outside (no engine code is changed):
+
+* ``load``    -- reading and checking the diagram (``engine.validate.load``);
+* ``build``   -- ``engine.build.build_system`` (block equations built or read from the cache,
+  feedthrough, sorting);
+* ``SX tick`` -- ``TickBuilder.symbolic_tick``: the whole tick as one CasADi SX function;
+* ``codegen`` -- ``engine.native.build_native`` minus the gcc runs and the library load:
+  CasADi's C generation, hashing the source and the cache look-up (these three are one
+  function call and cannot be separated from outside; on a warm start this is all of
+  build_native but the load, because the cache key is the hash of the generated source);
+* ``gcc``     -- the compiler run on the generated source (0 on a cache hit), and ``probe`` the
+  one-off check whether gcc accepts ``-fopenmp`` (a tiny program, once per process);
+* ``dlopen``  -- loading the shared library (``NativeTick.__init__``, ctypes);
+* ``other``   -- the rest of ``compile`` (layout, TickBuilder set-up, flags).
+
+The import of the package (before the call) is printed apart, as is the wall time of the
+whole process. Diagrams on the CasADi VM (cvodes/idas) or the interpreted path (python
+blocks) have no codegen/gcc. The machine's load average is printed before and after: on a
+shared machine wall times include the wait for a core.
+
+Targets: cold compile <= 5 s and warm compile <= 0.5 s for every diagram.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+COLD_TARGET_S = 5.0
+WARM_TARGET_S = 0.5
+PHASES = ("load", "build", "sx", "codegen", "gcc", "probe", "dlopen", "other")
+
+
+def bundled() -> list[Path]:
+    """The bundled diagrams: diagrams/*.yaml, then diagrams/examples/*.yaml."""
+    return sorted((ROOT / "diagrams").glob("*.yaml")) + sorted((ROOT / "diagrams" / "examples").glob("*.yaml"))
+
+
+def child(path: str) -> dict:
+    """Compile ``path`` once in this process with every phase timed; the figures as a dict."""
+    t_imp = time.perf_counter()
+    import coordsim
+    from coordsim.engine import compiler as compiler_mod
+    from coordsim.engine import native as native_mod
+    from coordsim.engine import simulate as simulate_mod
+    t_imp = time.perf_counter() - t_imp
+
+    spent = dict.fromkeys(PHASES + ("build_native",), 0.0)
+    facts: dict = {}
+
+    def timed(key, fn):
+        def wrapper(*a, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[key] += time.perf_counter() - t0
+        return wrapper
+
+    simulate_mod.load_checked = timed("load", simulate_mod.load_checked)
+    simulate_mod.build_system = timed("build", simulate_mod.build_system)
+    sym = compiler_mod.TickBuilder.symbolic_tick
+    compiler_mod.TickBuilder.symbolic_tick = lambda self: timed("sx", sym)(self)
+    simulate_mod.build_native = timed("build_native", simulate_mod.build_native)
+    init = native_mod.NativeTick.__init__
+    native_mod.NativeTick.__init__ = lambda self, *a, **kw: timed("dlopen", init)(self, *a, **kw)
+    flags_fn = simulate_mod.native_flags
+
+    def native_flags(tick):
+        out = flags_fn(tick)
+        facts["flags"] = " ".join(out)
+        try:
+            facts["instructions"] = int(tick.n_instructions())
+        except Exception:  # noqa: BLE001 - an MX tick has no instruction count
+            pass
+        return out
+
+    simulate_mod.native_flags = native_flags
+    run = native_mod.subprocess.run
+
+    def gcc_run(cmd, *a, **kw):
+        main = "-shared" in cmd
+        if main:
+            src = Path(cmd[-2])
+            facts["source_bytes"] = src.stat().st_size if src.exists() else None
+        t0 = time.perf_counter()
+        try:
+            return run(cmd, *a, **kw)
+        finally:
+            spent["gcc" if main else "probe"] += time.perf_counter() - t0
+
+    native_mod.subprocess.run = gcc_run
+
+    t0 = time.perf_counter()
+    compiled = coordsim.compile(path)
+    total = time.perf_counter() - t0
+    spent["codegen"] = max(0.0, spent["build_native"] - spent["gcc"] - spent["probe"] - spent["dlopen"])
+    spent["other"] = max(0.0, total - spent["load"] - spent["build"] - spent["sx"] - spent["build_native"])
+    return {"import": t_imp, "total": total, "path": compiled.path, **{p: spent[p] for p in PHASES}, **facts}
+
+
+def run_child(diagram: Path, cache: str, timeout: float) -> dict:
+    """One new process compiling ``diagram`` with cache folder ``cache``: its figures, and its wall time."""
+    env = {**os.environ, "COORDSIM_CACHE_DIR": cache}
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run([sys.executable, __file__, "--child", str(diagram)], cwd=ROOT, env=env,
+                              capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"timed out after {timeout:g} s", "wall": time.perf_counter() - t0}
+    wall = time.perf_counter() - t0
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode != 0 or not lines:
+        err = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"error": f"exit {proc.returncode}: {err[:80]}", "wall": wall}
+    return {**json.loads(lines[-1]), "wall": wall}
+
+
+def _s(v) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("diagrams", nargs="*", type=Path, help="default: every bundled diagram")
+    ap.add_argument("--timeout", type=float, default=600.0, help="s per process")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(args.child)))
+        return 0
+    from _common import print_table  # only the parent: _common sets a cache folder of its own
+
+    diagrams = [d.resolve() for d in args.diagrams] or bundled()
+    load0 = os.getloadavg()
+    t_all = time.perf_counter()
+    rows, sums, failed, over = [], dict.fromkeys(("cold", "warm") + PHASES, 0.0), 0, [0, 0]
+    warm_phases = dict.fromkeys(PHASES, 0.0)
+    for d in diagrams:
+        folder = tempfile.mkdtemp(prefix="coordsim-compile-bench-")
+        try:
+            cold = run_child(d, folder, args.timeout)
+            warm = run_child(d, folder, args.timeout) if "error" not in cold else {"error": "cold failed"}
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+        name = str(d.relative_to(ROOT)) if d.is_relative_to(ROOT) else str(d)
+        if "error" in cold or "error" in warm:
+            failed += 1
+            rows.append([name, "", "", *[""] * len(PHASES), "", "", "", "", "", "", cold.get("error") or warm.get("error")])
+            print(f"  {name}: {cold.get('error') or warm.get('error')}", file=sys.stderr, flush=True)
+            continue
+        over[0] += cold["total"] > COLD_TARGET_S
+        over[1] += warm["total"] > WARM_TARGET_S
+        sums["cold"] += cold["total"]
+        sums["warm"] += warm["total"]
+        for p in PHASES:
+            sums[p] += cold[p]
+            warm_phases[p] += warm[p]
+        size = cold.get("source_bytes")
+        rows.append([name, cold["path"], _s(cold["total"]), *[_s(cold[p]) for p in PHASES],
+                     _s(warm["total"]), f"{warm['sx']:.2f}/{warm['codegen']:.2f}", _s(cold["import"]),
+                     _s(cold["wall"]), f"{size / 1e3:.0f}" if size else "-",
+                     f"{cold.get('instructions', '-')} {cold.get('flags', '')}".strip(), ""])
+        print(f"  {name}: cold {cold['total']:.2f} s (sx {cold['sx']:.2f}, codegen {cold['codegen']:.2f}, "
+              f"gcc {cold['gcc']:.2f}), warm {warm['total']:.2f} s", file=sys.stderr, flush=True)
+    load1 = os.getloadavg()
+    print("coordsim.compile(path), cold (new empty cache) and warm (same cache), each in a new process; "
+          "times in s")
+    print(f"machine: {os.cpu_count()} cores, load average (1/5/15 min) {'/'.join(f'{v:.1f}' for v in load0)} at "
+          f"the start, {'/'.join(f'{v:.1f}' for v in load1)} at the end")
+    heads = ["diagram", "path", "cold", "load", "build", "SX tick", "codegen", "gcc", "probe", "dlopen", "other",
+             "warm", "warm SX/codegen", "import", "process", "C kB", "instr flags", "error"]
+    print_table(heads, rows + [["total", "", _s(sums["cold"]), *[_s(sums[p]) for p in PHASES], _s(sums["warm"]),
+                                f"{warm_phases['sx']:.2f}/{warm_phases['codegen']:.2f}", "", "", "", "", "", ""]],
+                "ll" + "r" * 15 + "l")
+    if sums["cold"]:
+        share = ", ".join(f"{p} {100 * sums[p] / sums['cold']:.0f} %" for p in PHASES)
+        wshare = ", ".join(f"{p} {100 * warm_phases[p] / sums['warm']:.0f} %" for p in PHASES if sums["warm"])
+        print(f"cold total {sums['cold']:.1f} s: {share}")
+        print(f"warm total {sums['warm']:.1f} s: {wshare}")
+    print(f"{len(rows)} diagrams in {time.perf_counter() - t_all:.1f} s; over the targets (cold <= "
+          f"{COLD_TARGET_S:g} s, warm <= {WARM_TARGET_S:g} s): {over[0]} cold, {over[1]} warm; {failed} failed")
+    met = not failed and over == [0, 0]
+    print("target met" if met else "TARGET MISSED")
+    return 0 if met else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
