@@ -379,7 +379,10 @@ def _mapped_ports(all_variables, ports: Mapping[str, Any], major: int, file: str
 
 
 def _cache_dir() -> Path:
-    return Path(os.environ.get("COORDSIM_CACHE_DIR") or Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}")
+    """The compile cache (checked: this user's, writable by nobody else; engine/toolchain.py)."""
+    from ..engine.toolchain import cache_dir
+
+    return cache_dir()
 
 
 def compiled_archive(file: str, md, mid: str, binary: str, limits: ArchiveLimits = ArchiveLimits()) -> Path:
@@ -396,7 +399,9 @@ def compiled_archive(file: str, md, mid: str, binary: str, limits: ArchiveLimits
     """
     import fmpy
 
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    from ..engine.toolchain import cached_library, compiler, store_library
+
+    cc = compiler()
     if not cc:
         raise FmuArchiveError(f"{file}: the FMU has sources only (no {binary}) and no C compiler (cc/gcc) was found "
                               "to build it", file)
@@ -404,9 +409,8 @@ def compiled_archive(file: str, md, mid: str, binary: str, limits: ArchiveLimits
     flags = ["-O2", "-shared", "-fPIC"]
     digest = hashlib.sha256(Path(file).read_bytes() + f"|{cc}|{' '.join(flags)}|{binary}".encode()).hexdigest()[:24]
     cache = _cache_dir()
-    cache.mkdir(mode=0o700, parents=True, exist_ok=True)
     target = cache / f"fmu_{digest}.fmu"
-    if target.is_file():
+    if cached_library(target)[0]:  # only an entry whose checksum still matches
         return target
     work = archive.private_tempdir("coordsim-fmu-build-")
     try:
@@ -436,9 +440,7 @@ def compiled_archive(file: str, md, mid: str, binary: str, limits: ArchiveLimits
         shutil.copyfile(file, copy)
         with zipfile.ZipFile(copy, "a") as zf:
             zf.write(out, binary)
-        part = cache / f".{target.name}.{os.getpid()}.part"
-        shutil.copyfile(copy, part)
-        os.replace(part, target)  # atomic: a concurrent import never reads a half-written file
+        store_library(copy, target)  # with its checksum; never half-written
         return target
     finally:
         archive.remove_tree(work)

@@ -32,8 +32,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -178,7 +176,9 @@ _LOADED: dict[str, ctypes.CDLL] = {}
 
 
 def _compiler() -> str | None:
-    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    from ..engine.toolchain import compiler
+
+    return compiler()
 
 
 # FMI type (as fmpy names its accessors) -> C type, conversion from a double x
@@ -312,10 +312,11 @@ class NativeFmu:
         cc = _compiler()
         flags = ["-O2", "-shared", "-fPIC"]
         digest = hashlib.sha256((source + cc + " ".join(flags)).encode()).hexdigest()[:20]
+        from ..engine.toolchain import cached_library, store_library
+
         cache = _cache_dir()
-        cache.mkdir(mode=0o700, parents=True, exist_ok=True)
         lib = cache / f"{self.id}_{digest}.so"
-        if lib.is_file():
+        if cached_library(lib)[0]:  # only an entry whose checksum still matches: never a swapped library
             return lib
         work = archive.private_tempdir("coordsim-fmu-native-")
         try:
@@ -326,9 +327,7 @@ class NativeFmu:
             if proc.returncode != 0:
                 raise FmuError(f"{self.info.file}: compiling the FMU's native bridge failed: "
                                f"{proc.stderr.strip()[-1500:]}", file=self.info.file)
-            part = cache / f".{lib.name}.{os.getpid()}.part"
-            shutil.copyfile(out, part)
-            os.replace(part, lib)
+            store_library(out, lib)
             return lib
         finally:
             archive.remove_tree(work)
