@@ -74,8 +74,8 @@ class PID(Block):
         Param("gain_form", "str", "time", doc="time: ki*Ts*sum, kd*diff/Ts; sample: ki*sum, kd*diff",
               choices=("time", "sample")),
         Param("N", "float", None, doc="derivative filter bandwidth in 1/s (default: no filter)", unit="1/s"),
-        Param("u_min", "vector", None, doc="lower output limit (default: none)"),
-        Param("u_max", "vector", None, doc="upper output limit (default: none)"),
+        Param("u_min", "vector", None, doc="lower output limit (default: none)", allow_inf=True),
+        Param("u_max", "vector", None, doc="upper output limit (default: none)", allow_inf=True),
         Param("anti_windup", "bool", True, doc="clamp the integral while the output saturates"),
         Param("size", "int", 1, doc="number of channels", minimum=1),
     )

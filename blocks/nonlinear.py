@@ -52,8 +52,8 @@ class Saturation(_Elementwise):
     TYPE = "saturation"
     TIME_DOMAIN = "any"
     PARAMS = (
-        Param("lower", "vector", doc="lower limit"),
-        Param("upper", "vector", doc="upper limit"),
+        Param("lower", "vector", doc="lower limit (-.inf: none)", allow_inf=True),
+        Param("upper", "vector", doc="upper limit (.inf: none)", allow_inf=True),
         _SIZE,
     )
 
@@ -135,8 +135,8 @@ class DeadZoneSaturation(_Elementwise):
     TIME_DOMAIN = "any"
     PARAMS = (
         Param("dead_zone", "vector", doc="half-width of the dead band"),
-        Param("u_min", "vector", doc="lower actuator limit U_min"),
-        Param("u_max", "vector", doc="upper actuator limit U_max"),
+        Param("u_min", "vector", doc="lower actuator limit U_min (-.inf: none)", allow_inf=True),
+        Param("u_max", "vector", doc="upper actuator limit U_max (.inf: none)", allow_inf=True),
         _SIZE,
     )
 

@@ -72,6 +72,7 @@ class Param:
     choices: tuple | None = None
     minimum: float | None = None
     tunable: bool = False  # the block reads it only in its equations: batched runs may make it a symbol
+    allow_inf: bool = False  # an infinity is a meaningful value here ("no limit"); NaN never is
 
     @property
     def required(self) -> bool:
@@ -156,12 +157,13 @@ class Param:
         return out
 
     def _check_finite(self, out, given) -> None:
-        """NaN is never a parameter value; an infinity only where the declared default is one
-        (e.g. "no limit"), so a stray ``.inf`` or ``.nan`` in a file is refused where it is."""
+        """NaN is never a parameter value; an infinity only where the declaration allows it
+        (``allow_inf``, or an infinite default: "no limit"), so a stray ``.inf`` or ``.nan`` in a
+        file is refused where it is."""
         values = np.asarray(out, dtype=float)
         if np.isnan(values).any():
             raise ParameterError(f"parameter '{self.name}' expects {self.describe()}, got NaN", self.name)
-        if np.isinf(values).any() and not self._infinite_default():
+        if np.isinf(values).any() and not (self.allow_inf or self._infinite_default()):
             raise ParameterError(f"parameter '{self.name}' expects finite numbers, got {_show(given)}", self.name)
 
     def _infinite_default(self) -> bool:

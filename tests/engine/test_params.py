@@ -47,3 +47,10 @@ def test_a_nan_in_a_diagram_is_a_located_problem(write_text):
                       "  g: {type: gain, k: .nan}\nconnections: [ref.y -> g.u]\n")
     problems = validate(path)
     assert any("d.yaml:4" in str(p) and "got NaN" in str(p) for p in problems), problems
+
+
+def test_limits_may_be_infinite_where_the_declaration_says_so():
+    lower = block_types()["saturation"].PARAMS[0]
+    assert lower.allow_inf and list(lower.coerce([-1.0, -math.inf])) == [-1.0, -math.inf]
+    with pytest.raises(ParameterError, match="got NaN"):
+        lower.coerce([math.nan])
