@@ -78,17 +78,18 @@ class CompiledSystem:
         sim = sys_.diagram.sim
         seed = sim.seed if seed is None else seed
         n = self.n_ticks
-        S = initial_state(sys_, lay) if initial is None else np.asarray(initial, dtype=float)
-        W = draw_noise(sys_, lay, n, seed)
         logs = np.empty((lay.n_log, n))
-        bar = _progress(n, progress, sys_.diagram.name, lay.h)
+        bar = None
         t0 = time.perf_counter()
         done = 0
         failure = None
         stopped = None  # (tick, SimulationError) when a tick could not be computed
         ended = None  # RunEnded: a block ended the run normally before its duration
         interrupted, reached, sigints = False, 0, sigint_count()  # Ctrl-C; interpreted ticks completed
-        try:
+        try:  # from here on a Ctrl-C, however early, ends the run with the samples computed so far
+            S = initial_state(sys_, lay) if initial is None else np.asarray(initial, dtype=float)
+            W = draw_noise(sys_, lay, n, seed)
+            bar = _progress(n, progress, sys_.diagram.name, lay.h)
             for b in sys_.blocks.values():  # no-op but for blocks with a run lifecycle (FMUs), on every path;
                 b.start(0.0)  # inside the try: a failing or interrupted start stops the blocks started
             m = self.chunk_size()
