@@ -1,7 +1,7 @@
 """Cold and warm compile time of every bundled diagram, each in a new Python process, split into
 its phases.
 
-    python bench/compile_bench.py [--timeout 600] [DIAGRAM ...]
+    python bench/compile_bench.py [--timeout 600] [--pythonpath DIR] [--jit on|off] [DIAGRAM ...]
 
 For each diagram (diagrams/*.yaml, diagrams/examples/*.yaml, or the ones given) two processes
 run ``coordsim.compile(path)`` with the same new, empty cache folder (``COORDSIM_CACHE_DIR``):
@@ -26,6 +26,11 @@ The import of the package (before the call) is printed apart, as is the wall tim
 whole process. Diagrams on the CasADi VM (cvodes/idas) or the interpreted path (python
 blocks) have no codegen/gcc. The machine's load average is printed before and after: on a
 shared machine wall times include the wait for a core.
+
+Each diagram compiles on the path its ``simulation.jit`` asks for (several long runs of
+closed chains say ``jit: off`` because gcc takes long on them, and run on the VM); ``--jit on``
+forces C for every diagram to time gcc on those too. ``--pythonpath DIR`` times another copy of the package (e.g. a commit unpacked with
+``git archive`` into DIR/coordsim) to compare before and after a change.
 
 Targets: cold compile <= 5 s and warm compile <= 0.5 s for every diagram.
 """
@@ -52,17 +57,17 @@ def bundled() -> list[Path]:
     return sorted((ROOT / "diagrams").glob("*.yaml")) + sorted((ROOT / "diagrams" / "examples").glob("*.yaml"))
 
 
-def child(path: str) -> dict:
+def child(path: str, jit: str | None = None) -> dict:
     """Compile ``path`` once in this process with every phase timed; the figures as a dict."""
     t_imp = time.perf_counter()
     import coordsim
+    facts: dict = {"package": str(Path(coordsim.__file__).parent)}
     from coordsim.engine import compiler as compiler_mod
     from coordsim.engine import native as native_mod
     from coordsim.engine import simulate as simulate_mod
     t_imp = time.perf_counter() - t_imp
 
     spent = dict.fromkeys(PHASES + ("build_native",), 0.0)
-    facts: dict = {}
 
     def timed(key, fn):
         def wrapper(*a, **kw):
@@ -108,19 +113,22 @@ def child(path: str) -> dict:
     native_mod.subprocess.run = gcc_run
 
     t0 = time.perf_counter()
-    compiled = coordsim.compile(path)
+    compiled = coordsim.compile(path, jit=jit)
     total = time.perf_counter() - t0
     spent["codegen"] = max(0.0, spent["build_native"] - spent["gcc"] - spent["probe"] - spent["dlopen"])
     spent["other"] = max(0.0, total - spent["load"] - spent["build"] - spent["sx"] - spent["build_native"])
     return {"import": t_imp, "total": total, "path": compiled.path, **{p: spent[p] for p in PHASES}, **facts}
 
 
-def run_child(diagram: Path, cache: str, timeout: float) -> dict:
+def run_child(diagram: Path, cache: str, timeout: float, pythonpath: str | None = None,
+              jit: str | None = None) -> dict:
     """One new process compiling ``diagram`` with cache folder ``cache``: its figures, and its wall time."""
     env = {**os.environ, "COORDSIM_CACHE_DIR": cache}
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, __file__, "--child", str(diagram)], cwd=ROOT, env=env,
+        proc = subprocess.run([sys.executable, __file__, "--child", str(diagram), *(["--jit", jit] if jit else [])], cwd=ROOT, env=env,
                               capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"error": f"timed out after {timeout:g} s", "wall": time.perf_counter() - t0}
@@ -140,10 +148,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("diagrams", nargs="*", type=Path, help="default: every bundled diagram")
     ap.add_argument("--timeout", type=float, default=600.0, help="s per process")
+    ap.add_argument("--pythonpath", default=None, help="PYTHONPATH of the processes (to time another copy)")
+    ap.add_argument("--jit", choices=("on", "off"), default=None, help="default: each diagram's simulation.jit")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child)))
+        print(json.dumps(child(args.child, args.jit)))
         return 0
     from _common import print_table  # only the parent: _common sets a cache folder of its own
 
@@ -152,11 +162,12 @@ def main(argv=None) -> int:
     t_all = time.perf_counter()
     rows, sums, failed, over = [], dict.fromkeys(("cold", "warm") + PHASES, 0.0), 0, [0, 0]
     warm_phases = dict.fromkeys(PHASES, 0.0)
+    packages = set()
     for d in diagrams:
         folder = tempfile.mkdtemp(prefix="coordsim-compile-bench-")
         try:
-            cold = run_child(d, folder, args.timeout)
-            warm = run_child(d, folder, args.timeout) if "error" not in cold else {"error": "cold failed"}
+            cold = run_child(d, folder, args.timeout, args.pythonpath, args.jit)
+            warm = run_child(d, folder, args.timeout, args.pythonpath, args.jit) if "error" not in cold else {"error": "cold failed"}
         finally:
             shutil.rmtree(folder, ignore_errors=True)
         name = str(d.relative_to(ROOT)) if d.is_relative_to(ROOT) else str(d)
@@ -165,6 +176,7 @@ def main(argv=None) -> int:
             rows.append([name, "", "", *[""] * len(PHASES), "", "", "", "", "", "", cold.get("error") or warm.get("error")])
             print(f"  {name}: {cold.get('error') or warm.get('error')}", file=sys.stderr, flush=True)
             continue
+        packages.add(cold.get("package"))
         over[0] += cold["total"] > COLD_TARGET_S
         over[1] += warm["total"] > WARM_TARGET_S
         sums["cold"] += cold["total"]
@@ -181,9 +193,10 @@ def main(argv=None) -> int:
               f"gcc {cold['gcc']:.2f}), warm {warm['total']:.2f} s", file=sys.stderr, flush=True)
     load1 = os.getloadavg()
     print("coordsim.compile(path), cold (new empty cache) and warm (same cache), each in a new process; "
-          "times in s")
+          "times in s" + (f"; jit forced {args.jit}" if args.jit else "") + (f"; PYTHONPATH={args.pythonpath}" if args.pythonpath else ""))
     print(f"machine: {os.cpu_count()} cores, load average (1/5/15 min) {'/'.join(f'{v:.1f}' for v in load0)} at "
           f"the start, {'/'.join(f'{v:.1f}' for v in load1)} at the end")
+    print(f"package timed: {', '.join(sorted(p for p in packages if p))}")
     heads = ["diagram", "path", "cold", "load", "build", "SX tick", "codegen", "gcc", "probe", "dlopen", "other",
              "warm", "warm SX/codegen", "import", "process", "C kB", "instr flags", "error"]
     print_table(heads, rows + [["total", "", _s(sums["cold"]), *[_s(sums[p]) for p in PHASES], _s(sums["warm"]),

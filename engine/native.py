@@ -146,15 +146,45 @@ class NativeTick:
         return S, np.transpose(logs, (0, 2, 1)), flags
 
 
+_OPENMP: dict[str, tuple[str, ...]] = {}
+
+
 def _openmp_flags(cc: str) -> tuple[str, ...]:
-    """``-fopenmp`` when the compiler accepts it (the batch driver then runs in parallel)."""
-    if not hasattr(_openmp_flags, "cache"):
-        with tempfile.TemporaryDirectory() as d:
-            src = Path(d) / "t.c"
-            src.write_text("int main(void){return 0;}\n")
-            ok = subprocess.run([cc, "-fopenmp", "-o", str(Path(d) / "t"), str(src)], capture_output=True).returncode == 0
-        _openmp_flags.cache = ("-fopenmp",) if ok else ()
-    return _openmp_flags.cache
+    """``-fopenmp`` when the compiler accepts it (the batch driver then runs in parallel).
+
+    The answer is probed by compiling a tiny program once per compiler (its path, size and
+    modification time) and kept in the compile cache folder, so that a warm start does not
+    pay the probe (about 0.1 s of gcc) in every new process."""
+    try:
+        st = os.stat(cc)
+        key = hashlib.sha256(f"{cc}|{st.st_size}|{st.st_mtime_ns}".encode()).hexdigest()[:20]
+    except OSError:
+        key = None
+    if key in _OPENMP:
+        return _OPENMP[key]
+    record = None
+    if key is not None:
+        try:
+            record = cache_dir() / f"openmp_{key}.txt"
+            answer = record.read_text().strip() if record.exists() else None
+        except Exception:  # noqa: BLE001 - an unusable cache only costs the probe
+            record, answer = None, None
+        if answer in ("yes", "no"):
+            _OPENMP[key] = ("-fopenmp",) if answer == "yes" else ()
+            return _OPENMP[key]
+    with tempfile.TemporaryDirectory() as d:
+        src = Path(d) / "t.c"
+        src.write_text("int main(void){return 0;}\n")
+        ok = subprocess.run([cc, "-fopenmp", "-o", str(Path(d) / "t"), str(src)], capture_output=True).returncode == 0
+    _OPENMP[key] = ("-fopenmp",) if ok else ()
+    if record is not None:
+        try:  # written whole under a temporary name, then renamed into place
+            staged = record.with_name(f".{record.name}.{os.getpid()}.tmp")
+            staged.write_text("yes\n" if ok else "no\n")
+            os.replace(staged, record)
+        except OSError:
+            pass
+    return _OPENMP[key]
 
 
 def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> NativeTick:
