@@ -49,8 +49,9 @@ class ComputingDelay(Block):
     """
 
     TYPE = "computing_delay"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "discrete"
-    SPLIT_HOLD = True
+    LOOP_BREAK = True  # loop analysis breaks a feedback loop at its output
     PARAMS = (
         Param("size", "int", 1, minimum=1, doc="size of u and y"),
         Param("delay", "float", 0.0, unit="s", minimum=0.0, tunable=True, doc="constant computing delay xi"),

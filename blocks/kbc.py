@@ -239,6 +239,20 @@ class KnowledgeBasedController(Block):
         self.n = p["size"]
         self.n_dstate = self.n if p["k_adapt"] > 0.0 else 0
 
+    def search_iterations(self):
+        """One search per channel from [a0, b0] to c0 (notes: bound expansions, K adaptation);
+        ``unrolled_per_search`` = min(max_iter, bound), ``per_sample`` that times ``size``."""
+        p = self.p
+        note = ""
+        if self.max_exp:
+            note = f"plus {self.max_exp} bound expansion(s) in the block's bound"
+        if p.get("k_adapt", 0.0):
+            note = (note + "; " if note else "") + "K adaptation: the block bounds every K it may reach"
+        n_unroll = int(self.n_unroll)
+        return {"searches": (("each channel", float(p["a0"]), float(p["b0"]), float(p["c0"]), note),),
+                "K": float(p["K"]), "delta": float(p["delta"]), "unrolled_per_search": n_unroll,
+                "per_sample": n_unroll * int(p["size"]), "max_iter": int(p["max_iter"])}
+
     def input_ports(self):
         ports = [Port("y_d", self.n), Port("y_d_ahead", self.n), Port("y_hat0", self.n)]
         if self.p["prediction"] == "affine":

@@ -322,6 +322,32 @@ class MultiSystemKBC(Block):
             raise ParameterError(f"parameter '{mine}': {exc}", mine) from None
 
     # -- ports ------------------------------------------------------------------------
+    def search_iterations(self):
+        """One search per distinct element bound [a0, b0]: the first round's root at 0, a later
+        round's anywhere (worst at a bound); ``per_sample`` sums every element and round."""
+        p = self.p
+        a0s, b0s = list(map(float, self.a0)), list(map(float, self.b0))
+        names = ("c1x", "c1y", "c2x", "c2y")
+        seen, searches = {}, []
+        for e in self.order:
+            seen.setdefault((a0s[e], b0s[e]), []).append(names[e])
+        for (a0, b0), els in seen.items():
+            searches.append((f"{', '.join(els)}: first round (root 0)", a0, b0, 0.0, ""))
+            if p["max_rounds"] > 1:
+                searches.append((f"{', '.join(els)}: later rounds (root anywhere)", a0, b0, a0,
+                                 "worst root at a bound"))
+        return {"searches": tuple(searches), "K": float(p["K"]), "delta": float(p["delta"]),
+                "unrolled_per_search": int(self.iteration_bound), "per_sample": int(self.iteration_bound_total),
+                "max_iter": int(p["max_iter"])}
+
+    def network_structure(self):
+        """Its force predictor's network (``mode: nn``), else None."""
+        if self.mode != "nn":
+            return None
+        n = self.nnp.net
+        return (f"{self.name} (its force predictor)", len(n.in_sizes), n.n_hidden, n.n_out, tuple(n.in_sizes),
+                n.hidden_size, n.out_size, n.coupling)
+
     def input_ports(self):
         ports = [Port("a1_d", 2, "m/s^2", "desired acceleration of end-effector 1"),
                  Port("a2_d", 2, "m/s^2", "desired acceleration of end-effector 2")]

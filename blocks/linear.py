@@ -318,6 +318,7 @@ class UnitDelay(Block):
     """
 
     TYPE = "unit_delay"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "discrete"
     PARAMS = (
         Param("initial", "vector", 0.0, doc="output before the first input arrives"),
@@ -356,6 +357,7 @@ class Delay(Block):
     """
 
     TYPE = "delay"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "discrete"
     PARAMS = (
         Param("n", "int", doc="delay in samples", minimum=0),

@@ -52,6 +52,7 @@ class Sum(Block):
     """
 
     TYPE = "sum"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     PARAMS = (
         Param("signs", "str", "++", doc="one '+' or '-' per input"),
         Param("size", "int", 1, minimum=1),
@@ -139,6 +140,7 @@ class Mux(Block):
     """
 
     TYPE = "mux"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     PARAMS = (Param("sizes", "any", doc="sizes of the inputs u1..uN, or N scalar inputs"),)
 
     def setup(self):
@@ -163,6 +165,7 @@ class Demux(Block):
     """
 
     TYPE = "demux"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     PARAMS = (Param("sizes", "any", doc="sizes of the outputs y1..yN, or N scalar outputs"),)
 
     def setup(self):
@@ -191,6 +194,7 @@ class Selector(Block):
     """
 
     TYPE = "selector"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     PARAMS = (
         Param("indices", "any", doc="0-based indices into u"),
         Param("size", "int", None, doc="size of the input u", minimum=1),

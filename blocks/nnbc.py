@@ -281,6 +281,11 @@ class NNBC(Block):
         return None
 
     # -- ports -------------------------------------------------------------------------
+    def network_structure(self):
+        """Its network: 4 vector input nodes of size 4, ``hidden`` nodes of ``hidden_size``, one output node of 4."""
+        p = self.p
+        return (self.name, 4, int(p["hidden"]), 1, (4, 4, 4, 4), int(p["hidden_size"]), 4, "full")
+
     def input_ports(self):
         return (Port("q1", 2, "rad"), Port("q2", 2, "rad"),
                 Port("f1", 2, "N", "force of arm 1 on the object"), Port("f2", 2, "N", "force of arm 2 on the object"),

@@ -259,6 +259,11 @@ class NNController(Block):
             raise ParameterError(f"parameter '{name}' expects rows [lo, hi] with lo < hi", name)
         return r
 
+    def network_structure(self):
+        """Its three-layer network of scalar nodes, fully coupled."""
+        n = self.net
+        return (self.name, n.n_in, n.n_hidden, n.n_out, (1,) * n.n_in, 1, 1, "full")
+
     def input_ports(self):
         return (Port("yd", self.m, self.p["y_unit"]), Port("y", self.m, self.p["y_unit"]))
 

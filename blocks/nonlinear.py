@@ -50,6 +50,7 @@ class Saturation(_Elementwise):
     """
 
     TYPE = "saturation"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "any"
     PARAMS = (
         Param("lower", "vector", doc="lower limit (-.inf: none)", allow_inf=True),
@@ -80,6 +81,7 @@ class DeadZone(_Elementwise):
     """
 
     TYPE = "dead_zone"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "any"
     PARAMS = (
         Param("width", "vector", None, doc="half-width of a symmetric band [-width, width]"),
@@ -132,6 +134,7 @@ class DeadZoneSaturation(_Elementwise):
     """
 
     TYPE = "dead_zone_saturation"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "any"
     PARAMS = (
         Param("dead_zone", "vector", doc="half-width of the dead band"),

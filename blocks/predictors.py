@@ -335,6 +335,12 @@ class NNPredictor(Block):
             off += n
         self.n_dstate = off
 
+    def network_structure(self):
+        """Its perceptron: vector input nodes of ``in_sizes``, ``hidden`` nodes, the output nodes."""
+        n = self.net
+        return (self.name, len(n.in_sizes), n.n_hidden, n.n_out, tuple(n.in_sizes), n.hidden_size, n.out_size,
+                n.coupling)
+
     def input_ports(self):
         return (Port("u", self.nu), Port("y", self.ny))
 

@@ -101,6 +101,7 @@ class Constant(_Source):
 
     TYPE = "constant"
     TIME_DOMAIN = "any"
+    CONSTANT_OUTPUT = True  # changes at no time of a run
     PARAMS = (Param("value", "vector", doc="the constant output"), _SIZE, _UNIT)
     VECTORS = ("value",)
 

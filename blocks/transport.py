@@ -65,6 +65,7 @@ class TransportDelay(Block):
     """
 
     TYPE = "transport_delay"
+    UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "discrete"
     PARAMS = (
         Param("size", "int", 1, minimum=1, doc="size of u and y"),

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import symbolic
 from .build import System, build_system
-from .compiler import TickBuilder, _Algebra, draw_noise, initial_state, make_layout
+from .compiler import TickBuilder, SymbolicAlgebra, draw_noise, initial_state, make_layout
 from .diagram.reader import Diagram
 from .errors import DiagramError, Problem, SimulationError
 from .metrics import compute_metrics
@@ -63,7 +63,7 @@ class RunOutcome:
     diverged_at_s: float | None = None
 
 
-def _symbolic_block(system: System, name: str, names: list[str], offset: int):
+def symbolic_block(system: System, name: str, names: list[str], offset: int):
     """Rebuild block ``name`` with SX symbols for ``names``; check it behaves like the numeric one.
 
     Returns ``(symbolic block, [Tunable], [symbol per parameter], offset after them)``."""
@@ -133,19 +133,19 @@ class BatchSystem:
         syms = []
         offset = 0
         for bname, names in by_block.items():
-            sym_block, tns, ss, offset = _symbolic_block(numeric, bname, names, offset)
+            sym_block, tns, ss, offset = symbolic_block(numeric, bname, names, offset)
             blocks[bname] = sym_block
             self.tunables += tns
             syms += ss
         self.n_param = offset
         self.system = System(numeric.diagram, blocks, numeric.source, numeric.order, numeric.feedthrough,
                              numeric.log)
-        if not self.system.symbolic or any(getattr(b, "HOLDS_RUN_STATE", False) for b in blocks.values()):
+        if not self.system.symbolic or any(b.HOLDS_RUN_STATE for b in blocks.values()):
             raise DiagramError(Problem(None, "batched runs need a diagram of symbolic blocks (no 'python'/'fmu' blocks)"))
         self.layout = make_layout(numeric)
         P = ca.vertcat(*syms) if syms else ca.SX(0, 1)
         sim = diagram.sim
-        self.builder = TickBuilder(self.system, self.layout, _Algebra(), sim.solver, sim.max_step, params=P)
+        self.builder = TickBuilder(self.system, self.layout, SymbolicAlgebra(), sim.solver, sim.max_step, params=P)
         tick = self.builder.symbolic_tick()
         if compiler() is None:
             raise SimulationError("batched runs need a C compiler (gcc/cc)")

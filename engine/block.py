@@ -238,6 +238,39 @@ class Block:
     TIME_DOMAIN: ClassVar[str] = "any"  # "continuous" | "discrete" | "any"
     SYMBOLIC: ClassVar[bool] = True
 
+    # -- capabilities: what the engine may assume of a block type (defaults: none) ------
+    HOLDS_RUN_STATE: ClassVar[bool] = False
+    """The block holds run state outside the engine (a loaded FMU instance): one run at a
+    time, never batched, never compiled into an exported FMU."""
+    OUTPUTS_REEVALUABLE: ClassVar[bool] = False
+    """A plain-Python block whose ``outputs`` may be called again at the same instant with only
+    the inputs known so far (it only sets inputs and reads outputs); the tick evaluates it early."""
+    NUMERIC_METHODS: ClassVar[bool] = False
+    """A symbolic block whose ``outputs``/``update`` take numbers on the interpreted path (an
+    FMU block with a compiled runner); may be set per instance in ``setup``."""
+    LOOP_BREAK: ClassVar[bool] = False
+    """A computing-delay element (input ``u``, output ``y``, a sample time): loop analysis breaks
+    a feedback loop at its output, and refuses one that runs through it (its switching hold has no
+    Jacobian)."""
+    UNIT_PRESERVING: ClassVar[bool] = False
+    """The output ``y`` is a delayed, limited, summed or re-arranged copy of the inputs, in their
+    unit: results carry a unit through it when ``y`` declares none."""
+    CONSTANT_OUTPUT: ClassVar[bool] = False
+    """A source whose outputs change at no time of a run (results draw it as steps)."""
+    IS_DIAGRAM: ClassVar[bool] = False
+    """The block stands for a whole (sub-)diagram (an FMU export names its kind ``diagram``)."""
+    GRID_ONLY: ClassVar[bool] = False
+    """An exported FMU of the block refuses communication points off t0 + k*Ts; may be set per
+    instance."""
+    description: str = ""
+    """A one-line description for an exported FMU ("" : the class docstring's first line)."""
+    stop_time: float | None = None
+    """The default experiment's stop time in s of an exported FMU of the block (None: none)."""
+    fmu_parameters: tuple = ()
+    """Parameters an exported FMU of the block carries: ``(name, ..., shape, start values)`` specs."""
+    native_reason: str | None = None
+    """Why a block that could run compiled runs interpreted instead (None: no such reason)."""
+
     def __init__(self, name: str, params: Mapping[str, Any], sample_time: float | None = None):
         self.name = name
         self.sample_time = sample_time
@@ -303,6 +336,28 @@ class Block:
 
     def update(self, ctx: Context) -> Any:
         raise NotImplementedError(f"{type(self).__name__} declares discrete state but no update")
+
+    def needs_split(self) -> bool:
+        """True if the block's held output must be split from its input within a tick (a
+        computing delay whose delay is not a whole number of base ticks); default False."""
+        return False
+
+    def native_outcome(self) -> tuple | None:
+        """After a compiled run (or chunk): None, or ``(t_k, exception)`` when the block's compiled
+        part ended (a :class:`RunEnded`) or failed the run at ``t_k`` s; default None."""
+        return None
+
+    # -- introspection for reports (None: the block has none) ---------------------------
+    def search_iterations(self) -> dict | None:
+        """The iterative root searches the block runs per sample, for worst-case iteration
+        counts: ``{"searches": ((label, a0, b0, c0, note), ...), "K", "delta", "unrolled_per_search",
+        "per_sample", "max_iter"}`` (a0, b0 the initial bounds, c0 the root); default None."""
+        return None
+
+    def network_structure(self) -> tuple | None:
+        """The block's neural network, for operation counts: ``(label, N, N1, N2, input node
+        sizes, hidden node size, output node size, coupling)``; default None."""
+        return None
 
     # -- Python blocks only: run lifecycle ----------------------------------------
     def start(self, t0: float) -> None:

@@ -142,7 +142,7 @@ def draw_noise(system: System, lay: Layout, n_ticks: int, seed: int) -> np.ndarr
 MAX_RK4_SUBSTEPS = 1000  # substeps per base tick; each is unrolled into the symbolic tick
 
 
-class _Algebra:
+class SymbolicAlgebra:
     """How one tick is evaluated: symbolically (CasADi SX) or numerically (interpreted path)."""
 
     symbolic = True
@@ -179,7 +179,7 @@ class _Algebra:
         return block.derivatives(ctx)
 
 
-class _NumericAlgebra(_Algebra):
+class NumericAlgebra(SymbolicAlgebra):
     """Numeric evaluation: symbolic blocks through their CasADi functions (engine/symbolic.py)
     on numbers, Python blocks called directly."""
 
@@ -206,14 +206,14 @@ class _NumericAlgebra(_Algebra):
         return Context(float(ctx.t), float(ctx.k), ctx.x, ctx.z, u, ctx.w, ctx.dt)
 
     def outputs(self, block, ctx):
-        if not block.SYMBOLIC or getattr(block, "NUMERIC_METHODS", False):  # its own methods take numbers
+        if not block.SYMBOLIC or block.NUMERIC_METHODS:  # its own methods take numbers
             out = block.outputs(ctx)
             return {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
         out = symbolic.functions(block).call_outputs(self._numeric(ctx))
         return {k: np.asarray(v, dtype=float).ravel() for k, v in out.items()}
 
     def update(self, block, ctx):
-        if not block.SYMBOLIC or getattr(block, "NUMERIC_METHODS", False):
+        if not block.SYMBOLIC or block.NUMERIC_METHODS:
             return np.asarray(block.update(ctx), dtype=float).ravel()
         return np.asarray(symbolic.functions(block).call_update(self._numeric(ctx)), dtype=float).ravel()
 
@@ -224,7 +224,7 @@ def inputs_first(system: System) -> list[tuple[str, str]]:
     whenever no loop through the block requires otherwise: Kahn's algorithm on the output
     ports, taking such outputs only when no other port is ready. An FMU then reads its
     outputs, also at t0 in initialisation mode, with the inputs of the instant set."""
-    late = {(n, p.name) for n, b in system.blocks.items() if getattr(b, "OUTPUTS_REEVALUABLE", False)
+    late = {(n, p.name) for n, b in system.blocks.items() if b.OUTPUTS_REEVALUABLE
             for p in b.output_ports()}
     if not late:
         return list(system.order)
@@ -256,7 +256,7 @@ def inputs_first(system: System) -> list[tuple[str, str]]:
 class TickBuilder:
     """Evaluates one tick of a system with a given algebra (see the module docstring)."""
 
-    def __init__(self, system: System, lay: Layout, alg: _Algebra, solver: str, max_step: float | None,
+    def __init__(self, system: System, lay: Layout, alg: SymbolicAlgebra, solver: str, max_step: float | None,
                  params: ca.SX | None = None):
         self.sys, self.lay, self.alg = system, lay, alg
         # tunable parameters: symbols inside the blocks, an input P of the tick (empty if none)
@@ -285,7 +285,7 @@ class TickBuilder:
     def _split_block(self):
         """The block whose held output switches inside a tick (a computing delay), if any."""
         names = [n for n, b in self.sys.blocks.items()
-                 if getattr(b, "SPLIT_HOLD", False) and b.needs_split()]
+                 if b.needs_split()]
         if not names:
             return None
         locs = [self.sys.diagram.block(n).loc for n in names]
@@ -329,7 +329,7 @@ class TickBuilder:
         b = self.sys.blocks[name]
         u = self._inputs(name, vals)
         complete = len(u) == len(b.input_ports())
-        if not complete and b.SYMBOLIC and not getattr(b, "OUTPUTS_REEVALUABLE", False):
+        if not complete and b.SYMBOLIC and not b.OUTPUTS_REEVALUABLE:
             # zeros stand for inputs not known yet (this port does not depend on them); evaluate
             # once per set of known inputs, not once per port
             key = (name, frozenset(u))
@@ -340,7 +340,7 @@ class TickBuilder:
         outs = self.alg.outputs(b, self._ctx(name, t, k, S, W, u))
         # a Python block is evaluated once per instant, unless it says its outputs may be read again
         # as more of its inputs become known (an FMU with per-output dependencies)
-        if complete or (not b.SYMBOLIC and not getattr(b, "OUTPUTS_REEVALUABLE", False)):
+        if complete or (not b.SYMBOLIC and not b.OUTPUTS_REEVALUABLE):
             cache[name] = outs
         return outs[port]
 

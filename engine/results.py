@@ -42,12 +42,6 @@ def versions() -> dict:
                                                       ("control", "control"), ("pyyaml", "PyYAML"))}}
 
 
-UNIT_PRESERVING = frozenset({"delay", "unit_delay", "computing_delay", "transport_delay", "saturation",
-                             "dead_zone", "dead_zone_saturation", "sum", "selector", "demux", "mux"})
-"""Block types whose output ``y`` is in the unit of their inputs (a delayed, limited, summed or
-re-arranged copy); :func:`port_units` carries units through them."""
-
-
 def time_domains(system) -> dict[str, tuple[str, bool]]:
     """``block -> (domain, steps)`` for every block of a built system.
 
@@ -65,10 +59,10 @@ def time_domains(system) -> dict[str, tuple[str, bool]]:
     for name, b in blocks.items():
         if b.sample_time is not None:
             domain[name], steps[name] = "discrete", True
-        elif getattr(b, "n_cstate", 0) > 0:
+        elif b.n_cstate > 0:
             domain[name], steps[name] = "continuous", False
         elif not feeds[name]:  # a source: a function of t; noise and constants change at no t
-            domain[name], steps[name] = "continuous", getattr(b, "n_noise", 0) > 0 or type(b).TYPE == "constant"
+            domain[name], steps[name] = "continuous", b.n_noise > 0 or b.CONSTANT_OUTPUT
         else:
             domain[name], steps[name] = "inherited", True  # refined below
     changed = True
@@ -82,7 +76,7 @@ def time_domains(system) -> dict[str, tuple[str, bool]]:
 
 def port_units(system) -> dict[tuple[str, str], str]:
     """``(block, output port) -> unit``: the port's declared unit, or, for an output ``y`` of a
-    :data:`UNIT_PRESERVING` block that declares none, the unit all its wired inputs share
+    :attr:`~coordsim.engine.block.Block.UNIT_PRESERVING` block that declares none, the unit all its wired inputs share
     ("" when they disagree or none is known)."""
     units = {(n, p.name): p.unit for n, b in system.blocks.items() for p in b.output_ports()}
     inputs: dict[str, list] = {}
@@ -92,7 +86,7 @@ def port_units(system) -> dict[tuple[str, str], str]:
         changed = False
         for name, b in system.blocks.items():
             key = (name, "y")
-            if type(b).TYPE not in UNIT_PRESERVING or key not in units or units[key] or b.port("y", False).unit:
+            if not b.UNIT_PRESERVING or key not in units or units[key] or b.port("y", False).unit:
                 continue
             found = {units.get(src, "") for src in inputs.get(name, [])}
             if len(found) == 1 and "" not in found:

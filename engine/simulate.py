@@ -22,8 +22,8 @@ from .build import System, build_system
 from .compiler import (
     Layout,
     TickBuilder,
-    _Algebra,
-    _NumericAlgebra,
+    SymbolicAlgebra,
+    NumericAlgebra,
     draw_noise,
     initial_state,
     make_layout,
@@ -132,7 +132,7 @@ class CompiledSystem:
                 elif self.path == "native":
                     count = min(m, n - done)
                     # a block holding run state (an FMU) cannot run a chunk twice: keep every state at once
-                    once = any(getattr(b, "HOLDS_RUN_STATE", False) for b in sys_.blocks.values())
+                    once = any(b.HOLDS_RUN_STATE for b in sys_.blocks.values())
                     S_new, chunk_logs, kept = self.native.run(S, done, count, W[:, done:done + count],
                                                               keep_states=once)
                     states = kept if once else S_new[:, None]
@@ -322,8 +322,7 @@ def _block_outcome(blocks, h: float):
     """(tick, exception) of the first block whose compiled part ended or failed the run, or None."""
     found = []
     for b in blocks.values():
-        hook = getattr(b, "native_outcome", None)
-        got = hook() if hook is not None else None
+        got = b.native_outcome()
         if got is not None:
             found.append((int(round(got[0] / h)), got[1]))
     return min(found, key=lambda f: f[0]) if found else None
@@ -367,13 +366,13 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
                      f"the run ends at the last tick, t = {end:.12g} s")
     if not system.symbolic:
         py = [n for n, b in system.blocks.items() if not b.SYMBOLIC]
-        builder = TickBuilder(system, lay, _NumericAlgebra(system), sim.solver, sim.max_step)
+        builder = TickBuilder(system, lay, NumericAlgebra(system), sim.solver, sim.max_step)
         notes.append(f"interpreted path (slower): plain-Python block(s) {', '.join(py)}")
         for n, b in system.blocks.items():  # an fmu block says why it is not called from the compiled tick
-            if not b.SYMBOLIC and getattr(b, "native_reason", None):
+            if not b.SYMBOLIC and b.native_reason:
                 notes.append(f"block '{n}' runs through fmpy: {b.native_reason}")
         return CompiledSystem(system, lay, None, builder, "interpreted", time.perf_counter() - t0, notes)
-    builder = TickBuilder(system, lay, _Algebra(), sim.solver, sim.max_step)
+    builder = TickBuilder(system, lay, SymbolicAlgebra(), sim.solver, sim.max_step)
     try:
         tick = builder.symbolic_tick()
     except SimulationError:

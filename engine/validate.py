@@ -76,11 +76,11 @@ def load(path: str | Path, overrides: dict | None = None, source: str = "--set")
 def _tick_checks(system) -> None:
     """Make the layout and set up the tick as :func:`~.simulate.compile_system` does (its
     constructor checks the solver constraints and the substep limit); no C is generated."""
-    from .compiler import TickBuilder, _Algebra, _NumericAlgebra, make_layout
+    from .compiler import TickBuilder, SymbolicAlgebra, NumericAlgebra, make_layout
 
     lay = make_layout(system)
     sim = system.diagram.sim
-    alg = _Algebra() if system.symbolic else _NumericAlgebra(system)
+    alg = SymbolicAlgebra() if system.symbolic else NumericAlgebra(system)
     TickBuilder(system, lay, alg, sim.solver, sim.max_step)
 
 

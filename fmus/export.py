@@ -63,7 +63,7 @@ from .subsystem import changes_initial_state as _changes_initial_state
 
 C_DIR = Path(__file__).parent / "c"
 SUPPORTED_VERSIONS = ("2.0", "3.0")
-_GUID_NAMESPACE = uuid.UUID("6f1c6a52-64c4-4e53-9d4c-3c1d4e0f8a11")
+GUID_NAMESPACE = uuid.UUID("6f1c6a52-64c4-4e53-9d4c-3c1d4e0f8a11")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _NUMERIC_KINDS = ("float", "vector", "matrix")
 
@@ -164,7 +164,7 @@ def _check_exportable(block: Block, step: float | None) -> tuple[float, str]:
     if not isinstance(block, Block):
         raise FmuNotExportable(f"expected a Block, got {type(block).__name__}")
     who = f"block '{block.name}' (type '{block.TYPE}')"
-    if not block.SYMBOLIC or getattr(block, "HOLDS_RUN_STATE", False):  # an fmu block calls a loaded FMU
+    if not block.SYMBOLIC or block.HOLDS_RUN_STATE:  # an fmu block calls a loaded FMU
         raise FmuNotExportable(f"{who} is a Python or FMU block; only symbolic (CasADi) blocks can be exported as FMUs")
     ts = block.sample_time
     if ts is not None:
@@ -337,7 +337,7 @@ def _symbolic_tick(block: Block, ts: float, mode: str, p_sym: ca.SX, p_given: bo
     names_in = ["z_aug", *("u_" + p.name for p in ins), "t"] + (["p"] if p_given else [])
     names_out = ["z_aug_next", *("y_" + p.name for p in outs)]
     try:
-        tick = ca.Function(f"tick_{_identifier(block.name)}", args, [z_aug_next, *ys], names_in, names_out)
+        tick = ca.Function(f"tick_{c_identifier(block.name)}", args, [z_aug_next, *ys], names_in, names_out)
     except RuntimeError as exc:
         free = "free variables" in str(exc)
         raise FmuError(
@@ -347,7 +347,7 @@ def _symbolic_tick(block: Block, ts: float, mode: str, p_sym: ca.SX, p_given: bo
     return tick, z_aug, u, t, ys
 
 
-def _sparsity_rows(expr: ca.SX, wrt: ca.SX) -> list[tuple[int, ...]]:
+def sparsity_rows(expr: ca.SX, wrt: ca.SX) -> list[tuple[int, ...]]:
     n = expr.numel()
     if not n or not wrt.numel():
         return [() for _ in range(n)]
@@ -412,7 +412,7 @@ def block_tick_function(block: Block, parameters=None, input_start: Mapping[str,
     """
     ts, mode = _check_exportable(block, step)
     substeps = max(1, int(math.ceil(ts / max_step - 1e-9))) if (max_step and mode == "continuous") else 1
-    carried = tuple(getattr(block, "fmu_parameters", ()) or ())
+    carried = tuple(block.fmu_parameters or ())
     if carried:  # a diagram's parameters, made symbols inside its tick (checked there)
         params = [FmuParameter(*spec) for spec in carried]
         p_sym = ca.SX.sym("p", sum(p.size for p in params))
@@ -427,10 +427,10 @@ def block_tick_function(block: Block, parameters=None, input_start: Mapping[str,
     # feedthrough and t0 dependencies from the structural Jacobian of the output expressions
     u_all = ca.vertcat(*u.values()) if u else ca.SX(0, 1)
     y_all = ca.vertcat(*ys) if ys else ca.SX(0, 1)
-    deps = _sparsity_rows(y_all, u_all)
+    deps = sparsity_rows(y_all, u_all)
     # (x[:0] of a column is 1 x 0, which vertcat would turn into a structural zero row)
     known = ca.vertcat(u_all, z_aug[:n_state] if n_state else ca.SX(0, 1), p_sym if given else ca.SX(0, 1))
-    init_deps = _sparsity_rows(y_all, known)
+    init_deps = sparsity_rows(y_all, known)
     init_t = [bool(ca.depends_on(y_all[i], t)) for i in range(y_all.numel())]
     in_of = [p.name for p in ins for _ in range(p.size)]
     out_of = [p.name for p in outs for _ in range(p.size)]
@@ -461,7 +461,7 @@ def block_tick_function(block: Block, parameters=None, input_start: Mapping[str,
     meta = TickMetadata(
         block_name=block.name,
         block_type=block.TYPE,
-        description=getattr(block, "description", "") or _first_line(type(block).__doc__),
+        description=block.description or _first_line(type(block).__doc__),
         sample_time=ts,
         inputs=ins,
         outputs=outs,
@@ -475,11 +475,11 @@ def block_tick_function(block: Block, parameters=None, input_start: Mapping[str,
         dependencies=tuple(deps),
         initial_dependencies=tuple(init_deps),
         initial_time=tuple(init_t),
-        kind="diagram" if getattr(block, "IS_DIAGRAM", False) else "block",
+        kind="diagram" if block.IS_DIAGRAM else "block",
         sampled=mode != "stateless",
-        grid_only=mode == "continuous" or bool(getattr(block, "GRID_ONLY", False)),
+        grid_only=mode == "continuous" or bool(block.GRID_ONLY),
         start_time=0.0,
-        stop_time=getattr(block, "stop_time", None),
+        stop_time=block.stop_time,
     )
     return tick, meta
 
@@ -544,7 +544,7 @@ def _state_names(block: Block, ins, outs, params, mode: str = "discrete") -> tup
     return tuple(names)
 
 
-def _identifier(name: str) -> str:
+def c_identifier(name: str) -> str:
     ident = re.sub(r"\W", "_", name, flags=re.ASCII)
     if not ident or not (ident[0].isalpha() or ident[0] == "_"):
         ident = "m_" + ident
@@ -570,13 +570,13 @@ def _packed_tick(tick: ca.Function, meta: TickMetadata) -> ca.Function:
                        ["z_aug", "u", "t", "p"], ["z_aug_next", "y"], {"cse": True})
 
 
-def _c_string(text: str) -> str:
+def c_string_literal(text: str) -> str:
     out = text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ")
     out = re.sub(r"[^\x20-\x7e]", "?", out)
     return '"' + out + '"'
 
 
-def _c_double(x: float) -> str:
+def c_double_literal(x: float) -> str:
     x = float(x)
     if np.isnan(x):
         return "(0.0/0.0)"
@@ -599,17 +599,17 @@ def _model_header(meta: TickMetadata, model_identifier: str, guid: str, extra: s
         return "{" + ", ".join(items) + "}" if items else "{0}"
 
     lines = [
-        "/* Generated by coordsim " + __version__ + " for " + _c_string(meta.block_name)[1:-1] + ". */",
+        "/* Generated by coordsim " + __version__ + " for " + c_string_literal(meta.block_name)[1:-1] + ". */",
         "#ifndef CSFMU_MODEL_H",
         "#define CSFMU_MODEL_H",
-        f"#define CS_MODEL_IDENTIFIER {_c_string(model_identifier)}",
-        f"#define CS_GUID {_c_string(guid)}",
+        f"#define CS_MODEL_IDENTIFIER {c_string_literal(model_identifier)}",
+        f"#define CS_GUID {c_string_literal(guid)}",
         f"#define CS_NY {meta.ny}",
         f"#define CS_NU {meta.nu}",
         f"#define CS_NZ {meta.n_dstate}",
         f"#define CS_NAUG {meta.n_aug}",
         f"#define CS_NP {meta.np}",
-        f"#define CS_SAMPLE_TIME {_c_double(meta.sample_time)}",
+        f"#define CS_SAMPLE_TIME {c_double_literal(meta.sample_time)}",
         f"#define CS_DIRECT {0 if meta.sampled else 1} /* stateless: outputs at every communication point */",
         f"#define CS_GRID_ONLY {1 if meta.grid_only else 0} /* refuse communication points off t0 + k*Ts */",
         "#if defined(__GNUC__)",
@@ -617,9 +617,9 @@ def _model_header(meta: TickMetadata, model_identifier: str, guid: str, extra: s
         "#else",
         "#define CS_UNUSED",
         "#endif",
-        f"static const double CS_START[] CS_UNUSED = {arr([_c_double(v) for v in start])};",
+        f"static const double CS_START[] CS_UNUSED = {arr([c_double_literal(v) for v in start])};",
         f"static const char CS_TUNABLE[] CS_UNUSED = {arr([str(v) for v in tunable])};",
-        f"static const char *const CS_NAMES[] CS_UNUSED = {arr([_c_string(n) for n in names])};",
+        f"static const char *const CS_NAMES[] CS_UNUSED = {arr([c_string_literal(n) for n in names])};",
         extra,
         "#endif",
         "",
@@ -627,7 +627,7 @@ def _model_header(meta: TickMetadata, model_identifier: str, guid: str, extra: s
     return "\n".join(lines)
 
 
-def _compiler(compiler: str | None) -> str:
+def find_compiler(compiler: str | None) -> str:
     cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc:
         raise FmuError("no C compiler found (install gcc or set CC); FMU export compiles native code")
@@ -644,7 +644,7 @@ def fmi_headers_dir() -> Path:
     return path
 
 
-def _platform(fmi_version: str) -> tuple[str, str]:
+def platform_folder(fmi_version: str) -> tuple[str, str]:
     if not sys.platform.startswith("linux"):
         raise FmuError(f"FMU export builds Linux binaries only (this is {sys.platform}); the FMU's sources/ "
                        "folder builds on other platforms")
@@ -653,7 +653,7 @@ def _platform(fmi_version: str) -> tuple[str, str]:
     return (fmpy.platform, ".so") if fmi_version == "2.0" else (fmpy.platform_tuple, ".so")
 
 
-def _compile(cc: str, work: Path, sources: list[Path], out: Path) -> None:
+def compile_sources(cc: str, work: Path, sources: list[Path], out: Path) -> None:
     # cs_glibc_compat.h binds exp/log/pow/... to their oldest glibc versions (glibc >= 2.17 loads it)
     cmd = [cc, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=",
            "-include", str(C_DIR / "cs_glibc_compat.h"),
@@ -669,7 +669,7 @@ def _compile(cc: str, work: Path, sources: list[Path], out: Path) -> None:
         )
 
 
-def _write_zip(path: Path, files: dict[str, bytes]) -> None:
+def write_fmu_zip(path: Path, files: dict[str, bytes]) -> None:
     tmp = path.with_name(path.name + ".part")
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(files):
@@ -695,7 +695,7 @@ holds its sizes, start values and names; csfmu_core.c/.h the sample-tick semanti
 """
 
 
-def _validate(path: Path) -> None:
+def check_with_fmpy(path: Path) -> None:
     from fmpy.validation import validate_fmu
 
     problems = validate_fmu(str(path))
@@ -726,12 +726,12 @@ def export_fmu(block: Block, path, fmi_version: str = "2.0", *, parameters=None,
         from dataclasses import replace
 
         meta = replace(meta, stop_time=float(stop_time))
-    mid = model_identifier or _identifier(block.name)
+    mid = model_identifier or c_identifier(block.name)
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", mid):
         raise FmuError(f"model identifier {mid!r} must be a C identifier")
-    platform_dir, ext = _platform(fmi_version)
+    platform_dir, ext = platform_folder(fmi_version)
     packed = _packed_tick(tick, meta)
-    cc = _compiler(compiler)
+    cc = find_compiler(compiler)
     wrapper = "fmi2_cs.c" if fmi_version == "2.0" else "fmi3_cs.c"
     c_files = [wrapper, "csfmu_core.c", "csfmu_tick.c"]
 
@@ -750,13 +750,13 @@ def export_fmu(block: Block, path, fmi_version: str = "2.0", *, parameters=None,
                      (C_DIR / "csfmu_core.h").read_bytes(), (C_DIR / wrapper).read_bytes(),
                      repr(meta.z0.tolist()).encode(), __version__.encode()):
             digest.update(part)
-        guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest.hexdigest())) + "}"
+        guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, digest.hexdigest())) + "}"
         xml = xml_template.replace("@GUID@", guid)
         extra = md.fmi3_variable_table(meta) if fmi_version == "3.0" else ""
         header = _model_header(meta, mid, guid, extra)
         (work / "csfmu_model.h").write_text(header)
         so = work / (mid + ext)
-        _compile(cc, work, [C_DIR / wrapper, C_DIR / "csfmu_core.c", work / "csfmu_tick.c"], so)
+        compile_sources(cc, work, [C_DIR / wrapper, C_DIR / "csfmu_core.c", work / "csfmu_tick.c"], so)
         v = fmi_version[0]
         files = {
             "modelDescription.xml": xml.encode("utf-8"),
@@ -775,10 +775,10 @@ def export_fmu(block: Block, path, fmi_version: str = "2.0", *, parameters=None,
         if v == "3":
             files["sources/buildDescription.xml"] = md.build_description(mid, c_files).encode()
         path.parent.mkdir(parents=True, exist_ok=True)
-        _write_zip(path, files)
+        write_fmu_zip(path, files)
 
     if validate:
-        _validate(path)
+        check_with_fmpy(path)
     return path
 
 

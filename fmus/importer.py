@@ -378,7 +378,7 @@ def _mapped_ports(all_variables, ports: Mapping[str, Any], major: int, file: str
     return ins, outs, taken
 
 
-def _cache_dir() -> Path:
+def fmu_cache_dir() -> Path:
     """The compile cache (checked: this user's, writable by nobody else; engine/toolchain.py)."""
     from ..engine.toolchain import cache_dir
 
@@ -408,7 +408,7 @@ def compiled_archive(file: str, md, mid: str, binary: str, limits: ArchiveLimits
     headers = Path(fmpy.__file__).parent / "c-code"
     flags = ["-O2", "-shared", "-fPIC"]
     digest = hashlib.sha256(Path(file).read_bytes() + f"|{cc}|{' '.join(flags)}|{binary}".encode()).hexdigest()[:24]
-    cache = _cache_dir()
+    cache = fmu_cache_dir()
     target = cache / f"fmu_{digest}.fmu"
     if cached_library(target)[0]:  # only an entry whose checksum still matches
         return target
@@ -483,7 +483,7 @@ def _fmi_call_exception():
     return FMICallException
 
 
-def _kind_of(fmi_type: str, major: int) -> str:
+def value_kind(fmi_type: str, major: int) -> str:
     """The fmpy getter/setter suffix for a variable type."""
     if fmi_type == "Enumeration":
         return "Int64" if major == 3 else "Integer"
@@ -502,7 +502,7 @@ class _IO:
         for sig in signals:
             sl = []
             for t, vr, n in sig.segments:
-                kind = _kind_of(t, major)
+                kind = value_kind(t, major)
                 vrs, total = self.groups.get(kind, ([], 0))
                 vrs.append(vr)
                 self.groups[kind] = (vrs, total + n)
@@ -694,7 +694,7 @@ class FmuRunner:
             if len(vals) != n:
                 raise FmuError(f"{self.info.file}: start value of '{name}' needs {n} value(s), got {len(vals)}",
                                file=self.info.file)
-            kind = _kind_of(t, self.info.major)
+            kind = value_kind(t, self.info.major)
             vrs, vs = by_kind.setdefault(kind, ([], []))
             vrs.append(vr)
             vs.extend(_convert(kind, vals))
@@ -787,7 +787,7 @@ class FmuRunner:
                                file=self.info.file)
             pos = 0
             for (t, vr, n) in sig.segments:
-                kind = _kind_of(t, self.info.major)
+                kind = value_kind(t, self.info.major)
                 vrs, vs = per_kind.setdefault(kind, ([], []))
                 vrs.append(vr)
                 vs.extend(vals[pos:pos + n].tolist())

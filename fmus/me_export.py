@@ -40,9 +40,9 @@ import numpy as np
 from .. import __version__
 from . import model_description as md
 from .errors import FmuNotExportable
-from .export import (C_DIR, TickMetadata, _GUID_NAMESPACE, _c_double, _c_string, _compile, _compiler,
-                     _identifier, _platform, _sparsity_rows, _validate, _write_zip)
-from .subsystem import _Inport, prepare_diagram
+from .export import (C_DIR, TickMetadata, GUID_NAMESPACE, c_double_literal, c_string_literal, compile_sources, find_compiler,
+                     c_identifier, platform_folder, sparsity_rows, check_with_fmpy, write_fmu_zip)
+from .subsystem import Inport, prepare_diagram
 
 
 class _NoHits:
@@ -54,23 +54,23 @@ class _NoHits:
 
 def model_exchange_functions(system, placeholders, n_in: int, where: str):
     """The five CasADi functions of the ME FMU (see fmus/c/fmi2_me.c) and the layout."""
-    from ..engine.compiler import TickBuilder, _Algebra, make_layout
+    from ..engine.compiler import TickBuilder, SymbolicAlgebra, make_layout
 
     python = sorted(n for n, b in system.blocks.items()
-                    if not b.SYMBOLIC or getattr(b, "HOLDS_RUN_STATE", False))  # an fmu block calls a loaded FMU
+                    if not b.SYMBOLIC or b.HOLDS_RUN_STATE)  # an fmu block calls a loaded FMU
     if python:
         raise FmuNotExportable(f"{where} holds plain-Python or FMU block(s) {', '.join(python)}; only symbolic "
                                "(CasADi) blocks can be exported")
     U = ca.SX.sym("u", n_in)
     for ph, off, size, unit in placeholders:
-        system.blocks[ph] = _Inport(ph, U[off:off + size], unit)
+        system.blocks[ph] = Inport(ph, U[off:off + size], unit)
     lay = make_layout(system)
-    builder = TickBuilder(system, lay, _Algebra(), "rk4", None, params=U)
+    builder = TickBuilder(system, lay, SymbolicAlgebra(), "rk4", None, params=U)
     if builder.split is not None:
         raise FmuNotExportable(f"{where}: the computing delay of block '{builder.split}' switches its held output "
                                "inside a tick; a model-exchange FMU does not carry that switch (export it as a "
                                "co-simulation FMU)")
-    nohit = TickBuilder(system, lay, type("_NoHitAlgebra", (_NoHits, _Algebra), {})(), "rk4", None, params=U)
+    nohit = TickBuilder(system, lay, type("_NoHitAlgebra", (_NoHits, SymbolicAlgebra), {})(), "rk4", None, params=U)
     S = ca.SX.sym("S", lay.n_state)
     t, k = ca.SX.sym("t"), ca.SX.sym("k")
     W = ca.SX.sym("W", lay.n_w)
@@ -158,24 +158,24 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
         n_dstate=lay.n_state, state_names=tuple(names), z0=s0,
         u_start=np.zeros(n_in), y_start=np.zeros(sum(p.size for p in outputs)),
         parameters=(), feedthrough=frozenset(),
-        dependencies=tuple(_sparsity_rows(y, U)),
-        initial_dependencies=tuple(_sparsity_rows(y0, ca.vertcat(U, S))),
+        dependencies=tuple(sparsity_rows(y, U)),
+        initial_dependencies=tuple(sparsity_rows(y0, ca.vertcat(U, S))),
         initial_time=tuple(False for _ in range(y.numel())),
         kind="diagram", sampled=True, grid_only=False,
         stop_time=float(diagram.sim.duration), n_cstate=n_x,
-        state_dependencies=tuple(_sparsity_rows(y, x)),
-        der_input_dependencies=tuple(_sparsity_rows(xdot, U)),
-        der_state_dependencies=tuple(_sparsity_rows(xdot, x)),
-        der_initial_dependencies=tuple(_sparsity_rows(xdot, ca.vertcat(U, S))),
+        state_dependencies=tuple(sparsity_rows(y, x)),
+        der_input_dependencies=tuple(sparsity_rows(xdot, U)),
+        der_state_dependencies=tuple(sparsity_rows(xdot, x)),
+        der_initial_dependencies=tuple(sparsity_rows(xdot, ca.vertcat(U, S))),
     )
     exact = md.output_initial(meta)
     if any(exact):  # outputs that are constants at t0: their start values
         f0 = ca.Function("y0", [U, S], [y0])
         meta = replace(meta, y_start=np.asarray(f0(np.zeros(n_in), s0), float).ravel())
 
-    mid = model_identifier or _identifier(block or diagram.name)
-    platform_dir, ext = _platform(fmi_version)
-    cc = _compiler(compiler)
+    mid = model_identifier or c_identifier(block or diagram.name)
+    platform_dir, ext = platform_folder(fmi_version)
+    cc = find_compiler(compiler)
     wrapper = "fmi2_me.c" if fmi_version == "2.0" else "fmi3_me.c"
     c_files = [wrapper, "me_funcs.c"]
     has_events = bool(lay.ticks)
@@ -195,26 +195,26 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
                      (C_DIR / "me_core.h").read_bytes(), __version__.encode(),
                      repr(s0.tolist()).encode()):
             digest.update(part)
-        guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest.hexdigest())) + "}"
+        guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, digest.hexdigest())) + "}"
         xml = xml_template.replace("@GUID@", guid)
         all_names = md.element_names(meta) + [f"der({names[i]})" for i in range(n_x)]
         start = np.concatenate([meta.y_start, meta.u_start, s0])
         sz = [max(int(getattr(f, a)()) for f in fns) for a in ("sz_arg", "sz_res", "sz_iw", "sz_w")]
         header = "\n".join([
-            f"/* Generated by coordsim {__version__}: model exchange of {_c_string(str(meta.block_name))[1:-1]}. */",
+            f"/* Generated by coordsim {__version__}: model exchange of {c_string_literal(str(meta.block_name))[1:-1]}. */",
             "#ifndef ME_MODEL_H", "#define ME_MODEL_H",
-            f"#define ME_GUID {_c_string(guid)}",
+            f"#define ME_GUID {c_string_literal(guid)}",
             f"#define ME_NY {meta.ny}", f"#define ME_NU {n_in}", f"#define ME_NX {n_x}", f"#define ME_NS {lay.n_state}",
-            f"#define ME_H {_c_double(lay.h)}", f"#define ME_HAS_EVENTS {1 if has_events else 0}",
+            f"#define ME_H {c_double_literal(lay.h)}", f"#define ME_HAS_EVENTS {1 if has_events else 0}",
             f"#define ME_SZ_ARG {sz[0]}", f"#define ME_SZ_RES {sz[1]}", f"#define ME_SZ_IW {sz[2]}",
             f"#define ME_SZ_W {sz[3]}",
-            "static const double ME_START[] = {" + (", ".join(_c_double(v) for v in start) or "0") + "};",
-            "static const char *const ME_NAMES[] = {" + (", ".join(_c_string(n) for n in all_names) or "0") + "};",
+            "static const double ME_START[] = {" + (", ".join(c_double_literal(v) for v in start) or "0") + "};",
+            "static const char *const ME_NAMES[] = {" + (", ".join(c_string_literal(n) for n in all_names) or "0") + "};",
             md.fmi3_me_variable_table(meta) if fmi_version == "3.0" else "",
             "#endif", ""])
         (work / "me_model.h").write_text(header)
         so = work / (mid + ext)
-        _compile(cc, work, [C_DIR / wrapper, work / "me_funcs.c"], so)
+        compile_sources(cc, work, [C_DIR / wrapper, work / "me_funcs.c"], so)
         files = {
             "modelDescription.xml": xml.encode("utf-8"),
             f"binaries/{platform_dir}/{mid}{ext}": so.read_bytes(),
@@ -233,7 +233,7 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
             files["sources/buildDescription.xml"] = md.build_description(mid, c_files).encode()
         out = Path(output_path)
         out.parent.mkdir(parents=True, exist_ok=True)
-        _write_zip(out, files)
+        write_fmu_zip(out, files)
     if validate:
-        _validate(out)
+        check_with_fmpy(out)
     return out

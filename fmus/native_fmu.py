@@ -37,7 +37,7 @@ from pathlib import Path
 
 from . import archive
 from .errors import FmuError
-from .importer import _cache_dir
+from .importer import fmu_cache_dir
 
 _C = r"""
 #include <math.h>
@@ -191,9 +191,9 @@ _CTYPES = {2: {"Real": ("double", "x"), "Integer": ("int", "(int) llround(x)"), 
 
 
 def _kind(fmi_type: str, major: int) -> str:
-    from .importer import _kind_of
+    from .importer import value_kind
 
-    return _kind_of(fmi_type, major)
+    return value_kind(fmi_type, major)
 
 
 def eligible(info) -> str | None:
@@ -314,7 +314,7 @@ class NativeFmu:
         digest = hashlib.sha256((source + cc + " ".join(flags)).encode()).hexdigest()[:20]
         from ..engine.toolchain import cached_library, store_library
 
-        cache = _cache_dir()
+        cache = fmu_cache_dir()
         lib = cache / f"{self.id}_{digest}.so"
         if cached_library(lib)[0]:  # only an entry whose checksum still matches: never a swapped library
             return lib

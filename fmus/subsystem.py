@@ -54,7 +54,7 @@ def changes_initial_state(block: Block, name: str) -> bool:
 
 
 
-class _Inport(Block):
+class Inport(Block):
     """An exposed input of the sub-diagram: outputs a slice of the tick's input vector."""
 
     TYPE = "subsystem_input"
@@ -227,7 +227,7 @@ def expose_parameters(system, keys, where: str):
     rebuilt as batched runs rebuild them (:mod:`coordsim.engine.batch`: the equations must give
     the numeric block's numbers); a parameter that enters the initial state is refused.
     """
-    from ..engine.batch import _symbolic_block
+    from ..engine.batch import symbolic_block
 
     by_block: dict[str, list[str]] = {}
     for key in keys:
@@ -244,7 +244,7 @@ def expose_parameters(system, keys, where: str):
             if pname in declared and block.p.get(pname) is not None and changes_initial_state(block, pname):
                 raise FmuNotExportable(f"{where}: parameter '{bname}.{pname}' sets the block's initial state, "
                                        "which the FMU computes at export: it cannot be an FMU parameter")
-        sym_block, tunables, ss, offset = _symbolic_block(system, bname, names, offset)
+        sym_block, tunables, ss, offset = symbolic_block(system, bname, names, offset)
         system.blocks[bname] = sym_block
         for tn in tunables:
             value = np.asarray(block.p[tn.param], dtype=float)
@@ -259,10 +259,10 @@ def expose_parameters(system, keys, where: str):
 def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inputs, outputs,
           description: str, stop_time, parameters=()) -> SubsystemBlock:
     """The engine's tick of ``system`` (inputs from placeholders) as one :class:`SubsystemBlock`."""
-    from ..engine.compiler import TickBuilder, _Algebra, initial_state, make_layout
+    from ..engine.compiler import TickBuilder, SymbolicAlgebra, initial_state, make_layout
 
     python = sorted(n for n, b in system.blocks.items()
-                    if not b.SYMBOLIC or getattr(b, "HOLDS_RUN_STATE", False))  # an fmu block calls a loaded FMU
+                    if not b.SYMBOLIC or b.HOLDS_RUN_STATE)  # an fmu block calls a loaded FMU
     if python:
         raise FmuNotExportable(f"{where} holds plain-Python or FMU block(s) {', '.join(python)}; only symbolic "
                                "(CasADi) blocks can be exported", file=file)
@@ -276,9 +276,9 @@ def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inp
     U = ca.SX.sym("u", n_in)
     P = ca.vertcat(U, p_sym)
     for ph, off, size, unit in placeholders:
-        system.blocks[ph] = _Inport(ph, U[off:off + size], unit)
+        system.blocks[ph] = Inport(ph, U[off:off + size], unit)
     lay = make_layout(system)
-    builder = TickBuilder(system, lay, _Algebra(), "rk4", sim.max_step, params=P)
+    builder = TickBuilder(system, lay, SymbolicAlgebra(), "rk4", sim.max_step, params=P)
     tick = builder.symbolic_tick()
     if lay.n_w:
         S, k, W = ca.SX.sym("S", lay.n_state), ca.SX.sym("k"), ca.SX.sym("W", lay.n_w)

@@ -45,8 +45,8 @@ from .delay_margins import (  # noqa: F401  (re-exported API)
     sampled_poles,
     sampled_spectral_radius,
     track_roots,
-    _positive,
-    _positive_array,
+    positive_scalar,
+    positive_array,
 )
 from ..errors import ParameterError
 
@@ -55,8 +55,8 @@ from ..errors import ParameterError
 
 
 def _gain_arrays(kp, kd) -> tuple[np.ndarray, np.ndarray]:
-    kp = _positive_array(kp, "kp")
-    kd = _positive_array(kd, "kd")
+    kp = positive_array(kp, "kp")
+    kd = positive_array(kd, "kd")
     if kp.shape != kd.shape:
         raise ParameterError(f"kp and kd must have one value per joint each, got {kp.size} and {kd.size}", "kd")
     return kp, kd
@@ -64,8 +64,8 @@ def _gain_arrays(kp, kd) -> tuple[np.ndarray, np.ndarray]:
 
 def gains_from_damping(zeta, wn) -> tuple[np.ndarray, np.ndarray]:
     """(Kp, KD) = (wn^2, 2 zeta wn) of the computed-torque loop, seed Eq. 8.19 (per joint)."""
-    zeta = _positive_array(zeta, "zeta")
-    wn = _positive_array(wn, "wn")
+    zeta = positive_array(zeta, "zeta")
+    wn = positive_array(wn, "wn")
     return wn ** 2, 2 * zeta * wn
 
 
@@ -102,7 +102,7 @@ def pole_displacement_bound(kp, kd, alpha: float, reading: str = "corrected") ->
     continuous; value in seconds.
     """
     kp, kd = _gain_arrays(kp, kd)
-    alpha = _positive(alpha, "alpha")
+    alpha = positive_scalar(alpha, "alpha")
     if reading == "corrected":
         per_joint = (1.0 - 1.0 / (1.0 + alpha) ** 2) / kd
         value = per_joint.min()
@@ -135,22 +135,22 @@ def computed_torque_margins(kp, kd, Ts: float, alpha: float | None = None,
     ``xi_max``/``step`` are passed to :func:`sampled_delay_margin`.
     """
     kp, kd = _gain_arrays(kp, kd)
-    Ts = _positive(Ts, "Ts")
+    Ts = positive_scalar(Ts, "Ts")
     out: dict[str, AnalysisFigure] = {"first_order": first_order_bound(kp, kd)}
     cont = [continuous_delay_margin(computed_torque_loop(a, b)) for a, b in zip(kp, kd)]
     samp = [sampled_delay_margin(*computed_torque_sampled_loop(a, b, Ts), xi_max=xi_max, step=step)
             for a, b in zip(kp, kd)]
-    out["continuous"] = _min_over_joints(cont)
-    out["sampled"] = _min_over_joints(samp)
+    out["continuous"] = min_over_joints(cont)
+    out["sampled"] = min_over_joints(samp)
     if alpha is not None:
         out["displacement"] = pole_displacement_bound(kp, kd, alpha, "corrected")
         out["displacement_literal"] = pole_displacement_bound(kp, kd, alpha, "literal")
-        out["displacement_exact"] = _min_over_joints(
+        out["displacement_exact"] = min_over_joints(
             [exact_pole_displacement_bound(computed_torque_loop(a, b), alpha) for a, b in zip(kp, kd)])
     return out
 
 
-def _min_over_joints(figs: Sequence[AnalysisFigure]) -> AnalysisFigure:
+def min_over_joints(figs: Sequence[AnalysisFigure]) -> AnalysisFigure:
     if len(figs) == 1:
         return figs[0]
     i = int(np.argmin([f.value for f in figs]))
@@ -370,7 +370,7 @@ class ExecutionTime:
 
     def against(self, deadline: float) -> dict[str, Any]:
         """Median and worst time as fractions of a hard deadline [s] and whether it is met."""
-        deadline = _positive(deadline, "deadline")
+        deadline = positive_scalar(deadline, "deadline")
         return {"deadline": deadline, "median": self.median, "worst": self.worst,
                 "median_fraction": self.median / deadline, "worst_fraction": self.worst / deadline,
                 "meets_deadline": self.worst < deadline}

@@ -138,7 +138,7 @@ def _as_tf(num: np.ndarray, den: np.ndarray) -> control.TransferFunction:
     return control.tf(num, den)
 
 
-def _positive_array(value, name: str) -> np.ndarray:
+def positive_array(value, name: str) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ParameterError(f"{name} must be a positive number or a 1-D array of positive numbers, "
@@ -156,7 +156,7 @@ def _nonneg(value, name: str) -> float:
     return v
 
 
-def _positive(value, name: str) -> float:
+def positive_scalar(value, name: str) -> float:
     v = _nonneg(value, name)
     if v <= 0:
         raise ParameterError(f"{name} must be > 0, got {value!r}", name)
@@ -173,8 +173,8 @@ def computed_torque_loop(kp: float, kd: float) -> control.TransferFunction:
     integrator s^2 driven by u = -KD e' - Kp e; the loop closes through e^{-s xi} when the
     control is delayed (seed §8.3.2). Continuous, exact (no approximation).
     """
-    kp = _positive(kp, "kp")
-    kd = _positive(kd, "kd")
+    kp = positive_scalar(kp, "kp")
+    kd = positive_scalar(kd, "kd")
     return control.tf([kd, kp], [1.0, 0.0, 0.0])
 
 
@@ -185,9 +185,9 @@ def computed_torque_sampled_loop(kp: float, kd: float, Ts: float):
     continuous. controller: u(k) = -(Kp q(k) + KD qdot(k)) acting on the sampled state,
     a static discrete StateSpace with dt = Ts (use with the default negative feedback).
     """
-    kp = _positive(kp, "kp")
-    kd = _positive(kd, "kd")
-    Ts = _positive(Ts, "Ts")
+    kp = positive_scalar(kp, "kp")
+    kd = positive_scalar(kd, "kd")
+    Ts = positive_scalar(Ts, "Ts")
     plant = control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], np.eye(2), np.zeros((2, 1)),
                        states=["q", "qdot"], inputs=["u"], outputs=["q", "qdot"])
     controller = control.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), [[kp, kd]],
@@ -433,16 +433,16 @@ def pade_delay_margin(L0, order: int, xi_max: float | None = None,
                                   detail={"note": "no gain crossover; the Padé approximant is all-pass"})
         xi_max = 3 * exact if xi_max is None else xi_max
         step = exact / 200 if step is None else step
-    xi_max = _positive(xi_max, "xi_max")
-    step = _positive(step, "step")
-    root = _first_crossing(f, 0.0, xi_max, step, level=0.0)
+    xi_max = positive_scalar(xi_max, "xi_max")
+    step = positive_scalar(step, "step")
+    root = first_crossing(f, 0.0, xi_max, step, level=0.0)
     if root is None:
         return AnalysisFigure(name, math.inf, False, "continuous", method,
                               detail={"searched_up_to": xi_max})
     return AnalysisFigure(name, root, False, "continuous", method, detail={"order": order})
 
 
-def _first_crossing(f: Callable[[float], float], lo: float, hi: float, step: float,
+def first_crossing(f: Callable[[float], float], lo: float, hi: float, step: float,
                     level: float, xtol: float = 1e-14) -> float | None:
     """Smallest x in (lo, hi] where f(x) - level changes sign from negative, or None."""
     prev_x = lo
@@ -564,7 +564,7 @@ def exact_pole_displacement_bound(L0, alpha: float, xi_max: float | None = None,
     margin, and the result is that margin when the loop turns unstable before its poles have
     moved by alpha; with an explicit xi_max the result is ``inf`` in that case.
     """
-    alpha = _positive(alpha, "alpha")
+    alpha = positive_scalar(alpha, "alpha")
     num, den = _siso_tf(L0)
     name = f"exact pole-displacement bound (alpha = {alpha:g})"
     method = "continuation of the design poles on the exact quasi-polynomial"
@@ -573,7 +573,7 @@ def exact_pole_displacement_bound(L0, alpha: float, xi_max: float | None = None,
         xi_max = continuous_delay_margin((num, den)).value
         if math.isinf(xi_max) or xi_max == 0:
             raise ParameterError("give xi_max: the loop has no finite continuous delay margin", "xi_max")
-    xi_max = _positive(xi_max, "xi_max")
+    xi_max = positive_scalar(xi_max, "xi_max")
     roots0 = np.roots(np.polyadd(den, num))
     mag0 = np.abs(roots0)
     grid = np.linspace(0.0, xi_max, int(steps) + 1)
@@ -628,7 +628,7 @@ class FractionalDelayModel:
     system: control.StateSpace
 
 
-from .matrix_exp import _PADE8, expm, zoh_integral as _zoh_integral  # noqa: E402,F401  (re-exported)
+from .matrix_exp import PADE8, expm, zoh_integral as _zoh_integral  # noqa: E402,F401  (re-exported)
 
 
 def _split_delay(delay: float, Ts: float) -> tuple[int, float]:
@@ -693,7 +693,7 @@ def fractional_delay_c2d(plant, Ts: float, delay: float = 0.0) -> FractionalDela
     input delay. For G(s) = e^{-1.5 s}/(1 + s), Ts = 1, pass delay = 1.5 + xi to obtain the
     seed's Eq. 8.6 (xi = 0.6) and 8.7 (xi = 0.3). Exact, sampled-data.
     """
-    Ts = _positive(Ts, "Ts")
+    Ts = positive_scalar(Ts, "Ts")
     delay = _nonneg(delay, "delay")
     A, B, C, D = _plant_matrices(plant)
     if delay > 0 and np.any(D != 0):
@@ -737,7 +737,7 @@ def _controller_matrices(controller, Ts: float | None, ny: int, nu: int):
     if Dc.shape != (nu, ny):
         raise ParameterError(f"controller must map the plant's {ny} outputs to its {nu} inputs, "
                              f"got {Dc.shape[1]} inputs and {Dc.shape[0]} outputs", "controller")
-    return Ac, Bc, Cc, Dc, _positive(Ts, "Ts")
+    return Ac, Bc, Cc, Dc, positive_scalar(Ts, "Ts")
 
 
 class _SampledLoop:
@@ -807,13 +807,13 @@ def sampled_delay_margin(plant, controller, Ts: float | None = None, xi_max: flo
     Ts = loop.Ts
     name = "exact sampled-data delay margin"
     method = f"spectral radius of the exact ZOH model with fractional delay, Ts = {Ts:g} s"
-    xi_max = 20 * Ts if xi_max is None else _positive(xi_max, "xi_max")
-    step = Ts / 25 if step is None else _positive(step, "step")
+    xi_max = 20 * Ts if xi_max is None else positive_scalar(xi_max, "xi_max")
+    step = Ts / 25 if step is None else positive_scalar(step, "step")
     rho0 = loop.rho(0.0)
     if rho0 >= 1:
         return AnalysisFigure(name, 0.0, True, "sampled-data", method,
                               detail={"note": "closed loop unstable without delay", "rho0": rho0, "Ts": Ts})
-    xi = _first_crossing(loop.rho, 0.0, xi_max, step, level=1.0, xtol=1e-13 * max(Ts, 1e-300))
+    xi = first_crossing(loop.rho, 0.0, xi_max, step, level=1.0, xtol=1e-13 * max(Ts, 1e-300))
     if xi is None:
         return AnalysisFigure(name, math.inf, True, "sampled-data", method,
                               detail={"searched_up_to": xi_max, "Ts": Ts, "rho0": rho0})

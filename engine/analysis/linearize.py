@@ -957,7 +957,7 @@ class _Graph:
         return self._reach(self.pred, n)
 
 
-def _loop_blocks(system, start_consumers: set, end_block: str, exclude: str | None) -> list[str]:
+def loop_blocks(system, start_consumers: set, end_block: str, exclude: str | None) -> list[str]:
     """Blocks on a path from the consumers of the break to the block producing its input."""
     g = _Graph()
     for n in system.blocks:
@@ -1037,7 +1037,7 @@ def find_break(system, break_at: str | None, loc: SourceLocation | None = None):
     """(element name, (block, port) read by the loop, (block, port) sampled, Ts, is_delay)."""
     blocks = system.blocks
     if break_at is None:
-        cds = [n for n, b in blocks.items() if b.TYPE == "computing_delay"]
+        cds = [n for n, b in blocks.items() if b.LOOP_BREAK]
         if len(cds) != 1:
             raise DiagramError(Problem(loc, "analysis loop: give 'break_at' (a computing_delay block, or a "
                                             "discrete block's output port 'block.port'): the diagram has "
@@ -1050,7 +1050,7 @@ def find_break(system, break_at: str | None, loc: SourceLocation | None = None):
         from ..errors import did_you_mean
         raise DiagramError(Problem(loc, f"analysis loop: 'break_at' names no block '{name}'"
                                         + did_you_mean(name, blocks)))
-    if b.TYPE == "computing_delay":
+    if b.LOOP_BREAK:
         if port not in ("", "y"):
             raise DiagramError(Problem(loc, f"analysis loop: break a computing_delay at its output 'y', not '{port}'"))
         src = system.source.get((name, "u"))
@@ -1080,14 +1080,14 @@ def linearize_loop(system, lay, op: OperatingPoint, break_at: str | None = None,
     if src is None:
         raise DiagramError(Problem(loc, f"analysis loop: the input of '{element}' is not connected"))
     end = src[0]
-    names = _loop_blocks(system, consumers, end, element if is_delay else None)
+    names = loop_blocks(system, consumers, end, element if is_delay else None)
     if not is_delay:
         # the element's own block is on the loop when its output comes back to it
         names = [n for n in names] if element in names else []
     if not names or (is_delay and end not in names) or not consumers:
         raise DiagramError(Problem(loc, f"analysis loop: no feedback loop through '{element}': nothing leads from "
                                         f"{brk[0]}.{brk[1]} back to {src[0]}.{src[1]}"))
-    cds = [n for n in names if system.blocks[n].TYPE == "computing_delay"]
+    cds = [n for n in names if system.blocks[n].LOOP_BREAK]
     if cds:
         raise DiagramError(Problem(loc, f"analysis loop: the computing_delay '{cds[0]}' lies on the loop broken at "
                                         f"{brk[0]}.{brk[1]}: break the loop at it (its switching hold has no "

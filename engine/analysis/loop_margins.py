@@ -32,7 +32,7 @@ import numpy as np
 
 from .delay_margins import (
     AnalysisFigure,
-    _first_crossing,
+    first_crossing,
     continuous_delay_margin,
     exact_pole_displacement_bound,
     pade_delay_margin,
@@ -64,7 +64,7 @@ def sampled_margin(loop, xi_max: float | None = None, step: float | None = None)
     if rho0 >= 1:
         return AnalysisFigure(name, 0.0, True, "sampled-data", method,
                               detail={"note": "closed loop unstable without delay", "rho0": rho0, "Ts": Ts})
-    xi = _first_crossing(loop.rho, 0.0, xi_max, step, level=1.0, xtol=1e-13 * Ts)
+    xi = first_crossing(loop.rho, 0.0, xi_max, step, level=1.0, xtol=1e-13 * Ts)
     if xi is None:
         return AnalysisFigure(name, math.inf, True, "sampled-data", method,
                               detail={"searched_up_to": xi_max, "Ts": Ts, "rho0": rho0})
@@ -77,7 +77,7 @@ def sampled_margin(loop, xi_max: float | None = None, step: float | None = None)
                                   "critical_frequency": abs(math.atan2(z.imag, z.real)) / Ts, "rho0": rho0})
 
 
-def _tf_coeffs(L: control.StateSpace):
+def tf_coeffs(L: control.StateSpace):
     """(num, den) of a SISO continuous system without its fixed (uncontrollable or
     unobservable) modes, which would cancel between them."""
     from .linearize import fixed_modes
@@ -203,7 +203,7 @@ def continuous_margin(loop):
                              detail=detail)
         return fig, Lc, ct
     if Lc.ninputs == 1:
-        num, den = _tf_coeffs(Lc)
+        num, den = tf_coeffs(Lc)
         f = continuous_delay_margin((num, den))
         fig = AnalysisFigure("exact continuous delay margin" if exact else "continuous delay margin", f.value, exact,
                              "continuous", f"{f.method}; {how}", detail=dict(f.detail))
@@ -286,7 +286,7 @@ def gain_phase_margins(loop) -> tuple[AnalysisFigure, AnalysisFigure] | None:
 def loop_figures(loop, alpha: float | None = None, xi_max: float | None = None,
                  step: float | None = None) -> dict:
     """Every margin of ``loop`` (keys in the module docstring)."""
-    from .computing_delay import _min_over_joints, first_order_bound, pole_displacement_bound
+    from .computing_delay import min_over_joints, first_order_bound, pole_displacement_bound
 
     out: dict = {"sampled": sampled_margin(loop, xi_max, step)}
     cont, Lc, ct = continuous_margin(loop)
@@ -299,18 +299,18 @@ def loop_figures(loop, alpha: float | None = None, xi_max: float | None = None,
         pairs = list(dict.fromkeys(zip(np.round(kp, 12).tolist(), np.round(kd, 12).tolist())))
         kp_u = np.array([a for a, _ in pairs]); kd_u = np.array([b for _, b in pairs])
         out["first_order"] = first_order_bound(kp_u, kd_u)
-        out["pade2"] = _min_over_joints([pade_delay_margin(control.tf([b, a], [1.0, 0.0, 0.0]), 2)
+        out["pade2"] = min_over_joints([pade_delay_margin(control.tf([b, a], [1.0, 0.0, 0.0]), 2)
                                          for a, b in pairs])
         if alpha is not None:
             out["displacement"] = pole_displacement_bound(kp_u, kd_u, alpha, "corrected")
             out["displacement_literal"] = pole_displacement_bound(kp_u, kd_u, alpha, "literal")
-            out["displacement_exact"] = _min_over_joints(
+            out["displacement_exact"] = min_over_joints(
                 [exact_pole_displacement_bound(control.tf([b, a], [1.0, 0.0, 0.0]), alpha) for a, b in pairs])
         loop.seed_model = {"kp": kp, "kd": kd, "holds": True}
     else:
         if Lc is not None and Lc.ninputs == 1:
             try:
-                out["pade2"] = pade_delay_margin(_tf_coeffs(Lc), 2)
+                out["pade2"] = pade_delay_margin(tf_coeffs(Lc), 2)
             except Exception:  # noqa: BLE001 - a loop the Padé scan cannot handle: no figure
                 pass
         loop.seed_model = {"holds": False,

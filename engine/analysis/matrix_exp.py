@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-_PADE8 = [math.factorial(16 - k) * math.factorial(8) / (math.factorial(16) * math.factorial(k) * math.factorial(8 - k))
+PADE8 = [math.factorial(16 - k) * math.factorial(8) / (math.factorial(16) * math.factorial(k) * math.factorial(8 - k))
           for k in range(9)]
 
 
@@ -25,13 +25,13 @@ def expm(M: np.ndarray) -> np.ndarray:
     s = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
     X = M / (2.0 ** s)
     I = np.eye(n)
-    N = _PADE8[0] * I
-    D = _PADE8[0] * I
+    N = PADE8[0] * I
+    D = PADE8[0] * I
     P = I
     for k in range(1, 9):
         P = P @ X
-        N = N + _PADE8[k] * P
-        D = D + ((-1) ** k) * _PADE8[k] * P
+        N = N + PADE8[k] * P
+        D = D + ((-1) ** k) * PADE8[k] * P
     E = np.linalg.solve(D, N)
     for _ in range(s):
         E = E @ E

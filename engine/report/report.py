@@ -461,7 +461,7 @@ def _check_loop(path: str, lp: LoopSpec, ck: _Checker, where: str) -> bool:
     initial operating point the loop is linearised (every block differentiable there), at a
     later one the blocks must have CasADi equations (the point itself needs a run). Problems
     are added to ``ck``, located at the loop or at the block."""
-    from ..analysis.linearize import find_break, linearize_loop, operating_point, _loop_blocks
+    from ..analysis.linearize import find_break, linearize_loop, operating_point, loop_blocks
     from ..build import build_system
     from ..compiler import make_layout
     from ..diagram.reader import load_diagram
@@ -480,7 +480,7 @@ def _check_loop(path: str, lp: LoopSpec, ck: _Checker, where: str) -> bool:
             make_layout(system)
             element, brk, src, Ts, is_delay = find_break(system, lp.break_at, lp.loc)
             consumers = {db for (db, _), s_ in system.source.items() if s_ == brk}
-            names = _loop_blocks(system, consumers, src[0] if src else element, element if is_delay else None)
+            names = loop_blocks(system, consumers, src[0] if src else element, element if is_delay else None)
             if not names:
                 raise DiagramError(Problem(lp.loc, f"analysis loop: no feedback loop through '{element}'"))
             bad = [n for n in names if not system.blocks[n].SYMBOLIC]
@@ -1037,7 +1037,7 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     from ..analysis.computing_delay import continuous_poles
-    from ..analysis.loop_margins import _tf_coeffs
+    from ..analysis.loop_margins import tf_coeffs
 
     loops = spec.loops
     fig, axes = plt.subplots(len(loops), 3, figsize=(13, 3.6 * len(loops)), squeeze=False)
@@ -1056,7 +1056,7 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
         else:
             Gc, _ = lin.continuous_open_loop()
             if Gc is not None and Gc.ninputs == 1:
-                L0 = _tf_coeffs(-Gc)
+                L0 = tf_coeffs(-Gc)
         if L0 is not None and math.isfinite(cont) and cont > 0:
             xis = np.linspace(0.0, 1.3 * cont, 41)
             poles = continuous_poles(L0, xis, order=12, refine=True, count=4)
@@ -1377,9 +1377,22 @@ SEED_WORKED_EXAMPLES = {
     },
 }
 
-KBC_TYPES = ("kbc", "kbc_multi")
-NN_TYPES = ("nn_predictor", "nn_controller", "nnbc")
-COORDINATOR_TYPES = KBC_TYPES + NN_TYPES
+
+def is_coordinator(block) -> bool:
+    """A block the report counts and times: it declares iterative searches
+    (:meth:`~coordsim.engine.block.Block.search_iterations`) or a neural network
+    (:meth:`~coordsim.engine.block.Block.network_structure`)."""
+    return block.search_iterations() is not None or block.network_structure() is not None
+
+
+def coordinator_types() -> list[str]:
+    """The registered block types that declare searches or a network (sorted)."""
+    from ..block import Block
+    from ..plugins import block_types
+
+    return sorted(t for t, cls in block_types().items()
+                  if cls.search_iterations is not Block.search_iterations
+                  or cls.network_structure is not Block.network_structure)
 
 
 def pulse_transfer_function(model) -> dict:
@@ -1478,15 +1491,18 @@ class KbcIterations:
     max_iter: int
 
 
-def kbc_block_iterations(block) -> KbcIterations:
-    """Worst-case search iterations of a ``kbc`` or ``kbc_multi`` block from its parameters:
+def kbc_block_iterations(block) -> KbcIterations | None:
+    """Worst-case search iterations of a block that runs iterative root searches (its
+    :meth:`~coordsim.engine.block.Block.search_iterations`; None if it declares none):
     Eq. 8.23 as printed (K = 0.5 only) and the general form of
     :func:`~.analysis.kbc_worst_case_iterations` for each distinct search, and the block's own
     unrolled worst case per sample (its symbolic search runs exactly that many iterations)."""
     from ..analysis.computing_delay import kbc_worst_case_iterations
 
-    p = block.p
-    K, delta = float(p["K"]), float(p["delta"])
+    spec = block.search_iterations()
+    if spec is None:
+        return None
+    K, delta = spec["K"], spec["delta"]
 
     def figures(label, a0, b0, c0, note=""):
         seed = kbc_worst_case_iterations(a0, b0, delta, 0.5, form="seed") if K == 0.5 else None
@@ -1497,30 +1513,9 @@ def kbc_block_iterations(block) -> KbcIterations:
         gen = kbc_worst_case_iterations(a0, b0, delta, K, c0=c0, form="general")
         return (label, a0, b0, c0, K, delta, seed, gen, note)
 
-    if block.TYPE == "kbc":
-        note = ""
-        if getattr(block, "max_exp", 0):
-            note = f"plus {block.max_exp} bound expansion(s) in the block's bound"
-        if p.get("k_adapt", 0.0):
-            note = (note + "; " if note else "") + "K adaptation: the block bounds every K it may reach"
-        searches = (figures("each channel", float(p["a0"]), float(p["b0"]), float(p["c0"]), note),)
-        n_unroll = int(block.n_unroll)
-        per_sample = n_unroll * int(p["size"])
-    else:
-        a0s, b0s = list(map(float, block.a0)), list(map(float, block.b0))
-        names = ("c1x", "c1y", "c2x", "c2y")
-        seen, searches = {}, []
-        for e in block.order:
-            key = (a0s[e], b0s[e])
-            seen.setdefault(key, []).append(names[e])
-        for (a0, b0), els in seen.items():
-            searches.append(figures(f"{', '.join(els)}: first round (root 0)", a0, b0, 0.0))
-            if p["max_rounds"] > 1:
-                searches.append(figures(f"{', '.join(els)}: later rounds (root anywhere)", a0, b0, a0,
-                                        "worst root at a bound"))
-        n_unroll = int(block.iteration_bound)
-        per_sample = int(block.iteration_bound_total)
-    return KbcIterations(block.name, block.TYPE, tuple(searches), n_unroll, per_sample, int(p["max_iter"]))
+    searches = tuple(figures(*search) for search in spec["searches"])
+    return KbcIterations(block.name, block.TYPE, searches, spec["unrolled_per_search"], spec["per_sample"],
+                         spec["max_iter"])
 
 
 @dataclass(frozen=True)
@@ -1535,26 +1530,6 @@ class NetworkCount:
     counts: tuple            # (label, what it is, OperationCount)
 
 
-def _network_structure(block):
-    """(label, N, N1, N2, in_sizes, hidden size, out size, coupling) of a block's network."""
-    t = block.TYPE
-    if t == "nn_predictor":
-        n = block.net
-        return (block.name, len(n.in_sizes), n.n_hidden, n.n_out, tuple(n.in_sizes), n.hidden_size, n.out_size,
-                n.coupling)
-    if t == "nn_controller":
-        n = block.net
-        return (block.name, n.n_in, n.n_hidden, n.n_out, (1,) * n.n_in, 1, 1, "full")
-    if t == "nnbc":
-        p = block.p
-        return (block.name, 4, int(p["hidden"]), 1, (4, 4, 4, 4), int(p["hidden_size"]), 4, "full")
-    if t == "kbc_multi" and getattr(block, "nnp", None) is not None:
-        n = block.nnp.net
-        return (f"{block.name} (its force predictor)", len(n.in_sizes), n.n_hidden, n.n_out, tuple(n.in_sizes),
-                n.hidden_size, n.out_size, n.coupling)
-    return None
-
-
 def nn_block_counts(block) -> NetworkCount | None:
     """Table 8.3 for the network of an NN block (or a kbc_multi's predictor network), None if
     it has none: nodes counted as scalar nodes (the table as printed); vector nodes of a common
@@ -1563,7 +1538,7 @@ def nn_block_counts(block) -> NetworkCount | None:
     fully coupled vector-node network (exact for the table's algorithm)."""
     from ..analysis.computing_delay import perceptron_operation_count
 
-    st = _network_structure(block)
+    st = block.network_structure()
     if st is None:
         return None
     label, N, N1, N2, ins, m, q, coupling = st
@@ -1760,12 +1735,12 @@ def _realtime_section(doc, spec, margins, folder, files, jit_default, say) -> di
             system = build_system(load_diagram(spec.path))
         except DiagramError as exc:
             result["errors"].append(str(exc))
-    coords = [b for b in (system.blocks.values() if system else []) if b.TYPE in COORDINATOR_TYPES]
+    coords = [b for b in (system.blocks.values() if system else []) if is_coordinator(b)]
     if system is not None and not coords:
-        doc.p(f"The diagram has no coordinator block (types {', '.join(COORDINATOR_TYPES)}): no per-block "
+        doc.p(f"The diagram has no coordinator block (types {', '.join(coordinator_types())}): no per-block "
               f"iteration or operation counts and no execution times to measure.")
     if R["blocks"] and coords:
-        kbcs = [kbc_block_iterations(b) for b in coords if b.TYPE in KBC_TYPES]
+        kbcs = [k for k in (kbc_block_iterations(b) for b in coords) if k is not None]
         result["kbc"] = kbcs
         if kbcs:
             doc.h("Eq. 8.23 for the diagram's KBC blocks", 3)

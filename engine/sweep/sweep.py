@@ -688,7 +688,7 @@ class Plan:
 def _tunable_keys(system, keys: Sequence[str]) -> tuple[list[str], dict[str, str]]:
     """Which of ``keys`` (``block.param``) batched runs can take as symbols; reasons for the rest."""
     from ..batch import (
-        _symbolic_block,  # the check BatchSystem itself applies, without compiling
+        symbolic_block,  # the check BatchSystem itself applies, without compiling
     )
 
     by_block: dict[str, list[str]] = {}
@@ -699,7 +699,7 @@ def _tunable_keys(system, keys: Sequence[str]) -> tuple[list[str], dict[str, str
 
     def tries(bname, names):
         try:
-            _symbolic_block(system, bname, list(names), 0)
+            symbolic_block(system, bname, list(names), 0)
             return None
         except DiagramError as exc:
             return "; ".join(p.message for p in exc.problems)
@@ -776,8 +776,8 @@ def plan_sweep(path: str, pts: Sequence[Mapping], runs: Sequence[tuple[int, int]
             if not system.symbolic:
                 py = [n for n, b in system.blocks.items() if not b.SYMBOLIC]
                 reason = f"plain-Python block(s) {', '.join(py)} (batched runs need symbolic blocks)"
-            elif any(getattr(b, "HOLDS_RUN_STATE", False) for b in system.blocks.values()):  # an FMU instance
-                held = [n for n, b in system.blocks.items() if getattr(b, "HOLDS_RUN_STATE", False)]
+            elif any(b.HOLDS_RUN_STATE for b in system.blocks.values()):  # an FMU instance
+                held = [n for n, b in system.blocks.items() if b.HOLDS_RUN_STATE]
                 reason = f"block(s) {', '.join(held)} hold run state outside the engine (one run at a time)"
     tunable: list[str] = []
     if reason is None:

@@ -13,7 +13,7 @@ import pytest
 from coordsim.engine import build, symbolic
 from coordsim.engine.block import REGISTRY, Block, Context, Param, Port
 from coordsim.engine.build import build_system
-from coordsim.engine.compiler import TickBuilder, _Algebra, draw_noise, initial_state, make_layout
+from coordsim.engine.compiler import TickBuilder, SymbolicAlgebra, draw_noise, initial_state, make_layout
 from coordsim.engine.diagram.reader import load_diagram
 from coordsim.engine.errors import DiagramError
 from coordsim.engine.simulate import compile_system
@@ -59,7 +59,7 @@ def test_each_equation_is_built_once_per_build_and_shared_by_the_tick(no_disk_ca
     assert want["outputs"] == len(system.blocks) and want["update"] > 0
     assert counts() == want  # the output check and the feedthrough share one construction
     lay = make_layout(system)
-    builder = TickBuilder(system, lay, _Algebra(), d.sim.solver, d.sim.max_step)
+    builder = TickBuilder(system, lay, SymbolicAlgebra(), d.sim.solver, d.sim.max_step)
     builder.symbolic_tick()
     assert counts() == want  # the tick calls the same functions
     # the diagram read again: the same block instances, nothing built anew
@@ -123,7 +123,7 @@ def test_an_algebraic_loop_is_still_reported_with_its_cycle(no_disk_cache, tmp_p
         build_system(load_diagram(path))
 
 
-class _DirectAlgebra(_Algebra):
+class _DirectAlgebra(SymbolicAlgebra):
     """The tick as written before the shared functions: every block method called on the tick's
     own values each time it is needed."""
 
@@ -158,7 +158,7 @@ def run_vm(system, alg, n):
 def test_tick_from_shared_functions_equals_tick_written_directly(no_disk_cache, name):
     system = build_system(load_diagram(DIAGRAMS / name))
     n = min(150, tick_count(system.diagram.sim.duration, make_layout(system).h))
-    s1, l1 = run_vm(system, _Algebra(), n)
+    s1, l1 = run_vm(system, SymbolicAlgebra(), n)
     s2, l2 = run_vm(system, _DirectAlgebra(), n)
     assert np.isfinite(s1).all() and np.abs(l1).max() > 0
     np.testing.assert_array_equal(s1, s2)  # bit for bit
