@@ -30,7 +30,7 @@ def diagram_dict(d) -> dict:
             body["sample_time"] = b.sample_time
         params = dict(b.params)
         cls = REGISTRY.get(b.type)
-        for p in getattr(cls, "PARAMS", ()):
+        for p in cls.PARAMS if cls is not None else ():  # None: a sub-diagram or an unknown type
             if p.kind == "path" and isinstance(params.get(p.name), str):
                 params[p.name] = resolve_path(params[p.name], b)
         body.update(_plain(params))
