@@ -294,12 +294,15 @@ O2_MAX_INSTRUCTIONS = 20_000  # gcc -O2 halves the run time of mid-sized ticks; 
 
 
 def native_flags(tick: ca.Function) -> tuple[str, ...]:
-    """Optimisation level for a tick: -O2 up to O2_MAX_INSTRUCTIONS instructions, -O1 beyond."""
+    """Optimisation level for a tick: -O2 up to O2_MAX_INSTRUCTIONS instructions, -Og beyond
+    (on the huge two-robot ticks -Og compiles in 20-40 % less time than -O1 with the same
+    results bit for bit and a run time within a few per cent of -O1's or better;
+    bench/compile_bench.py)."""
     try:
         n = tick.n_instructions()
     except Exception:  # not an SX function
         return ("-O1",)
-    return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-O1",)
+    return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-Og",)
 
 
 CHUNK_WALL_S = 0.2  # a compiled chunk runs in C, where Ctrl-C waits: chunks are kept about this short
