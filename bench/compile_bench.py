@@ -1,7 +1,8 @@
 """Cold and warm compile time of every bundled diagram, each in a new Python process, split into
 its phases.
 
-    python bench/compile_bench.py [--timeout 600] [--pythonpath DIR] [--jit on|off] [DIAGRAM ...]
+    python bench/compile_bench.py [--timeout 600] [--pythonpath DIR] [--jit on|off] [--runs N]
+                                  [--large-flags FLAGS] [DIAGRAM ...]
 
 For each diagram (diagrams/*.yaml, diagrams/examples/*.yaml, or the ones given) two processes
 run ``coordsim.compile(path)`` with the same new, empty cache folder (``COORDSIM_CACHE_DIR``):
@@ -29,7 +30,11 @@ shared machine wall times include the wait for a core.
 
 Each diagram compiles on the path its ``simulation.jit`` asks for (several long runs of
 closed chains say ``jit: off`` because gcc takes long on them, and run on the VM); ``--jit on``
-forces C for every diagram to time gcc on those too. ``--pythonpath DIR`` times another copy of the package (e.g. a commit unpacked with
+forces C for every diagram to time gcc on those too. ``--runs N`` also times N runs of the compiled diagram after the cold compile (best of N, after
+one warm-up run) and prints it, with a checksum of the logged signals (equal checksums: the
+same results bit for bit); ``--large-flags "-O1"`` compiles the ticks that
+``engine.simulate.native_flags`` does not give -O2 (over ``O2_MAX_INSTRUCTIONS``) with other
+gcc flags, to compare compile and run time of two levels. ``--pythonpath DIR`` times another copy of the package (e.g. a commit unpacked with
 ``git archive`` into DIR/coordsim) to compare before and after a change.
 
 Targets: cold compile <= 5 s and warm compile <= 0.5 s for every diagram.
@@ -57,7 +62,7 @@ def bundled() -> list[Path]:
     return sorted((ROOT / "diagrams").glob("*.yaml")) + sorted((ROOT / "diagrams" / "examples").glob("*.yaml"))
 
 
-def child(path: str, jit: str | None = None) -> dict:
+def child(path: str, jit: str | None = None, runs: int = 0, large_flags: str | None = None) -> dict:
     """Compile ``path`` once in this process with every phase timed; the figures as a dict."""
     t_imp = time.perf_counter()
     import coordsim
@@ -89,6 +94,8 @@ def child(path: str, jit: str | None = None) -> dict:
 
     def native_flags(tick):
         out = flags_fn(tick)
+        if large_flags and out != ("-O2",):
+            out = tuple(large_flags.split())
         facts["flags"] = " ".join(out)
         try:
             facts["instructions"] = int(tick.n_instructions())
@@ -115,20 +122,32 @@ def child(path: str, jit: str | None = None) -> dict:
     t0 = time.perf_counter()
     compiled = coordsim.compile(path, jit=jit)
     total = time.perf_counter() - t0
+    if runs:
+        import hashlib
+
+        compiled.run()
+        best = float("inf")
+        for _ in range(runs):
+            t1 = time.perf_counter()
+            res = compiled.run()
+            best = min(best, time.perf_counter() - t1)
+        facts["run"] = best
+        facts["checksum"] = hashlib.sha256(res.columns()[1].tobytes()).hexdigest()[:12]
     spent["codegen"] = max(0.0, spent["build_native"] - spent["gcc"] - spent["probe"] - spent["dlopen"])
     spent["other"] = max(0.0, total - spent["load"] - spent["build"] - spent["sx"] - spent["build_native"])
     return {"import": t_imp, "total": total, "path": compiled.path, **{p: spent[p] for p in PHASES}, **facts}
 
 
 def run_child(diagram: Path, cache: str, timeout: float, pythonpath: str | None = None,
-              jit: str | None = None) -> dict:
+              jit: str | None = None, runs: int = 0, large_flags: str | None = None) -> dict:
     """One new process compiling ``diagram`` with cache folder ``cache``: its figures, and its wall time."""
     env = {**os.environ, "COORDSIM_CACHE_DIR": cache}
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, __file__, "--child", str(diagram), *(["--jit", jit] if jit else [])], cwd=ROOT, env=env,
+        proc = subprocess.run([sys.executable, __file__, "--child", str(diagram), *(["--jit", jit] if jit else []),
+                               "--runs", str(runs), *([f"--large-flags={large_flags}"] if large_flags else [])], cwd=ROOT, env=env,
                               capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"error": f"timed out after {timeout:g} s", "wall": time.perf_counter() - t0}
@@ -150,10 +169,12 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=600.0, help="s per process")
     ap.add_argument("--pythonpath", default=None, help="PYTHONPATH of the processes (to time another copy)")
     ap.add_argument("--jit", choices=("on", "off"), default=None, help="default: each diagram's simulation.jit")
+    ap.add_argument("--runs", type=int, default=0, help="time N runs after the cold compile (best of N)")
+    ap.add_argument("--large-flags", default=None, help="gcc flags for the ticks not given -O2 (e.g. '-O1')")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child, args.jit)))
+        print(json.dumps(child(args.child, args.jit, args.runs, args.large_flags)))
         return 0
     from _common import print_table  # only the parent: _common sets a cache folder of its own
 
@@ -163,11 +184,12 @@ def main(argv=None) -> int:
     rows, sums, failed, over = [], dict.fromkeys(("cold", "warm") + PHASES, 0.0), 0, [0, 0]
     warm_phases = dict.fromkeys(PHASES, 0.0)
     packages = set()
+    runs = []
     for d in diagrams:
         folder = tempfile.mkdtemp(prefix="coordsim-compile-bench-")
         try:
-            cold = run_child(d, folder, args.timeout, args.pythonpath, args.jit)
-            warm = run_child(d, folder, args.timeout, args.pythonpath, args.jit) if "error" not in cold else {"error": "cold failed"}
+            cold = run_child(d, folder, args.timeout, args.pythonpath, args.jit, args.runs, args.large_flags)
+            warm = run_child(d, folder, args.timeout, args.pythonpath, args.jit, 0, args.large_flags) if "error" not in cold else {"error": "cold failed"}
         finally:
             shutil.rmtree(folder, ignore_errors=True)
         name = str(d.relative_to(ROOT)) if d.is_relative_to(ROOT) else str(d)
@@ -189,11 +211,14 @@ def main(argv=None) -> int:
                      _s(warm["total"]), f"{warm['sx']:.2f}/{warm['codegen']:.2f}", _s(cold["import"]),
                      _s(cold["wall"]), f"{size / 1e3:.0f}" if size else "-",
                      f"{cold.get('instructions', '-')} {cold.get('flags', '')}".strip(), ""])
+        if "run" in cold:
+            runs.append([name, cold.get("flags", "-"), _s(cold["gcc"]), f"{cold['run']:.3f}", cold["checksum"]])
         print(f"  {name}: cold {cold['total']:.2f} s (sx {cold['sx']:.2f}, codegen {cold['codegen']:.2f}, "
               f"gcc {cold['gcc']:.2f}), warm {warm['total']:.2f} s", file=sys.stderr, flush=True)
     load1 = os.getloadavg()
     print("coordsim.compile(path), cold (new empty cache) and warm (same cache), each in a new process; "
-          "times in s" + (f"; jit forced {args.jit}" if args.jit else "") + (f"; PYTHONPATH={args.pythonpath}" if args.pythonpath else ""))
+          "times in s" + (f"; jit forced {args.jit}" if args.jit else "")
+          + (f"; large ticks with {args.large_flags}" if args.large_flags else "") + (f"; PYTHONPATH={args.pythonpath}" if args.pythonpath else ""))
     print(f"machine: {os.cpu_count()} cores, load average (1/5/15 min) {'/'.join(f'{v:.1f}' for v in load0)} at "
           f"the start, {'/'.join(f'{v:.1f}' for v in load1)} at the end")
     print(f"package timed: {', '.join(sorted(p for p in packages if p))}")
@@ -202,6 +227,9 @@ def main(argv=None) -> int:
     print_table(heads, rows + [["total", "", _s(sums["cold"]), *[_s(sums[p]) for p in PHASES], _s(sums["warm"]),
                                 f"{warm_phases['sx']:.2f}/{warm_phases['codegen']:.2f}", "", "", "", "", "", ""]],
                 "ll" + "r" * 15 + "l")
+    if runs:
+        print(f"run time after the cold compile, best of {args.runs} (checksum: SHA-256 of the logged signals)")
+        print_table(["diagram", "flags", "gcc s", "run s", "checksum"], runs, "llrrl")
     if sums["cold"]:
         share = ", ".join(f"{p} {100 * sums[p] / sums['cold']:.0f} %" for p in PHASES)
         wshare = ", ".join(f"{p} {100 * warm_phases[p] / sums['warm']:.0f} %" for p in PHASES if sums["warm"])
