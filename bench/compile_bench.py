@@ -237,7 +237,7 @@ def main(argv=None) -> int:
         print(f"warm total {sums['warm']:.1f} s: {wshare}")
     print(f"{len(rows)} diagrams in {time.perf_counter() - t_all:.1f} s; over the targets (cold <= "
           f"{COLD_TARGET_S:g} s, warm <= {WARM_TARGET_S:g} s): {over[0]} cold, {over[1]} warm; {failed} failed")
-    met = not failed and over == [0, 0]
+    met = bool(rows) and not failed and over == [0, 0]  # no diagram found is no measurement
     print("target met" if met else "TARGET MISSED")
     return 0 if met else 1
 
