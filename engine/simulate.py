@@ -294,15 +294,17 @@ O2_MAX_INSTRUCTIONS = 20_000  # gcc -O2 halves the run time of mid-sized ticks; 
 
 
 def native_flags(tick: ca.Function) -> tuple[str, ...]:
-    """Optimisation level for a tick: -O2 up to O2_MAX_INSTRUCTIONS instructions, -Og beyond
-    (on the huge two-robot ticks -Og compiles in 20-40 % less time than -O1 with the same
-    results bit for bit and a run time within a few per cent of -O1's or better;
-    bench/compile_bench.py)."""
+    """Optimisation level for a tick: -O2 up to O2_MAX_INSTRUCTIONS instructions, -O1 beyond.
+
+    -Og compiles the two-robot ticks (67k-190k instructions) in 20-40 % less gcc time with the
+    same results bit for bit, but its run time was not reliably within 10 % of -O1's
+    (ch5_two_robots_kbc up to 21 % slower in one measurement, 22 % faster in another), so -O1
+    stays; compare with ``bench/compile_bench.py --jit on --runs 3 --large-flags=-Og``."""
     try:
         n = tick.n_instructions()
     except Exception:  # not an SX function
         return ("-O1",)
-    return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-Og",)
+    return ("-O2",) if n <= O2_MAX_INSTRUCTIONS else ("-O1",)
 
 
 CHUNK_WALL_S = 0.2  # a compiled chunk runs in C, where Ctrl-C waits: chunks are kept about this short
