@@ -55,7 +55,7 @@ def test_every_claim_gets_its_recorded_verdict(name):
         match = [c for c in rep.claims if c.claim.startswith(prefix)]
         assert len(match) == 1, prefix
         assert match[0].holds is True, (match[0].claim, match[0].evidence)
-    assert rep.plots and all(p.panels for p in rep.plots)
+    assert rep.plots and all(p.panels or p.curves for p in rep.plots)  # signals, or a figure against a parameter
 
 
 @pytest.mark.slow
