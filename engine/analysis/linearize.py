@@ -39,6 +39,7 @@ import re
 import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -46,6 +47,9 @@ import numpy as np
 from ..block import Context
 from ..errors import DiagramError, Problem, SourceLocation
 from .matrix_exp import zoh_integral as _zoh_integral
+
+if TYPE_CHECKING:  # python-control is imported only where an open loop is built (start-up cost)
+    import control
 
 __all__ = [
     "BlockLinearization",
