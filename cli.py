@@ -693,6 +693,27 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGINT, previous_int if previous_int is not None else signal.default_int_handler)
 
 
+def _signal_behind(exc: BaseException) -> BaseException | None:
+    """The SIGTERM or Ctrl-C behind ``exc``, if another error wraps it: a signal that lands while
+    Python creates a class (an import) or inside a CasADi call comes out as RuntimeError or
+    SystemError with the signal's exception as its cause or context."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, (_Terminated, KeyboardInterrupt)):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _signal_exit(sig: BaseException) -> int:
+    if isinstance(sig, _Terminated):
+        print("terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    print("interrupted", file=sys.stderr)
+    return 130
+
+
 def _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable) -> int:
     """Run the command; every failure becomes a message and an exit code."""
     try:
@@ -704,6 +725,8 @@ def _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExport
         print("terminated", file=sys.stderr)
         return 128 + signal.SIGTERM
     except CoordsimError as exc:
+        if _signal_behind(exc) is not None:
+            return _signal_exit(_signal_behind(exc))
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_RUNTIME
     except BrokenPipeError:  # e.g. `coordsim schema | head`
@@ -720,6 +743,8 @@ def _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExport
         print("error: out of memory (a very long run or very large blocks?)", file=sys.stderr)
         return EXIT_RUNTIME
     except Exception as exc:  # a bug of ours: say so plainly, keep the details for a report
+        if _signal_behind(exc) is not None:
+            return _signal_exit(_signal_behind(exc))
         import traceback
         print(f"internal error: {type(exc).__name__}: {exc}\n(please report this with the diagram; "
               f"details follow)", file=sys.stderr)

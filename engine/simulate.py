@@ -153,6 +153,8 @@ class CompiledSystem:
                         chunk_logs = np.asarray(out_log, dtype=float).reshape(lay.n_log, m)[:, :count]
                         logs[:, done:done + count] = chunk_logs
                     except RuntimeError:  # the integrator gave up: find the tick, keep what came before
+                        if sigint_count() != sigints:  # no: a Ctrl-C that CasADi turned into an error
+                            raise KeyboardInterrupt from None
                         k_fail, err, states = self._locate_failure(S, done, count, W, logs)
                         if k_fail is not None:
                             stopped = (k_fail, err)
@@ -185,8 +187,10 @@ class CompiledSystem:
                     bar.update(count)
         except KeyboardInterrupt:  # Ctrl-C: the samples computed so far are the run's results
             interrupted = time.time()
-        except SystemError as exc:  # a Ctrl-C inside a CasADi conversion comes out as SystemError
-            if not (isinstance(exc.__cause__, KeyboardInterrupt) or sigint_count() != sigints):
+        except (SystemError, RuntimeError) as exc:  # a Ctrl-C inside a CasADi call or an import comes out
+            # wrapped (SystemError, or RuntimeError from a class being created), the signal as its cause
+            wrapped = isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt)
+            if not (wrapped or sigint_count() != sigints):
                 raise
             interrupted = time.time()
         finally:

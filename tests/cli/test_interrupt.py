@@ -127,7 +127,7 @@ def test_ctrl_c_stops_a_run_within_a_second(tmp_path, path):
                 assert line, "the driver ended"
                 said.append(line)
             _, k, rc, at = line.split()
-            assert (int(k), int(rc)) == (i, 130), line
+            assert (int(k), int(rc)) == (i, 130), "".join(said)
             run = _check_folder(d / f"r{i}", path)
             reactions.append(run["interrupted_at"] - sent)
             exits.append(float(at) - sent)
