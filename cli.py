@@ -724,9 +724,7 @@ def _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExport
     except _Terminated:  # cleanup (temporary files, locks) has run on the way out
         print("terminated", file=sys.stderr)
         return 128 + signal.SIGTERM
-    except CoordsimError as exc:
-        if _signal_behind(exc) is not None:
-            return _signal_exit(_signal_behind(exc))
+    except CoordsimError as exc:  # located by us (a block's own KeyboardInterrupt is its failure)
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_RUNTIME
     except BrokenPipeError:  # e.g. `coordsim schema | head`

@@ -189,7 +189,10 @@ class CompiledSystem:
             interrupted = time.time()
         except (SystemError, RuntimeError) as exc:  # a Ctrl-C inside a CasADi call or an import comes out
             # wrapped (SystemError, or RuntimeError from a class being created), the signal as its cause
-            wrapped = isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt)
+            # (our own SimulationError is a RuntimeError too: a block's failure, even one its code
+            # raised as KeyboardInterrupt, is not the user's Ctrl-C unless a SIGINT arrived)
+            wrapped = (not isinstance(exc, CoordsimError)
+                       and isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt))
             if not (wrapped or sigint_count() != sigints):
                 raise
             interrupted = time.time()
