@@ -42,7 +42,7 @@ from . import model_description as md
 from .errors import FmuNotExportable
 from .export import (C_DIR, TickMetadata, GUID_NAMESPACE, c_double_literal, c_string_literal, compile_sources, find_compiler,
                      c_identifier, platform_folder, sparsity_rows, check_with_fmpy, write_fmu_zip)
-from .subsystem import Inport, prepare_diagram
+from .subsystem import Inport, layout_state_names, prepare_diagram
 
 
 class _NoHits:
@@ -107,23 +107,6 @@ def model_exchange_functions(system, placeholders, n_in: int, where: str):
     return fns, lay, exprs
 
 
-def _state_names(system, lay) -> list[str]:
-    names = [""] * lay.n_state
-    for bname, sl in lay.x.items():
-        sn = system.blocks[bname].state_names()
-        for i in range(sl.stop - sl.start):
-            names[sl.start + i] = f"{bname}.{sn[i] if i < len(sn) else f'x[{i}]'}"
-    for bname, sl in lay.z.items():
-        b = system.blocks[bname]
-        sn = b.state_names()[b.n_cstate:]
-        for i in range(sl.stop - sl.start):
-            names[sl.start + i] = f"{bname}.{sn[i] if i < len(sn) else f'z[{i}]'}"
-    for (bname, port), sl in lay.held.items():
-        for i in range(sl.stop - sl.start):
-            names[sl.start + i] = f"{bname}.{port}.held[{i + 1}]"
-    return names
-
-
 def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", block: str | None = None,
                           overrides: Mapping[str, Any] | None = None, model_identifier: str | None = None,
                           validate: bool = True, compiler: str | None = None) -> Path:
@@ -142,7 +125,7 @@ def export_model_exchange(diagram_path, output_path, fmi_version: str = "2.0", b
     where = f"{path}" + (f": block '{block}'" if block else "")
     fns, lay, ex = model_exchange_functions(system, placeholders, n_in, where)
     n_x = lay.n_x
-    names = _state_names(system, lay)
+    names = layout_state_names(system, lay)
     s0 = initial_state(system, lay)
 
     # structure from the structural Jacobians

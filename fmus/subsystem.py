@@ -161,7 +161,7 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
     cannot carry (see the module docstring). Continuous states are integrated with the
     enclosing diagram's ``max_step``.
     """
-    from ..engine.build import build_system, instantiate
+    from ..engine.build import build_system
     from ..engine.diagram.reader import Connection, SignalRef, SimSpec, load_diagram
 
     path = Path(diagram_path)
@@ -177,16 +177,7 @@ def subsystem_block(diagram_path: str | os.PathLike, name: str,
     conns = [c for c in parent.connections if c.src.block in inner and c.dst.block in inner]
 
     def port_of(block_name: str, port: str, is_input: bool) -> Port:
-        problems: list = []
-        spec = next(b for b in specs if b.name == block_name)
-        blk = instantiate(spec, problems)
-        if blk is None:
-            raise DiagramError(problems)
-        p = blk.port(port, inputs=is_input)
-        if p is None:
-            kind = "input" if is_input else "output"
-            raise FmuNotExportable(f"{where}: block '{block_name}' has no {kind} '{port}'", file=str(path))
-        return p
+        return _exposed_port(specs, block_name, port, is_input, where, path)
 
     inputs, placeholders, offset = [], [], 0
     for port, targets in sub.exposed_inputs.items():
@@ -289,6 +280,33 @@ def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inp
             raise FmuNotExportable(f"{where}: the noise of block(s) {', '.join(noisy)} reaches the equations; "
                                    "only noise-free stochastic blocks are exportable (the engine draws noise up "
                                    "front, an FMU has no such input): set their noise variance to 0", file=file)
+    names = layout_state_names(system, lay)
+    s0 = initial_state(system, lay)
+    return SubsystemBlock(name, tick, inputs, outputs, s0, names, lay.h, description,
+                          n_w=lay.n_w, grid_only=lay.n_x > 0, stop_time=stop_time, fmu_parameters=specs)
+
+
+
+
+def _exposed_port(specs, block_name: str, port: str, is_input: bool, where: str, path) -> Port:
+    """The port ``block_name.port`` of one of ``specs`` (an exported input or output), built as a
+    run would build it; a missing block problem or port is a located error."""
+    from ..engine.build import instantiate
+
+    problems: list = []
+    spec = next(b for b in specs if b.name == block_name)
+    blk = instantiate(spec, problems)
+    if blk is None:
+        raise DiagramError(problems)
+    p = blk.port(port, inputs=is_input)
+    if p is None:
+        raise FmuNotExportable(f"{where}: block '{block_name}' has no {'input' if is_input else 'output'} "
+                               f"'{port}'", file=str(path))
+    return p
+
+def layout_state_names(system, lay) -> list[str]:
+    """A name for every element of the tick's state vector: ``block.state`` for continuous and
+    discrete states, ``block.port.held[i]`` for held outputs (FMU variable names)."""
     names = [""] * lay.n_state
     for bname, sl in lay.x.items():
         sn = system.blocks[bname].state_names()
@@ -302,9 +320,7 @@ def _wrap(system, name: str, where: str, file: str, placeholders, n_in: int, inp
     for (bname, port), sl in lay.held.items():
         for i in range(sl.stop - sl.start):
             names[sl.start + i] = f"{bname}.{port}.held[{i + 1}]"
-    s0 = initial_state(system, lay)
-    return SubsystemBlock(name, tick, inputs, outputs, s0, names, lay.h, description,
-                          n_w=lay.n_w, grid_only=lay.n_x > 0, stop_time=stop_time, fmu_parameters=specs)
+    return names
 
 
 def prepare_diagram(diagram_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None,
@@ -328,11 +344,10 @@ def prepare_diagram(diagram_path: str | os.PathLike, overrides: Mapping[str, Any
     if block is not None:
         spec = next((b for b in diagram.blocks if b.name == block), None)
         if spec is None:
-            from difflib import get_close_matches
+            from ..engine.errors import did_you_mean
 
-            hint = get_close_matches(block, [b.name for b in diagram.blocks], n=1)
             raise DiagramError(Problem(SourceLocation(str(path)), f"--block: no block '{block}'"
-                                       + (f" (did you mean '{hint[0]}'?)" if hint else "")))
+                                       + did_you_mean(block, [b.name for b in diagram.blocks])))
         problems: list = []
         blk = instantiate(spec, problems)
         if blk is None:
@@ -345,16 +360,7 @@ def prepare_diagram(diagram_path: str | os.PathLike, overrides: Mapping[str, Any
         exposed_in, exposed_out = dict(diagram.exposed_inputs), dict(diagram.exposed_outputs)
 
     def port_of(block_name: str, port: str, is_input: bool) -> Port:
-        problems: list = []
-        spec = next(b for b in specs if b.name == block_name)
-        blk = instantiate(spec, problems)
-        if blk is None:
-            raise DiagramError(problems)
-        p = blk.port(port, inputs=is_input)
-        if p is None:
-            raise FmuNotExportable(f"{where}: block '{block_name}' has no {'input' if is_input else 'output'} "
-                                   f"'{port}'", file=str(path))
-        return p
+        return _exposed_port(specs, block_name, port, is_input, where, path)
 
     inputs, placeholders, offset = [], [], 0
     for port, targets in exposed_in.items():
