@@ -241,11 +241,9 @@ def cmd_blocks(args) -> int:
     from coordsim.engine.build import REGISTRY
 
     if args.type and args.type not in REGISTRY:
-        import difflib
-        from coordsim.engine.errors import DiagramError, Problem
-        hint = difflib.get_close_matches(args.type, list(REGISTRY), n=1)
-        raise DiagramError(Problem(None, f"unknown block type '{args.type}'" + (
-            f" (did you mean '{hint[0]}'?)" if hint else "; `coordsim blocks` lists them")))
+        from coordsim.engine.errors import DiagramError, Problem, did_you_mean
+        raise DiagramError(Problem(None, f"unknown block type '{args.type}'"
+                                   + did_you_mean(args.type, list(REGISTRY), "; `coordsim blocks` lists them")))
     for name in sorted(REGISTRY):
         cls = REGISTRY[name]
         if args.type and name != args.type:

@@ -8,7 +8,6 @@ whose edges are the connections and each block's direct-feedthrough pairs.
 """
 from __future__ import annotations
 
-import difflib
 import os
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -20,7 +19,7 @@ import numpy as np
 from . import symbolic
 from .block import REGISTRY, Block
 from .diagram.reader import Diagram, SignalRef
-from .errors import DiagramError, ParameterError, Problem, SourceLocation
+from .errors import DiagramError, ParameterError, Problem, SourceLocation, did_you_mean
 from .plugins import load_plugins
 from .timebase import common_tick, tick_count
 
@@ -84,8 +83,7 @@ def instantiate(spec, problems: list) -> Block | None:
     """Build one block from its spec, appending located problems instead of raising."""
     cls = REGISTRY.get(spec.type)
     if cls is None:
-        hint = difflib.get_close_matches(spec.type, list(REGISTRY) + ["diagram"], n=1)
-        tip = f" (did you mean '{hint[0]}'?)" if hint else ""
+        tip = did_you_mean(spec.type, list(REGISTRY) + ["diagram"])
         problems.append(Problem(spec.type_loc or spec.loc, f"unknown block type '{spec.type}'{tip}", spec.name))
         return None
     ok = True
@@ -93,9 +91,8 @@ def instantiate(spec, problems: list) -> Block | None:
     declared = {p.name: p for p in cls.PARAMS}
     for key in spec.params:
         if key not in declared:
-            hint = difflib.get_close_matches(key, list(declared) + ["sample_time"], n=1)
-            tip = f" (did you mean '{hint[0]}'?)" if hint else (
-                f"; '{spec.type}' takes: {', '.join(declared) or 'no parameters'}")
+            tip = did_you_mean(key, list(declared) + ["sample_time"],
+                               f"; '{spec.type}' takes: {', '.join(declared) or 'no parameters'}")
             problems.append(Problem(spec.param_locs.get(key, spec.loc), f"unknown parameter '{key}'{tip}", spec.name))
             ok = False
     for p in cls.PARAMS:
@@ -241,8 +238,7 @@ def build_system(diagram: Diagram, part: bool = False) -> System:
 
     def port_problem(ref: SignalRef, want_input: bool, what: str) -> str | None:
         if ref.block not in specs:
-            hint = difflib.get_close_matches(ref.block, list(specs), n=1)
-            return f"{what} '{ref}': no block '{ref.block}'" + (f" (did you mean '{hint[0]}'?)" if hint else "")
+            return f"{what} '{ref}': no block '{ref.block}'" + did_you_mean(ref.block, list(specs))
         if ref.block not in blocks:
             return "skip"  # the block itself is invalid and already reported
         b = blocks[ref.block]
@@ -250,8 +246,7 @@ def build_system(diagram: Diagram, part: bool = False) -> System:
         names = [p.name for p in ports]
         if ref.port not in names:
             kind = "input" if want_input else "output"
-            hint = difflib.get_close_matches(ref.port, names, n=1)
-            tip = f" (did you mean '{hint[0]}'?)" if hint else f"; its {kind}s: {', '.join(names) or 'none'}"
+            tip = did_you_mean(ref.port, names, f"; its {kind}s: {', '.join(names) or 'none'}")
             return f"{what} '{ref}': block '{ref.block}' has no {kind} port '{ref.port}'{tip}"
         if ref.index is not None:
             size = b.port(ref.port, inputs=want_input).size

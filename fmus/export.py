@@ -810,14 +810,11 @@ def export_block(diagram_path_or_block, block_name: str | None, output_path, fmi
         raise TypeError(f"export_block expects a diagram path or a Block, got {type(diagram_path_or_block).__name__}")
     diagram, system = _load_system(diagram_path_or_block, overrides)
     if block_name not in system.blocks:
-        from difflib import get_close_matches
+        from ..engine.errors import DiagramError, Problem, SourceLocation, did_you_mean
 
-        from ..engine.errors import DiagramError, Problem, SourceLocation
-
-        hint = get_close_matches(str(block_name), list(system.blocks), n=1)
         raise DiagramError(Problem(
             SourceLocation(str(diagram_path_or_block)),
-            f"--block: no block '{block_name}'" + (f" (did you mean '{hint[0]}'?)" if hint else "")
+            f"--block: no block '{block_name}'" + did_you_mean(block_name, list(system.blocks))
             + f"; blocks: {', '.join(sorted(system.blocks))}"))
     block = system.blocks[block_name]
     if block.sample_time is None:

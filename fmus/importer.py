@@ -43,7 +43,7 @@ import numpy as np
 
 from . import archive
 from .archive import ArchiveLimits
-from ..engine.errors import ParameterError
+from ..engine.errors import ParameterError, did_you_mean
 from .errors import FmuArchiveError, FmuError, status_name
 
 _NUMERIC_2 = {"Real", "Integer", "Enumeration", "Boolean"}
@@ -360,11 +360,9 @@ def _mapped_ports(all_variables, ports: Mapping[str, Any], major: int, file: str
         for n in names:
             v = by_name.get(n)
             if v is None:
-                import difflib
 
-                hint = difflib.get_close_matches(n, list(by_name), n=1)
                 raise ParameterError(f"parameter 'ports': FMU {file} has no variable '{n}'"
-                                     + (f" (did you mean '{hint[0]}'?)" if hint else ""), "ports")
+                                     + did_you_mean(n, list(by_name)), "ports")
             if v.type not in numeric:
                 raise ParameterError(f"parameter 'ports': '{n}' is a {v.type} variable; ports carry numbers", "ports")
             if n in taken:
