@@ -11,7 +11,6 @@ from __future__ import annotations
 import re
 import sys
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -402,8 +401,8 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
             except Exception as exc:  # compiler present but failed: fall back, and say so
                 if jit == "on":
                     raise SimulationError(f"compilation to C failed: {exc}") from exc
-                warnings.warn(f"compilation to C failed, using the CasADi VM: {exc}", RuntimeWarning)
-                notes.append("compilation to C failed; CasADi VM used")
+                # the reason goes into the run's notes (printed by `run`, kept in run.json)
+                notes.append(f"compilation to C failed, CasADi VM used: {str(exc).strip()[:500]}")
         elif jit == "on":
             raise SimulationError("simulation.jit is 'on' but no C compiler (gcc/cc) was found")
         else:
