@@ -403,8 +403,9 @@ def cmd_sweep(args) -> int:
                                              f"(metrics: {', '.join(names) or 'none'})"))
     out = Path(args.output) if args.output else _results_folder_of_file(args.diagram) / "sweep"
     csv_path = None
-    if out.suffix == ".csv":  # `-o table.csv`: the CSV there, the Parquet parts beside it in table/
-        csv_path, out = out, out.with_suffix("")
+    if out.suffix.lower() in (".csv", ".parquet"):  # -o is the folder of the Parquet parts, nothing else
+        raise DiagramError(Problem(None, f"-o '{out}': -o names the sweep's results folder (its Parquet parts); "
+                                         f"for a CSV table give --csv {out} (with -o FOLDER or the default folder)"))
     if args.csv is not None:
         csv_path = Path(args.csv) if args.csv else out / "sweep.csv"
     _check_output_folder(out)
@@ -590,8 +591,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retries", type=int, default=3, help="Dask: resubmissions of a failed task (default %(default)s)")
     p.add_argument("--batch-size", type=int, help="most runs per work unit (default 256 batched, 32 compiled)")
     p.add_argument("--jit", choices=("auto", "on", "off"), help="compile to C (auto: for batches of many seeds)")
-    p.add_argument("-o", "--output", help="results folder (default results/<name>/sweep); a name ending in "
-                                          ".csv writes that CSV and keeps the parts in the folder of its stem")
+    p.add_argument("-o", "--output", help="results folder of the Parquet parts (default results/<name>/sweep, "
+                                          "<name> the diagram's name:); --csv FILE adds a CSV")
     p.add_argument("--csv", nargs="?", const="", metavar="FILE",
                    help="also write the table as CSV (default FILE: <results folder>/sweep.csv)")
     p.add_argument("--resume", action="store_true",

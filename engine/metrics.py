@@ -36,6 +36,21 @@ them, so times are resolved to the sample spacing):
 
 With y_0 = 0 these are the definitions of ``control.step_info`` (python-control), which takes
 the initial value as 0 and the final value as the DC gain or the last sample.
+
+How metrics are written (``metrics.json`` of a run, and the metric columns of a sweep's table):
+one *record* per value, see :func:`metric_records`::
+
+    {"metric": "rmse_y", "kind": "rmse", "column": "rmse_y@1", "value": 0.12, "unit": "degC",
+     "window": [1000, 2000], "window_unit": "samples", "element": null,
+     "signal": "boiler.y", "reference": "setpoint.y"}
+
+``value`` is a number or ``null`` (NaN: e.g. a window holding no sample); ``unit`` is the
+value's unit (:func:`value_unit`: the error's unit, squared for ``mean_square``, times s for
+the integrals, ``%`` and ``s`` for the step-response kinds; "" when the signal declares none);
+``window`` is ``[start, stop)`` in ``window_unit`` or ``null`` for the whole run; ``element``
+is the 0-based element of a vector signal or ``null`` for a signal of size 1. ``column``
+names the value as a table column (:func:`metric_column`): ``name``, ``name[i]`` for element
+i, ``name@k`` for window k of a metric with several windows, ``name@k[i]`` for both.
 """
 from __future__ import annotations
 
@@ -130,8 +145,8 @@ def _scalar_or_list(v):
 
 def metric_value(kind: str, e: np.ndarray):
     """A window kind (:data:`WINDOW_KINDS`) of the errors ``e`` (samples x elements)."""
-    if e.shape[0] == 0:
-        return float("nan")
+    if e.shape[0] == 0:  # a window without samples: nan for each element
+        return _scalar_or_list(np.full(e.shape[1], np.nan))
     if kind == "rmse":
         v = np.sqrt(np.mean(e ** 2, axis=0))
     elif kind == "mean_square":
@@ -150,7 +165,7 @@ def metric_value(kind: str, e: np.ndarray):
 def integral_value(kind: str, t: np.ndarray, e: np.ndarray, rule: str = "trapezoid", ts: float | None = None):
     """``iae`` or ``ise`` of the errors ``e`` (samples x elements) at the times ``t`` [s]."""
     if e.shape[0] == 0:
-        return float("nan")
+        return _scalar_or_list(np.full(e.shape[1], np.nan))
     f = np.abs(e) if kind == "iae" else e ** 2
     if rule == "hold":
         if ts is None:
@@ -167,7 +182,7 @@ def step_value(kind: str, t: np.ndarray, y: np.ndarray, y_final: np.ndarray | No
     """A step-response kind (:data:`STEP_KINDS`) of the signal ``y`` (samples x elements) at
     times ``t`` [s], the step at t[0]; ``y_final`` (per element) or the last sample."""
     if y.shape[0] == 0:
-        return float("nan")
+        return _scalar_or_list(np.full(y.shape[1], np.nan))
     y0 = y[0]
     yf = y[-1] if y_final is None else np.broadcast_to(np.asarray(y_final, dtype=float), y0.shape)
     out = []
@@ -191,7 +206,9 @@ def step_value(kind: str, t: np.ndarray, y: np.ndarray, y_final: np.ndarray | No
 
 
 def compute_metrics(diagram, results) -> dict:
-    """``{metric name: value or [value per window]}`` for every metric of the diagram."""
+    """``{metric name: value or [value per window]}`` for every metric of the diagram (a vector
+    signal: a list of element values, per window when there are several windows).
+    :func:`metric_records` turns it into the written form."""
     out = {}
     h = results.info.get("base_tick_s", results.t[1] - results.t[0] if results.t.size > 1 else 1.0)
     for m in diagram.metrics:
@@ -229,3 +246,103 @@ def compute_metrics(diagram, results) -> dict:
                 values.append(metric_value(m.kind, e[mask]))
         out[m.name] = values[0] if len(values) == 1 else values
     return out
+
+
+# --------------------------------------------------------------------------- written form
+
+RECORD_KEYS = ("metric", "kind", "column", "value", "unit", "window", "window_unit", "element", "signal",
+               "reference")
+
+
+def _unit_term(unit: str, power: bool = False) -> str:
+    """A unit as a base of a power (anything but a plain name in parentheses: ``(m/s)^2``) or
+    as the first factor of a product (a quotient in parentheses: ``(m/s)*s``)."""
+    plain = unit.replace("_", "").isalnum() if power else "/" not in unit
+    return unit if plain else f"({unit})"
+
+
+def value_unit(kind: str, unit: str) -> str:
+    """The unit of a metric of ``kind`` over a signal (or error) in ``unit`` ("" unknown): the
+    unit itself for rmse, max_abs, mean and final; ``unit^2`` for mean_square; ``unit*s`` for
+    iae and ``unit^2*s`` for ise (``s`` for a unitless signal); ``%`` for overshoot; ``s`` for
+    settling_time and rise_time."""
+    if kind == "overshoot":
+        return "%"
+    if kind in ("settling_time", "rise_time"):
+        return "s"
+    squared = f"{_unit_term(unit, power=True)}^2" if unit else ""
+    if kind == "mean_square":
+        return squared
+    if kind == "ise":
+        return f"{squared}*s" if unit else "s"
+    if kind == "iae":
+        return f"{_unit_term(unit)}*s" if unit else "s"
+    return unit
+
+
+def metric_column(name: str, window: int | None, element: int | None) -> str:
+    """The table column of one metric value: ``name``, ``name[i]`` (element i), ``name@k``
+    (window k, when the metric has several), ``name@k[i]``."""
+    return name + (f"@{window}" if window is not None else "") + (f"[{element}]" if element is not None else "")
+
+
+def _per_window(spec, value) -> list:
+    """The value of each window of ``spec`` from a :func:`compute_metrics` value."""
+    if len(spec.windows) > 1:
+        if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != len(spec.windows):
+            raise ValueError(f"metric '{spec.name}': expected one value per window ({len(spec.windows)}), "
+                             f"got {value!r}")
+        return list(value)
+    return [value]
+
+
+def _finite_or_none(x) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def metric_records(specs, values: dict, unit_of=None) -> list[dict]:
+    """The written form of metric values (see the module docstring): one record per window and
+    element of every metric of ``specs`` (a diagram's metric declarations, in their order) that
+    ``values`` (from :func:`compute_metrics`) holds. ``unit_of(signal name) -> unit`` gives the
+    units of the signals ("" when not known; without it every unit is ""): the error's unit is
+    the signal's, or the reference's when the signal declares none. NaN and inf become None."""
+    records = []
+    for spec in specs:
+        if spec.name not in values:
+            continue
+        signal = str(spec.signal)
+        reference = None if spec.reference is None else str(spec.reference)
+        unit = ""
+        if unit_of is not None:
+            unit = unit_of(signal) or (unit_of(reference) if reference is not None else "") or ""
+        several = len(spec.windows) > 1
+        for k, (window, value) in enumerate(zip(spec.windows, _per_window(spec, values[spec.name]))):
+            start, stop = window
+            elements = value if isinstance(value, (list, tuple, np.ndarray)) else None
+            for i, v in enumerate(elements if elements is not None else [value]):
+                w, e = (k if several else None), (i if elements is not None else None)
+                records.append({
+                    "metric": spec.name, "kind": spec.kind, "column": metric_column(spec.name, w, e),
+                    "value": _finite_or_none(v), "unit": value_unit(spec.kind, unit),
+                    "window": None if start is None else [float(start), float(stop)],
+                    "window_unit": spec.unit, "element": e, "signal": signal, "reference": reference})
+    declared = {spec.name for spec in specs}
+    for name, value in values.items():  # values without a declaration (results built by hand)
+        if name in declared:
+            continue
+        flat = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        for i, v in enumerate(flat):
+            e = None if np.ndim(value) == 0 else i
+            records.append({"metric": name, "kind": None, "column": metric_column(name, None, e),
+                            "value": _finite_or_none(v), "unit": "", "window": None, "window_unit": None,
+                            "element": e, "signal": None, "reference": None})
+    return records
+
+
+def metric_columns(specs, values: dict) -> dict:
+    """``{column: value}``: the metric values as table columns (a sweep's row), named by
+    :func:`metric_column`, NaN as None."""
+    return {r["column"]: r["value"] for r in metric_records(specs, values)}

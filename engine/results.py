@@ -3,7 +3,8 @@
 A results folder holds ``signals.csv`` and ``signals.npz`` (time ``t`` in s and one column per
 logged signal element, named alike: ``block.port`` or ``block.port[i]``; the CSV header adds
 each unit, ``arm.q[0] [rad]``, the NPZ holds the string arrays ``columns`` and ``units``; see
-:meth:`Results.columns`), ``metrics.json``, ``run.json`` (paths, timings, status, versions),
+:meth:`Results.columns`), ``metrics.json`` (a list of records, one per metric value, with its
+unit, window and element: :meth:`Results.metric_records`), ``run.json`` (paths, timings, status, versions),
 ``diagram.resolved.yaml`` (the diagram as run, overrides applied) and ``signals.png``.
 """
 from __future__ import annotations
@@ -242,7 +243,7 @@ class Results:
             put("signals.csv", lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(self.csv_header()),
                                                     comments="", fmt="%.17g"))
             put("signals.npz", lambda fh: np.savez_compressed(fh, **self.npz_arrays()))
-            put("metrics.json", json.dumps(_jsonable(self.metrics), indent=2) + "\n")
+            put("metrics.json", json.dumps(_jsonable(self.metric_records()), indent=2) + "\n")
             if self.diagram is not None:
                 from .diagram.writer import resolved_yaml
                 put("diagram.resolved.yaml", resolved_yaml(self.diagram, run["versions"]))
@@ -253,6 +254,15 @@ class Results:
                 (folder / name).unlink(missing_ok=True)
             _write_atomic(folder / "run.json", json.dumps(run, indent=2) + "\n")
         return folder
+
+    def metric_records(self) -> list[dict]:
+        """The metrics as written to ``metrics.json``: one record per value, ``{metric, kind,
+        column, value, unit, window, window_unit, element, signal, reference}`` (see
+        :func:`~coordsim.engine.metrics.metric_records`; NaN as None), in the diagram's order;
+        ``pandas.DataFrame(records)`` makes a table of them."""
+        from .metrics import metric_records
+
+        return metric_records(getattr(self.diagram, "metrics", ()), self.metrics, self.unit)
 
     def to_pandas(self):
         """The logged signals as a :class:`pandas.DataFrame` indexed by ``t`` [s], one column

@@ -31,8 +31,9 @@ runs, or a slice of one, is a :class:`Batch`, the unit of work handed to an :cla
 by the diagram's content and the structural overrides (:func:`run_batch`).
 
 Every run gives one row (a dict): ``run_id`` (``"<index>:<seed>"``), ``index`` (the point's
-position), the point's parameters, ``seed``, the diagram's metrics (a vector metric as
-``name[i]`` columns), the optional probe's values, ``status`` (``ok`` / ``diverged`` /
+position), the point's parameters, ``seed``, the diagram's metrics (one column per value, named
+as the ``column`` of a run's ``metrics.json`` records: ``name``, ``name[i]`` for element i of a
+vector, ``name@k`` for window k of a metric with several windows; NaN as None), the optional probe's values, ``status`` (``ok`` / ``diverged`` /
 ``error``), ``message``, ``wall_time_s`` (this run; a batched run gets its share of the native
 call), ``compile_time_s`` (its configuration, shared by the runs of a batch; 0 when the worker
 had it compiled already), ``diverged_at_s`` and ``worker`` (host:pid). A run that diverges or
@@ -479,15 +480,13 @@ def _batch_system(diagram: str, overrides: Mapping, tunable: Sequence[str], sour
         return (d, bs), dt
 
 
-def _flat_metrics(metrics: Mapping) -> dict:
-    out = {}
-    for name, v in metrics.items():
-        if isinstance(v, (list, tuple, np.ndarray)):
-            for i, x in enumerate(np.asarray(v, dtype=float).ravel()):
-                out[f"{name}[{i}]"] = float(x)
-        else:
-            out[name] = None if v is None else float(v)
-    return out
+def _flat_metrics(specs, metrics: Mapping) -> dict:
+    """A run's metrics as columns of its row, named as ``column`` in ``metrics.json``
+    (:func:`~coordsim.engine.metrics.metric_columns`: ``name``, ``name[i]`` for element i,
+    ``name@k`` for window k of several); NaN as None."""
+    from ..metrics import metric_columns
+
+    return metric_columns(specs, metrics)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -546,7 +545,7 @@ def _run_compiled(batch: Batch) -> list[dict]:
         status, message, extra = _probe(batch.probe, res, status, message)
         wall = time.perf_counter() - t0
         used_seed = seed if seed is not None else d.sim.seed if d.sim else None
-        rows.append(_row(i, used_seed, {**_flat_metrics(metrics), **extra}, status, message, wall,
+        rows.append(_row(i, used_seed, {**_flat_metrics(d.metrics, metrics), **extra}, status, message, wall,
                          compile_time, at))
     return rows
 
@@ -588,7 +587,7 @@ def _check_values(system, values: Mapping[str, Any]) -> str | None:
 
 def _run_batched(batch: Batch) -> list[dict]:
     try:
-        (_, bs), compile_time = _batch_system(batch.diagram, batch.overrides, batch.tunable, batch.source)
+        (d, bs), compile_time = _batch_system(batch.diagram, batch.overrides, batch.tunable, batch.source)
     except DiagramError as exc:
         if "cannot be tunable" in str(exc):  # this configuration refuses a symbol: compile per value set
             return _run_values_compiled(batch)
@@ -628,7 +627,7 @@ def _run_batched(batch: Batch) -> list[dict]:
             else:
                 message = out.message
             status, message, extra = _probe(batch.probe, getattr(out, "results", None), out.status, message)
-            rows[j] = _row(i, seed, {**_flat_metrics(metrics), **extra}, status, message, out.wall_time_s,
+            rows[j] = _row(i, seed, {**_flat_metrics(d.metrics, metrics), **extra}, status, message, out.wall_time_s,
                            compile_time, at)
     return [rows[j] for j in range(len(batch.runs))]
 

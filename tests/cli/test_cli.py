@@ -27,7 +27,7 @@ def test_run_prints_metrics_and_writes_results(tmp_path):
     for name in ("signals.csv", "signals.npz", "metrics.json", "run.json", "diagram.resolved.yaml", "signals.png"):
         assert (out / name).is_file(), name
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics) == {"rmse", "final_error"}
+    assert {r["metric"] for r in metrics} == {"rmse", "final_error"}
     run = json.loads((out / "run.json").read_text())
     assert run["status"] == "ok" and "casadi" in run["versions"]
 

@@ -27,6 +27,8 @@ connections:
 log: [traj.y, late.y, gain.y]
 metrics:
   - {name: e0, kind: rmse, signal: "late.y[0]", reference: "traj.y[0]", windows: [[0, 0.5], [5, 6]]}
+  - {name: peak, kind: max_abs, signal: gain.y}
+  - {name: energy, kind: ise, signal: "traj.y[1]", rule: hold, windows: [[0, 5], [20, 30]], unit: samples}
 """
 UNITS = {"t": "s", "traj.y[0]": "rad", "traj.y[1]": "rad", "late.y[0]": "rad", "late.y[1]": "rad",
          "gain.y[0]": "", "gain.y[1]": ""}  # the gain declares no unit: none is made up
@@ -68,19 +70,40 @@ def test_csv_and_npz_have_the_same_columns_with_their_units(run):
     np.testing.assert_array_equal(z["late.y[1]"][1:], z["traj.y[1]"][:-1])  # held one sample
 
 
-def test_metrics_json_writes_nan_as_null(run):
+def test_metrics_json_holds_one_record_per_value_with_unit_window_and_element(run):
     work, _ = run
     out = work / "results" / "files_check"
 
     def no_nan(text):
         raise AssertionError(f"metrics.json holds {text}")
 
-    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=no_nan)
-    first, empty = metrics["e0"]
-    assert empty is None  # the window [5, 6) s holds no sample
+    records = json.loads((out / "metrics.json").read_text(), parse_constant=no_nan)
+    keys = ["metric", "kind", "column", "value", "unit", "window", "window_unit", "element", "signal", "reference"]
+    assert all(list(r) == keys for r in records)
+    table = pd.DataFrame(records).set_index("column")  # a script's table of them
+    assert list(table.index) == ["e0@0", "e0@1", "peak[0]", "peak[1]", "energy@0", "energy@1"]
     z = np.load(out / "signals.npz")
-    inside = z["t"] < 0.5
-    assert first == pytest.approx(np.sqrt(np.mean((z["late.y[0]"] - z["traj.y[0]"])[inside] ** 2)), rel=1e-12)
+    t = z["t"]
+    # rmse over [0, 0.5) s and an empty window [5, 6) s: NaN written as null
+    e0 = table.loc[["e0@0", "e0@1"]]
+    assert list(e0["unit"]) == ["rad", "rad"] and list(e0["window"]) == [[0.0, 0.5], [5.0, 6.0]]
+    assert list(e0["window_unit"]) == ["s", "s"] and e0["element"].isna().all()
+    assert e0.loc["e0@0", "reference"] == "traj.y[0]" and e0.loc["e0@0", "signal"] == "late.y[0]"
+    inside = t < 0.5
+    assert e0.loc["e0@0", "value"] == pytest.approx(
+        np.sqrt(np.mean((z["late.y[0]"] - z["traj.y[0]"])[inside] ** 2)), rel=1e-12)
+    assert records[1]["value"] is None
+    # a vector signal: one record per element, the unit of a port that declares none is ""
+    for i in (0, 1):
+        r = table.loc[f"peak[{i}]"]
+        assert r["element"] == i and r["window"] is None and r["unit"] == "" and r["kind"] == "max_abs"
+        assert r["value"] == pytest.approx(np.max(np.abs(z[f"gain.y[{i}]"])), rel=1e-12)
+    # an integral of a squared error in rad: rad^2*s, windows in samples
+    en = table.loc["energy@0"]
+    assert en["unit"] == "rad^2*s" and en["window"] == [0.0, 5.0] and en["window_unit"] == "samples"
+    h = t[1] - t[0]
+    assert en["value"] == pytest.approx(np.sum(z["traj.y[1]"][:5] ** 2) * h, rel=1e-12)
+    assert records[-1]["column"] == "energy@1" and records[-1]["value"] is None  # 11 samples: none from 20 on
 
 
 def test_run_json_says_how_the_run_was_asked_for(run):

@@ -56,7 +56,7 @@ def test_run_json_says_how_the_run_was_asked_for_and_json_has_null_for_nan(loop,
     assert run["diagram"] == str(loop.resolve())
     assert run["overrides"] == ["ctrl.kp=3"] and run["command"][:2] == ["coordsim", "run"]
     assert "written_at" in run
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = {r["column"]: r["value"] for r in json.loads((out / "metrics.json").read_text())}
     assert metrics["undefined"] is None  # an empty window: NaN, written as JSON null
     assert not (out / "signals.png").exists()
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]

@@ -223,13 +223,16 @@ def test_csv_table(loop, tmp_path):
 
 
 def test_cli_sweep(loop, tmp_path, capsys):
-    out = tmp_path / "s.csv"
+    out, table = tmp_path / "s", tmp_path / "s.csv"
     rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kp=0.5,1.0", "--random", "noise.variance=uniform(0, 0.02)",
-                   "-n", "2", "--seeds", "0:1", "--executor", "inline", "-o", str(out)])
+                   "-n", "2", "--seeds", "0:1", "--executor", "inline", "-o", str(out), "--csv", str(table)])
     text = capsys.readouterr().out
     assert rc == 0 and "8 runs (4 configurations" in text and "8 ok, 0 diverged, 0 error" in text
-    with open(out, newline="") as fh:
+    with open(table, newline="") as fh:
         assert len(list(csv.DictReader(fh))) == 8
+    assert f"table: {out}/ (Parquet parts), {table}" in text
+    assert any(p.suffix == ".parquet" for p in out.rglob("*"))  # the parts are where -o says
+    assert not (tmp_path / "s.csv").is_dir()
     rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kpp=1,2", "--executor", "inline", "-o", str(out)])
     assert rc == 1 and "did you mean 'ctrl.kp'" in capsys.readouterr().err
     rc = cli_main(["sweep", str(loop), "--grid", "noise.variance=0,-1", "--executor", "inline", "-o", str(out)])
@@ -260,6 +263,14 @@ def test_cli_sweep(loop, tmp_path, capsys):
 @pytest.fixture
 def delay_loop(write_text, delay_loop_text):
     return write_text(delay_loop_text, "delay_loop.yaml")
+
+
+def test_cli_sweep_output_names_the_folder_not_a_csv(loop, tmp_path, capsys):
+    rc = cli_main(["sweep", str(loop), "--grid", "ctrl.kp=0.5", "--executor", "inline", "-o", str(tmp_path / "s.csv")])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "-o names the sweep's results folder" in err and f"--csv {tmp_path / 's.csv'}" in err
+    assert [p.name for p in tmp_path.iterdir()] == [loop.name]  # refused before anything is written
 
 
 def _strip(rows, drop=("wall_time_s", "compile_time_s", "worker", "message")):
