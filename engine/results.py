@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import plotstyle
 from .errors import CoordsimError
 from .plain import to_plain
 
@@ -249,7 +250,7 @@ class Results:
                 put("diagram.resolved.yaml", resolved_yaml(self.diagram, run["versions"]))
             if plot and self.signals:
                 fig = self._figure(pyplot=False)
-                put("signals.png", lambda fh: fig.savefig(fh, dpi=110, format="png"))
+                put("signals.png", lambda fh: fig.savefig(fh, dpi=plotstyle.DPI, format="png"))
             for name in RESULT_FILES - written:  # never leave a file of another run
                 (folder / name).unlink(missing_ok=True)
             _write_atomic(folder / "run.json", json.dumps(run, indent=2) + "\n")
@@ -284,7 +285,7 @@ class Results:
         and the user's matplotlib backend is left alone); without, it is a pyplot figure to show."""
         fig = self._figure(pyplot=path is None, max_panels=max_panels)
         if path is not None:
-            fig.savefig(path, dpi=110)
+            fig.savefig(path, dpi=plotstyle.DPI)
         return fig
 
     def panels(self) -> tuple[list["Panel"], dict, dict]:
@@ -429,17 +430,17 @@ class Results:
                 if r < len(shown) - 1:
                     ax.tick_params(labelbottom=False)
                 else:
-                    ax.set_xlabel("t [s]", fontsize=8)
+                    ax.set_xlabel(plotstyle.axis_label("t", "s"), fontsize=plotstyle.FONT["label"])
         if first is None:
             fig.add_axes((left / width, bottom / height, (width - left - right) / width, 0.5))
         title = getattr(self.diagram, "name", "") or ""
         if len(rows) > max_panels:
             title += f" (first {max_panels} of {len(rows)} rows of panels)"
-        fig.suptitle(title, fontsize=9, y=1 - 0.12 / height, va="top")
+        fig.suptitle(title, fontsize=plotstyle.FONT["title"], y=1 - 0.12 / height, va="top")
         if notes:
             text = "; ".join(notes)
-            fig.text(0.1 / width, 0.08 / height, text if len(text) < 160 else text[:157] + "...", fontsize=7,
-                     ha="left", va="bottom")
+            fig.text(0.1 / width, 0.08 / height, text if len(text) < 160 else text[:157] + "...",
+                     fontsize=plotstyle.FONT["legend"], ha="left", va="bottom")
         return fig
 
     def _draw_panel(self, ax, panel: "Panel", above: int | None) -> None:
@@ -450,27 +451,25 @@ class Results:
             y = line.values[:, 0]
             if panel.flags:  # one row per flag, 0/1 drawn inside its row
                 y = y * 0.8 + k
-            style = dict(lw=1.0, label=line.label)
+            style = dict(lw=plotstyle.LINE_WIDTH, label=line.label)
             if line.reference:
-                style.update(color="black", ls="--", lw=1.3, alpha=0.8)
+                style.update(plotstyle.REFERENCE)
             else:
-                style.update(color=f"C{colour % 10}")
+                style.update(color=plotstyle.colour(colour))
                 colour += 1
             if line.steps and y.size > 1:
                 ax.step(self.t, y, where="post", **style)
             else:
                 ax.plot(self.t, y, **style)
-        ax.set_ylabel(panel.ylabel, fontsize=8)
+        ax.set_ylabel(panel.ylabel)
         if panel.flags:
-            ax.set_yticks([k + 0.4 for k in range(len(panel.lines))], [ln.label for ln in panel.lines], fontsize=7)
+            ax.set_yticks([k + 0.4 for k in range(len(panel.lines))], [ln.label for ln in panel.lines])
             ax.set_ylim(-0.2, len(panel.lines))
         elif above:
-            ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=min(above, len(panel.lines)), fontsize=7,
-                      frameon=False, borderaxespad=0)
+            plotstyle.legend_beside(ax, ncol=min(above, len(panel.lines)), above=True)
         else:
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False, borderaxespad=0)
-        ax.grid(alpha=0.3)
-        ax.tick_params(labelsize=7)
+            plotstyle.legend_beside(ax)
+        plotstyle.style_axes(ax)
 
 
 @dataclass
@@ -495,7 +494,7 @@ class Panel:
 
     @property
     def ylabel(self) -> str:
-        return f"{self.name} [{self.unit}]" if self.unit else self.name
+        return plotstyle.axis_label(self.name, self.unit)
 
 
 def _split(name: str) -> tuple[str, int | None]:

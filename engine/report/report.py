@@ -114,6 +114,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import plotstyle
 from ..errors import DiagramError, Problem, SourceLocation
 from ..plain import to_plain
 
@@ -1107,7 +1108,7 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
         ax.set_title(f"{lp.name}: sampled-data spectral radius", fontsize=9)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    plotstyle.save(fig, path)
     plt.close(fig)
     return path
 
@@ -1211,7 +1212,7 @@ def _cost_plot(spec, margins, rows, metric, path: Path) -> Path:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    plotstyle.save(fig, path)
     plt.close(fig)
     return path
 

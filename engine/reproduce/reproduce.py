@@ -61,6 +61,7 @@ import numpy as np
 from ..diagram.grammar import Items, Key, Mapping, Value, register_section
 from ..diagram.grammar import Section as SectionGrammar
 from ..diagram.reader import load_diagram
+from .. import plotstyle
 from ..errors import CoordsimError, DiagramError, DivergenceError, Problem, SourceLocation
 from ..simulate import simulate
 
@@ -796,7 +797,7 @@ def _draw(plot: PlotData, png: Path) -> list[str]:
             ax.legend(fontsize=7)
         fig.suptitle(plot.title + (f" (cf. seed {plot.seed_figure})" if plot.seed_figure else ""), fontsize=9)
         fig.tight_layout()
-        fig.savefig(png, dpi=100)
+        plotstyle.save(fig, png)
         plt.close(fig)
         return missing
     fig, axes = plt.subplots(len(plot.panels), 1, figsize=(8, 1.9 * len(plot.panels) + 0.7), sharex=True,
@@ -816,7 +817,7 @@ def _draw(plot: PlotData, png: Path) -> list[str]:
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(plot.title + (f" (cf. seed {plot.seed_figure})" if plot.seed_figure else ""), fontsize=9)
     fig.tight_layout()
-    fig.savefig(png, dpi=100)
+    plotstyle.save(fig, png)
     plt.close(fig)
     return missing
 
