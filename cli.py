@@ -226,9 +226,9 @@ def cmd_graph(args) -> int:
 
 
 def cmd_schema(args) -> int:
-    from coordsim.engine.diagram.schema import diagram_schema
+    from coordsim.engine.diagram.schema import diagram_markdown, diagram_schema
 
-    text = json.dumps(diagram_schema(), indent=2)
+    text = diagram_markdown().rstrip("\n") if args.markdown else json.dumps(diagram_schema(), indent=2)
     if args.output:
         Path(args.output).write_text(text + "\n")
         print(f"wrote {args.output}")
@@ -523,7 +523,9 @@ def build_parser() -> argparse.ArgumentParser:
                                           "(default results/<name>/graph.svg)")
     p.set_defaults(func=cmd_graph)
 
-    p = sub.add_parser("schema", help="print the JSON Schema of the diagram format")
+    p = sub.add_parser("schema", help="print the JSON Schema of the diagram format (--markdown: its reference page)")
+    p.add_argument("--markdown", action="store_true",
+                   help="the reference page of every section instead (the source of docs/format.md)")
     p.add_argument("-o", "--output")
     p.set_defaults(func=cmd_schema)
 
