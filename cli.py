@@ -477,7 +477,8 @@ def cmd_report(args) -> int:
 
     say = None if args.quiet else (lambda msg: print(f"report: {msg}", file=sys.stderr))
     with make_executor(args.executor, args.workers) as ex:
-        rep = report(args.diagram, args.output, executor=ex, jit=args.jit or "auto", progress=say)
+        out = Path(args.output) if args.output else _results_folder_of_file(args.diagram) / "report"
+        rep = report(args.diagram, out, executor=ex, jit=args.jit or "auto", progress=say)
     for line in rep.summary_lines():
         print(line)
     if rep.checks:
@@ -615,7 +616,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Write a Markdown and HTML report with plots as the diagram's 'analysis' "
                                    "section declares (see coordsim.engine.report.report).")
     p.add_argument("diagram")
-    p.add_argument("-o", "--output", help="report folder (default results/<diagram>/report)")
+    p.add_argument("-o", "--output", help="report folder (default results/<name>/report, <name> the diagram's name:)")
     p.add_argument("--workers", type=_positive_int, help="parallel workers for the simulations (default: all cores)")
     p.add_argument("--executor", choices=("inline", "process"))
     p.add_argument("--jit", choices=("auto", "on", "off"))

@@ -412,6 +412,25 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
     return CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes, native)
 
 
+def compile_target(system: System, jit: str | None = None) -> str:
+    """What :func:`compile_system` will make of ``system``, in words for the status line before it
+    starts: ``to C (gcc)``, ``for the CasADi VM (...why)`` or ``interpreted (plain-Python blocks)``;
+    the same conditions as compile_system (which says after the fact, in ``path``)."""
+    from . import solvers
+
+    sim = system.diagram.sim
+    jit = jit or sim.jit
+    if not system.symbolic:
+        return "interpreted (plain-Python blocks)"
+    if jit == "off":
+        return "for the CasADi VM (jit: off)"
+    if not solvers.method(sim.solver).unrolled:
+        return f"for the CasADi VM (solver {sim.solver})"
+    if compiler() is None:
+        return "for the CasADi VM (no C compiler found)"
+    return "to C (gcc)"
+
+
 def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, seed: int | None = None,
              progress: bool | None = None, jit: str | None = None, status=None) -> Results:
     """Load (if a path), validate, compile and run a diagram; return its :class:`Results`.
@@ -422,7 +441,7 @@ def simulate(diagram: str | Path | Diagram, overrides: dict | None = None, *, se
     d = diagram if isinstance(diagram, Diagram) else load_checked(diagram, overrides)
     system = build_system(d)
     if status is not None:
-        status(f"compiling the step function of {len(system.blocks)} blocks")
+        status(f"compiling the step function of {len(system.blocks)} blocks {compile_target(system, jit)}")
     compiled = compile_system(system, jit)
     if status is not None:
         h = compiled.layout.h

@@ -123,6 +123,13 @@ def test_status_lines_name_each_step_before_it_starts(tmp_path):
     steps = [line.split()[0] for line in proc.stderr.replace("\r", "\n").splitlines() if line.endswith(" ...")]
     assert steps == ["loading", "compiling", "running", "writing"]
     assert "running 11 ticks, t = 0 to 1 s (native)" in proc.stderr or "(vm)" in proc.stderr
+    # the line before compiling says what is made: C, or the CasADi VM and why
+    native = "(native)" in proc.stderr
+    assert ("compiling the step function of 3 blocks to C (gcc) ..." in proc.stderr) is native
+    assert native or "compiling the step function of 3 blocks for the CasADi VM (" in proc.stderr
+    vm = cli("run", "d.yaml", "-o", "out", "--progress", "--jit", "off", cwd=tmp_path)
+    assert vm.returncode == 0 and "compiling the step function of 3 blocks for the CasADi VM (jit: off) ..." in vm.stderr
+    assert "(vm)" in vm.stderr
     assert "t = " in proc.stderr and " of 1.1 s" in proc.stderr  # the bar counts simulated seconds
     quiet = cli("run", "d.yaml", "-o", "out", "-q", cwd=tmp_path)
     assert quiet.returncode == 0 and " ..." not in quiet.stderr and "files_check:" in quiet.stdout
