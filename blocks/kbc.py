@@ -90,66 +90,83 @@ def tree_search(predict, target, *, a0, b0, c0, K, epsilon, delta, n_unroll, max
     """
     width0 = b0 - a0
     c = ca.DM(c0) if isinstance(c0, (int, float)) else c0
-    a, b = a0, b0
-    lo, hi = a0, b0
-    lo_end, hi_end = 1, 1            # the current interval ends at the outer bound
     e = predict(c, 0) - target
-    best_c, best_e = c, e
-    n = ca.DM(0)
-    n_exp = ca.DM(0)
     done = ca.fabs(e) <= epsilon
-    status = ca.if_else(done, CONVERGED, UNROLL_END)
+    # the state [a, b, c, e, best c, best e, lo, hi, lo end, hi end, n, n_exp, status, done]
+    S = ca.vertcat(a0, b0, c, e, c, e, a0, b0, 1, 1, 0, 0, ca.if_else(done, CONVERGED, UNROLL_END), done)
+    P = ca.vertcat(direction, K, epsilon, delta, max_iter, expand * width0, max_expansions)
+    advance, settle = _search_steps(max_expansions > 0)
     trace = []
     for i in range(1, n_unroll + 1):
-        active = ca.logic_not(done)
-        up = direction * e < 0
-        a_new = ca.if_else(up, c, a)
-        b_new = ca.if_else(up, b, c)
-        c_new = ca.if_else(up, b - (b - c) * K, a + (c - a) * K)
-        lo_end_new = ca.if_else(up, 0, lo_end)
-        hi_end_new = ca.if_else(up, hi_end, 0)
-        step = ca.fabs(c_new - c)
-        e_new = predict(c_new, i) - target
-        n_new = n + 1
-        better = ca.fabs(e_new) < ca.fabs(best_e)
-        conv = ca.fabs(e_new) <= epsilon
-        small = step <= delta
-        up_next = direction * e_new < 0
-        against = ca.logic_or(ca.logic_and(up_next, hi_end_new), ca.logic_and(ca.logic_not(up_next), lo_end_new))
-        bound_hit = ca.logic_and(ca.logic_and(ca.logic_not(conv), small), against)
-        limit = n_new >= max_iter
-        if max_expansions > 0:
-            can = ca.logic_and(bound_hit, n_exp < max_expansions)
-            grow_hi = ca.logic_and(can, up_next)
-            grow_lo = ca.logic_and(can, ca.logic_not(up_next))
-            hi_new = ca.if_else(grow_hi, hi + expand * width0, hi)
-            lo_new = ca.if_else(grow_lo, lo - expand * width0, lo)
-            b_new = ca.if_else(grow_hi, hi_new, b_new)
-            a_new = ca.if_else(grow_lo, lo_new, a_new)
-            n_exp_new = n_exp + ca.if_else(can, 1, 0)
-        else:
-            can = 0
-            hi_new, lo_new, n_exp_new = hi, lo, n_exp
+        moved = advance(S, P)
+        e_new = predict(moved[0], i) - target
+        active = ca.logic_not(S[13])
+        S = settle(S, P, moved, e_new)
+        trace.append((S[2], active))
+    return {"c": S[4], "e": S[5], "iterations": S[10], "status": S[12], "trace": trace}
+
+
+_STEPS: dict = {}
+
+
+def _search_steps(expanding: bool) -> tuple[ca.Function, ca.Function]:
+    """One iteration of :func:`tree_search` as two CasADi functions, built once per process:
+    ``advance(S, P)`` -> [c', a', b', lo end', hi end', step] (the child node) and
+    ``settle(S, P, moved, e')`` -> the next state once the child's error e' is predicted.
+    S is the 14-element search state, P = [direction, K, epsilon, delta, max_iter,
+    expand (b0 - a0), max_expansions]. Calling them on symbols writes the same expressions
+    as spelling the rules out at every iteration, at a fraction of the Python work.
+    ``expanding``: whether bound expansions are allowed (else their terms are left out)."""
+    if expanding in _STEPS:
+        return _STEPS[expanding]
+    S, P, moved, e_new = ca.SX.sym("S", 14), ca.SX.sym("P", 7), ca.SX.sym("moved", 6), ca.SX.sym("e_new")
+    a, b, c, e, best_c, best_e, lo, hi, lo_end, hi_end, n, n_exp, status, done = ca.vertsplit(S)
+    direction, K, epsilon, delta, max_iter, grow, max_expansions = ca.vertsplit(P)
+    up = direction * e < 0
+    c_new = ca.if_else(up, b - (b - c) * K, a + (c - a) * K)
+    advance = ca.Function("tree_advance", [S, P],
+                          [ca.vertcat(c_new, ca.if_else(up, c, a), ca.if_else(up, b, c), ca.if_else(up, 0, lo_end),
+                                      ca.if_else(up, hi_end, 0), ca.fabs(c_new - c))])
+    c_new, a_new, b_new, lo_end_new, hi_end_new, step = ca.vertsplit(moved)
+    active = ca.logic_not(done)
+    n_new = n + 1
+    better = ca.fabs(e_new) < ca.fabs(best_e)
+    conv = ca.fabs(e_new) <= epsilon
+    small = step <= delta
+    up_next = direction * e_new < 0
+    against = ca.logic_or(ca.logic_and(up_next, hi_end_new), ca.logic_and(ca.logic_not(up_next), lo_end_new))
+    bound_hit = ca.logic_and(ca.logic_and(ca.logic_not(conv), small), against)
+    limit = n_new >= max_iter
+    if expanding:
+        can = ca.logic_and(bound_hit, n_exp < max_expansions)
+        grow_hi = ca.logic_and(can, up_next)
+        grow_lo = ca.logic_and(can, ca.logic_not(up_next))
+        hi_new = ca.if_else(grow_hi, hi + grow, hi)
+        lo_new = ca.if_else(grow_lo, lo - grow, lo)
+        b_new = ca.if_else(grow_hi, hi_new, b_new)
+        a_new = ca.if_else(grow_lo, lo_new, a_new)
+        n_exp_new = n_exp + ca.if_else(can, 1, 0)
         stop_small = ca.logic_and(small, ca.logic_not(can))
-        done_new = ca.logic_or(ca.logic_or(conv, stop_small), limit)
-        status_new = ca.if_else(conv, CONVERGED,
-                                ca.if_else(ca.logic_and(bound_hit, ca.logic_not(can)), BOUND_HIT,
-                                           ca.if_else(stop_small, RESOLUTION,
-                                                      ca.if_else(limit, SEARCH_LIMIT, UNROLL_END))))
+        hit = ca.logic_and(bound_hit, ca.logic_not(can))
+    else:
+        hi_new, lo_new, n_exp_new = hi, lo, n_exp
+        stop_small, hit = small, bound_hit
+    done_new = ca.logic_or(ca.logic_or(conv, stop_small), limit)
+    status_new = ca.if_else(conv, CONVERGED,
+                            ca.if_else(hit, BOUND_HIT,
+                                       ca.if_else(stop_small, RESOLUTION,
+                                                  ca.if_else(limit, SEARCH_LIMIT, UNROLL_END))))
 
-        def sel(new, old):
-            return ca.if_else(active, new, old)
+    def sel(new, old):
+        return ca.if_else(active, new, old)
 
-        best_c = sel(ca.if_else(better, c_new, best_c), best_c)
-        best_e = sel(ca.if_else(better, e_new, best_e), best_e)
-        a, b, c, e = sel(a_new, a), sel(b_new, b), sel(c_new, c), sel(e_new, e)
-        lo, hi = sel(lo_new, lo), sel(hi_new, hi)
-        lo_end, hi_end = sel(lo_end_new, lo_end), sel(hi_end_new, hi_end)
-        n, n_exp = sel(n_new, n), sel(n_exp_new, n_exp)
-        status = sel(status_new, status)
-        trace.append((c, active))
-        done = ca.logic_or(done, done_new)
-    return {"c": best_c, "e": best_e, "iterations": n, "status": status, "trace": trace}
+    nxt = ca.vertcat(sel(a_new, a), sel(b_new, b), sel(c_new, c), sel(e_new, e),
+                     sel(ca.if_else(better, c_new, best_c), best_c), sel(ca.if_else(better, e_new, best_e), best_e),
+                     sel(lo_new, lo), sel(hi_new, hi), sel(lo_end_new, lo_end), sel(hi_end_new, hi_end),
+                     sel(n_new, n), sel(n_exp_new, n_exp), sel(status_new, status), ca.logic_or(done, done_new))
+    settle = ca.Function("tree_settle", [S, P, moved, e_new], [nxt])
+    _STEPS[expanding] = (advance, settle)
+    return _STEPS[expanding]
 
 
 @register

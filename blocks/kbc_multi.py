@@ -490,7 +490,7 @@ class MultiSystemKBC(Block):
             u = {p.name: ca.SX.sym(p.name, p.size) for p in self.input_ports()}
             s = self.search(Context(t, k, ca.SX(0, 1), z, u, w, self.sample_time))
             fn = ca.Function(f"{self.name}_search", [t, k, z, w, *u.values()], [s[key] for key in self._RESULTS],
-                             ["t", "k", "z", "w", *u], list(self._RESULTS), {"cse": True})
+                             ["t", "k", "z", "w", *u], list(self._RESULTS))
             self.__dict__["_search_fn"] = fn
         return fn
 

@@ -60,6 +60,9 @@ class DiagramError(CoordsimError, ValueError):
         head = f"{n} problem{'s' if n != 1 else ''}" + (" in diagram" if in_file else "")
         super().__init__(head + ":\n" + "\n".join(f"  {p}" for p in self.problems))
 
+    def __reduce__(self):  # picklable (a worker process hands it back): rebuilt from the problems
+        return (type(self), (self.problems,))
+
 
 class ParameterError(CoordsimError, ValueError):
     """A block parameter has a wrong value; raised by blocks, located by the loader."""

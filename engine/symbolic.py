@@ -32,6 +32,7 @@ import json
 import os
 import re
 import sys
+import time
 import uuid
 import warnings
 import weakref
@@ -95,6 +96,7 @@ class BlockFunctions:
         self._ident = identifier(block.name)
         self._built: dict = {}
         self._serialized: dict = {}  # functions of a disk cache entry not read yet
+        self.build_seconds = 0.0  # CPU time spent writing the block's equations here
         self.restored = False  # from a disk cache entry: checked when it was written
 
     @property
@@ -106,6 +108,7 @@ class BlockFunctions:
         if "outputs" in self._serialized:
             self._read("outputs")
         if "outputs" not in self._built:
+            t0 = time.process_time()
             block = self.block
             outs = block.outputs(self.ctx)
             problem = None
@@ -123,6 +126,7 @@ class BlockFunctions:
             COUNTS["outputs"] += 1
             fn = ca.Function(f"{self._ident}_out", self.args, exprs, _OPTS)
             self._built["outputs"] = (fn, exprs, problem)
+            self.build_seconds += time.process_time() - t0
         return self._built["outputs"]
 
     @property
@@ -149,6 +153,7 @@ class BlockFunctions:
         if kind in self._serialized:
             self._read(kind)
         if kind not in self._built:
+            t0 = time.process_time()
             block = self.block
             method = block.update if kind == "update" else block.derivatives
             e = ca.SX(method(self.ctx))
@@ -160,6 +165,7 @@ class BlockFunctions:
             COUNTS[kind] += 1
             suffix = "upd" if kind == "update" else "der"
             self._built[kind] = ca.Function(f"{self._ident}_{suffix}", self.args, [e], _OPTS)
+            self.build_seconds += time.process_time() - t0
         return self._built[kind]
 
     @property
@@ -418,6 +424,21 @@ def restore(block: Block, key) -> bool:
     return True
 
 
+#: CPU seconds to read back one instruction of a kept function (deserialising it and parsing
+#: the entry, measured on the bundled blocks: about 2.5e-6 s); both this and the time to
+#: write a block's equations scale with the machine, so their ratio decides
+READ_SECONDS_PER_INSTRUCTION = 2.5e-6
+
+
+def worth_keeping(fns: "BlockFunctions") -> bool:
+    """Whether reading ``fns`` back from the disk cache would take less than half the time
+    their building took (a large unrolled search is written about as fast as it is read)."""
+    built = [f for f in (fns._built.get("outputs", (None,))[0], fns._built.get("update"),
+                         fns._built.get("derivatives")) if f is not None]
+    n = sum(f.n_instructions() for f in built)
+    return fns.build_seconds >= 2.0 * READ_SECONDS_PER_INSTRUCTION * n
+
+
 def persist(block: Block, key) -> None:
     """Write ``block``'s checked functions to the disk cache entry of ``key`` (if not there)."""
     if not disk_cache_enabled():
@@ -428,7 +449,10 @@ def persist(block: Block, key) -> None:
         path = _entry_path(block, key)
         if path is None or cached_library(path)[0]:
             return
-        entry = functions(block)._persistable()
+        fns = functions(block)
+        if not worth_keeping(fns):
+            return
+        entry = fns._persistable()
         if entry is None:
             return
         _prune(path.parent)

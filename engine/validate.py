@@ -17,7 +17,8 @@ meets them:
    set up but nothing is compiled to C and nothing runs;
 6. the registered sections (:func:`~.diagram.grammar.sections`): ``analysis:`` (the report's
    reader) and ``reproduce:`` (every case built with its overrides), each by the function
-   its application registered.
+   its application registered; their independent parts (a reproduction's cases) are checked
+   in parallel by forked worker processes, one per core (:mod:`.forkpool`).
 
 :func:`validate` returns the problems (an empty list: valid); :func:`check` also returns what was
 built (for ``coordsim validate``'s summary); :func:`load` reads a diagram for a run, raising
@@ -25,6 +26,7 @@ with the reading and the block problems together.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -84,6 +86,46 @@ def _tick_checks(system) -> None:
     TickBuilder(system, lay, alg, sim.solver, sim.max_step)
 
 
+def _section_problems(path: Path, diagram) -> list[Problem]:
+    """The problems of every registered section the diagram has, checked as their
+    ``check(path)`` does; the sections' tasks are shared among worker processes
+    (:func:`~.forkpool.run_tasks`)."""
+    from .forkpool import run_tasks
+
+    jobs, problems = [], []
+    for name, section in sections().items():
+        if name not in diagram.extras or section.check is None:
+            continue
+        if section.parts is None:
+            jobs.append(([functools.partial(section.check, path)], lambda results: results[0]))
+            continue
+        try:
+            jobs.append(section.parts(path))
+        except DiagramError as exc:
+            problems.extend(exc.problems)
+    tasks = [functools.partial(_problems_of, task) for tasks, _ in jobs for task in tasks]
+    results = iter(run_tasks(tasks))
+    for tasks, combine in jobs:
+        mine = [next(results) for _ in tasks]
+        failed = [p for kind, value in mine if kind == "problems" for p in value]
+        if failed:
+            problems.extend(failed)
+            continue
+        try:
+            combine([value for _, value in mine])
+        except DiagramError as exc:
+            problems.extend(exc.problems)
+    return problems
+
+
+def _problems_of(task):
+    """("value", task()) or ("problems", the problems of the DiagramError it raised)."""
+    try:
+        return "value", task()
+    except DiagramError as exc:
+        return "problems", exc.problems
+
+
 def check(path: str | Path, overrides: dict | None = None, *, source: str = "--set",
           with_sections: bool = True) -> Validation:
     """Run every check on the diagram file at ``path`` (with ``overrides`` as ``--set`` gives
@@ -112,12 +154,7 @@ def check(path: str | Path, overrides: dict | None = None, *, source: str = "--s
         out.problems = [Problem(SourceLocation(str(path)), f"the step function cannot be set up: {exc}")]
         return out
     if with_sections:
-        for name, section in sections().items():
-            if name in diagram.extras and section.check is not None:
-                try:
-                    section.check(Path(path))
-                except DiagramError as exc:
-                    out.problems.extend(p for p in exc.problems if p not in out.problems)
+        out.problems.extend(p for p in _section_problems(Path(path), diagram) if p not in out.problems)
     return out
 
 

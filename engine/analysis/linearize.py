@@ -131,37 +131,63 @@ def _arguments(block, t, X, U: list, h: float, zeros) -> list:
     return [t, t / h, x, z, zeros(block.n_noise), *U]
 
 
-def _block_function(block, h: float):
+def _block_function(block, h: float, t: float | None = None):
     """(F(t, X, U) -> [Y, N, dY/dX, dY/dU, dN/dX, dN/dU], nX, nU): Y the stacked outputs, N
     the derivatives (continuous) or the update (discrete), X the state; noise at 0. Made from
     the block's shared functions (its equations are not written again) and kept on the block
-    per tick ``h`` (a block is reused by the builds of one process)."""
+    per tick ``h`` (a block is reused by the builds of one process).
+
+    With a time ``t`` [s] the equations are first evaluated at that time (t and k numbers):
+    branches on the time fold away, e.g. a coordinator before its start time, whose search
+    then drops out of Y and N. When that makes the equations less than half as large the
+    Jacobians are taken of those (F then ignores its t argument and holds at ``t`` only),
+    else of the equations for every t."""
     from .. import symbolic
 
     owner, cache = block.__dict__.get("_linearize_functions", (None, None))
     if owner is None or owner() is not block:  # none yet, or a copy's (copy.copy shares __dict__ entries)
         cache = {}
         block.__dict__["_linearize_functions"] = (weakref.ref(block), cache)
-    if h in cache:
-        return cache[h]
+    if (h, t) in cache:
+        return cache[(h, t)]
     fns = symbolic.functions(block)
     discrete = block.sample_time is not None
     nX = block.n_dstate if discrete else block.n_cstate
-    t = ca.SX.sym("t")
     X = ca.SX.sym("X", nX)
     u = [ca.SX.sym(p.name, p.size) for p in block.input_ports()]
-    args = _arguments(block, t, X, u, h, lambda n: ca.SX.zeros(n, 1))
-    ys = fns.outputs.call(args)
-    Y = ca.vertcat(*[ca.vec(ca.SX(y)) for y in ys]) if ys else ca.SX(0, 1)
-    if nX:
-        N = ca.vec(ca.SX((fns.update if discrete else fns.derivatives).call(args)[0]))
-    else:
-        N = ca.SX(0, 1)
     U = ca.vertcat(*u) if u else ca.SX(0, 1)
-    F = ca.Function(_ident(block.name) + "_lin", [t, X, U], [Y, N, ca.jacobian(Y, X), ca.jacobian(Y, U),
-                                                             ca.jacobian(N, X), ca.jacobian(N, U)])
-    cache[h] = (F, nX, U.numel())
-    return cache[h]
+
+    def equations(tt):
+        args = _arguments(block, tt, X, u, h, lambda n: ca.SX.zeros(n, 1))
+        ys = fns.outputs.call(args)
+        Y = ca.vertcat(*[ca.vec(ca.SX(y)) for y in ys]) if ys else ca.SX(0, 1)
+        if nX:
+            N = ca.vec(ca.SX((fns.update if discrete else fns.derivatives).call(args)[0]))
+        else:
+            N = ca.SX(0, 1)
+        return Y, N
+
+    def function(tt, Y, N):
+        return (ca.Function(_ident(block.name) + "_lin", [tt, X, U],
+                            [Y, N, ca.jacobian(Y, X), ca.jacobian(Y, U), ca.jacobian(N, X), ca.jacobian(N, U)]),
+                nX, U.numel())
+
+    t_sym = ca.SX.sym("t")
+    if (h, None) in cache:
+        generic, n_generic = None, cache[("nodes", h)]
+    else:
+        generic = equations(t_sym)
+        n_generic = cache[("nodes", h)] = ca.n_nodes(ca.vertcat(*generic))
+    if t is not None:
+        Yt, Nt = equations(ca.DM(float(t)))
+        if 2 * ca.n_nodes(ca.vertcat(Yt, Nt)) < n_generic:
+            cache[(h, t)] = function(t_sym, Yt, Nt)
+            return cache[(h, t)]
+    if (h, None) not in cache:
+        cache[(h, None)] = function(t_sym, *generic)
+    if t is not None:
+        cache[(h, t)] = cache[(h, None)]
+    return cache[(h, None)]
 
 
 def _coord_names(block, nX) -> list[str]:
@@ -199,7 +225,7 @@ def linearize_block(block, t: float, state, inputs: dict, h: float, loc: SourceL
         raise DiagramError(Problem(loc, f"block type '{block.TYPE}' has no CasADi equations (plain Python): the "
                                         f"loop through it cannot be linearised; keep it out of the analysed loop",
                                    block.name))
-    F, nX, nU = _block_function(block, h)
+    F, nX, nU = _block_function(block, h, t)
     X0 = np.asarray(state, dtype=float).reshape(-1)
     U0 = np.concatenate([np.asarray(inputs[p.name], dtype=float).reshape(-1) for p in block.input_ports()]) \
         if block.input_ports() else np.zeros(0)

@@ -194,12 +194,16 @@ class Section:
     ``grammar`` declares its keys (checked whenever a diagram is read, and in the schema);
     ``check(path)`` checks its content in full for the diagram file at ``path`` and raises
     :class:`~coordsim.engine.errors.DiagramError` listing every problem (``coordsim validate``
-    calls it; it may load and build the diagram)."""
+    calls it; it may load and build the diagram). ``parts(path)``, when given, is the same
+    check as independent tasks: ``(tasks, combine)`` with ``combine([task() for task in
+    tasks])`` equal to ``check(path)``; validate then shares the tasks of every section among
+    worker processes."""
 
     name: str
     grammar: Node
     check: Callable[[Any], Any] | None = None
     doc: str = ""
+    parts: Callable[[Any], tuple[list, Callable[[list], Any]]] | None = None
 
 
 # section name -> module that registers it when imported (the bundled applications)

@@ -49,6 +49,7 @@ the diagram records, so the reproduction can guard against regressions.
 """
 from __future__ import annotations
 
+import functools
 import math
 import operator
 import re
@@ -822,26 +823,25 @@ def _draw(plot: PlotData, png: Path) -> list[str]:
     return missing
 
 
-def check_section(path: Path) -> int:
-    """Validate the reproduce section of ``path`` (DiagramError listing every problem found):
-    its structure, and for every case that the diagram builds with the case's ``set`` and that
-    the signals its plots draw are logged. Returns the number of cases."""
+def _check_cases(path: Path, cases: list) -> list[tuple[int, list, set | None]]:
+    """(index, problems, the signal names it logs or None when it does not build) of each
+    (index, case) of ``cases``."""
     from ..build import build_system
 
-    sec = _section(Path(path))
-    problems: list[Problem] = []
-    logged: dict[str, set] = {}
-    for case in sec.cases:
+    out = []
+    for index, case in cases:
+        problems: list[Problem] = []
         try:
             d = load_diagram(case.diagram, case.overrides, source=case.set_loc or "--set")
             system = build_system(d)
         except DiagramError as exc:
             problems += [Problem(p.location, f"reproduce case '{case.label}': {p.message}", p.block)
                          for p in exc.problems]
+            out.append((index, problems, None))
             continue
         for m in d.metrics:  # a window index or element of a metric that is a single number
             width = 1 if m.signal.index is not None else system.out_size(m.signal.block, m.signal.port)
-            for fig in (f for f in case.figures if f["metric"] == m.name):
+            for fig in (f for f in case.figures if f.get("metric") == m.name):
                 what = f"figure '{_figure_key(fig)}' of case '{case.label}': metric '{m.name}' is of a signal of size"
                 floc = getattr(fig, "loc", SourceLocation(str(path)))
                 if "element" in fig and width == 1:
@@ -850,6 +850,7 @@ def check_section(path: Path) -> int:
                     problems.append(Problem(floc, f"{what} {width}; 'element: {fig['element']}' is out of range"))
                 elif "element" not in fig and width > 1:
                     problems.append(Problem(floc, f"{what} {width}; give 'element' (0 to {width - 1})"))
+        problems += _derived_figure_problems(path, case, system)
         names = set()
         for ref in system.log:
             size = system.out_size(ref.block, ref.port)
@@ -864,18 +865,54 @@ def check_section(path: Path) -> int:
             elif inner in names:
                 names.add(alias)
                 names.update(alias + n[len(inner):] for n in list(names) if n.startswith(inner + "["))
-        logged[case.label] = names
-    for plot in sec.plots:
-        for case in plot.cases:
-            if case not in logged:
-                continue
-            for sig in (s for panel in plot.panels for s in panel):
-                if sig not in logged[case]:
-                    problems.append(Problem(SourceLocation(str(path)), f"plot '{plot.title}': signal '{sig}' is not "
-                                                                       f"logged by case '{case}' (add it to 'log:')"))
-    if problems:
-        raise DiagramError(problems)
-    return len(sec.cases)
+        out.append((index, problems, names))
+    return out
+
+
+def check_parts(path: Path):
+    """The check of :func:`check_section` as independent tasks and the step that joins their
+    results: ``(tasks, combine)``, ``combine([task() for task in tasks])`` returns the number of
+    cases or raises the DiagramError. Cases with the same overrides are one task (they build the
+    same blocks). Structural problems of the section are raised here."""
+    sec = _section(Path(path))
+    groups: dict[str, list] = {}
+    for index, case in enumerate(sec.cases):
+        groups.setdefault(repr((str(case.diagram), sorted(case.overrides.items(), key=lambda kv: kv[0]))), []).append((index, case))
+    tasks = [functools.partial(_check_cases, Path(path), cases) for cases in groups.values()]
+
+    def combine(results) -> int:
+        problems: list[Problem] = []
+        logged: dict[str, set] = {}
+        by_index = {index: (probs, names) for part in results for index, probs, names in part}
+        for index, case in enumerate(sec.cases):  # in the section's order
+            probs, names = by_index[index]
+            problems += probs
+            if names is not None:
+                logged[case.label] = names
+        for plot in sec.plots:
+            for case in plot.cases:
+                if case not in logged:
+                    continue
+                for sig in (s for panel in plot.panels for s in panel):
+                    if sig not in logged[case]:
+                        problems.append(Problem(SourceLocation(str(path)), f"plot '{plot.title}': signal '{sig}' is not "
+                                                                           f"logged by case '{case}' (add it to 'log:')"))
+        if problems:
+            raise DiagramError(problems)
+        return len(sec.cases)
+
+    return tasks, combine
+
+
+def check_section(path: Path) -> int:
+    """Validate the reproduce section of ``path`` (DiagramError listing every problem found):
+    its structure, and for every case that the diagram builds with the case's ``set`` and that
+    the signals its plots draw are logged. Returns the number of cases. The cases are checked
+    in parallel worker processes (:func:`~coordsim.engine.forkpool.run_tasks`)."""
+    from ..forkpool import run_tasks
+
+    tasks, combine = check_parts(path)
+    return combine(run_tasks(tasks))
 
 
 def seed_diagrams(root: Path) -> list[Path]:
@@ -911,4 +948,5 @@ def _grammar() -> Mapping:
 
 REPRODUCE_SECTION = register_section(SectionGrammar(
     "reproduce", _grammar(), check_section,
-    "the seed's experiments: cases run, figures beside the seed's, claims tested (coordsim reproduce)"))
+    "the seed's experiments: cases run, figures beside the seed's, claims tested (coordsim reproduce)",
+    parts=check_parts))

@@ -165,7 +165,13 @@ def test_tick_from_shared_functions_equals_tick_written_directly(no_disk_cache, 
     np.testing.assert_array_equal(l1, l2)
 
 
-def test_disk_cache_round_trip_gives_the_same_numbers(fresh):
+@pytest.fixture
+def keep_all(monkeypatch, fresh):
+    """Every checked block kept in the disk cache, however cheap its equations are to write."""
+    monkeypatch.setattr(symbolic, "READ_SECONDS_PER_INSTRUCTION", 0.0)
+
+
+def test_disk_cache_round_trip_gives_the_same_numbers(keep_all):
     path = DIAGRAMS / "ch8_kbc_delay.yaml"
     first = build_system(load_diagram(path))
     want = expected_counts(first)
@@ -182,7 +188,24 @@ def test_disk_cache_round_trip_gives_the_same_numbers(fresh):
         np.testing.assert_array_equal(res1.signals[key], res2.signals[key])
 
 
-def test_a_damaged_disk_cache_entry_is_rebuilt(fresh, tmp_path):
+def test_only_blocks_slower_to_write_than_to_read_are_kept(fresh, tmp_path, monkeypatch):
+    """A block whose equations take long to write is kept; the same block is not kept when
+    reading it back is taken to cost more than writing it again."""
+    path = DIAGRAMS / "examples" / "multirate.yaml"
+    folder = tmp_path / "cache" / "symbolic"
+    monkeypatch.setattr(symbolic, "READ_SECONDS_PER_INSTRUCTION", 1.0)  # reading: far slower
+    build_system(load_diagram(path))
+    assert not list(folder.glob("block_*.json"))
+    build.clear_block_cache()
+    monkeypatch.setattr(symbolic, "READ_SECONDS_PER_INSTRUCTION", 0.0)
+    system = build_system(load_diagram(path))
+    kept = list(folder.glob("block_*.json"))
+    assert len(kept) == sum(1 for b in system.blocks.values() if b.SYMBOLIC) > 0
+    fns = symbolic.functions(next(b for b in system.blocks.values() if b.SYMBOLIC))
+    assert fns.build_seconds > 0.0
+
+
+def test_a_damaged_disk_cache_entry_is_rebuilt(keep_all, tmp_path):
     path = DIAGRAMS / "examples" / "multirate.yaml"
     first = build_system(load_diagram(path))
     built = counts()["outputs"]
