@@ -44,13 +44,14 @@ Where the printed rules are wrong (see the ``rules`` parameter of the rule block
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import Block, Context, Param, Port, register
 from ..engine.errors import ParameterError
 from .kbc import CONVERGED, INACTIVE, search_iteration_bound, tree_search
 from .robots import ArmParams, ArmParamsError, forward_dynamics
@@ -810,26 +811,39 @@ def cylindrical_servo_rollout(x, refs, e_prev, kp, kd, bias, Ts, substeps, k_phi
     """The PD-servoed cylindrical robot of Sec. 6.3.4 rolled forward over len(refs) samples
     (the ``closed_loop_predictor`` equations): u(j) = kp e(j) + kd (e(j) - e(j-1))/Ts + bias,
     e = r(j) - q(j), held over the sample; RK4 with ``substeps`` steps. ``x`` = [phi, P,
-    phi', P'] at k; returns the list of q(k+1), .., q(k+len(refs)) (2-vectors)."""
+    phi', P'] at k; returns the list of q(k+1), .., q(k+len(refs)) (2-vectors). One sample is
+    one CasADi function (:func:`_servo_sample`), called once per reference."""
+    sample = _servo_sample(tuple(np.asarray(kp, float).ravel()), tuple(np.asarray(kd, float).ravel()),
+                           tuple(np.asarray(bias, float).ravel()), float(Ts), int(substeps), float(k_phi),
+                           float(k_P), float(a_P))
+    out = []
+    for r in refs:
+        x, e_prev = sample(x, r, e_prev)
+        out.append(x[0:2])
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _servo_sample(kp, kd, bias, Ts, substeps, k_phi, k_P, a_P) -> ca.Function:
+    """(x, r, e_prev) -> (x at the next sample, e = r - q): one sample of
+    :func:`cylindrical_servo_rollout`, built once per parameter set."""
     h = Ts / substeps
     kp, kd, bias = ca.DM(kp), ca.DM(kd), ca.DM(bias)
+    x0, r, e_prev = ca.SX.sym("x", 4), ca.SX.sym("r", 2), ca.SX.sym("e_prev", 2)
 
     def f(x, u):
         return ca.vertcat(x[2], x[3], k_phi * u[0], k_P * u[1] + a_P)
 
-    out = []
-    for r in refs:
-        e = r - x[0:2]
-        u = kp * e + kd * (e - e_prev) / Ts + bias
-        for _ in range(substeps):
-            k1 = f(x, u)
-            k2 = f(x + h / 2 * k1, u)
-            k3 = f(x + h / 2 * k2, u)
-            k4 = f(x + h * k3, u)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        e_prev = e
-        out.append(x[0:2])
-    return out
+    x = x0
+    e = r - x[0:2]
+    u = kp * e + kd * (e - e_prev) / Ts + bias
+    for _ in range(substeps):
+        k1 = f(x, u)
+        k2 = f(x + h / 2 * k1, u)
+        k3 = f(x + h / 2 * k2, u)
+        k4 = f(x + h * k3, u)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("cylindrical_servo_sample", [x0, r, e_prev], [x, e])
 
 
 @register
@@ -945,11 +959,22 @@ class CylindricalPositionKBC(Block):
         status = ca.if_else(active, s["status"], ca.if_else(p["enabled"], CONVERGED, INACTIVE))
         return r + ca.vertcat(0, c), c, detect0, detect, y2, iters, status
 
+    def _computed(self, ctx) -> list:
+        """:meth:`_compute` through one CasADi function of (z, inputs), built on first use per
+        sample time: outputs and update call it instead of writing the search twice."""
+        fns = self.__dict__.setdefault("_compute_fns", {})
+        if ctx.dt not in fns:
+            z = ca.SX.sym("z", self.n_dstate)
+            u = {p.name: ca.SX.sym(p.name, p.size) for p in self.input_ports()}
+            sym = Context(ca.SX.sym("t"), ca.SX.sym("k"), ca.SX(0, 1), z, u, ca.SX(0, 1), ctx.dt)
+            fns[ctx.dt] = ca.Function(f"{self.name}_search", [z, *u.values()], list(self._compute(sym)))
+        return fns[ctx.dt](ctx.z, *[ctx.u[p.name] for p in self.input_ports()])
+
     def outputs(self, ctx):
-        r_mod, c, detect0, detect, y2, iters, status = self._compute(ctx)
+        r_mod, c, detect0, detect, y2, iters, status = self._computed(ctx)
         return {"r_mod": r_mod, "c": c, "detect0": ca.if_else(detect0, 1, 0), "detect": ca.if_else(detect, 1, 0),
                 "y2_hat": y2, "iterations": iters, "status": status}
 
     def update(self, ctx):
-        r_mod = self._compute(ctx)[0]
+        r_mod = self._computed(ctx)[0]
         return ca.vertcat(r_mod, ctx.u["x"][0:2])
