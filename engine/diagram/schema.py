@@ -141,6 +141,8 @@ def _node_doc(key, node) -> str:
     doc = (key.doc if key is not None else "") or getattr(node, "doc", "")
     if not doc and isinstance(node, grammar.Either):
         doc = next((o.doc for o in node.options if getattr(o, "doc", "")), "")
+    if not doc and isinstance(node, grammar.Items):
+        doc = getattr(node.item, "doc", "")
     return doc
 
 

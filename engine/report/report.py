@@ -1894,26 +1894,90 @@ def _timing_tables(doc, timings, deadlines, system, R, errors, op_text="all inpu
 
 
 def _analysis_grammar():
-    """The keys of the ``analysis:`` section, from the key lists above (its values are checked
-    by :func:`read_analysis`); registered so that every diagram read checks them."""
+    """The keys of the ``analysis:`` section, from the key lists above, with their value types and
+    meaning for the schema and ``docs/format.md`` (the values are checked by :func:`read_analysis`);
+    registered so that every diagram read checks them."""
     from ..diagram.grammar import Either, Items, Key, Mapping, Value
 
+    text, flag = {"type": "string"}, {"type": "boolean"}
+    positive = {"type": "number", "exclusiveMinimum": 0}
     overrides = Value({"type": "object"}, "overrides, as with --set: block.param: value")
-    variant = Mapping({k: Key(overrides if k == "set" else Value()) for k in ("label", "set")},
-                      where="an analysis variant")
+    at = {"anyOf": [{"enum": ["initial", "steady_state"]}, {"type": "number", "minimum": 0},
+                    {"type": "array", "items": {"type": "number", "minimum": 0}}]}
+    operating_point = Either((Value(at), Mapping({
+        "at": Key(Value(at), doc="initial, steady_state, a time [s] or a list of times (default initial)"),
+        "set": Key(overrides, doc="overrides for the linearisation only"),
+        "states": Key(Value({"type": "object"}), doc="block -> its state values at the point")},
+        where="an analysis 'operating_point'")),
+        doc="initial (t = 0), steady_state (the end of a run), a time t [s] (a run up to t), a list of "
+            "times (one loop per instant), or {at, set, states}")
+    seeds = Value({"type": "array", "items": {"type": "integer", "minimum": 0}},
+                  "noise seeds; the metric is averaged over them")
+    docs = {
+        "name": (text, "the loop's name (a column of the margins table)"),
+        "break_at": (text, "where the loop is broken: the computing_delay block (default: the diagram's one) "
+                           "or a discrete block's output 'block.port'"),
+        "block": (text, "a block that must be on the loop (its controller)"),
+        "alpha": (positive, "performance tolerance of Eq. 8.20/8.21 (the pole-displacement bounds)"),
+        "seed_bound": (positive, "the bound the seed prints [s], shown beside ours"),
+        "doc": (text, "a note"),
+        "delay": ({"type": "number", "minimum": 0}, "the delay xi [s] of the observation"),
+        "stable": (flag, "what the seed states: stable at that delay"),
+        "source": (text, "where the seed states it"),
+        "fraction": (text, "the parameter 'block.param' (a computing_delay's) taking the part of xi below Ts"),
+        "samples": (text, "the parameter 'block.param' (a delay block's n) taking the whole samples of xi"),
+        "metric": (text, "the diagram's metric (the cost J)"),
+        "delays": ({"anyOf": [{"type": "array", "items": {"type": "number", "minimum": 0}}, {"type": "object"}]},
+                   "the delays [s]: a list, {up_to_margin: factor, points: n} or {from:, to:, step:}"),
+        "loop": (text, "the loop whose 'set' applies"),
+        "label": (text, "the name shown in the table or legend"),
+        "seed": ({"type": "array", "items": {"type": ["number", "null"]}},
+                 "the seed's printed figures of this case, one per variant (references only)"),
+        "signal": (text, "the simulated signal 'block.port'; the loop's error is signal - reference"),
+        "reference": (text, "the reference signal 'block.port'"),
+        "below": (positive, "a fraction (< 1) of the exact sampled-data margin simulated below it"),
+        "above": (positive, "a fraction (> 1) of the exact sampled-data margin simulated above it"),
+        "window": (positive, "the length [s] of the envelope windows of the growth estimate"),
+        "examples": (flag, "the seed's worked examples (Eq. 8.6/8.7, 8.23, Table 8.3)"),
+        "blocks": (flag, "Eq. 8.23 / Table 8.3 of the diagram's coordinator blocks"),
+        "timing": (flag, "measure the coordinator blocks' execution time"),
+        "jit": ({"enum": ["auto", "on", "off"]}, "auto: native C when a C compiler exists, and the VM; "
+                                                 "on: native C required; off: the CasADi VM only"),
+        "repeat": ({"type": "integer", "minimum": 1}, "timed calls per figure"),
+        "batch": ({"type": "integer", "minimum": 1}, "steps per call of the batched figures"),
+    }
 
-    def mapping(keys, where, **nested):
-        return Mapping({k: Key(nested.get(k, overrides if k == "set" else Value())) for k in keys}, where=where)
+    def leaf(k):
+        if k == "set":
+            return overrides
+        schema, doc = docs.get(k, ({}, ""))
+        return Value(schema, doc)
 
-    observation = mapping(("delay", "stable", "source"), "an analysis loop observation")
-    case = mapping(("label", "set", "seed"), "an analysis 'losses' case")
-    return mapping(SECTION_KEYS, "the analysis section",
-                   loops=Items(mapping(LOOP_KEYS, "an analysis loop", observations=Items(observation))),
-                   delay=mapping(DELAY_KEYS, "analysis 'delay'"),
-                   cost=mapping(COST_KEYS, "analysis 'cost'", variants=Items(variant)),
-                   losses=mapping(LOSS_KEYS, "analysis 'losses'", variants=Items(variant), cases=Items(case)),
-                   cross_check=mapping(CHECK_KEYS, "analysis 'cross_check'"),
-                   realtime=Either((Value({"type": "boolean"}), mapping(REALTIME_KEYS, "analysis 'realtime'"))))
+    def mapping(keys, where, doc="", **nested):
+        return Mapping({k: Key(nested.get(k, leaf(k))) for k in keys}, where=where, doc=doc)
+
+    variant = mapping(("label", "set"), "an analysis variant", "a curve or column: a label and its overrides")
+    observation = mapping(("delay", "stable", "source"), "an analysis loop observation",
+                          "a statement of the seed, checked by analysis and simulation")
+    case = mapping(("label", "set", "seed"), "an analysis 'losses' case", "a row of the loss table")
+    realtime_op = Value({"type": ["number", "null"], "minimum": 0},
+                        "inputs of the timed blocks: the diagram's signals at this time [s]; null: all inputs 0")
+    return mapping(
+        SECTION_KEYS, "the analysis section",
+        loops=Items(mapping(LOOP_KEYS, "an analysis loop", "one margins-table column: the diagram's own loop, "
+                            "linearised at the operating point and broken at 'break_at'",
+                            observations=Items(observation), operating_point=operating_point)),
+        operating_point=operating_point,
+        delay=mapping(DELAY_KEYS, "analysis 'delay'", "how a delay xi [s] becomes overrides of the diagram"),
+        cost=mapping(COST_KEYS, "analysis 'cost'", "the cost J versus delay, one curve per variant",
+                     variants=Items(variant), seeds=seeds),
+        losses=mapping(LOSS_KEYS, "analysis 'losses'", "a table of the cost with lost outputs",
+                       variants=Items(variant), cases=Items(case), seeds=seeds),
+        cross_check=mapping(CHECK_KEYS, "analysis 'cross_check'",
+                            "simulate just below and above the predicted sampled-data margin"),
+        realtime=Either((Value({"type": "boolean"}),
+                         mapping(REALTIME_KEYS, "analysis 'realtime'", operating_point=realtime_op)),
+                        doc="the real-time section (on by default; false turns it off, a mapping selects its parts)"))
 
 
 def _register_section():

@@ -54,3 +54,25 @@ def test_schema_markdown_prints_the_page(capsys, tmp_path):
     assert capsys.readouterr().out == diagram_markdown()
     assert cli_main(["schema", "--markdown", "-o", str(tmp_path / "f.md")]) == 0
     assert (tmp_path / "f.md").read_text() == diagram_markdown()
+
+
+def test_the_schema_types_the_analysis_and_reproduce_keys():
+    import jsonschema
+    import yaml
+
+    from coordsim.engine.diagram.schema import diagram_schema
+
+    validator = jsonschema.Draft202012Validator(diagram_schema())
+    good = yaml.safe_load((ROOT / "diagrams" / "examples" / "msd_pi_delay.yaml").read_text())
+    assert not list(validator.iter_errors(good))
+    for section, path, value in (("analysis", ("cross_check", "below"), "half"),
+                                 ("analysis", ("realtime",), {"repeat": 0}),
+                                 ("analysis", ("cost",), {"metric": "J", "seeds": ["a"]}),
+                                 ("analysis", ("operating_point",), "sometime"),
+                                 ("reproduce", ("claims",), [{"claim": "x", "expected": "maybe"}])):
+        bad = yaml.safe_load(yaml.safe_dump(good))
+        node = bad.setdefault(section, {})
+        for key in path[:-1]:
+            node = node.setdefault(key, {})
+        node[path[-1]] = value
+        assert list(validator.iter_errors(bad)), (section, path, value)
