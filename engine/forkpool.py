@@ -71,15 +71,22 @@ def _worker(todo, done) -> None:
         done.put(("end", _outcome(i)))
 
 
-def run_tasks(tasks: Sequence[Callable[[], Any]], workers: int | None = None) -> list:
+def run_tasks(tasks: Sequence[Callable[[], Any]], workers: int | None = None,
+              on_start: Callable[[int], None] | None = None) -> list:
     """``[task() for task in tasks]``, in order, computed by up to ``workers`` (default
     :func:`available_workers`) forked processes; in this process when there is one task, one
     worker, no ``fork`` start method, other threads running, or when called from a worker.
-    The first task (in order) that raised has its exception raised here."""
+    The first task (in order) that raised has its exception raised here. ``on_start(i)`` is
+    called in this process when task ``i`` starts (for progress lines)."""
     global _TASKS
     n = min(len(tasks), workers or available_workers())
     if n < 2 or not _can_fork():
-        return [task() for task in tasks]
+        out = []
+        for i, task in enumerate(tasks):
+            if on_start:
+                on_start(i)
+            out.append(task())
+        return out
     ctx = multiprocessing.get_context("fork")
     todo, done = ctx.Queue(), ctx.Queue()
     for i in range(len(tasks)):
@@ -102,6 +109,8 @@ def run_tasks(tasks: Sequence[Callable[[], Any]], workers: int | None = None) ->
                 continue
             if kind == "start":
                 started.add(what)
+                if on_start:
+                    on_start(what)
             else:
                 i, ok, value = pickle.loads(what)
                 outcomes[i] = (ok, value)
@@ -114,6 +123,7 @@ def run_tasks(tasks: Sequence[Callable[[], Any]], workers: int | None = None) ->
                 p.terminate()
                 p.join()
         todo.close()
+        todo.join_thread()  # its feeder thread ends: a later call may fork again
         done.close()
     results = []
     for i, task in enumerate(tasks):
@@ -121,6 +131,8 @@ def run_tasks(tasks: Sequence[Callable[[], Any]], workers: int | None = None) ->
         if ok:
             results.append(value)
         elif value is None:
+            if on_start and i not in started:
+                on_start(i)
             results.append(task())  # run here: raises (or returns) as a serial run would
         else:
             raise value
