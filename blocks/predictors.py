@@ -353,6 +353,11 @@ class NNPredictor(Block):
         z[a:b] = self.net.initial_weights(np.random.default_rng(self.p["seed"]), self.p["init_scale"])
         return z
 
+    def state_names(self):
+        """``w[i]`` the weights and thresholds (the perceptron's layout), ``u[i]``/``y[i]`` the
+        tap buffers, ``hist[i]`` the stored forward passes (or predictions), ``count[0]``."""
+        return [f"{key}[{i}]" for key, (a, b) in self._sl.items() for i in range(b - a)]
+
     def _z(self, z, key):
         a, b = self._sl[key]
         return z[a:b]

@@ -123,6 +123,7 @@ reproduce:
     - claim: "the KBC lowers the RMS tracking error of the P-controlled linear plant"
       source: "Sec. 3.5, Figs. 3.4-3.5"
       case: "d = 1 (default)"
+      compares: ["d = 1 (default)"]
       holds_if: [[rmse_kbc, "<", rmse_no_kbc]]
     - claim: "the KBC lowers the RMS tracking error (horizon d = 3; the seed does not state its d)"
       source: "Sec. 3.5, Figs. 3.4-3.5"

@@ -126,10 +126,12 @@ reproduce:
     - claim: "the KBC lowers the RMS tracking error of joint 1 with an inexact inertia matrix"
       source: "Sec. 3.5, Figs. 3.7-3.8"
       case: "d = 3 (default)"
+      compares: ["d = 3 (default)"]
       holds_if: [[rmse_q1_inexact_kbc, "<", rmse_q1_inexact]]
     - claim: "the KBC lowers the RMS tracking error of joint 1 with the exact inertia matrix"
       source: "Sec. 3.5, Figs. 3.9-3.10"
       case: "d = 3 (default)"
+      compares: ["d = 3 (default)"]
       holds_if: [[rmse_q1_exact_kbc, "<", rmse_q1_exact]]
     - claim: "the KBC lowers the RMS tracking error of joint 1, exact and inexact inertia, horizons d = 1 and 5"
       source: "Sec. 3.5, Figs. 3.7-3.10"

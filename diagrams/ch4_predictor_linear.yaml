@@ -177,6 +177,7 @@ reproduce:
     - claim: "the predictor learns: on the linear system of Eq. 4.48 the relative RMS prediction error of every output and horizon falls from the first window to the last"
       source: "Sec. 4.5, Table 4.1"
       case: "training-operation (switch at 4000 samples), stored gradient"
+      compares: ["training-operation (switch at 4000 samples), stored gradient"]
       holds_if:
         - ["rel_y1_d1 [4500-5000]", "<", "rel_y1_d1 [0-500]"]
         - ["rel_y1_d2 [4500-5000]", "<", "rel_y1_d2 [0-500]"]

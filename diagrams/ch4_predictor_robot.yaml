@@ -158,6 +158,47 @@ reproduce:
         - {metric: hold_q1_d5, index: 4, label: "hold_q1_d5 [7000-8000]", note: "trivial q^(k+d|k) = q(k-1), for scale"}
         - {metric: hold_q2_d1, index: 4, label: "hold_q2_d1 [7000-8000]", note: "trivial q^(k+d|k) = q(k-1), for scale"}
         - {metric: hold_q2_d5, index: 4, label: "hold_q2_d5 [7000-8000]", note: "trivial q^(k+d|k) = q(k-1), for scale"}
+        - {state: nn_updating, elements: ["w["], measure: settling_sample, band: 0.05, label: "updating weights settle (sample)", note: "first sample after which the weights stay within 5 % of their largest distance from their final values"}
+    - label: "updating mode, all four learning gains 0.1"
+      set: {nn_updating.eta: 0.1, nn_updating.eta1: 0.1, nn_updating.eta_theta: 0.1, nn_updating.eta1_theta: 0.1}
+      note: "the gain set behind the claim that no gain of 0.1-5 beats q(k-1) (the default 0.5 is the first case)"
+      figures:
+        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]"}
+        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]"}
+        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]"}
+        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]"}
+    - label: "updating mode, all four learning gains 0.2"
+      set: {nn_updating.eta: 0.2, nn_updating.eta1: 0.2, nn_updating.eta_theta: 0.2, nn_updating.eta1_theta: 0.2}
+      note: "the gain set behind the claim that no gain of 0.1-5 beats q(k-1) (the default 0.5 is the first case)"
+      figures:
+        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]"}
+        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]"}
+        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]"}
+        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]"}
+    - label: "updating mode, all four learning gains 1"
+      set: {nn_updating.eta: 1.0, nn_updating.eta1: 1.0, nn_updating.eta_theta: 1.0, nn_updating.eta1_theta: 1.0}
+      note: "the gain set behind the claim that no gain of 0.1-5 beats q(k-1) (the default 0.5 is the first case)"
+      figures:
+        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]"}
+        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]"}
+        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]"}
+        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]"}
+    - label: "updating mode, all four learning gains 2"
+      set: {nn_updating.eta: 2.0, nn_updating.eta1: 2.0, nn_updating.eta_theta: 2.0, nn_updating.eta1_theta: 2.0}
+      note: "the gain set behind the claim that no gain of 0.1-5 beats q(k-1) (the default 0.5 is the first case)"
+      figures:
+        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]"}
+        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]"}
+        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]"}
+        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]"}
+    - label: "updating mode, all four learning gains 5"
+      set: {nn_updating.eta: 5.0, nn_updating.eta1: 5.0, nn_updating.eta_theta: 5.0, nn_updating.eta1_theta: 5.0}
+      note: "the gain set behind the claim that no gain of 0.1-5 beats q(k-1) (the default 0.5 is the first case)"
+      figures:
+        - {metric: updating_q1_d1, index: 4, label: "updating_q1_d1 [7000-8000]"}
+        - {metric: updating_q1_d5, index: 4, label: "updating_q1_d5 [7000-8000]"}
+        - {metric: updating_q2_d1, index: 4, label: "updating_q2_d1 [7000-8000]"}
+        - {metric: updating_q2_d5, index: 4, label: "updating_q2_d5 [7000-8000]"}
     - label: "Eq. 4.8-4.11 read literally (gradient: literal)"
       set: {nn_updating.gradient: literal, nn_trained.gradient: literal}
       figures:
@@ -173,6 +214,7 @@ reproduce:
     - claim: "in training-operation mode the prediction fails after the switch: the error with frozen weights exceeds the error at the end of training"
       source: "Sec. 4.5, Figs. 4.6-4.7"
       case: "updating vs training-operation (switch at 4000 samples), stored gradient"
+      compares: ["updating vs training-operation (switch at 4000 samples), stored gradient"]
       holds_if:
         - ["trained_q1_d1 [7000-8000]", ">", "trained_q1_d1 [3500-4000]"]
         - ["trained_q1_d5 [7000-8000]", ">", "trained_q1_d5 [3500-4000]"]
@@ -181,6 +223,7 @@ reproduce:
     - claim: "in updating mode the prediction error stays lower after the switch time than in training-operation mode"
       source: "Sec. 4.5, Figs. 4.6-4.9"
       case: "updating vs training-operation (switch at 4000 samples), stored gradient"
+      compares: ["updating vs training-operation (switch at 4000 samples), stored gradient"]
       holds_if:
         - ["updating_q1_d1 [7000-8000]", "<", "trained_q1_d1 [7000-8000]"]
         - ["updating_q1_d5 [7000-8000]", "<", "trained_q1_d5 [7000-8000]"]
@@ -190,16 +233,82 @@ reproduce:
       expected: fails
       source: "Sec. 4.5, Figs. 4.8-4.9"
       case: "updating vs training-operation (switch at 4000 samples), stored gradient"
+      compares: ["updating vs training-operation (switch at 4000 samples), stored gradient"]
       holds_if:
         - ["updating_q1_d1 [7000-8000]", "<", "hold_q1_d1 [7000-8000]"]
         - ["updating_q1_d5 [7000-8000]", "<", "hold_q1_d5 [7000-8000]"]
         - ["updating_q2_d1 [7000-8000]", "<", "hold_q2_d1 [7000-8000]"]
         - ["updating_q2_d5 [7000-8000]", "<", "hold_q2_d5 [7000-8000]"]
-      note: "the updating network follows the swing by continual weight changes rather than by a learned map (see the description); no gain tried (0.1-5) beats q(k-1)"
+      note: "the updating network follows the swing by continual weight changes rather than by a learned map (see the description); no learning gain of the case set 0.1-5 beats q(k-1) either (the claims 'the same with all four learning gains ...')"
+    - claim: "the same with all four learning gains 0.1 (instead of 0.5)"
+      expected: fails
+      source: "Sec. 4.5, Figs. 4.8-4.9"
+      case: "updating mode, all four learning gains 0.1"
+      compares: ["updating mode, all four learning gains 0.1", "updating vs training-operation (switch at 4000 samples), stored gradient"]
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d1 [7000-8000]"}]
+        - ["updating_q1_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d5 [7000-8000]"}]
+        - ["updating_q2_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d1 [7000-8000]"}]
+        - ["updating_q2_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d5 [7000-8000]"}]
+      note: "as with the gain 0.5: the updating network follows the swing by its weight changes, not by a learned map"
+    - claim: "the same with all four learning gains 0.2 (instead of 0.5)"
+      expected: fails
+      source: "Sec. 4.5, Figs. 4.8-4.9"
+      case: "updating mode, all four learning gains 0.2"
+      compares: ["updating mode, all four learning gains 0.2", "updating vs training-operation (switch at 4000 samples), stored gradient"]
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d1 [7000-8000]"}]
+        - ["updating_q1_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d5 [7000-8000]"}]
+        - ["updating_q2_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d1 [7000-8000]"}]
+        - ["updating_q2_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d5 [7000-8000]"}]
+      note: "as with the gain 0.5: the updating network follows the swing by its weight changes, not by a learned map"
+    - claim: "the same with all four learning gains 1 (instead of 0.5)"
+      expected: fails
+      source: "Sec. 4.5, Figs. 4.8-4.9"
+      case: "updating mode, all four learning gains 1"
+      compares: ["updating mode, all four learning gains 1", "updating vs training-operation (switch at 4000 samples), stored gradient"]
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d1 [7000-8000]"}]
+        - ["updating_q1_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d5 [7000-8000]"}]
+        - ["updating_q2_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d1 [7000-8000]"}]
+        - ["updating_q2_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d5 [7000-8000]"}]
+      note: "as with the gain 0.5: the updating network follows the swing by its weight changes, not by a learned map"
+    - claim: "the same with all four learning gains 2 (instead of 0.5)"
+      expected: fails
+      source: "Sec. 4.5, Figs. 4.8-4.9"
+      case: "updating mode, all four learning gains 2"
+      compares: ["updating mode, all four learning gains 2", "updating vs training-operation (switch at 4000 samples), stored gradient"]
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d1 [7000-8000]"}]
+        - ["updating_q1_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d5 [7000-8000]"}]
+        - ["updating_q2_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d1 [7000-8000]"}]
+        - ["updating_q2_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d5 [7000-8000]"}]
+      note: "as with the gain 0.5: the updating network follows the swing by its weight changes, not by a learned map"
+    - claim: "the same with all four learning gains 5 (instead of 0.5)"
+      expected: fails
+      source: "Sec. 4.5, Figs. 4.8-4.9"
+      case: "updating mode, all four learning gains 5"
+      compares: ["updating mode, all four learning gains 5", "updating vs training-operation (switch at 4000 samples), stored gradient"]
+      holds_if:
+        - ["updating_q1_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d1 [7000-8000]"}]
+        - ["updating_q1_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q1_d5 [7000-8000]"}]
+        - ["updating_q2_d1 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d1 [7000-8000]"}]
+        - ["updating_q2_d5 [7000-8000]", "<", {case: "updating vs training-operation (switch at 4000 samples), stored gradient", figure: "hold_q2_d5 [7000-8000]"}]
+      note: "as with the gain 0.5: the updating network follows the swing by its weight changes, not by a learned map"
+    - claim: "the NN becomes 'well-trained' (its weights no longer change) only after 3000-4000 sampling intervals, much later than the prediction converges (updating mode)"
+      expected: fails
+      source: "Sec. 4.5"
+      case: "updating vs training-operation (switch at 4000 samples), stored gradient"
+      compares: ["updating vs training-operation (switch at 4000 samples), stored gradient"]
+      holds_if:
+        - ["updating weights settle (sample)", ">=", 3000]
+        - ["updating weights settle (sample)", "<=", 4000]
+      note: "the updating weights never settle on this time-varying swing: they stay within 5 % of their final values only from sample {{updating weights settle (sample)}} of 8000, i.e. they keep changing to the end of the run (the seed itself: for a time-varying system 'well-trained' is meaningless)"
     - claim: "updating mode beats training-operation mode after the switch, with the update rule of Eq. 4.8-4.11 as printed"
       expected: fails
       source: "Sec. 4.5, Figs. 4.6-4.9; Eq. 4.8-4.11"
       case: "Eq. 4.8-4.11 read literally (gradient: literal)"
+      compares: ["Eq. 4.8-4.11 read literally (gradient: literal)"]
       note: "read literally, the rule pairs the error of a prediction made d samples ago with today's activations"
       holds_if:
         - ["updating_q1_d1 [7000-8000]", "<", "trained_q1_d1 [7000-8000]"]

@@ -256,7 +256,7 @@ reproduce:
       source: "Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"
       holds_if: [["f_I,x RMS 0-1000 (N)", "<", {case: "without KBC", figure: "f_I,x RMS 0-1000 (N)"}]]
-      note: "window 1 holds our 3 s warm-up (excitation, c = 0) and the KBC's start-up at 3 s, whose first decisions hit the search bounds for ~0.5 s (design.md 4)"
+      note: "window 1 holds our 3 s warm-up (excitation, c = 0) and the KBC's start-up at 3 s, whose first decisions hit the search bounds (plot: internal force in X, kbc.c): {{f_I,x RMS 0-1000 (N)}} N against {{without KBC | f_I,x RMS 0-1000 (N)}} N without the KBC"
     - claim: "the position tracking error is kept almost the same as without the KBC (here: at most 10 % worse, samples 2001-3000)"
       expected: fails
       source: "Sec. 5.5, Table 5.1"
@@ -264,7 +264,7 @@ reproduce:
       holds_if:
         - ["x error reduction 2001-3000 (%)", ">", -10.0]
         - ["y error reduction 2001-3000 (%)", ">", -10.0]
-      note: "our uncoordinated X error is 2.7 mm (the seed's 35 mm is not reproduced), so the KBC's ~2 mm of extra X error is a large relative change"
+      note: "our uncoordinated X error is {{KBC idle (coordinator never starts), same servo level | x error RMS 2001-3000 (m)}} m (the seed's 0.035 m is not reproduced), so the KBC's extra X error (to {{x error RMS 2001-3000 (m)}} m) is a large relative change"
     - claim: "the external force error is kept almost the same as without the KBC (here: at most 10 % worse, samples 2001-3000)"
       expected: fails
       source: "Sec. 5.5, Table 5.1"
@@ -273,11 +273,14 @@ reproduce:
         - ["f_ext,x error reduction 2001-3000 (%)", ">", -10.0]
         - ["f_ext,y error reduction 2001-3000 (%)", ">", -10.0]
       note: "the seed's own Table 5.1 fails this reading too: its X external-force error doubles (0.349 -> 0.703 N), Y grows 0.014 -> 0.034 N"
-    - claim: "with no motion in Y the internal force in Y is small enough not to require the KBC (here: below the uncoordinated X internal force)"
-      source: "Sec. 5.5"
+    - claim: "with no motion in Y the internal force in Y is small enough not to require the KBC (here: without the KBC it is below the X internal force, with and without the KBC in X, as in Table 5.1: 0.92 < 9.57 and 0.92 < 3.54 N)"
+      expected: fails
+      source: "Sec. 5.5, Table 5.1"
+      compares: ["without KBC", "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"]
       holds_if:
         - [{case: "without KBC", figure: "f_I,y RMS 2001-3000 (N)"}, "<", {case: "without KBC", figure: "f_I,x RMS 2001-3000 (N)"}]
-      note: "our KBC leaves only 0.28 N in X (the seed: 3.54 N), so next to the coordinated X force the uncoordinated Y force (0.92 N) is no longer the smaller one"
+        - [{case: "without KBC", figure: "f_I,y RMS 2001-3000 (N)"}, "<", {case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)", figure: "f_I,x RMS 2001-3000 (N)"}]
+      note: "the uncoordinated Y force ({{without KBC | f_I,y RMS 2001-3000 (N)}} N) is an order below the uncoordinated X force ({{without KBC | f_I,x RMS 2001-3000 (N)}} N), but our KBC leaves only {{KBC, neural predictor of Sec. 5.5 (3 s warm-up) | f_I,x RMS 2001-3000 (N)}} N in X (the seed: 3.54 N), so measured by what the KBC reaches in X the Y force is no longer negligible (plot: one steady cycle, X and Y)"
     - claim: "the X-only KBC also lowers the Y internal force (Table 5.1: 0.92 -> 0.50 N)"
       source: "Table 5.1"
       case: "KBC, neural predictor of Sec. 5.5 (3 s warm-up)"

@@ -341,6 +341,7 @@ reproduce:
     - claim: "the NN-based predictor converges within 250 sampling intervals (here: robot 2's RMS 2-step errors over samples 200-250 are below those over samples 0-50 and below 0.01 rad and 0.01 m)"
       source: "Sec. 6.3.4, Fig. 6.4"
       case: "position reference, printed R3-1/R3-2, NN predictor (seed's set-up)"
+      compares: ["position reference, printed R3-1/R3-2, NN predictor (seed's set-up)"]
       holds_if:
         - ["nn2 2-step phi error, samples 200-250", "<", "nn2 2-step phi error, samples 0-50"]
         - ["nn2 2-step P error, samples 200-250", "<", "nn2 2-step P error, samples 0-50"]

@@ -52,13 +52,15 @@ metrics:
   - {name: rmse_y, kind: rmse, signal: boiler.y, reference: setpoint.y}
   - {name: rmse_y_late, kind: rmse, signal: boiler.y, reference: setpoint.y, unit: samples, windows: [[2000, 4000]]}
   - {name: rms_setpoint, kind: rmse, signal: setpoint.y}     # the RMS error of no control (u = 0, R = 0)
+  - {name: u_max_abs, kind: max_abs, signal: nn.u}            # the largest command
 reproduce:
   experiment: "Ch. 7.5 boiler temperature: NN controller (seed Figs. 7.4-7.8)"
   cases:
     - label: "NN, dead zone 5, R = 0"
       figures:
-        - {metric: rmse_y, note: "seed: Fig. 7.4 only, weights converge within 150 samples"}
+        - {metric: rmse_y, note: "seed: Fig. 7.4 only"}
         - {metric: rmse_y_late}
+        - {state: nn, elements: ["W[", "theta1[", "W1[", "theta2["], measure: settling_sample, band: 0.05, label: "weights settle (sample)", note: "seed: within 150 samples; first sample after which the weights stay within 5 % of their largest distance from their final values"}
     - label: "NN, dead zone 7, R = 0"
       set: {actuator.dead_zone: 7.0}
       figures:
@@ -79,6 +81,7 @@ reproduce:
       figures:
         - {metric: rmse_y, note: "y_d in (-4, 4) and e in (-8, 8) mapped to (0, 1) by Eq. 4.12"}
         - {metric: rmse_y_late}
+        - {metric: u_max_abs, label: "largest abs(u)"}
     - label: "NN with -D(G) (wrong direction)"
       set: {nn.direction: [[1.0]]}
       figures:
@@ -87,7 +90,8 @@ reproduce:
     - label: "PI (Kp 2.2, KI 0.3), dead zone 5, R = 0"
       diagram: ch7_thermal_pi.yaml
       figures:
-        - {metric: rmse_y, note: "seed: Fig. 7.9; linear loop spectral radius 1.022 (unstable)"}
+        - {metric: rmse_y, note: "seed: Fig. 7.9"}
+        - {analysis: spectral_radius, break_at: pi.u, set: {actuator.dead_zone: 0.0, actuator.u_min: -.inf, actuator.u_max: .inf}, label: "spectral radius of the linear loop (no dead zone, no saturation)", note: "linearised at the initial state; > 1: the linear loop is unstable"}
     - label: "PI (Kp 2.2, KI 0.3), dead zone 5, R = 0.5"
       diagram: ch7_thermal_pi.yaml
       set: {boiler.noise_variance: 0.5}
@@ -106,17 +110,25 @@ reproduce:
     - claim: "training with -D(G) 'instantly results in the NN's divergence': the loop tracks worse than no control at all"
       source: "Sec. 7.5"
       case: "NN with -D(G) (wrong direction)"
+      compares: ["NN with -D(G) (wrong direction)"]
       holds_if: [[rmse_y, ">", "RMS error of no control (u = 0)"]]
     - claim: "adding HIDDEN nodes (6 instead of 3) does not improve the performance"
       expected: fails
       source: "Sec. 7.5, Fig. 7.11"
       holds_if: [[{case: "NN, 6 hidden nodes, dead zone 5, R = 0", figure: rmse_y}, ">=", {case: "NN, dead zone 5, R = 0", figure: rmse_y}]]
-      note: "here the 6-node network learns the set-point changes faster in the first half; over samples 2000-4000 the two are close (1.92 vs 1.96)"
+      note: "here the 6-node network learns the set-point changes faster in the first half; over samples 2000-4000 the two are close ({{NN, 6 hidden nodes, dead zone 5, R = 0 | rmse_y_late}} vs {{NN, dead zone 5, R = 0 | rmse_y_late}})"
     - claim: "the NN controller tracks better than the PI controller, with its inputs scaled to (0, 1) as Ch. 4.3.2 scales the predictor's"
       expected: fails
       source: "Sec. 7.5; Sec. 4.3.2"
       holds_if: [[{case: "NN, inputs scaled to (0, 1), dead zone 5, R = 0", figure: rmse_y}, "<", {case: "PI (Kp 2.2, KI 0.3), dead zone 5, R = 0", figure: rmse_y}]]
-      note: "scaled, the command stays within +-5.7 and inside the dead zone 78 % of the time, so the actuator mostly passes nothing; the seed does not say whether the controller's inputs are scaled"
+      note: "scaled, the command stays within +-{{NN, inputs scaled to (0, 1), dead zone 5, R = 0 | largest abs(u)}}, hardly beyond the dead zone of 5, so the actuator passes little; the seed does not say whether the controller's inputs are scaled"
+    - claim: "the initial weights of the NN are selected randomly, and the NN weights converge within 150 sampling intervals (dead zone 5, R = 0)"
+      expected: fails
+      source: "Sec. 7.5, Fig. 7.4"
+      case: "NN, dead zone 5, R = 0"
+      compares: ["NN, dead zone 5, R = 0"]
+      holds_if: [["weights settle (sample)", "<=", 150]]
+      note: "with the learning gains chosen here (0.003; the seed gives none) the weights keep adapting at every set-point step: they stay within 5 % of their final values only from sample {{weights settle (sample)}} of 4000"
   plots:
     - title: "NN controller, dead zone 5, R = 0"
       seed_figure: "Fig. 7.4"

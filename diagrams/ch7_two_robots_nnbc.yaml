@@ -252,9 +252,15 @@ reproduce:
         - {metric: pos_y, index: 2, seed: 0.00312, source: "Table 7.1"}
     - label: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
       set: {nnbc.direction: printed_rows34_negated, nnbc.push_penalty: 0.0}
+      note: "the reading of the printed D closest to the seed: every Sec. 7.7 claim is also tested on it"
       figures:
         - {metric: f_int_x, index: 1, label: "f_int_x[1] reduction (%)", relative_to: "5 kg, without the NNBC", note: "it learns to carry the object"}
         - {metric: f_int_x, index: 2, label: "f_int_x[2] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_int_y, index: 1, label: "f_int_y[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_ext_x, index: 1, label: "f_ext_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: f_ext_y, index: 1, label: "f_ext_y[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: pos_x, index: 1, label: "pos_x[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
+        - {metric: pos_y, index: 1, label: "pos_y[1] reduction (%)", relative_to: "5 kg, without the NNBC"}
         - {metric: f_int_x, index: 1, seed: 0.51404, source: "Table 7.1"}
         - {metric: f_int_y, index: 1, seed: 0.49638, source: "Table 7.1"}
         - {metric: pos_x, index: 1, seed: 0.03773, source: "Table 7.1"}
@@ -403,11 +409,16 @@ reproduce:
         - [{case: "5 kg, NNBC 15 hidden, D as printed", figure: "f_int_x[1] reduction (%)"}, ">=", 94.6]
         - [{case: "10 kg, NNBC 20 hidden, D as printed", figure: "f_int_x[1] reduction (%)"}, ">=", 89.8]
       note: "the printed D repeats rows 1-2 in rows 3-4, so only the external-force error reaches the training signal; the internal force changes only incidentally, by either sign (design.md 4)"
-    - claim: "the same with rows 3-4 of the printed D negated (a likely print slip)"
-      source: "Sec. 7.7, Tables 7.1-7.2; design.md 4"
-      holds_if:
-        - [{case: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated", figure: "f_int_x[1] reduction (%)"}, ">=", 94.6]
-        - [{case: "10 kg, NNBC 20 hidden, D printed with rows 3-4 negated", figure: "f_int_x[1] reduction (%)"}, ">=", 89.8]
+    - claim: "5 kg: with the NNBC (15 hidden nodes) the RMS internal force in X is reduced by 94.6 % (here: at least 94.6 %, samples 1001-2000), with the printed D's rows 3-4 negated (a likely print slip; the reading closest to the seed)"
+      source: "Sec. 7.7, Table 7.1, Figs. 7.13-7.14"
+      case: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
+      compares: ["5 kg, NNBC 15 hidden, D printed with rows 3-4 negated", "5 kg, without the NNBC"]
+      holds_if: [["f_int_x[1] reduction (%)", ">=", 94.6]]
+    - claim: "10 kg: the NNBC also works well with 20 hidden nodes, the X internal force is reduced by 89.8 % (here: at least 89.8 %, samples 1001-2000), with the printed D's rows 3-4 negated"
+      source: "Sec. 7.7, Table 7.2, Figs. 7.15-7.16"
+      case: "10 kg, NNBC 20 hidden, D printed with rows 3-4 negated"
+      compares: ["10 kg, NNBC 20 hidden, D printed with rows 3-4 negated", "10 kg, without the NNBC"]
+      holds_if: [["f_int_x[1] reduction (%)", ">=", 89.8]]
     - claim: "5 kg: in Y the RMS internal force is reduced by 46.2 % (here: at least 46.2 %, samples 1001-2000)"
       source: "Sec. 7.7, Table 7.1"
       case: "5 kg, NNBC 15 hidden, internal D (default)"
@@ -421,6 +432,22 @@ reproduce:
         - ["pos_x[1] reduction (%)", ">", -10.0]
         - ["pos_y[1] reduction (%)", ">", -10.0]
       note: "the seed's own Table 7.1 has the X external-force error 5 % worse (0.344 -> 0.361 N) and the Y position error 95 % lower (0.058 -> 0.003 m)"
+    - claim: "5 kg: in Y the RMS internal force is reduced by 46.2 % (here: at least 46.2 %, samples 1001-2000), with the printed D's rows 3-4 negated"
+      source: "Sec. 7.7, Table 7.1"
+      case: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
+      compares: ["5 kg, NNBC 15 hidden, D printed with rows 3-4 negated", "5 kg, without the NNBC"]
+      holds_if: [["f_int_y[1] reduction (%)", ">=", 46.2]]
+    - claim: "5 kg: the external force error and the position tracking error are kept almost the same as without the coordinator (here: at most 10 % worse, samples 1001-2000), with the printed D's rows 3-4 negated"
+      expected: fails
+      source: "Sec. 7.7, Table 7.1"
+      case: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"
+      compares: ["5 kg, NNBC 15 hidden, D printed with rows 3-4 negated", "5 kg, without the NNBC"]
+      holds_if:
+        - ["f_ext_x[1] reduction (%)", ">", -10.0]
+        - ["f_ext_y[1] reduction (%)", ">", -10.0]
+        - ["pos_x[1] reduction (%)", ">", -10.0]
+        - ["pos_y[1] reduction (%)", ">", -10.0]
+      note: "with rows 3-4 negated only the internal-force error trains the network, and it ends up carrying the object (see the description): its push moves the object and shifts the load between the arms, so the Y external-force error changes by {{f_ext_y[1] reduction (%)}} % and the X position error by {{pos_x[1] reduction (%)}} % (negative: worse), while the Y position error falls by {{pos_y[1] reduction (%)}} %, as in the seed's Table 7.1"
   plots:
     - title: "5 kg: internal force in X and the object's height without and with the NNBC"
       seed_figure: "Figs. 7.13-7.14"

@@ -14,16 +14,29 @@ A diagram may carry a ``reproduce`` section::
             - {metric: rmse_q1, index: 1}      # one window of a windowed metric (0-based)
             - {metric: rmse_q, index: 1, element: 0}   # ... and one element of a vector signal
             - {metric: rmse_q1, relative_to: "inexact H, no KBC", seed: 67.0}  # reduction in %
+            - {state: nn, elements: ["W[", "theta1["], measure: settling_sample, band: 0.05}
+                                               # a block's state trajectory (prefixes of its
+                                               # state_names()): the first of its samples after
+                                               # which the elements stay within band x their
+                                               # largest distance from their final values
+            - {analysis: spectral_radius, break_at: pi.u, xi: 0.0, set: {actuator.dead_zone: 0.0}}
+                                               # the loop linearised at its initial state
+                                               # (engine/analysis), 'set' on top of the case's
       claims:                                  # the seed's qualitative claims, tested on our figures
         - claim: "the KBC lowers the RMS tracking error"
           source: "Sec. 3.5"
           case: "inexact H, KBC"               # where a figure named by a plain string is looked up
+          compares: ["inexact H, KBC", "inexact H, no KBC"]  # the cases the seed's sentence
+                                               # compares: some holds_if entry must set a figure
+                                               # of one against another's (a reduction relative_to
+                                               # one reads both); one case: a sentence about one run
           holds_if:                            # every comparison must hold: [figure, op, figure or number]
             - [rmse_q1, "<", {case: "inexact H, no KBC", figure: rmse_q1}]
           diverges: ["-D(G)"]                  # and/or: these cases' runs diverge
           runs_through: ["D(G)"]               # and/or: these cases' runs do not diverge
           expected: fails                      # optional: recorded as not holding here (needs a note)
-          note: "why it does not hold"
+          note: "why it does not hold: {{rmse_q1}} against {{inexact H, no KBC | rmse_q1}}"
+                                               # {{figure}} / {{case | figure}}: the run's number
       plots:                                   # drawn into the Markdown report
         - title: "joint 1 with and without the KBC"
           seed_figure: "Fig. 3.8"
@@ -69,8 +82,12 @@ from ..simulate import simulate
 OPERATORS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 SECTION_KEYS = ("experiment", "cases", "claims", "plots")
 CASE_KEYS = ("label", "set", "diagram", "figures", "note")
-FIGURE_KEYS = ("metric", "seed", "index", "element", "relative_to", "source", "note", "label")
-CLAIM_KEYS = ("claim", "source", "note", "case", "holds_if", "diverges", "runs_through", "expected")
+FIGURE_KEYS = ("metric", "seed", "index", "element", "relative_to", "source", "note", "label",
+               "state", "elements", "measure", "band", "analysis", "break_at", "xi", "set")
+CLAIM_KEYS = ("claim", "source", "note", "case", "holds_if", "diverges", "runs_through", "expected", "compares")
+STATE_MEASURES = ("settling_sample",)
+ANALYSES = ("spectral_radius",)
+NOTE_REF = re.compile(r"\{\{([^{}]*)\}\}")  # {{figure}} or {{case | figure}} in a claim's note
 PLOT_KEYS = ("title", "seed_figure", "note", "cases", "panels", "window", "figure", "curves", "x_label", "log_y")
 CURVE_KEYS = ("label", "cases", "x")
 
@@ -133,9 +150,14 @@ class ClaimSpec:
     runs_through: list
     case: str | None = None  # where plain figure names are looked up
     expected: bool = True    # False: recorded as not holding in our runs (the note says why)
+    compares: list = field(default_factory=list)   # declared: the cases the seed's sentence compares
+    reached: set = field(default_factory=set)      # the cases whose figures or runs the tests use
+    crossing: bool = False   # some comparison sets a figure of one case against another case's
+    note_refs: list = field(default_factory=list)  # (text in the note, FigureRef) for {{...}}
 
     def cases(self) -> set[str]:
         refs = [x for c in self.comparisons for x in (c[0], c[2]) if isinstance(x, FigureRef)]
+        refs += [r for _, r in self.note_refs]
         return {r.case for r in refs} | set(self.diverges) | set(self.runs_through)
 
 
@@ -216,8 +238,18 @@ def _cases(path: Path) -> tuple[str, list[CaseSpec]]:
 
 
 def _figure_key(fig) -> str:
+    if "state" in fig:
+        return f"{fig['state']}.{fig.get('measure', 'settling_sample')}"
+    if "analysis" in fig:
+        return f"{fig['analysis']}({fig.get('break_at', '')})"
     key = str(fig["metric"]) + (f"[{fig['index']}]" if "index" in fig else "")
     return key + (f"[{fig['element']}]" if "element" in fig else "")
+
+
+def _figure_kind(fig) -> str:
+    """'metric' (a metric of the run), 'state' (a measure of a block's state trajectory) or
+    'analysis' (a figure of the case's linearised loop)."""
+    return next((k for k in ("state", "analysis") if k in fig), "metric")
 
 
 def _section(path: Path) -> Section:
@@ -234,7 +266,9 @@ def _section(path: Path) -> Section:
                                                                  f"(allowed: {', '.join(SECTION_KEYS)})"))
     cases = [_case(path, case, getattr(case, "loc", loc)) for case in section["cases"]]
     names = {c.label: _figure_names(c, getattr(section, "loc", loc)) for c in cases}
-    claims = [_claim(c, getattr(c, "loc", loc), names) for c in _list(section, "claims", loc)]
+    bases = {(c.label, _figure_label(f)): str(f["relative_to"]) for c in cases for f in c.figures
+             if "relative_to" in f}
+    claims = [_claim(c, getattr(c, "loc", loc), names, bases) for c in _list(section, "claims", loc)]
     plots = [_plot(p, getattr(p, "loc", loc), names) for p in _list(section, "plots", loc)]
     return Section(str(section.get("experiment", d.name)), cases, claims, plots)
 
@@ -288,9 +322,21 @@ def _case(path: Path, case, cloc) -> CaseSpec:
                            + exc.problems) from None
     for fig in case["figures"]:
         floc = getattr(fig, "loc", cloc)
-        if not isinstance(fig, dict) or "metric" not in fig:
-            raise DiagramError(Problem(floc, "a figure needs 'metric' (and optionally seed, index, element, "
-                                             "relative_to, source, note, label)"))
+        if not isinstance(fig, dict) or sum(k in fig for k in ("metric", "state", "analysis")) != 1:
+            raise DiagramError(Problem(floc, "a figure needs one of 'metric' (and optionally seed, index, element, "
+                                             "relative_to, source, note, label), 'state' (a block, with 'elements' "
+                                             "and 'measure') or 'analysis' (with 'break_at')"))
+        if "seed" in fig and fig["seed"] is not None and (
+                isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
+            raise DiagramError(Problem(floc, f"figure '{_figure_key(fig)}': 'seed' (the seed's printed figure) "
+                                             f"must be a number, got {fig['seed']!r}"))
+        if "metric" not in fig:
+            _check_derived_figure(case["label"], fig, floc)
+            continue
+        extra = sorted(set(fig) & {"elements", "measure", "band", "break_at", "xi", "set"})
+        if extra:
+            raise DiagramError(Problem(floc, f"figure '{fig['metric']}': '{extra[0]}' belongs to a 'state' or "
+                                             f"'analysis' figure, not to a metric"))
         for key in ("index", "element"):
             if key in fig and (isinstance(fig[key], bool) or not isinstance(fig[key], int) or fig[key] < 0):
                 raise DiagramError(Problem(floc, f"figure '{fig['metric']}': '{key}' must be a non-negative integer"))
@@ -307,16 +353,51 @@ def _case(path: Path, case, cloc) -> CaseSpec:
         if n_win > 1 and fig["index"] >= n_win:
             raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'index: {fig['index']}' is out of range "
                                              f"(the metric has {n_win} windows)"))
-        if "seed" in fig and fig["seed"] is not None and (
-                isinstance(fig["seed"], bool) or not isinstance(fig["seed"], (int, float))):
-            raise DiagramError(Problem(floc, f"figure '{fig['metric']}': 'seed' (the seed's printed figure) must "
-                                             f"be a number, got {fig['seed']!r}"))
     set_loc = case.value_loc("set") if "set" in case and hasattr(case, "value_loc") else cloc
     return CaseSpec(str(case["label"]), target, dict(case.get("set") or {}), list(case["figures"]), windows,
                     set_loc)
 
 
-def _claim(spec, cloc, names: dict) -> ClaimSpec:
+def _check_derived_figure(label: str, fig, floc) -> None:
+    """The keys of a 'state' or 'analysis' figure (what only the built system can tell, such as
+    whether the block exists and has the state elements named, :func:`check_section` checks)."""
+    what = f"reproduce case '{label}': figure '{_figure_key(fig)}'"
+    wrong = sorted(set(fig) & {"index", "element", "relative_to"})
+    if wrong:
+        raise DiagramError(Problem(floc, f"{what}: '{wrong[0]}' applies only to a metric figure"))
+    if "state" in fig:
+        if sorted(set(fig) & {"break_at", "xi", "set"}):
+            raise DiagramError(Problem(floc, f"{what}: 'break_at', 'xi' and 'set' belong to an 'analysis' figure"))
+        if not isinstance(fig["state"], str) or not fig["state"]:
+            raise DiagramError(Problem(floc, f"{what}: 'state' is the name of a block"))
+        els = fig.get("elements")
+        if not isinstance(els, list) or not els or not all(isinstance(e, str) and e for e in els):
+            raise DiagramError(Problem(floc, f"{what}: 'elements' is a non-empty list of prefixes of the block's "
+                                             f"state names (e.g. [\"W[\", \"theta1[\"])"))
+        if fig.get("measure", "settling_sample") not in STATE_MEASURES:
+            raise DiagramError(Problem(floc, f"{what}: 'measure' is one of {', '.join(STATE_MEASURES)}, got "
+                                             f"{fig.get('measure')!r}"))
+        band = fig.get("band", 0.05)
+        if isinstance(band, bool) or not isinstance(band, (int, float)) or not 0.0 < band < 1.0:
+            raise DiagramError(Problem(floc, f"{what}: 'band' is a fraction between 0 and 1, got {band!r}"))
+        return
+    if sorted(set(fig) & {"elements", "measure", "band"}):
+        raise DiagramError(Problem(floc, f"{what}: 'elements', 'measure' and 'band' belong to a 'state' figure"))
+    if "set" in fig and not isinstance(fig["set"], dict):
+        raise DiagramError(Problem(floc, f"{what}: 'set' maps block.param to values (applied on top of the "
+                                         f"case's for the analysis only)"))
+    if fig["analysis"] not in ANALYSES:
+        raise DiagramError(Problem(floc, f"{what}: 'analysis' is one of {', '.join(ANALYSES)}, got "
+                                         f"{fig['analysis']!r}"))
+    if not isinstance(fig.get("break_at"), str) or not re.fullmatch(r"[^.\s]+(\.[^.\s]+)?", fig["break_at"]):
+        raise DiagramError(Problem(floc, f"{what}: 'break_at' is the loop's break element, 'block' or "
+                                         f"'block.port'"))
+    xi = fig.get("xi", 0.0)
+    if isinstance(xi, bool) or not isinstance(xi, (int, float)) or xi < 0:
+        raise DiagramError(Problem(floc, f"{what}: 'xi' is a delay >= 0 in s, got {xi!r}"))
+
+
+def _claim(spec, cloc, names: dict, bases: dict | None = None) -> ClaimSpec:
     if not isinstance(spec, dict) or "claim" not in spec:
         raise DiagramError(Problem(cloc, "a claim needs 'claim' (the seed's statement) and 'holds_if', "
                                          "'diverges' or 'runs_through'"))
@@ -375,9 +456,44 @@ def _claim(spec, cloc, names: dict) -> ClaimSpec:
         runs[key] = [str(x) for x in labels]
     if not comparisons and not runs["diverges"] and not runs["runs_through"]:
         raise DiagramError(Problem(cloc, f"{what}: nothing to test; give 'holds_if', 'diverges' or 'runs_through'"))
+    note_refs = []
+    for m in NOTE_REF.finditer(str(spec.get("note", ""))):
+        case_part, bar, fig_part = m.group(1).rpartition("|")
+        target = {"case": case_part.strip(), "figure": fig_part.strip()} if bar else fig_part.strip()
+        note_refs.append((m.group(0), ref(target)))
+    bases = bases or {}
+    reached = set(runs["diverges"]) | set(runs["runs_through"])
+
+    def origin(x) -> set:  # the cases a figure reads: its own, and the base of a reduction
+        if not isinstance(x, FigureRef):
+            return set()
+        return {x.case} | ({bases[(x.case, x.figure)]} if (x.case, x.figure) in bases else set())
+
+    for lhs, _, rhs in comparisons:
+        reached |= origin(lhs) | origin(rhs)
+    compares = spec.get("compares")
+    if compares is not None:
+        if not isinstance(compares, list) or not compares or not all(isinstance(c, str) for c in compares):
+            raise DiagramError(Problem(cloc, f"{what}: 'compares' is a list of the case labels whose results the "
+                                             f"seed's sentence compares"))
+        for c in compares:
+            if c not in names:
+                raise DiagramError(Problem(cloc, f"{what}: 'compares' names no case '{c}' (cases: {', '.join(names)})"))
+        missing = [c for c in compares if c not in reached]
+        if missing:
+            raise DiagramError(Problem(cloc, f"{what}: the sentence compares case '{missing[0]}' ('compares'), but "
+                                             f"no test of the claim reads a figure or run of it"))
+    declared = [str(c) for c in compares or []]
+    within = set(declared)
+    crossing = (any(len((origin(lhs) | origin(rhs)) & within) >= 2 for lhs, _, rhs in comparisons)
+                or len(within & (set(runs["diverges"]) | set(runs["runs_through"]))) >= 2)
+    if len(within) >= 2 and not crossing:
+        raise DiagramError(Problem(cloc, f"{what}: the sentence compares the cases {', '.join(map(repr, declared))} "
+                                         f"('compares'), but no 'holds_if' entry sets a figure of one against a "
+                                         f"figure of another (each compares figures of one case only)"))
     return ClaimSpec(str(spec["claim"]), str(spec.get("source", "")), str(spec.get("note", "")), comparisons,
                      runs["diverges"], runs["runs_through"], None if default is None else str(default),
-                     spec.get("expected", "holds") == "holds")
+                     spec.get("expected", "holds") == "holds", declared, reached, crossing, note_refs)
 
 
 def _curves_plot(spec, ploc, names: dict) -> PlotSpec:
@@ -485,12 +601,13 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
                 status = "failed: " + ("; ".join(str(p) for p in problems) if problems else str(exc).splitlines()[0])
                 res = getattr(exc, "results", None)  # the samples before a failing tick, drawn but not measured
                 metrics = {}
+            derived = _derived_figures(case, run_ok=status == "ok")
             dt = time.perf_counter() - t0
             status_of[case.label] = status
             if case.label in plotted:
                 traces[case.label] = _keep_signals(res, plotted[case.label])
             for fig in case.figures:
-                row = _figure_row(sec.experiment, case, fig, metrics, status, dt)
+                row = _figure_row(sec.experiment, case, fig, metrics, status, dt, derived)
                 raw.setdefault((case.label, row.key), row.ours)  # the metric's value, for relative_to
                 rows[(case.label, row.figure)] = row
                 if "relative_to" in fig:  # a reduction against another case, in percent
@@ -518,6 +635,111 @@ def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Repr
     return rep
 
 
+def state_history(path: Path, overrides: dict, block: str, prefixes, *, source=None):
+    """The named state elements of ``block`` at each of its samples: (names, array of shape
+    (samples + 1, elements)), row j the values the block holds during its sample j (j = 0: the
+    initial state), the last row the state after the run's final tick. ``prefixes`` selects
+    the elements whose names (``Block.state_names()``) start with one of them.
+
+    The diagram runs once more for this (compiled to C or on the CasADi VM; the interpreted
+    path is refused), with the same noise as :func:`~coordsim.engine.simulate.simulate`, so
+    the trajectory is that of the case's own run. ValueError when the block has no such
+    element or the run's path keeps no states."""
+    from ..compiler import draw_noise, initial_state
+    from ..simulate import compile_diagram
+
+    d = load_diagram(path, overrides, source=source or "--set")
+    compiled = compile_diagram(d)
+    system, lay = compiled.system, compiled.layout
+    if block not in system.blocks:
+        raise ValueError(f"no block '{block}' in the diagram")
+    b = system.blocks[block]
+    names = b.state_names()
+    base = [(lay.x[block].start if block in lay.x else None), (lay.z[block].start if block in lay.z else None)]
+    picks = []
+    for i, nm in enumerate(names):
+        if any(nm.startswith(p) for p in prefixes):
+            cont = i < b.n_cstate
+            picks.append((nm, base[0] + i if cont else base[1] + i - b.n_cstate))
+    if not picks:
+        raise ValueError(f"block '{block}' has no state element named {' or '.join(repr(p + '...') for p in prefixes)}")
+    n = compiled.n_ticks
+    S0 = initial_state(system, lay)
+    W = draw_noise(system, lay, n, d.sim.seed)
+    if compiled.native is not None:
+        _, _, states = compiled.native.run(S0, 0, n, W, keep_states=True)
+    elif compiled.tick is not None:
+        cols, S, m = [], S0, 500
+        for k0 in range(0, n, m):
+            c = min(m, n - k0)
+            fn = compiled.tick.mapaccum("chunk", c, [0], [0])
+            out_S, _ = fn(S, np.arange(k0, k0 + c, dtype=float).reshape(1, -1), W[:, k0:k0 + c], np.zeros((0, c)))
+            block_states = np.asarray(out_S, dtype=float).reshape(lay.n_state, c)
+            cols.append(block_states)
+            S = block_states[:, -1]
+        states = np.hstack(cols)
+    else:
+        raise ValueError("a state figure needs a compiled run (the diagram runs on the interpreted path)")
+    every = lay.ticks.get(block, 1)
+    idx = [i for _, i in picks]
+    before = np.hstack([S0[:, None], states[:, :-1]])  # the state during tick k
+    hist = before[idx][:, ::every].T
+    return [nm for nm, _ in picks], np.vstack([hist, states[idx, -1][None, :]])
+
+
+def settling_sample(history: np.ndarray, band: float = 0.05) -> int:
+    """The first sample j after which a vector trajectory stays near where it ends:
+    ||w(i) - w(end)|| <= band * max_k ||w(k) - w(end)|| (Euclidean norm) for every i >= j.
+    ``history`` has one row per sample (the last row the final value); 0 if it never moves."""
+    e = np.linalg.norm(history - history[-1], axis=1)
+    top = float(e.max()) if e.size else 0.0
+    if top == 0.0:
+        return 0
+    outside = np.nonzero(e > band * top)[0]
+    return int(outside[-1] + 1) if outside.size else 0
+
+
+def _derived_figures(case: CaseSpec, run_ok: bool = True) -> dict:
+    """The case's 'state' and 'analysis' figures: key -> (value or None, why not). A state
+    figure needs a run that went through; an analysis figure does not depend on the run."""
+    out, histories = {}, {}
+    for fig in case.figures:
+        kind = _figure_kind(fig)
+        if kind == "metric":
+            continue
+        key = _figure_key(fig)
+        if kind == "state" and not run_ok:
+            out[key] = (None, f"{key}: the case's run did not go through")
+            continue
+        try:
+            if kind == "state":
+                sel = (fig["state"], tuple(fig["elements"]))
+                if sel not in histories:
+                    histories[sel] = state_history(case.diagram, case.overrides, fig["state"], fig["elements"],
+                                                   source=case.set_loc)[1]
+                out[key] = (float(settling_sample(histories[sel], float(fig.get("band", 0.05)))), "")
+            else:
+                out[key] = (loop_figure(case.diagram, {**case.overrides, **dict(fig.get("set") or {})},
+                                        fig["analysis"], fig["break_at"], float(fig.get("xi", 0.0))), "")
+        except (ValueError, CoordsimError) as exc:
+            out[key] = (None, f"{key}: {str(exc).splitlines()[0]}")
+    return out
+
+
+def loop_figure(path: Path, overrides: dict, analysis: str, break_at: str, xi: float = 0.0) -> float:
+    """A figure of the diagram's feedback loop linearised at its initial state and broken at
+    ``break_at`` (engine/analysis/linearize.py): ``spectral_radius``, the largest |eigenvalue|
+    of the closed loop's monodromy matrix with the delay ``xi`` [s] at the break (> 1: the
+    linear loop is unstable)."""
+    from ..analysis.linearize import linearize_loop, operating_point
+
+    system, lay, op = operating_point(path, overrides, at="initial")
+    loop = linearize_loop(system, lay, op, break_at=break_at, diagram=str(path), overrides=overrides)
+    if analysis == "spectral_radius":
+        return float(loop.rho(xi))
+    raise ValueError(f"unknown analysis '{analysis}'")
+
+
 def _pick(name, value, fig, n_win: int):
     """(the number a figure names in a metric's value, or None, and why not). The value is a
     list over the windows when there are several, and each window's value a list over the
@@ -537,12 +759,15 @@ def _pick(name, value, fig, n_win: int):
     return value, ""
 
 
-def _figure_row(experiment, case: CaseSpec, fig, metrics, status, dt) -> Row:
-    name = fig["metric"]
-    value, why = ((None, f"metric '{name}' not computed") if name not in metrics
-                  else _pick(name, metrics[name], fig, case.windows.get(name, 1)))
+def _figure_row(experiment, case: CaseSpec, fig, metrics, status, dt, derived=None) -> Row:
+    if _figure_kind(fig) != "metric":
+        value, why = (derived or {}).get(_figure_key(fig), (None, f"{_figure_key(fig)} not computed"))
+    else:
+        name = fig["metric"]
+        value, why = ((None, f"metric '{name}' not computed") if name not in metrics
+                      else _pick(name, metrics[name], fig, case.windows.get(name, 1)))
     if value is not None and not isinstance(value, (int, float)):
-        value, why = None, f"metric '{name}' is not a number"
+        value, why = None, f"figure '{_figure_key(fig)}' is not a number"
     key = _figure_key(fig)
     row_status = status if value is not None or status != "ok" else why
     return Row(experiment, case.label, _figure_label(fig), value, fig.get("seed"), str(fig.get("source", "")),
@@ -585,11 +810,15 @@ def _evaluate(experiment: str, claim: ClaimSpec, rows: dict, status_of: dict) ->
         verdicts.append(ok)
         parts.append(f"'{label}' " + ("ran through" if ok else st + (" (fails)" if ok is False else "")))
     holds = False if False in verdicts else (None if None in verdicts else True)
+    note = claim.note
+    for text, ref in claim.note_refs:  # the numbers a reason states are the run's own
+        v, _ = value(ref)
+        note = note.replace(text, _num(v), 1)
     if len(parts) > 4:
         failing = [p for p in parts if "(fails)" in p or "not computed" in p]
         shown = (failing or parts)[:3]
         parts = shown + [f"... {len(verdicts)} tests, {verdicts.count(True)} hold"]
-    return ClaimResult(experiment, claim.claim, claim.source, holds, "; ".join(parts), claim.note, claim.expected)
+    return ClaimResult(experiment, claim.claim, claim.source, holds, "; ".join(parts), note, claim.expected)
 
 
 def _keep_signals(res, names: set[str]) -> dict:
@@ -823,6 +1052,27 @@ def _draw(plot: PlotData, png: Path) -> list[str]:
     return missing
 
 
+def _derived_figure_problems(path: Path, case: CaseSpec, system) -> list[Problem]:
+    """Problems of a case's 'state' and 'analysis' figures that only the built system shows:
+    the block is missing, or has no state element of the names given."""
+    from ..errors import did_you_mean
+
+    problems = []
+    for fig in (f for f in case.figures if _figure_kind(f) != "metric"):
+        floc = getattr(fig, "loc", SourceLocation(str(path)))
+        what = f"figure '{_figure_key(fig)}' of case '{case.label}'"
+        name = fig["state"] if "state" in fig else fig["break_at"].partition(".")[0]
+        if name not in system.blocks:
+            problems.append(Problem(floc, f"{what}: no block '{name}' in the case's diagram"
+                                          + did_you_mean(name, system.blocks)))
+        elif "state" in fig and not any(n.startswith(p) for n in system.blocks[name].state_names()
+                                        for p in fig["elements"]):
+            shown = ", ".join(dict.fromkeys(re.sub(r"\[.*", "[", n) for n in system.blocks[name].state_names()))
+            problems.append(Problem(floc, f"{what}: block '{name}' has no state element whose name starts with "
+                                          f"{' or '.join(map(repr, fig['elements']))} (its state: {shown or 'none'})"))
+    return problems
+
+
 def _check_cases(path: Path, cases: list) -> list[tuple[int, list, set | None]]:
     """(index, problems, the signal names it logs or None when it does not build) of each
     (index, case) of ``cases``."""
@@ -933,7 +1183,11 @@ def _grammar() -> Mapping:
              "seed_figure": text, "cases": labels, "panels": Value({"type": "array"}),
              "figure": text, "x_label": text, "log_y": Value({"type": "boolean"}),
              "x": Value({"type": "array", "items": {"type": "number"}}),
-             "window": Value({"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2})}
+             "window": Value({"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}),
+             "state": text, "elements": labels, "measure": Value({"enum": list(STATE_MEASURES)}),
+             "band": Value({"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1}),
+             "analysis": Value({"enum": list(ANALYSES)}), "break_at": text,
+             "xi": Value({"type": "number", "minimum": 0}), "compares": labels}
 
     def mapping(keys, where, **nested):
         return Mapping({k: Key(nested.get(k, types.get(k, any_))) for k in keys}, where=where)
