@@ -346,3 +346,34 @@ def metric_columns(specs, values: dict) -> dict:
     """``{column: value}``: the metric values as table columns (a sweep's row), named by
     :func:`metric_column`, NaN as None."""
     return {r["column"]: r["value"] for r in metric_records(specs, values)}
+
+
+def column_records(specs, columns, unit_of=None) -> list[dict]:
+    """What each metric column of a table holds (a sweep's ``_sweep.json``): the record of
+    :func:`metric_records` without ``value`` for every name of ``columns`` that is a metric
+    column of ``specs`` (``name``, ``name[i]``, ``name@k``, ``name@k[i]``), in the order of
+    ``columns``; other columns are left out."""
+    import re
+
+    by_name = {spec.name: spec for spec in specs}
+    out = []
+    for column in columns:
+        m = re.fullmatch(r"(.*?)(?:@(\d+))?(?:\[(\d+)\])?", column)
+        spec = by_name.get(m.group(1)) if m else None
+        if spec is None:
+            continue
+        k = int(m.group(2)) if m.group(2) is not None else None
+        several = len(spec.windows) > 1
+        if (k is not None) != several or (k is not None and k >= len(spec.windows)):
+            continue
+        start, stop = spec.windows[k or 0] if spec.windows else (None, None)
+        signal = str(spec.signal)
+        reference = None if spec.reference is None else str(spec.reference)
+        unit = ""
+        if unit_of is not None:
+            unit = unit_of(signal) or (unit_of(reference) if reference is not None else "") or ""
+        out.append({"metric": spec.name, "kind": spec.kind, "column": column, "unit": value_unit(spec.kind, unit),
+                    "window": None if start is None else [float(start), float(stop)], "window_unit": spec.unit,
+                    "element": int(m.group(3)) if m.group(3) is not None else None, "signal": signal,
+                    "reference": reference})
+    return out

@@ -2,7 +2,9 @@
 
 Layout of a folder::
 
-    _sweep.json                 what the sweep is (diagram digest, points, seeds) and its columns
+    _sweep.json                 what the sweep is (diagram digest, points, seeds) and its columns;
+                                ``metrics``: what each metric column holds, as the records of a
+                                run's metrics.json without the value (unit, window, element)
     part-<ns>-<tag>.parquet     the rows of one finished batch (written whole, then renamed)
 
 Every row has a ``run_id`` (``"<point index>:<seed>"``), stable across runs of the same sweep,
@@ -133,6 +135,11 @@ class ResultsStore:
         self.meta = dict(meta)
         self._write_meta()
         return []
+
+    def update_meta(self, **items) -> None:
+        """Add ``items`` to the folder's ``_sweep.json`` (e.g. the metric columns at the end)."""
+        self.meta.update(items)
+        self._write_meta()
 
     def _write_meta(self):
         tmp = self.folder / f".{META_NAME}.{uuid.uuid4().hex[:8]}.tmp"

@@ -1036,9 +1036,11 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     # compiled system stays in this process's cache for an inline executor)
     first_overrides = next(iter(plan.groups.values()))[0]
     if plan.mode == "batched":
-        _batch_system(path, first_overrides, plan.tunable, source)
+        (_, first_built), _ = _batch_system(path, first_overrides, plan.tunable, source)
+        first_system = first_built.system
     else:
-        _compiled(path, first_overrides, "off" if jit == "auto" else jit, source=source)
+        (_, first_built), _ = _compiled(path, first_overrides, "off" if jit == "auto" else jit, source=source)
+        first_system = first_built.system
 
     store, stored = None, []
     held = contextlib.ExitStack()
@@ -1116,14 +1118,32 @@ def sweep(diagram: str | Path, points: Sequence[Mapping[str, Any]], *, seeds: Se
     for r in table:  # every row has every column (None where a run has no value)
         for k in params + values:
             r.setdefault(k, None)
+    metric_info = _metric_columns(d0, first_system, values)
+    if store is not None:
+        from ..results import ResultsFolderBusy, results_lock
+
+        # the parts are written; a description that cannot be (a full disk, the folder taken over) is no failure
+        with contextlib.suppress(OSError, ResultsFolderBusy), results_lock(results_dir):
+            store.update_meta(metrics=metric_info)
     out = SweepResult(path, table, params, values, time.perf_counter() - t_start,
                       {"workers": n_workers, "executor": type(ex).__name__, "batches": len(batches),
                        "configurations": len(plan.groups), "runs": total, "path": plan.mode,
                        "path_detail": plan.describe(), "tunable": list(plan.tunable), "resumed": len(stored),
-                       "lost": lost, "results_dir": None if results_dir is None else str(results_dir)})
+                       "lost": lost, "results_dir": None if results_dir is None else str(results_dir),
+                       "metric_columns": metric_info})
     if csv_path is not None:
         out.write_csv(csv_path)
     return out
+
+
+def _metric_columns(diagram, system, columns: Sequence[str]) -> list[dict]:
+    """What each metric column of the table holds (unit, window, element: the records of a run's
+    ``metrics.json`` without the value), the units from the first configuration's ports."""
+    from ..metrics import column_records
+    from ..results import Results, describe_signals
+
+    units = Results(np.zeros(0), {}, diagram=diagram, signal_info=describe_signals(system))
+    return column_records(diagram.metrics, columns, units.unit)
 
 
 def _public_row(r: dict, pts: Sequence[Mapping]) -> dict:

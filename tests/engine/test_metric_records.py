@@ -59,8 +59,12 @@ def test_records_of_windows_and_elements_and_the_sweep_columns_agree(write_text,
     assert by["iae@1"]["unit"] == "rad*s" and by["iae@1"]["element"] is None
     assert by["over"]["unit"] == "%" and by["over"]["window"] == [0.0, 2.05]
 
-    table = sw.sweep(path, [{}], executor=sw.InlineExecutor())
+    table = sw.sweep(path, [{}], executor=sw.InlineExecutor(), results_dir=tmp_path / "sweep")
     row = table.rows[0]
     assert row["status"] == "ok"
     for column, r in by.items():  # the sweep's row: the same values under the same names
         assert row[column] == pytest.approx(r["value"], rel=1e-12, abs=0), column
+    # and what each column holds, as the run's records without the value, in the folder's _sweep.json
+    described = json.loads((tmp_path / "sweep" / "_sweep.json").read_text())["metrics"]
+    assert described == table.info["metric_columns"]
+    assert described == [{k: v for k, v in r.items() if k != "value"} for r in records]
