@@ -62,6 +62,8 @@ def style_axes(ax) -> None:
     ax.xaxis.label.set_fontsize(FONT["label"])
     ax.yaxis.label.set_fontsize(FONT["label"])
     ax.tick_params(labelsize=FONT["tick"])
+    for axis in (ax.xaxis, ax.yaxis):  # the "1e-8" of a scaled axis, at the tick size too
+        axis.get_offset_text().set_fontsize(FONT["tick"])
     ax.grid(True, alpha=GRID_ALPHA, which="major")
 
 

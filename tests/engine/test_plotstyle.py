@@ -38,6 +38,7 @@ def test_save_moves_legends_off_the_data_and_sets_the_sizes(tmp_path):
         assert not _overlap(legend.get_window_extent(renderer), ax.get_window_extent(renderer))
         assert {t.get_fontsize() for t in legend.get_texts()} == {plotstyle.FONT["legend"]}
         assert ax.yaxis.label.get_fontsize() == plotstyle.FONT["label"]
+        assert ax.yaxis.get_offset_text().get_fontsize() == plotstyle.FONT["tick"]
     assert axes[1].title.get_fontsize() == plotstyle.FONT["title"]
     # an unlabelled axis showing one signal is labelled with it
     assert axes[0].get_ylabel() == "arm.q" and axes[1].get_ylabel() == "ctrl.u"
