@@ -13,11 +13,13 @@ wrapping the public pieces it calls from the outside (no engine code is changed)
 * ``load``    -- reading and checking the diagram (``engine.validate.load``);
 * ``build``   -- ``engine.build.build_system`` (block equations built or read from the cache,
   feedthrough, sorting);
-* ``SX tick`` -- ``TickBuilder.symbolic_tick``: the whole tick as one CasADi SX function;
+* ``lookup``  -- the compile cache looked up by the system's content (``engine.compiler.tick_key``:
+  blocks, parameters, wiring, the package's source): on a hit the library is loaded (or the
+  VM's serialised tick read) and nothing below runs;
+* ``SX tick`` -- ``TickBuilder.symbolic_ticks``: the whole tick as one CasADi SX function;
 * ``codegen`` -- ``engine.native.build_native`` minus the gcc runs and the library load:
-  CasADi's C generation, hashing the source and the cache look-up (these three are one
-  function call and cannot be separated from outside; on a warm start this is all of
-  build_native but the load, because the cache key is the hash of the generated source);
+  CasADi's C generation, hashing the source and the cache look-up by that hash (these three
+  are one function call and cannot be separated from outside);
 * ``gcc``     -- the compiler run on the generated source (0 on a cache hit), and ``probe`` the
   one-off check whether gcc accepts ``-fopenmp`` (a tiny program, once per process);
 * ``dlopen``  -- loading the shared library (``NativeTick.__init__``, ctypes);
@@ -54,7 +56,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 COLD_TARGET_S = 5.0
 WARM_TARGET_S = 0.5
-PHASES = ("load", "build", "sx", "codegen", "gcc", "probe", "dlopen", "other")
+PHASES = ("load", "build", "lookup", "sx", "codegen", "gcc", "probe", "dlopen", "other")
 
 
 def bundled() -> list[Path]:
@@ -72,7 +74,7 @@ def child(path: str, jit: str | None = None, runs: int = 0, large_flags: str | N
     from coordsim.engine import simulate as simulate_mod
     t_imp = time.perf_counter() - t_imp
 
-    spent = dict.fromkeys(PHASES + ("build_native",), 0.0)
+    spent = dict.fromkeys(PHASES + ("build_native", "warm_start"), 0.0)
 
     def timed(key, fn):
         def wrapper(*a, **kw):
@@ -85,8 +87,9 @@ def child(path: str, jit: str | None = None, runs: int = 0, large_flags: str | N
 
     simulate_mod.load_checked = timed("load", simulate_mod.load_checked)
     simulate_mod.build_system = timed("build", simulate_mod.build_system)
-    sym = compiler_mod.TickBuilder.symbolic_tick
-    compiler_mod.TickBuilder.symbolic_tick = lambda self: timed("sx", sym)(self)
+    sym = compiler_mod.TickBuilder.symbolic_ticks
+    compiler_mod.TickBuilder.symbolic_ticks = lambda self, *a, **kw: timed("sx", sym)(self, *a, **kw)
+    simulate_mod._warm_start = timed("warm_start", simulate_mod._warm_start)
     simulate_mod.build_native = timed("build_native", simulate_mod.build_native)
     init = native_mod.NativeTick.__init__
     native_mod.NativeTick.__init__ = lambda self, *a, **kw: timed("dlopen", init)(self, *a, **kw)
@@ -133,8 +136,13 @@ def child(path: str, jit: str | None = None, runs: int = 0, large_flags: str | N
             best = min(best, time.perf_counter() - t1)
         facts["run"] = best
         facts["checksum"] = hashlib.sha256(res.columns()[1].tobytes()).hexdigest()[:12]
-    spent["codegen"] = max(0.0, spent["build_native"] - spent["gcc"] - spent["probe"] - spent["dlopen"])
-    spent["other"] = max(0.0, total - spent["load"] - spent["build"] - spent["sx"] - spent["build_native"])
+    # the look-up by content: on a hit it loads the library (dlopen) or reads the VM's tick
+    hit = spent["warm_start"] > 0 and spent["build_native"] == 0 and spent["sx"] == 0
+    spent["lookup"] = max(0.0, spent["warm_start"] - (spent["dlopen"] if hit else 0.0))
+    native_dlopen = 0.0 if hit else spent["dlopen"]
+    spent["codegen"] = max(0.0, spent["build_native"] - spent["gcc"] - spent["probe"] - native_dlopen)
+    spent["other"] = max(0.0, total - spent["load"] - spent["build"] - spent["warm_start"] - spent["sx"]
+                         - spent["build_native"])
     return {"import": t_imp, "total": total, "path": compiled.path, **{p: spent[p] for p in PHASES}, **facts}
 
 
@@ -222,11 +230,11 @@ def main(argv=None) -> int:
     print(f"machine: {os.cpu_count()} cores, load average (1/5/15 min) {'/'.join(f'{v:.1f}' for v in load0)} at "
           f"the start, {'/'.join(f'{v:.1f}' for v in load1)} at the end")
     print(f"package timed: {', '.join(sorted(p for p in packages if p))}")
-    heads = ["diagram", "path", "cold", "load", "build", "SX tick", "codegen", "gcc", "probe", "dlopen", "other",
+    heads = ["diagram", "path", "cold", "load", "build", "lookup", "SX tick", "codegen", "gcc", "probe", "dlopen", "other",
              "warm", "warm SX/codegen", "import", "process", "C kB", "instr flags", "error"]
     print_table(heads, rows + [["total", "", _s(sums["cold"]), *[_s(sums[p]) for p in PHASES], _s(sums["warm"]),
                                 f"{warm_phases['sx']:.2f}/{warm_phases['codegen']:.2f}", "", "", "", "", "", ""]],
-                "ll" + "r" * 15 + "l")
+                "ll" + "r" * 16 + "l")
     if runs:
         print(f"run time after the cold compile, best of {args.runs} (checksum: SHA-256 of the logged signals)")
         print_table(["diagram", "flags", "gcc s", "run s", "checksum"], runs, "llrrl")

@@ -22,9 +22,13 @@ generator (one stream per block, keyed by the block name).
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import sys
 import zlib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -130,13 +134,142 @@ def initial_state(system: System, lay: Layout) -> np.ndarray:
     return s
 
 
-def draw_noise(system: System, lay: Layout, n_ticks: int, seed: int) -> np.ndarray:
-    """Standard-normal draws, shape (n_w, n_ticks): one reproducible stream per block."""
+def draw_noise(system: System, lay: Layout, n_ticks: int, seed: int, blocks=None) -> np.ndarray:
+    """Standard-normal draws, shape (n_w, n_ticks): one reproducible stream per block.
+
+    ``blocks``: only these blocks' streams are drawn (the rows of the others stay 0), e.g. the
+    blocks whose noise the compiled tick depends on (:func:`noise_blocks`); None: every block.
+    A block's stream does not depend on which others are drawn."""
     w = np.zeros((lay.n_w, n_ticks))
     for name, sl in lay.w.items():
+        if blocks is not None and name not in blocks:
+            continue
         rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(name.encode())]))
         w[sl, :] = rng.standard_normal((sl.stop - sl.start, n_ticks))
     return w
+
+
+def noise_blocks(tick: ca.Function, lay: Layout) -> tuple[str, ...] | None:
+    """The blocks whose noise input enters ``tick(S, k, W, P)`` at all (structurally: a block
+    with ``noise_variance: 0`` has its draws multiplied by an exact 0, which CasADi removes),
+    or None when that cannot be told (then every stream is drawn)."""
+    if not lay.n_w:
+        return ()
+    try:
+        used = tick.which_depends(tick.name_in(2), [tick.name_out(i) for i in range(tick.n_out())], 1, False)
+    except Exception:  # noqa: BLE001 - a function that cannot say: draw everything
+        return None
+    return tuple(name for name, sl in lay.w.items() if any(used[sl]))
+
+
+# -- the content key of a compiled tick ------------------------------------------------------
+
+#: bump when what the key covers changes meaning
+TICK_KEY_FORMAT = 1
+_SOURCE_DIGESTS: dict = {}
+
+
+def _package_files(root: Path) -> list[Path]:
+    """The Python files of the package at ``root`` (its top-level modules and subpackages,
+    not its tests or benchmarks)."""
+    files = sorted(root.glob("*.py"))
+    for sub in sorted(root.iterdir()):
+        if sub.is_dir() and (sub / "__init__.py").is_file() and sub.name not in ("tests", "bench"):
+            files += sorted(sub.rglob("*.py"))
+    return files
+
+
+def _source_digest(root: Path) -> str:
+    """SHA-256 over the content of every Python file of the package at ``root``: the code that
+    builds a tick (engine, blocks, solvers, code generation, the C driver and its flags). Files
+    are read again only when their size or modification time changed since the last call."""
+    files = _package_files(root)
+    stamp = tuple((str(f), *_stat(f)) for f in files)
+    hit = _SOURCE_DIGESTS.get(root)
+    if hit is not None and hit[0] == stamp:
+        return hit[1]
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
+    _SOURCE_DIGESTS[root] = (stamp, h.hexdigest())
+    return h.hexdigest()
+
+
+def _stat(path: Path) -> tuple[int, int]:
+    st = path.stat()
+    return st.st_size, st.st_mtime_ns
+
+
+def _canonical(value, kind: str | None = None) -> str:
+    """A text that is equal for two parameter values exactly when they are (floats by repr, so
+    -0.0 and 0.0 differ; arrays by dtype, shape and bytes; a ``path`` parameter also by the
+    content of the file it names). TypeError for a value of an unknown type."""
+    if isinstance(value, bool) or value is None or isinstance(value, (int, str)):
+        text = f"{type(value).__name__}:{value!r}"
+        if kind == "path" and isinstance(value, str) and os.path.isfile(value):
+            with open(value, "rb") as fh:
+                text += ":" + hashlib.sha256(fh.read()).hexdigest()
+        return text
+    if isinstance(value, float):
+        return f"float:{value!r}"
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return _canonical(value.item())
+    if isinstance(value, np.ndarray):
+        if value.dtype == object:
+            return "list[" + ",".join(_canonical(v) for v in value.ravel().tolist()) + f"]{value.shape}"
+        return f"ndarray:{value.dtype.str}:{value.shape}:{np.ascontiguousarray(value).tobytes().hex()}"
+    if isinstance(value, (list, tuple)):
+        return f"{type(value).__name__}[" + ",".join(_canonical(v, kind) for v in value) + "]"
+    if isinstance(value, dict):
+        return "dict{" + ",".join(f"{_canonical(k)}={_canonical(v, kind)}" for k, v in value.items()) + "}"
+    raise TypeError(type(value).__name__)
+
+
+def tick_key(system: System, jit: str) -> str | None:
+    """A digest of everything that determines the compiled tick of ``system``: every block's
+    type, name, sample time and parameter values (and the content of the files named by its
+    ``path`` parameters), the wiring, evaluation order and logged signals, the simulation's
+    ``dt``, ``solver``, ``max_step`` and whether ``jit`` is off, the source of every module of
+    this package and of the packages defining the blocks, the CasADi and numpy versions and
+    the C compiler (path, size, modification time). Not the duration, seed or divergence
+    bound (the tick does not depend on them). None when some block cannot be keyed (a Python
+    block, one holding run state such as an FMU, a parameter value of an unknown type): such
+    a system is always built."""
+    from .toolchain import compiler as find_compiler
+
+    sim = system.diagram.sim
+    here = Path(__file__).resolve().parents[1]
+    roots = {here}
+    parts = [f"format {TICK_KEY_FORMAT}", f"casadi {ca.__version__}", f"numpy {np.__version__}"]
+    try:
+        for name, b in system.blocks.items():
+            cls = type(b)
+            if not b.SYMBOLIC or b.HOLDS_RUN_STATE:
+                return None
+            module = sys.modules.get(cls.__module__)
+            path = getattr(module, "__file__", None)
+            if path is None:
+                return None
+            path = Path(path).resolve()
+            if here not in path.parents:  # a plugin: its whole top-level package
+                top = sys.modules.get(cls.__module__.split(".")[0])
+                top_path = Path(getattr(top, "__file__", None) or path).resolve()
+                roots.add(top_path.parent if top_path.name == "__init__.py" else top_path)
+            kinds = {p.name: p.kind for p in cls.PARAMS}
+            params = ";".join(f"{k}={_canonical(v, kinds.get(k))}" for k, v in sorted(b.p.items()))
+            parts.append(f"block {name} {cls.__module__}.{cls.__qualname__} {b.sample_time!r} {params}")
+        cc = find_compiler()
+        parts.append(f"cc {cc} {_stat(Path(cc)) if cc else None}")
+        for root in sorted(roots):
+            parts.append(f"source {root.name} " + (_source_digest(root) if root.is_dir()
+                                                   else hashlib.sha256(root.read_bytes()).hexdigest()))
+    except (TypeError, OSError):
+        return None
+    parts.append("source-of " + repr(sorted(system.source.items())))
+    parts.append("order " + repr(list(system.order)))
+    parts.append("log " + repr([str(r) for r in system.log]))
+    parts.append(f"sim {sim.dt!r} {sim.solver} {sim.max_step!r} {jit == 'off'}")
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:32]
 
 
 MAX_RK4_SUBSTEPS = 1000  # substeps per base tick; each is unrolled into the symbolic tick
@@ -388,10 +521,11 @@ class TickBuilder:
         return [(tk, s_len, S_before), (tk + s_len, h - s_len, S_after)]
 
     # -- one tick ------------------------------------------------------------------
-    def outputs_at(self, S, k, W):
-        """Step 1: every output port's value at t_k, and each discrete block's hit flag."""
+    def outputs_at(self, S, k, W, known: dict | None = None):
+        """Step 1: every output port's value at t_k, and each discrete block's hit flag.
+        ``known``: blocks whose outputs are given (block -> {port: value}) instead of evaluated."""
         t = k * self.lay.h
-        vals, cache, hits = {}, {}, {}
+        vals, cache, hits = {}, dict(known or {}), {}
         for name, n in self.lay.ticks.items():
             hits[name] = self.alg.hit(k, n)
         for name, port in self.order:
@@ -442,28 +576,78 @@ class TickBuilder:
         held = [vals[key] for key in self.lay.held]
         return z_parts, held
 
+    def time_sources(self, k) -> dict:
+        """The blocks whose outputs at t_k are functions of the tick k alone (no inputs, no
+        state, no noise, no tunable parameter: sources such as a square wave), evaluated at
+        the symbol ``k``: block -> {port: SX}. Blocks with constant outputs are left out."""
+        out = {}
+        for name, b in self.sys.blocks.items():
+            if (not b.SYMBOLIC or b.HOLDS_RUN_STATE or b.input_ports() or b.n_cstate or b.n_dstate
+                    or b.n_noise or name == self.split or b.CONSTANT_OUTPUT):
+                continue
+            ports = self.alg.outputs(b, self._ctx(name, k * self.lay.h, k, None, None, {}))
+            exprs = [ca.SX(v) for v in ports.values()]
+            if any(not e.is_column() for e in exprs):
+                continue
+            joined = ca.vertcat(*exprs)
+            if joined.is_constant() or any(not ca.is_equal(v, k) for v in ca.symvar(joined)):
+                continue
+            out[name] = {p: ca.SX(v) for p, v in ports.items()}
+        return out
+
     def symbolic_tick(self) -> ca.Function:
         """tick(S, k, W, P) -> (S_next, log(t_k)) as one CasADi function (P: tunable parameters)."""
+        return self.symbolic_ticks(split=False)[0]
+
+    def symbolic_ticks(self, split: bool = True):
+        """(tick, split form or None). ``tick(S, k, W, P) -> (S_next, log(t_k))`` as one CasADi
+        function (P: tunable parameters). With ``split``, and when some blocks' outputs are
+        functions of k alone (:meth:`time_sources`), also ``(tick_T, source)``: ``source(k) -> T``
+        those outputs, and ``tick_T(S, k, W, P, T)`` the same tick reading them from T instead
+        of computing them, the same expressions otherwise (the C loop computes T for many ticks
+        ahead, a loop without a dependency between its iterations, then the ticks); ``tick`` is
+        then an MX function calling the two (its instruction count is not the tick's: count
+        ``tick_T``'s)."""
         lay = self.lay
         P = self.P
         S = ca.SX.sym("S", lay.n_state)
         k = ca.SX.sym("k")
         W = ca.SX.sym("W", lay.n_w)
-        vals, hits = self.outputs_at(S, k, W)
+        known, T, T_exprs = {}, ca.SX(0, 1), ca.SX(0, 1)
+        if split and self.method.unrolled and self.alg.symbolic:
+            sources = self.time_sources(k)
+            if sources:
+                exprs = [v for ports in sources.values() for v in ports.values()]
+                T_exprs = ca.vertcat(*exprs)
+                T = ca.SX.sym("T", T_exprs.numel())
+                i = 0
+                for name, ports in sources.items():
+                    known[name] = {}
+                    for p, v in ports.items():
+                        known[name][p] = T[i:i + v.numel()]
+                        i += v.numel()
+        vals, hits = self.outputs_at(S, k, W, known)
         log = self.log_vector(vals)
         z_parts, held = self.updates(S, k, W, vals, hits)
         disc = ca.vertcat(*z_parts, *held) if (z_parts or held) else ca.SX.zeros(0, 1)
-        if not lay.n_x:
-            return ca.Function("tick", [S, k, W, P], [disc, log], {"cse": True})
-        if self.method.unrolled:
-            x_next = self.flow(k * lay.h, ca.vertcat(S[:lay.n_x], disc), P)
-            return ca.Function("tick", [S, k, W, P], [ca.vertcat(x_next, disc), log], {"cse": True})
+        if not lay.n_x or self.method.unrolled:
+            if lay.n_x:
+                disc = ca.vertcat(self.flow(k * lay.h, ca.vertcat(S[:lay.n_x], disc), P), disc)
+            if not T.numel():
+                return ca.Function("tick", [S, k, W, P], [disc, log], {"cse": True}), None
+            tick_T = ca.Function("tick", [S, k, W, P, T], [disc, log], {"cse": True})
+            source = ca.Function("source", [k], [T_exprs], {"cse": True})
+            # the whole tick as a call of the two (built in no time, unlike substituting T in
+            # the graph); the same operations, so the same numbers, on the VM
+            Sm, km, Wm, Pm = ca.MX.sym("S", lay.n_state), ca.MX.sym("k"), ca.MX.sym("W", lay.n_w), ca.MX.sym("P", P.shape)
+            tick = ca.Function("tick", [Sm, km, Wm, Pm], tick_T(Sm, km, Wm, Pm, source(km)))
+            return tick, (tick_T, source)
         pre = ca.Function("pre", [S, k, W, P], [disc, log], {"cse": True})
         Sm, km, Wm = ca.MX.sym("S", lay.n_state), ca.MX.sym("k"), ca.MX.sym("W", lay.n_w)
         Pm = ca.MX.sym("P", 0, 1)
         d, lg = pre(Sm, km, Wm, Pm)
         x_next = self.flow(km * lay.h, ca.vertcat(Sm[:lay.n_x], d), Pm)
-        return ca.Function("tick", [Sm, km, Wm, Pm], [ca.vertcat(x_next, d), lg])
+        return ca.Function("tick", [Sm, km, Wm, Pm], [ca.vertcat(x_next, d), lg]), None
 
     def numeric_tick(self, S: np.ndarray, k: int, W: np.ndarray):
         """The same tick evaluated numerically (interpreted path); returns (S_next, log)."""

@@ -8,6 +8,7 @@ up to that tick travel with the error.
 """
 from __future__ import annotations
 
+import math
 import re
 import sys
 import time
@@ -26,12 +27,15 @@ from .compiler import (
     draw_noise,
     initial_state,
     make_layout,
+    noise_blocks,
+    tick_key,
 )
 from .diagram.reader import Diagram
 from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
 from .isolation import RunInterrupted, sigint_count
-from .native import NativeTick, build_native, compiler
-from .results import Results
+from .native import NativeTick, build_native, compiler, load_native
+from .toolchain import cached_record, store_record
+from .results import Results, describe_signals
 from .stdio import quiet_stderr
 from .timebase import tick_count
 from .validate import load as load_checked
@@ -50,6 +54,10 @@ class CompiledSystem:
     notes: list = field(default_factory=list)
     native: NativeTick | None = None
     _chunks: dict = field(default_factory=dict)
+    #: the blocks whose noise the tick reads (the others' draws are never used, so not drawn);
+    #: None: every block's
+    noise: tuple | None = None
+    _described: tuple | None = None  # (describe_signals(system), the logged signals' names)
 
     @property
     def n_ticks(self) -> int:
@@ -87,13 +95,14 @@ class CompiledSystem:
         interrupted, reached, sigints = False, 0, sigint_count()  # Ctrl-C; interpreted ticks completed
         try:  # from here on a Ctrl-C, however early, ends the run with the samples computed so far
             S = initial_state(sys_, lay) if initial is None else np.asarray(initial, dtype=float)
-            W = draw_noise(sys_, lay, n, seed)
+            W = draw_noise(sys_, lay, n, seed, self.noise)
             bar = _progress(n, progress, sys_.diagram.name, lay.h)
             for b in sys_.blocks.values():  # no-op but for blocks with a run lifecycle (FMUs), on every path;
                 b.start(0.0)  # inside the try: a failing or interrupted start stops the blocks started
             m = self.chunk_size()
             while done < n:
                 t_chunk = time.perf_counter()
+                logs_ok = False  # whether this chunk's logs are known to be finite and within the bound
                 if self.path == "interpreted":
                     states = np.empty((lay.n_state, min(m, n - done)))
                     for j in range(states.shape[1]):
@@ -132,13 +141,16 @@ class CompiledSystem:
                     count = min(m, n - done)
                     # a block holding run state (an FMU) cannot run a chunk twice: keep every state at once
                     once = any(b.HOLDS_RUN_STATE for b in sys_.blocks.values())
-                    S_new, chunk_logs, kept = self.native.run(S, done, count, W[:, done:done + count],
-                                                              keep_states=once)
+                    S_new, chunk_logs, kept, bad = self.native.run_checked(
+                        S, done, count, W[:, done:done + count], keep_states=once, out=logs[:, done:done + count],
+                        bound=sim.divergence_bound)
+                    logs_ok = bad < 0 and 0 < sim.divergence_bound < math.inf  # checked in C
                     states = kept if once else S_new[:, None]
                     if not once and not _all_within(S_new, sim.divergence_bound):
                         # locate the first bad tick: run the chunk again, keeping every state
                         _, _, states = self.native.run(S, done, count, W[:, done:done + count])
-                    logs[:, done:done + count] = chunk_logs
+                    if chunk_logs.base is not logs:  # not written in place
+                        logs[:, done:done + count] = chunk_logs
                     S = S_new
                 else:
                     count = min(m, n - done)
@@ -173,7 +185,7 @@ class CompiledSystem:
                 if sigint_count() != sigints:  # a Ctrl-C swallowed (made a RuntimeError) by a CasADi call
                     raise KeyboardInterrupt
                 # a divergence before a failing tick is the finding, not the failure it caused
-                failure = self._check(chunk_logs, states, done, sim.divergence_bound)
+                failure = self._check(chunk_logs, states, done, sim.divergence_bound, logs_ok)
                 if failure is not None or stopped is not None:
                     break
                 if ended is not None:
@@ -233,7 +245,22 @@ class CompiledSystem:
                         terminated={"time": ended.time, "block": ended.block, "reason": ended.reason})
             return Results.from_logs(sys_, lay, logs[:, :done], info, final_state=None)
         info["status"] = "ok"
-        return Results.from_logs(sys_, lay, logs, info, final_state=S)
+        return self._results(logs, info, S)
+
+    def _results(self, logs: np.ndarray, info: dict, final_state) -> Results:
+        """What ``Results.from_logs`` gives for a whole run, built without copying: each
+        one-element signal is a view of the run's own (C-ordered) logs, which nothing else
+        holds; the signals' descriptions are worked out once per compiled system."""
+        lay = self.layout
+        if self._described is None:
+            self._described = (describe_signals(self.system), [str(ref) for ref, _ in lay.log])
+        about, names = self._described
+        signals = {}
+        for name, (_, sl) in zip(names, lay.log):
+            part = logs[sl, :].T
+            signals[name] = part if part.flags.c_contiguous else part.copy()
+        return Results(np.arange(logs.shape[1]) * lay.h, signals, dict(info), {}, self.system.diagram,
+                       final_state, {k: dict(v) for k, v in about.items()})
 
     def _locate_failure(self, S, k0, count, W, logs):
         """Re-run a chunk that raised tick by tick: (failing tick or None, its SimulationError or
@@ -269,10 +296,13 @@ class CompiledSystem:
                                f"{(k + 1) * h:.6g} s ({reason}){where}; the samples before t = {k * h:.6g} s are kept "
                                f"(a diverging model? with rk4 the divergence check names the signal)")
 
-    def _check(self, logs, states, k0, bound):
-        """First bad (tick, block, signal, value) in this chunk, or None."""
+    def _check(self, logs, states, k0, bound, logs_ok: bool = False):
+        """First bad (tick, block, signal, value) in this chunk, or None (``logs_ok``: the logs
+        are known to be good, checked as the C loop wrote them)."""
         lay = self.layout
         best = None
+        if (logs_ok or _all_within(logs, bound)) and _all_within(states, bound):
+            return None
         bad_log = ~np.isfinite(logs) | (np.abs(logs) > bound)
         if bad_log.any():
             rows, cols = np.nonzero(bad_log)
@@ -345,7 +375,12 @@ def _columns(vectors: list, n: int) -> np.ndarray:
 
 
 def _all_within(values: np.ndarray, bound: float) -> bool:
-    return bool(np.all(np.isfinite(values)) and np.all(np.abs(values) <= bound))
+    """Whether every value is finite and within +-bound (two passes, no temporary arrays:
+    a NaN makes the extremes NaN, an infinity makes one of them infinite)."""
+    if not values.size:
+        return True
+    lo, hi = float(values.min()), float(values.max())
+    return math.isfinite(lo) and math.isfinite(hi) and -bound <= lo and hi <= bound
 
 
 def _progress(n: int, progress: bool | None, name: str, h: float = 1.0):
@@ -384,17 +419,28 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
                 notes.append(f"block '{n}' runs through fmpy: {b.native_reason}")
         return CompiledSystem(system, lay, None, builder, "interpreted", time.perf_counter() - t0, notes)
     builder = TickBuilder(system, lay, SymbolicAlgebra(), sim.solver, sim.max_step)
+    # the compile cache is looked up by the system's content first: a hit loads the library
+    # (or, on the VM, the serialised tick) without building the tick (an SX tick only)
+    key = tick_key(system, jit) if builder.method.unrolled else None
+    if key is not None:
+        warm = _warm_start(system, lay, builder, key, jit, notes, t0)
+        if warm is not None:
+            return warm
     try:
-        tick = builder.symbolic_tick()
+        # the split form (time-only outputs computed ahead) only serves the C loop
+        tick, split = builder.symbolic_ticks(split=jit != "off" and compiler() is not None)
     except SimulationError:
         raise
     except Exception as exc:  # a block's equations failed to build symbolically
         raise SimulationError(f"could not build the step function: {exc}") from exc
+    body = tick if split is None else split[0]  # the SX function (the same dependence on W)
+    noise = noise_blocks(body, lay)
     path, native = "vm", None
     if jit != "off" and builder.method.unrolled:  # an integrator runs on the VM only
         if compiler() is not None:
             try:
-                native = build_native(tick, native_flags(tick))
+                native = build_native(tick, native_flags(body), split, key,
+                                      {"noise": None if noise is None else list(noise)})
                 path = "native"
                 if native.note:
                     notes.append(native.note)
@@ -409,7 +455,51 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
             notes.append("no C compiler found; CasADi VM used (slower)")
     elif jit != "off":
         notes.append(f"solver {sim.solver} runs on the CasADi VM")
-    return CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes, native)
+    elif key is not None:  # jit off: the VM runs the tick, kept serialised for the next start
+        store_record(f"vm_{key}", {"format": VM_RECORD_FORMAT, "tick": tick.serialize(),
+                                   "noise": None if noise is None else list(noise)})
+    if native is not None:
+        native.uses_noise = noise != ()
+    compiled = CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes, native)
+    compiled.noise = noise
+    return compiled
+
+
+VM_RECORD_FORMAT = 1
+
+
+def _warm_start(system, lay, builder, key, jit, notes, t0) -> CompiledSystem | None:
+    """The compiled system from the compile cache's record of ``key`` (see
+    :func:`~.compiler.tick_key`) without building the tick, or None (no usable record: the
+    caller builds it; a damaged record adds a note saying so)."""
+    if jit != "off":
+        if compiler() is None:
+            return None
+        native, extra, note = load_native(key)
+        if native is None:
+            if note:
+                notes.append(note)
+            return None
+        noise = extra.get("noise")
+        noise = None if noise is None else tuple(noise)
+        native.uses_noise = noise != ()
+        compiled = CompiledSystem(system, lay, None, builder, "native", time.perf_counter() - t0, notes, native)
+        compiled.noise = noise
+        return compiled
+    record, note = cached_record(f"vm_{key}")
+    if record is None or record.get("format") != VM_RECORD_FORMAT:
+        if note:
+            notes.append(note)
+        return None
+    try:
+        tick = ca.Function.deserialize(record["tick"])
+    except Exception:  # noqa: BLE001 - an unreadable record is rebuilt
+        notes.append(f"compile cache entry vm_{key}.json could not be read; rebuilt")
+        return None
+    noise = record.get("noise")
+    compiled = CompiledSystem(system, lay, tick, builder, "vm", time.perf_counter() - t0, notes)
+    compiled.noise = None if noise is None else tuple(noise)
+    return compiled
 
 
 def compile_target(system: System, jit: str | None = None) -> str:

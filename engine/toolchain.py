@@ -15,6 +15,7 @@ entry is rebuilt (and said so) instead of being loaded.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import stat
@@ -113,3 +114,38 @@ def store_library(built: Path, lib: Path) -> None:
     # the library first, then its checksum: a reader between the two sees a mismatch and rebuilds
     os.replace(staged, lib)
     os.replace(check, _checksum_path(lib))
+
+
+def _record_path(name: str) -> Path:
+    if not name.replace("_", "").isalnum():
+        raise ValueError(f"not a cache record name: {name!r}")
+    return cache_dir() / f"{name}.json"
+
+
+def cached_record(name: str) -> tuple[dict | None, str | None]:
+    """The JSON record ``name`` of the compile cache (written by :func:`store_record`), checked
+    like a library (:func:`cached_library`): (record, None), or (None, a note why it is not
+    used; None when there is no record)."""
+    path = _record_path(name)
+    usable, note = cached_library(path)
+    if not usable:
+        return None, note
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None, f"compile cache entry {path.name} is unreadable; rebuilt"
+    if not isinstance(record, dict):
+        return None, f"compile cache entry {path.name} is not a record; rebuilt"
+    return record, None
+
+
+def store_record(name: str, record: dict) -> None:
+    """Write ``record`` (JSON-serialisable) as the compile cache record ``name``, checksummed and
+    renamed into place like a library; a cache that cannot be written only costs time later."""
+    path = _record_path(name)
+    staged = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.new")
+    try:
+        staged.write_text(json.dumps(record))
+        store_library(staged, path)
+    except OSError:
+        staged.unlink(missing_ok=True)
