@@ -17,7 +17,9 @@ warm ones. The machine's load average is printed before and after (on a shared m
 wall time includes the wait for a core; the CPU time does not). With ``PYTHONDONTWRITEBYTECODE``
 set, every process also compiles the project's Python sources (no ``__pycache__``), and the
 output says so. ``--cli``/``--pythonpath`` time another checkout of the tool (e.g. an older
-commit unpacked with ``git archive``) to compare.
+commit unpacked with ``git archive``) to compare; ``--workers 1`` times validate without its
+worker processes (the sections' checks and a reproduction's cases are otherwise shared among
+one forked worker per core).
 """
 from __future__ import annotations
 
@@ -62,8 +64,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2, help="runs per diagram, each a new process (>= 1)")
     ap.add_argument("--cli", type=Path, default=ROOT / "cli.py", help="the cli.py to run (default: this checkout's)")
     ap.add_argument("--pythonpath", default=None, help="PYTHONPATH for the runs (to time another checkout)")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="COORDSIM_WORKERS for the runs (1: every check in the validating process itself)")
     args = ap.parse_args(argv)
     env = dict(os.environ)
+    if args.workers is not None:
+        env["COORDSIM_WORKERS"] = str(args.workers)
     if args.pythonpath:
         env["PYTHONPATH"] = args.pythonpath
     diagrams = [d.resolve() for d in args.diagrams] or bundled()
@@ -94,6 +100,8 @@ def main(argv=None) -> int:
     print(f"machine: {os.cpu_count()} cores, load average (1/5/15 min) {'/'.join(f'{v:.1f}' for v in load0)} at the "
           f"start, {'/'.join(f'{v:.1f}' for v in load1)} at the end (the wall time of a run includes its wait for a "
           f"core; CPU is user + system time)")
+    print(f"worker processes for the sections' checks: {env.get('COORDSIM_WORKERS') or 'one per core'} "
+          f"(COORDSIM_WORKERS); CPU counts the workers too")
     if env.get("PYTHONDONTWRITEBYTECODE"):
         print("PYTHONDONTWRITEBYTECODE is set: every run also compiles the project's Python sources")
     heads = ["diagram", "first (cold) wall s", "first CPU s"] + (["again (warm) wall s", "again CPU s"]

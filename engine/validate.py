@@ -96,8 +96,8 @@ def _section_problems(path: Path, diagram) -> list[Problem]:
     for name, section in sections().items():
         if name not in diagram.extras or section.check is None:
             continue
-        if section.parts is None:
-            jobs.append(([functools.partial(section.check, path)], lambda results: results[0]))
+        if section.parts is None:  # one task; what the check returns is not needed (nor sent back)
+            jobs.append(([functools.partial(_check_only, section.check, path)], lambda results: None))
             continue
         try:
             jobs.append(section.parts(path))
@@ -116,6 +116,10 @@ def _section_problems(path: Path, diagram) -> list[Problem]:
         except DiagramError as exc:
             problems.extend(exc.problems)
     return problems
+
+
+def _check_only(check, path) -> None:
+    check(path)
 
 
 def _problems_of(task):

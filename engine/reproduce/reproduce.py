@@ -565,47 +565,63 @@ def _plot(spec, ploc, names: dict) -> PlotSpec:
                     window)
 
 
+def _run_case(case: "CaseSpec", keep: set | None) -> tuple:
+    """One case run: (status, metrics, derived figures, wall seconds, the signals ``keep``
+    names for the plots or None). A divergence or a failure is a status, not an error."""
+    t0 = time.perf_counter()
+    status, metrics, res = "ok", {}, None
+    try:
+        res = simulate(load_diagram(case.diagram, case.overrides, source=case.set_loc or "--set"), progress=False)
+        metrics = res.metrics
+    except DivergenceError as exc:  # a result, not a failure: the seed may say "unstable"
+        status = f"diverged at t = {exc.time:.4g} s ({exc.block}.{exc.signal})"
+        res = exc.results
+        metrics = getattr(res, "metrics", {}) or {}
+    except CoordsimError as exc:
+        problems = getattr(exc, "problems", None)
+        status = "failed: " + ("; ".join(str(p) for p in problems) if problems else str(exc).splitlines()[0])
+        res = getattr(exc, "results", None)  # the samples before a failing tick, drawn but not measured
+        metrics = {}
+    derived = _derived_figures(case, run_ok=status == "ok")
+    dt = time.perf_counter() - t0
+    return status, metrics, derived, dt, (_keep_signals(res, keep) if keep is not None else None)
+
+
 def reproduce(paths: list[Path], only: str | None = None, progress=None) -> Reproduction:
     """Run every reproduce case of the given diagrams, then test the claims and gather the plots.
 
     Failures become rows with their status; a claim whose figures are missing is "not evaluated".
     With ``only``, just the cases (or experiments, or files) whose name contains it run, and only
-    the claims and plots whose cases all ran are kept.
+    the claims and plots whose cases all ran are kept. The cases of all the diagrams run in
+    parallel worker processes, one per core (:func:`~coordsim.engine.forkpool.run_tasks`);
+    ``progress(label)`` is called as each starts.
     """
+    from ..forkpool import run_tasks
+
     rep = Reproduction()
+    plan = []  # (path, section, plotted signals per case, the selected cases)
     for path in paths:
         sec = _section(Path(path))
         plotted = {c: {s for p in sec.plots if c in p.cases for panel in p.panels for s in panel}
                    for c in {c for p in sec.plots if not p.curves for c in p.cases}}
+        chosen = [case for case in sec.cases if not (only and only not in sec.experiment and only not in case.label
+                                                     and only not in Path(path).stem)]
+        plan.append((path, sec, plotted, chosen))
+    jobs = [(path, case, plotted.get(case.label)) for path, _, plotted, chosen in plan for case in chosen]
+    outcomes = iter(run_tasks([functools.partial(_run_case, case, keep) for _, case, keep in jobs],
+                              on_start=(lambda i: progress(f"{Path(jobs[i][0]).stem}: {jobs[i][1].label}"))
+                              if progress else None))
+    for path, sec, plotted, chosen in plan:
         rows: dict[tuple[str, str], Row] = {}  # (case, figure name) -> row, for the claims
         raw: dict[tuple[str, str], float | None] = {}  # (case, key) -> the metric's value
         status_of: dict[str, str] = {}
         traces: dict[str, object] = {}
         relative: list[tuple[Row, str, str]] = []
-        for case in sec.cases:
-            if only and only not in sec.experiment and only not in case.label and only not in Path(path).stem:
-                continue
-            if progress:
-                progress(f"{Path(path).stem}: {case.label}")
-            t0 = time.perf_counter()
-            status, metrics, res = "ok", {}, None
-            try:
-                res = simulate(load_diagram(case.diagram, case.overrides, source=case.set_loc or "--set"))
-                metrics = res.metrics
-            except DivergenceError as exc:  # a result, not a failure: the seed may say "unstable"
-                status = f"diverged at t = {exc.time:.4g} s ({exc.block}.{exc.signal})"
-                res = exc.results
-                metrics = getattr(res, "metrics", {}) or {}
-            except CoordsimError as exc:
-                problems = getattr(exc, "problems", None)
-                status = "failed: " + ("; ".join(str(p) for p in problems) if problems else str(exc).splitlines()[0])
-                res = getattr(exc, "results", None)  # the samples before a failing tick, drawn but not measured
-                metrics = {}
-            derived = _derived_figures(case, run_ok=status == "ok")
-            dt = time.perf_counter() - t0
+        for case in chosen:
+            status, metrics, derived, dt, kept = next(outcomes)
             status_of[case.label] = status
-            if case.label in plotted:
-                traces[case.label] = _keep_signals(res, plotted[case.label])
+            if kept is not None:
+                traces[case.label] = kept
             for fig in case.figures:
                 row = _figure_row(sec.experiment, case, fig, metrics, status, dt, derived)
                 raw.setdefault((case.label, row.key), row.ours)  # the metric's value, for relative_to
@@ -1119,16 +1135,41 @@ def _check_cases(path: Path, cases: list) -> list[tuple[int, list, set | None]]:
     return out
 
 
+def _slow_blocks(path: Path, seconds: float = 0.02) -> set[str] | None:
+    """Names of the blocks of the diagram at ``path`` (as written) whose equations took more
+    than ``seconds`` of CPU to write in this process, or None if it does not build. Cases that
+    set the same values on these share a task of :func:`check_parts`: a worker writes them once
+    (the other blocks are quick to build again with each case's values)."""
+    from .. import symbolic
+    from ..build import build_system
+
+    try:
+        system = build_system(load_diagram(path))  # its blocks are those validate built already
+    except DiagramError:
+        return None
+    return {name for name, b in system.blocks.items()
+            if b.SYMBOLIC and symbolic.functions(b).build_seconds > seconds}
+
+
 def check_parts(path: Path):
     """The check of :func:`check_section` as independent tasks and the step that joins their
     results: ``(tasks, combine)``, ``combine([task() for task in tasks])`` returns the number of
-    cases or raises the DiagramError. Cases with the same overrides are one task (they build the
-    same blocks). Structural problems of the section are raised here."""
+    cases or raises the DiagramError. Cases that set the same values on the blocks slow to
+    build (:func:`_slow_blocks`) are one task: one worker writes those blocks once. Structural
+    problems of the section are raised here."""
     sec = _section(Path(path))
+    heavy = _slow_blocks(Path(path))
     groups: dict[str, list] = {}
     for index, case in enumerate(sec.cases):
-        groups.setdefault(repr((str(case.diagram), sorted(case.overrides.items(), key=lambda kv: kv[0]))), []).append((index, case))
-    tasks = [functools.partial(_check_cases, Path(path), cases) for cases in groups.values()]
+        mine = sorted((k, v) for k, v in case.overrides.items() if heavy is None or k.rpartition(".")[0] in heavy)
+        groups.setdefault(repr((str(case.diagram), mine)), []).append((index, case))
+    parts = list(groups.values())
+    if not heavy and len(parts) == 1:  # every block quick to build: the cases shared out evenly
+        from ..forkpool import available_workers
+
+        n = available_workers()
+        parts = [c for c in (parts[0][i::n] for i in range(n)) if c]
+    tasks = [functools.partial(_check_cases, Path(path), cases) for cases in parts]
 
     def combine(results) -> int:
         problems: list[Problem] = []
