@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Context, Param, Port, register
+from ..engine.block import MAX_ITERATIONS, MAX_NETWORK, MAX_UNROLL, Block, Context, Param, Port, register
 from ..engine.errors import ParameterError
 from .kbc import CONVERGED, INACTIVE, search_iteration_bound, tree_search
 from .robots import ArmParams, ArmParamsError, forward_dynamics
@@ -518,7 +518,7 @@ class TimeScaledPlan(Block):
         Param("initial", "vector", doc="y at s = 0 (one value per channel)"),
         Param("moves", "matrix", None, doc="rows [channel, delta, t0, t1] (t in plan time, s)"),
         Param("profile", "str", "cycloidal", choices=("cycloidal", "quintic")),
-        Param("horizon", "int", 3, doc="number of previewed samples", minimum=1),
+        Param("horizon", "int", 3, doc="number of previewed samples", minimum=1, maximum=MAX_NETWORK),
         Param("unit", "str", "", doc="unit of the planned signal, for logs and plots"),
     )
 
@@ -690,8 +690,8 @@ class ClosedLoopPredictor(Block):
         Param("kp", "vector", doc="proportional gains (1 or 2 numbers)"),
         Param("kd", "vector", doc="derivative gains in s (1 or 2 numbers)"),
         Param("bias", "vector", 0.0, doc="constant added to the servo output (1 or 2 numbers)"),
-        Param("horizon", "int", 3, doc="prediction horizon d in samples", minimum=1),
-        Param("substeps", "int", 1, doc="RK4 steps per sample", minimum=1),
+        Param("horizon", "int", 3, doc="prediction horizon d in samples", minimum=1, maximum=MAX_NETWORK),
+        Param("substeps", "int", 1, doc="RK4 steps per sample", minimum=1, maximum=MAX_UNROLL),
         Param("k_phi", "float", 0.7027, doc="cylindrical: phi'' per unit torque"),
         Param("k_P", "float", 0.1379, doc="cylindrical: P'' per unit force"),
         Param("a_P", "float", 8.7555, doc="cylindrical: constant term of P''", unit="m/s^2"),
@@ -885,19 +885,19 @@ class CylindricalPositionKBC(Block):
               Param("length_test", "str", "conservative", doc="conservative (R3-1/2) or the refined D of Eq. 6.4 "
                     "(R3-3/4)", choices=("conservative", "refined")),
               Param("enabled", "bool", True, doc="false: pass robot 2's plan through (no coordinator)"),
-              Param("horizon", "int", 2, doc="d: the prediction step the rules read (the seed: 2)", minimum=1),
+              Param("horizon", "int", 2, doc="d: the prediction step the rules read (the seed: 2)", minimum=1, maximum=MAX_UNROLL),
               Param("a0", "float", -1.0, doc="largest retraction of the position reference (c >= a0 < 0)", unit="m"),
               Param("K", "float", 0.5, doc="weighting factor of the split, 0 < K < 1"),
               Param("epsilon", "float", 0.002, doc="tolerance on the predicted length error", unit="m"),
               Param("delta", "float", 0.001, doc="resolution of c", unit="m"),
-              Param("max_iter", "int", 30, doc="iterations allowed per sample", minimum=1),
+              Param("max_iter", "int", 30, doc="iterations allowed per sample", minimum=1, maximum=MAX_ITERATIONS),
               Param("clearance", "float", 0.0, doc="target: P2^ this far inside the length threshold", unit="m",
                     minimum=0.0),
               Param("P_min", "float", 0.0, doc="smallest position reference", unit="m"),
               Param("kp", "vector", (37.7, 192.2), doc="robot 2's servo proportional gains [phi, P]"),
               Param("kd", "vector", (14.7, 74.7), doc="robot 2's servo derivative gains [phi, P]", unit="s"),
               Param("bias", "vector", (0.0, -63.5), doc="constant added to the servo output [phi, P]"),
-              Param("substeps", "int", 2, doc="RK4 steps per sample of the model", minimum=1),
+              Param("substeps", "int", 2, doc="RK4 steps per sample of the model", minimum=1, maximum=MAX_UNROLL),
               Param("k_phi", "float", 0.7027, doc="phi'' per unit torque"),
               Param("k_P", "float", 0.1379, doc="P'' per unit force"),
               Param("a_P", "float", 8.7555, doc="constant term of P''", unit="m/s^2"))

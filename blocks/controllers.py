@@ -4,7 +4,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 
@@ -77,7 +77,7 @@ class PID(Block):
         Param("u_min", "vector", None, doc="lower output limit (default: none)", allow_inf=True),
         Param("u_max", "vector", None, doc="upper output limit (default: none)", allow_inf=True),
         Param("anti_windup", "bool", True, doc="clamp the integral while the output saturates"),
-        Param("size", "int", 1, doc="number of channels", minimum=1),
+        Param("size", "int", 1, doc="number of channels", minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 DISTRIBUTIONS = ("constant", "uniform", "normal", "histogram")
@@ -53,7 +53,7 @@ class ComputingDelay(Block):
     TIME_DOMAIN = "discrete"
     LOOP_BREAK = True  # loop analysis breaks a feedback loop at its output
     PARAMS = (
-        Param("size", "int", 1, minimum=1, doc="size of u and y"),
+        Param("size", "int", 1, minimum=1, maximum=MAX_SIZE, doc="size of u and y"),
         Param("delay", "float", 0.0, unit="s", minimum=0.0, tunable=True, doc="constant computing delay xi"),
         Param("distribution", "str", "constant", choices=DISTRIBUTIONS, doc="how xi is drawn at each sample"),
         Param("low", "float", 0.0, unit="s", tunable=True, doc="uniform: lower end"),

@@ -13,7 +13,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_ITERATIONS, MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 # Search outcome codes (output port ``status``).
@@ -211,18 +211,18 @@ class KnowledgeBasedController(Block):
         Param("K", "float", 0.5, doc="weighting factor of the split, 0 < K < 1 (0.5: bisection)"),
         Param("epsilon", "float", doc="tolerance on the predicted tracking error (Eq. 3.16)"),
         Param("delta", "float", doc="resolution of c: a step <= delta ends the search (Eq. 8.23's delta)"),
-        Param("max_iter", "int", 50, doc="iterations allowed per sample (the search-time limit T_max)", minimum=1),
+        Param("max_iter", "int", 50, doc="iterations allowed per sample (the search-time limit T_max)", minimum=1, maximum=MAX_ITERATIONS),
         Param("k_adapt", "float", 0.0, doc="fraction by which K moves towards 0.5 after a search-limit stop"),
         Param("on_bound", "str", "stop", doc="when the search reaches a bound: take the best node, or expand the bounds", choices=("stop", "expand")),
         Param("expand", "float", 1.0, doc="bound expansion as a multiple of b0 - a0", minimum=0.0),
-        Param("max_expansions", "int", 1, doc="bound expansions allowed per search", minimum=0),
+        Param("max_expansions", "int", 1, doc="bound expansions allowed per search", minimum=0, maximum=MAX_ITERATIONS),
         Param("prediction", "str", "ratio", doc="how a candidate correction is predicted (Eq. 3.14 ratio, or affine in c)", choices=("ratio", "affine")),
         Param("K_m", "float", 1.0, doc="gain factor of Eq. 3.14 (ratio prediction)"),
         Param("ratio_floor", "float", 1e-6, doc="smallest |y_d| used in Eq. 3.14's division", minimum=0.0),
         Param("direction", "str", "increasing", doc="how the output responds to c",
               choices=("increasing", "decreasing", "from_gain")),
         Param("start_time", "float", 0.0, doc="no correction before this time", unit="s"),
-        Param("size", "int", 1, doc="number of independent channels", minimum=1),
+        Param("size", "int", 1, doc="number of independent channels", minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):

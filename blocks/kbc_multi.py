@@ -29,7 +29,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Context, Param, Port, register
+from ..engine.block import MAX_ITERATIONS, MAX_NETWORK, MAX_UNROLL, Block, Context, Param, Port, register
 from ..engine.errors import ParameterError
 from .closed_chain import TwoArmObject
 from .kbc import INACTIVE, search_iteration_bound, tree_search
@@ -160,20 +160,20 @@ class MultiSystemKBC(Block):
         Param("K", "float", 0.5, doc="weighting factor of Eq. 5.3, 0 < K < 1 (0.5: bisection)"),
         Param("epsilon", "float", 0.05, doc="tolerance on the predicted internal-force error", unit="N"),
         Param("delta", "float", 0.005, doc="resolution of c (Eq. 8.23's delta)", unit="m/s^2"),
-        Param("max_iter", "int", 50, doc="iterations allowed per search (T_max)", minimum=1),
-        Param("max_rounds", "int", 2, doc="repetitions of steps 2-8 (step 9)", minimum=1),
+        Param("max_iter", "int", 50, doc="iterations allowed per search (T_max)", minimum=1, maximum=MAX_ITERATIONS),
+        Param("max_rounds", "int", 2, doc="repetitions of steps 2-8 (step 9)", minimum=1, maximum=MAX_UNROLL),
         Param("axes", "str", "xy", doc="elements corrected: X and Y, or one", choices=("xy", "x", "y")),
         Param("arm_order", "str", "12", doc="subsystem modified first (steps 2-4) and second (6-8)",
               choices=("12", "21")),
         Param("f_int_desired", "vector", (0.0, 0.0), doc="desired internal force", unit="N", shape=(2,)),
-        Param("use_horizon", "int", 1, doc="prediction step d whose force enters the rules", minimum=1),
-        Param("horizon", "int", 3, doc="D: prediction steps of the nn / input predictor", minimum=1),
+        Param("use_horizon", "int", 1, doc="prediction step d whose force enters the rules", minimum=1, maximum=MAX_NETWORK),
+        Param("horizon", "int", 3, doc="D: prediction steps of the nn / input predictor", minimum=1, maximum=MAX_NETWORK),
         Param("start_time", "float", 0.0, doc="no correction before this time", unit="s"),
         Param("excitation_std", "float", 0.0, doc="std of the warm-up excitation", unit="m/s^2", minimum=0.0),
         Param("excitation_corr", "float", 0.0, doc="AR(1) coefficient rho of the excitation, 0 <= rho < 1"),
         Param("excitation_stop", "float", None, doc="end of the excitation (default start_time)", unit="s"),
-        Param("nn_hidden", "int", 5, doc="HIDDEN nodes of the network", minimum=1),
-        Param("nn_hidden_size", "int", 2, doc="size of each HIDDEN node", minimum=1),
+        Param("nn_hidden", "int", 5, doc="HIDDEN nodes of the network", minimum=1, maximum=MAX_NETWORK),
+        Param("nn_hidden_size", "int", 2, doc="size of each HIDDEN node", minimum=1, maximum=MAX_NETWORK),
         Param("nn_u_min", "vector", (0.0, 0.0, 0.0, 0.0, -5.0, -5.0, -5.0, -5.0),
               doc="input range low end, [P_1d, P_2d, P_1dm'', P_2dm''] (1 or 8 numbers)"),
         Param("nn_u_max", "vector", (2.0, 2.0, 2.0, 2.0, 5.0, 5.0, 5.0, 5.0), doc="input range high end"),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_DELAY_SAMPLES, MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 
@@ -239,7 +239,7 @@ class Armax(Block):
         Param("a", "vector", doc="coefficients of A(z^-1) = a[0] + a[1] z^-1 + ..., a[0] = 1"),
         Param("b", "vector", doc="coefficients of B(z^-1) = b[0] z^-1 + b[1] z^-2 + ... (starts at z^-1)"),
         Param("c", "vector", [1.0], doc="coefficients of C(z^-1) = c[0] + c[1] z^-1 + ..., c[0] = 1"),
-        Param("delay", "int", 0, doc="pure input delay d in samples (seed d0)", minimum=0),
+        Param("delay", "int", 0, doc="pure input delay d in samples (seed d0)", minimum=0, maximum=MAX_DELAY_SAMPLES),
         Param("noise_variance", "float", 0.0, doc="variance R of the white noise xi", minimum=0.0),
         Param("initial_input", "float", 0.0, doc="constant past input; past outputs at its equilibrium"),
     )
@@ -322,7 +322,7 @@ class UnitDelay(Block):
     TIME_DOMAIN = "discrete"
     PARAMS = (
         Param("initial", "vector", 0.0, doc="output before the first input arrives"),
-        Param("size", "int", None, doc="port size (default: length of initial)", minimum=1),
+        Param("size", "int", None, doc="port size (default: length of initial)", minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):
@@ -360,9 +360,9 @@ class Delay(Block):
     UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("n", "int", doc="delay in samples", minimum=0),
+        Param("n", "int", doc="delay in samples", minimum=0, maximum=MAX_DELAY_SAMPLES),
         Param("initial", "vector", 0.0, doc="output during the first n samples"),
-        Param("size", "int", None, doc="port size (default: length of initial)", minimum=1),
+        Param("size", "int", None, doc="port size (default: length of initial)", minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):

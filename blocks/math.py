@@ -8,7 +8,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 
@@ -23,7 +23,7 @@ class Gain(Block):
     TYPE = "gain"
     PARAMS = (
         Param("k", "matrix", doc="scalar or m x n gain matrix"),
-        Param("size", "int", 1, doc="port size when k is a scalar", minimum=1),
+        Param("size", "int", 1, doc="port size when k is a scalar", minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):
@@ -55,7 +55,7 @@ class Sum(Block):
     UNIT_PRESERVING = True  # y is in the unit of its inputs
     PARAMS = (
         Param("signs", "str", "++", doc="one '+' or '-' per input"),
-        Param("size", "int", 1, minimum=1),
+        Param("size", "int", 1, minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):
@@ -106,7 +106,7 @@ class Product(Block):
     TYPE = "product"
     PARAMS = (
         Param("ops", "str", "**", doc="one '*' or '/' per input"),
-        Param("size", "int", 1, minimum=1),
+        Param("size", "int", 1, minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):
@@ -141,7 +141,7 @@ class Mux(Block):
 
     TYPE = "mux"
     UNIT_PRESERVING = True  # y is in the unit of its inputs
-    PARAMS = (Param("sizes", "any", doc="sizes of the inputs u1..uN, or N scalar inputs"),)
+    PARAMS = (Param("sizes", "any", doc="sizes of the inputs u1..uN, or N scalar inputs", maximum=MAX_SIZE),)
 
     def setup(self):
         self.sizes = _sizes(self.p["sizes"], "sizes")
@@ -166,7 +166,7 @@ class Demux(Block):
 
     TYPE = "demux"
     UNIT_PRESERVING = True  # y is in the unit of its inputs
-    PARAMS = (Param("sizes", "any", doc="sizes of the outputs y1..yN, or N scalar outputs"),)
+    PARAMS = (Param("sizes", "any", doc="sizes of the outputs y1..yN, or N scalar outputs", maximum=MAX_SIZE),)
 
     def setup(self):
         self.sizes = _sizes(self.p["sizes"], "sizes")
@@ -197,7 +197,7 @@ class Selector(Block):
     UNIT_PRESERVING = True  # y is in the unit of its inputs
     PARAMS = (
         Param("indices", "any", doc="0-based indices into u"),
-        Param("size", "int", None, doc="size of the input u", minimum=1),
+        Param("size", "int", None, doc="size of the input u", minimum=1, maximum=MAX_SIZE),
     )
 
     def setup(self):

@@ -19,7 +19,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_NETWORK, Block, Param, Port, register
 from ..engine.errors import ParameterError
 from .closed_chain import TwoArmObject
 from .nncontrol import Activations, ThreeLayerNet
@@ -182,8 +182,8 @@ class NNBC(Block):
     TIME_DOMAIN = "discrete"
     PARAMS = (
         Param("enabled", "bool", True, "false: tau_c = 0 (no coordinator)"),
-        Param("hidden", "int", 15, "number of HIDDEN nodes N1 (Sec. 7.7: 15 for 5 kg, 20 for 10 kg)", minimum=1),
-        Param("hidden_size", "int", 4, "size m of each HIDDEN node vector (the seed gives none)", minimum=1),
+        Param("hidden", "int", 15, "number of HIDDEN nodes N1 (Sec. 7.7: 15 for 5 kg, 20 for 10 kg)", minimum=1, maximum=MAX_NETWORK),
+        Param("hidden_size", "int", 4, "size m of each HIDDEN node vector (the seed gives none)", minimum=1, maximum=MAX_NETWORK),
         Param("direction", "str", "internal", "direction matrix: " + " | ".join(DIRECTIONS), choices=DIRECTIONS),
         Param("direction_matrix", "matrix", None, "D with direction: matrix (4 x 4)", shape=(4, 4)),
         Param("push_penalty", "float", 0.1, "weight of the coordinator's own push (I - P_I) tau_c in the "

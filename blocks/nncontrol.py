@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_NETWORK, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 
@@ -184,10 +184,10 @@ class NNController(Block):
               doc="direction matrix D(G) = sign(dy/du), m x n (Def. 2/3); -1 for a negative-responded SISO plant"),
         Param("u_min", "vector", doc="actuator range lower end U_min (one value or n)"),
         Param("u_max", "vector", doc="actuator range upper end U_max (one value or n)"),
-        Param("hidden", "int", 3, doc="number of HIDDEN nodes N1", minimum=1),
-        Param("taps_yd", "int", 3, doc="samples of yd fed to the INPUT layer (m1 + 1)", minimum=0),
-        Param("taps_y", "int", 0, doc="samples of y fed to the INPUT layer (m2 + 1)", minimum=0),
-        Param("taps_e", "int", 3, doc="samples of e = yd - y fed to the INPUT layer (m3 + 1)", minimum=0),
+        Param("hidden", "int", 3, doc="number of HIDDEN nodes N1", minimum=1, maximum=MAX_NETWORK),
+        Param("taps_yd", "int", 3, doc="samples of yd fed to the INPUT layer (m1 + 1)", minimum=0, maximum=MAX_NETWORK),
+        Param("taps_y", "int", 0, doc="samples of y fed to the INPUT layer (m2 + 1)", minimum=0, maximum=MAX_NETWORK),
+        Param("taps_e", "int", 3, doc="samples of e = yd - y fed to the INPUT layer (m3 + 1)", minimum=0, maximum=MAX_NETWORK),
         Param("eta", "float", 0.003, doc="eta^y, gain of step D (INPUT -> HIDDEN weights)", minimum=0.0),
         Param("eta1", "float", 0.003, doc="eta_1^y, gain of step C (HIDDEN -> OUTPUT weights), variant corrected", minimum=0.0),
         Param("eta_theta", "float", 0.003, doc="eta_theta^y, gain of the HIDDEN thresholds", minimum=0.0),
@@ -197,7 +197,7 @@ class NNController(Block):
         Param("backprop_weights", "str", "updated", choices=("updated", "current"),
               doc="W1 used in step D's delta: updated W1(t+dt) as printed, or current W1(t)"),
         Param("update_every", "int", 1, doc="update the weights at every n-th hit (k = 0, n, 2n, ...)", minimum=1),
-        Param("train_delay", "int", 0, doc="pair e(k) with the activations of hit k - d (0: the seed)", minimum=0),
+        Param("train_delay", "int", 0, doc="pair e(k) with the activations of hit k - d (0: the seed)", minimum=0, maximum=MAX_NETWORK),
         Param("seed", "int", 0, doc="seed of numpy.random.default_rng for the initial weights"),
         Param("init_spread", "float", 0.5, doc="initial weights ~ Uniform(-spread, spread)", minimum=0.0),
         Param("yd_range", "matrix", ((0.0, 1.0),), shape=(None, 2), doc=_RANGE_DOC),

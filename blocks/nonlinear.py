@@ -11,11 +11,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 from .sources import broadcast_params
 
-_SIZE = Param("size", "int", None, doc="port size when every vector parameter is a scalar", minimum=1)
+_SIZE = Param("size", "int", None, doc="port size when every vector parameter is a scalar", minimum=1, maximum=MAX_SIZE)
 
 
 def _col(v: np.ndarray) -> ca.DM:

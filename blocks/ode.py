@@ -13,7 +13,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 from ..engine.expressions import ExpressionError, check_symbol_name, parse_expression
 
@@ -146,7 +146,7 @@ class Ode(Block):
     PARAMS = (
         Param("states", "any", doc="list of state names"),
         Param("rhs", "expr", doc="one expression per state: its time derivative"),
-        Param("inputs", "any", None, doc="list of scalar input names, or mapping name -> size"),
+        Param("inputs", "any", None, doc="list of scalar input names, or mapping name -> size", maximum=MAX_SIZE),
         Param("parameters", "any", None, doc="mapping name -> number (or list of numbers)"),
         Param("outputs", "any", None, doc="mapping port -> expression(s); default port x = state"),
         Param("x0", "vector", None, doc="initial state, one number per state (default 0)"),
@@ -259,7 +259,7 @@ class Expression(Block):
     TIME_DOMAIN = "any"
     PARAMS = (
         Param("outputs", "any", doc="mapping port -> expression(s) in t"),
-        Param("derivatives", "int", 0, doc="0, 1 or 2: add <port>_dot and <port>_ddot", minimum=0),
+        Param("derivatives", "int", 0, doc="0, 1 or 2: add <port>_dot and <port>_ddot", minimum=0, maximum=2),
         Param("parameters", "any", None, doc="mapping name -> number (or list of numbers)"),
         Param("units", "any", None, doc="mapping port name -> unit of the value"),
     )

@@ -6,7 +6,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_NETWORK, MAX_ORDER, MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 from .nnet import Perceptron, scale, unscale
 
@@ -81,11 +81,11 @@ class SelfTuningPredictor(Block):
     TYPE = "self_tuning_predictor"
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("na", "int", 2, doc="order of A(z^-1)", minimum=1),
-        Param("nb", "int", 1, doc="order of B(z^-1) (nb + 1 coefficients b0..b_nb)", minimum=0),
-        Param("nc", "int", 0, doc="order of C(z^-1) (0: plain RLS, >0: extended least squares)", minimum=0),
-        Param("d0", "int", 1, doc="delay index d0 of Eq. 3.9 in samples", minimum=1),
-        Param("d", "int", 1, doc="prediction horizon d in samples", minimum=1),
+        Param("na", "int", 2, doc="order of A(z^-1)", minimum=1, maximum=MAX_ORDER),
+        Param("nb", "int", 1, doc="order of B(z^-1) (nb + 1 coefficients b0..b_nb)", minimum=0, maximum=MAX_ORDER),
+        Param("nc", "int", 0, doc="order of C(z^-1) (0: plain RLS, >0: extended least squares)", minimum=0, maximum=MAX_ORDER),
+        Param("d0", "int", 1, doc="delay index d0 of Eq. 3.9 in samples", minimum=1, maximum=MAX_NETWORK),
+        Param("d", "int", 1, doc="prediction horizon d in samples", minimum=1, maximum=MAX_NETWORK),
         Param("forgetting", "float", 1.0, doc="RLS forgetting factor lambda, 0 < lambda <= 1"),
         Param("p0", "float", 1000.0, doc="initial covariance P(0) = p0 I", minimum=0.0),
         Param("theta0", "vector", None, doc="initial estimate [a1..a_na, b0..b_nb, c1..c_nc] (default zeros)"),
@@ -273,13 +273,13 @@ class NNPredictor(Block):
     TYPE = "nn_predictor"
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("u_size", "int", doc="size of the input vector U", minimum=1),
-        Param("y_size", "int", doc="size of the output vector Y", minimum=1),
+        Param("u_size", "int", doc="size of the input vector U", minimum=1, maximum=MAX_SIZE),
+        Param("y_size", "int", doc="size of the output vector Y", minimum=1, maximum=MAX_SIZE),
         Param("u_taps", "vector", (0, 1, 2, 3, 4), doc="delays j of the INPUT nodes U(k-j)"),
         Param("y_taps", "vector", (1, 2, 3, 4, 5), doc="delays i of the INPUT nodes Y(k-i)"),
-        Param("horizon", "int", 5, doc="D: number of OUTPUT nodes, predictions d = 1..D", minimum=1),
-        Param("hidden", "int", 5, doc="N1: number of HIDDEN nodes", minimum=1),
-        Param("hidden_size", "int", 0, doc="m: size of each HIDDEN node (0: y_size)", minimum=0),
+        Param("horizon", "int", 5, doc="D: number of OUTPUT nodes, predictions d = 1..D", minimum=1, maximum=MAX_NETWORK),
+        Param("hidden", "int", 5, doc="N1: number of HIDDEN nodes", minimum=1, maximum=MAX_NETWORK),
+        Param("hidden_size", "int", 0, doc="m: size of each HIDDEN node (0: y_size)", minimum=0, maximum=MAX_NETWORK),
         Param("coupling", "str", "full", doc="full weighting matrices or diagonal ones (uncoupled)",
               choices=("full", "diagonal")),
         Param("u_min", "vector", doc="lower end of the input range (Eq. 4.12), 1 or u_size numbers"),

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..engine.block import Block, Context, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Context, Param, Port, register
 from ..engine.errors import ParameterError, SimulationError
 from ..engine.isolation import IsolatedBlock, user_interrupt
 
@@ -115,8 +115,8 @@ class PythonBlock(Block):
         Param("module", "path", doc="a .py file (relative to the diagram) or a dotted module name"),
         Param("outputs_fn", "str", doc="name of the function giving the outputs"),
         Param("update_fn", "str", None, doc="name of the function giving the next state (optional)"),
-        Param("inputs", "any", None, doc="mapping input port -> size"),
-        Param("outputs", "any", doc="mapping output port -> size"),
+        Param("inputs", "any", None, doc="mapping input port -> size", maximum=MAX_SIZE),
+        Param("outputs", "any", doc="mapping output port -> size", maximum=MAX_SIZE),
         Param("state0", "vector", None, doc="initial discrete state"),
         Param("feedthrough", "bool", True, doc="outputs depend on the inputs at the same instant"),
         Param("isolate", "bool", False, doc="run the module in a child process: a crash or hang of its code "

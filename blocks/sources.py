@@ -22,7 +22,7 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 #: Relative tolerance with which t (or t/period) is taken to sit on a switching instant.
@@ -75,7 +75,7 @@ def _finite(p: Mapping, name: str) -> float:
     return value
 
 
-_SIZE = Param("size", "int", None, doc="output size when every vector parameter is a scalar", minimum=1)
+_SIZE = Param("size", "int", None, doc="output size when every vector parameter is a scalar", minimum=1, maximum=MAX_SIZE)
 _UNIT = Param("unit", "str", "", doc="unit of the output y")
 
 

@@ -10,7 +10,7 @@ from fractions import Fraction
 import casadi as ca
 import numpy as np
 
-from ..engine.block import Block, Param, Port, register
+from ..engine.block import MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 INTERPOLATIONS = ("hold", "linear")
@@ -68,7 +68,7 @@ class TransportDelay(Block):
     UNIT_PRESERVING = True  # y is in the unit of its inputs
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("size", "int", 1, minimum=1, doc="size of u and y"),
+        Param("size", "int", 1, minimum=1, maximum=MAX_SIZE, doc="size of u and y"),
         Param("delay", "float", None, unit="s", minimum=0.0,
               doc="constant delay D (s); leave out with variable: true"),
         Param("variable", "bool", False, doc="read the delay from the input port 'd' (s) at every sample"),

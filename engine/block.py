@@ -35,6 +35,26 @@ from .errors import ParameterError
 
 REQUIRED = object()  # sentinel: the parameter has no default
 
+# Caps of the integers that give sizes (``Param(maximum=...)``): ten times and more the largest
+# value of any diagram of the project, low enough that ``validate`` of a block with one of them
+# at its cap takes seconds, not minutes (a symbolic tick grows with them, often as a square or
+# as the product of loops nested in one another). The product of several is bounded by the
+# build's port and state limits.
+MAX_SIZE = 10_000
+"""A port size or a number of channels (the build's port-size limit)."""
+MAX_NETWORK = 200
+"""Taps, nodes and node sizes of a neural network; prediction horizons in samples."""
+MAX_ORDER = 100
+"""The order of a polynomial (a regressor of na + nb + nc + 1 terms, its covariance squared)."""
+MAX_DELAY_SAMPLES = 100_000
+"""A delay in samples held as discrete state (one state per sample and channel)."""
+MAX_ITERATIONS = 1_000
+"""Iterations or bound expansions of a search unrolled into the tick (also bounded by the
+search's own iteration bound)."""
+MAX_UNROLL = 20
+"""Rounds, RK4 substeps and horizons unrolled inside every iteration of a search or rollout
+(their cost multiplies that of the loop around them)."""
+
 
 @dataclass(frozen=True)
 class Port:
@@ -61,6 +81,12 @@ class Param:
     shape of vectors/matrices (``None`` entries are free). ``choices`` restricts ``str``.
     ``tunable`` promises that the block reads the value from ``self.p`` in its equations only
     (not in ``setup``), so batched runs may replace it by a symbol without recompiling.
+    ``minimum`` / ``maximum`` bound an ``int`` or ``float`` (both ends included); on an ``any``
+    value, ``maximum`` bounds every number in it (the sizes in a list or mapping). Every integer
+    that gives a size -- a port size, a count of taps or nodes, an order, a delay or a horizon in
+    samples, an iteration count unrolled into the tick -- declares a ``maximum``, one of the caps
+    below, so a huge value is refused where it is written before anything is built from it
+    (``tests/blocks/test_size_caps.py`` holds every block type to that).
     """
 
     name: str
@@ -71,6 +97,7 @@ class Param:
     shape: tuple | None = None
     choices: tuple | None = None
     minimum: float | None = None
+    maximum: float | None = None
     tunable: bool = False  # the block reads it only in its equations: batched runs may make it a symbol
     allow_inf: bool = False  # an infinity is a meaningful value here ("no limit"); NaN never is
 
@@ -154,6 +181,16 @@ class Param:
             raise ParameterError(
                 f"parameter '{self.name}' must be >= {self.minimum}, got {out}", self.name
             )
+        if self.maximum is not None and kind in ("float", "int") and out > self.maximum:
+            raise ParameterError(
+                f"parameter '{self.name}' must be <= {self.maximum:g}, got {_show(out)}", self.name
+            )
+        if self.maximum is not None and kind == "any":  # sizes inside a list or mapping (a mux's sizes)
+            big = _first_above(out, self.maximum)
+            if big is not None:
+                raise ParameterError(
+                    f"parameter '{self.name}': every size must be <= {self.maximum:g}, got {_show(big)}", self.name
+                )
         return out
 
     def _check_finite(self, out, given) -> None:
@@ -195,6 +232,24 @@ def _float_array(value: Any, ndim: int) -> np.ndarray:
     if arr.ndim != ndim or arr.dtype == object:
         raise TypeError
     return arr
+
+
+def _first_above(value: Any, maximum: float):
+    """The first number (not a bool) in ``value`` -- a number, or lists and mappings of them, at
+    any depth (their values, not their keys) -- that exceeds ``maximum``; None if there is none."""
+    todo = [value]
+    while todo:
+        v = todo.pop()
+        if isinstance(v, bool):
+            continue
+        if isinstance(v, (int, float)):
+            if v > maximum:
+                return v
+        elif isinstance(v, Mapping):
+            todo.extend(v.values())
+        elif isinstance(v, (list, tuple)):
+            todo.extend(v)
+    return None
 
 
 def _show(value: Any) -> str:
