@@ -73,13 +73,10 @@ def _record_invocation(res, args) -> None:
 
 
 def _results_folder(diagram) -> Path:
-    """``results/<name>``: the default results folder of a diagram, named by its ``name:`` (the
-    file's stem without one); characters other than letters, digits, ``-``, ``_`` and ``.``
-    become ``_`` so that a name is always one folder."""
-    import re
+    """``results/<name>``: the default results folder of a diagram (see results.default_folder)."""
+    from coordsim.engine.results import default_folder
 
-    name = re.sub(r"[^\w.-]", "_", str(diagram.name)).strip(".") or Path(diagram.path).stem
-    return Path("results") / name
+    return default_folder(diagram.name, diagram.path)
 
 
 def _status(args):

@@ -15,6 +15,7 @@ import fcntl
 import json
 import os
 import platform
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -518,6 +519,14 @@ RESULT_FILES = frozenset({"signals.csv", "signals.npz", "metrics.json", "run.jso
                           "diagram.resolved.yaml", "signals.png"})
 LOCK_NAME = ".coordsim.lock"
 _held_locks: set[str] = set()
+
+
+def default_folder(name: str, path: str | Path) -> Path:
+    """``results/<name>``: the default results folder of a diagram named ``name`` (its
+    ``name:``; the stem of ``path`` without one). Characters other than letters, digits, ``-``,
+    ``_`` and ``.`` become ``_``, so that a name is always one folder."""
+    clean = re.sub(r"[^\w.-]", "_", str(name or "")).strip(".")
+    return Path("results") / (clean or Path(path).stem)
 
 
 class ResultsFolderBusy(CoordsimError, ValueError):

@@ -829,8 +829,9 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
            workers: int | None = None, jit: str = "auto",
            progress: Callable[[str], None] | None = None) -> Report:
     """Analyse ``diagram`` as its ``analysis:`` section asks and write the report folder
-    (default ``results/<diagram>/report``). Simulations run through :func:`~.sweep.sweep` on
+    (default ``results/<name>/report``, named by the diagram's ``name:``). Simulations run through :func:`~.sweep.sweep` on
     ``executor`` (default: local processes, ``workers`` of them). Returns a :class:`Report`."""
+    from ..results import default_folder
     from ..sweep.sweep import make_executor
 
     t0 = time.perf_counter()
@@ -838,7 +839,7 @@ def report(diagram: str | Path, out_dir: str | Path | None = None, *, executor=N
     spec = read_analysis(path)
     from ..diagram.reader import load_diagram
     d = load_diagram(path)
-    folder = Path(out_dir) if out_dir else Path("results") / Path(path).stem / "report"
+    folder = Path(out_dir) if out_dir else default_folder(d.name, path) / "report"
     folder.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda msg: None)
     doc = _Doc(f"Delay and loss report: {d.name}")
