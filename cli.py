@@ -164,9 +164,8 @@ def cmd_run(args) -> int:
         print(f"  ended: {info['status']} (block '{end['block']}') at t = {end['time']:.9g} s: {end['reason']}")
     _print_metrics(res.metrics, sys.stdout, diagram.metrics)
     print(f"results: {out_dir}/")
-    if args.json:
-        from coordsim.engine.plain import to_plain
-        print(json.dumps(to_plain(res.metrics, json_safe=True)))
+    if args.json:  # the records of metrics.json, on one line
+        print(json.dumps(res.metric_records()))
     return EXIT_OK
 
 
@@ -504,7 +503,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "from the start (on a terminal both are shown, the bar once a run takes 2 s)")
     p.add_argument("-q", "--quiet", action="store_true", help="no status lines, no progress bar")
     p.add_argument("--no-plot", action="store_true", help="do not write signals.png")
-    p.add_argument("--json", action="store_true", help="also print the metrics as one JSON line")
+    p.add_argument("--json", action="store_true",
+                   help="also print the metrics as one JSON line: the records of metrics.json")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check diagrams; report every problem; run nothing")

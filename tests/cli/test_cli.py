@@ -47,7 +47,9 @@ def test_set_override_changes_result(tmp_path):
             "--set", "ctrl.kp=1.0")
     ma = json.loads(a.stdout.strip().splitlines()[-1])
     mb = json.loads(b.stdout.strip().splitlines()[-1])
-    assert ma["rmse"] != mb["rmse"]
+    assert ma == json.loads((tmp_path / "a" / "metrics.json").read_text())  # the records of the file
+    rmse = [{r["column"]: r["value"] for r in m if r["metric"] == "rmse"} for m in (ma, mb)]
+    assert rmse[0] and rmse[0] != rmse[1]
 
 
 def test_invalid_diagram_exit_code_and_message(tmp_path):

@@ -25,6 +25,11 @@ metrics: [{{name: y_end, kind: final, signal: plant.y}}]
 pytestmark = pytest.mark.skipif(__import__("shutil").which("gcc") is None, reason="needs a C compiler")
 
 
+def _metric(proc, name: str):
+    """The value of metric ``name`` in the JSON line that ``run --json`` prints last."""
+    return next(r["value"] for r in json.loads(proc.stdout.splitlines()[-1]) if r["column"] == name)
+
+
 def _run(diagram: Path, out: Path, cache: Path):
     env = {**os.environ, "COORDSIM_CACHE_DIR": str(cache)}
     proc = subprocess.run([sys.executable, str(ROOT / "cli.py"), "run", str(diagram), "-o", str(out), "--no-plot",
@@ -54,19 +59,19 @@ def test_a_swapped_or_cut_entry_is_rebuilt_and_said(diagrams, tmp_path):
     proc_b, run_b = _run(b, tmp_path / "rb", cache)
     lib_b = [p for p in _libs(cache) if p != lib_a][-1]
     assert run_a["path"] == run_b["path"] == "native"
-    y_a = json.loads(proc_a.stdout.splitlines()[-1])["y_end"]
+    y_a = _metric(proc_a, "y_end")
     # swap: a's entry now holds b's library
     lib_a.write_bytes(lib_b.read_bytes())
     proc, run = _run(a, tmp_path / "ra2", cache)
     assert proc.returncode == 0 and run["path"] == "native"
-    assert json.loads(proc.stdout.splitlines()[-1])["y_end"] == y_a  # a's numbers, not b's
+    assert _metric(proc, "y_end") == y_a  # a's numbers, not b's
     assert any("does not match its checksum" in n for n in run["notes"]), run["notes"]
     # truncated, then empty: rebuilt each time, never a crash
     for cut in (lib_a.read_bytes()[:4096], b""):
         lib_a.write_bytes(cut)
         proc, run = _run(a, tmp_path / "ra3", cache)
         assert proc.returncode == 0 and run["path"] == "native", proc.stderr
-        assert json.loads(proc.stdout.splitlines()[-1])["y_end"] == y_a
+        assert _metric(proc, "y_end") == y_a
         assert any("rebuilt" in n for n in run["notes"])
     # and a good entry is used silently
     proc, run = _run(a, tmp_path / "ra4", cache)
