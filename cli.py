@@ -115,7 +115,7 @@ def cmd_run(args) -> int:
     from coordsim.engine.diagram.reader import parse_overrides
     from coordsim.engine.validate import load as load_checked
     from coordsim.engine.errors import SimulationError
-    from coordsim.engine.isolation import RunInterrupted
+    from coordsim.engine.isolation import RunInterrupted, RunTerminated, crash_report, in_process_blocks
     from coordsim.engine.simulate import simulate
 
     from coordsim.engine.results import results_lock
@@ -126,8 +126,9 @@ def cmd_run(args) -> int:
     _check_output_folder(out_dir)
     with results_lock(out_dir):  # held for the whole run: a second run into the folder is refused now
         try:
-            res = simulate(diagram, seed=args.seed, progress=True if args.progress else (False if args.quiet else None),
-                           jit=args.jit, status=say)
+            with crash_report(in_process_blocks(diagram)):  # a segfault: where, and the advice to isolate
+                res = simulate(diagram, seed=args.seed, progress=True if args.progress else (False if args.quiet else None),
+                               jit=args.jit, status=say)
         except SimulationError as err:  # divergence, a failing block or solver: keep what was computed
             if err.results is not None:
                 _record_invocation(err.results, args)
@@ -136,10 +137,11 @@ def cmd_run(args) -> int:
                 upto = f"up to t = {(n - 1) * err.results.info['base_tick_s']:.6g} s" if n else "(none: the first tick failed)"
                 print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
             raise
-        except RunInterrupted as intr:  # Ctrl-C: keep what was computed (run.json status interrupted), exit 130
+        except (RunInterrupted, RunTerminated) as intr:  # Ctrl-C, SIGTERM: keep what was computed (run.json
+            # status interrupted), exit 130 / 143; after a SIGTERM without the plot, to be gone soon
             if intr.results is not None:
                 _record_invocation(intr.results, args)
-                intr.results.write(out_dir, plot=not args.no_plot)
+                intr.results.write(out_dir, plot=not args.no_plot and isinstance(intr, RunInterrupted))
                 n = intr.results.info.get("ticks", 0)
                 upto = f"up to t = {(n - 1) * intr.results.info['base_tick_s']:.6g} s" if n else "(none)"
                 print(f"partial results {upto} written to {out_dir}", file=sys.stderr)
@@ -253,7 +255,8 @@ def cmd_blocks(args) -> int:
             print("\nparameters:")
             for p in cls.PARAMS:
                 default = "required" if p.required else f"default {p.default!r}"
-                print(f"  {p.name:<18} {p.kind:<7} {default}  {p.doc}")
+                bounds = "".join(f", {op} {v:g}" for op, v in ((">=", p.minimum), ("<=", p.maximum)) if v is not None)
+                print(f"  {p.name:<18} {p.kind:<7} {default}{bounds}  {p.doc}")
     return EXIT_OK
 
 
@@ -652,11 +655,14 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
-class _Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that ``finally`` blocks and context managers run."""
+from coordsim.engine.isolation import Terminated as _Terminated  # noqa: E402 -- SIGTERM, raised in the main
+# thread so that ``finally`` blocks and context managers run; a run it stops keeps its samples (RunTerminated)
 
 
 def _terminate(signum, frame):
+    from coordsim.engine.isolation import note_sigterm
+
+    note_sigterm()
     raise _Terminated()
 
 

@@ -22,37 +22,52 @@ Interrupts: :func:`note_sigint` is called by the command line's SIGINT handler, 
 ``KeyboardInterrupt`` raised by a block's own code can be told from the user's Ctrl-C
 (:func:`sigint_seen`). :class:`RunInterrupted` is the ``KeyboardInterrupt`` a run raises when
 interrupted, carrying the samples computed before (``results``, status ``interrupted``).
+SIGTERM alike: the command line's handler calls :func:`note_sigterm` and raises
+:class:`Terminated` (no ``KeyboardInterrupt``: code that catches Ctrl-C does not take it); a run
+it stops raises :class:`RunTerminated` with the samples so far (status ``interrupted``, its
+``signal`` SIGTERM). :func:`stopped_run` makes the one or the other.
+
+Crashes in this process: :func:`crash_report` (used by ``coordsim run`` around a run whose
+``python`` blocks or FMUs run in the process) turns on :mod:`faulthandler` into a pipe read by a
+small watcher process, which outlives a segfault or abort and prints Python's traceback of the
+crash followed by the names of those blocks and the advice to set ``isolate: true``.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
-import select
-import shutil
 import signal
 import struct
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 from .errors import SimulationError
 
 _HEADER = struct.Struct("<Q")
-_state = {"sigints": 0}
+_state = {"sigints": 0, "sigterms": 0, "last": None}
 
 
 def note_sigint() -> None:
     """Record that a real SIGINT arrived (called from a SIGINT handler)."""
     _state["sigints"] += 1
+    _state["last"] = "SIGINT"
+
+
+def note_sigterm() -> None:
+    """Record that a SIGTERM arrived (called from a SIGTERM handler, which then raises
+    :class:`Terminated`)."""
+    _state["sigterms"] += 1
+    _state["last"] = "SIGTERM"
 
 
 def sigint_count() -> int:
-    """How many real SIGINTs :func:`note_sigint` recorded: a run compares it before and after
-    a call that may have swallowed the KeyboardInterrupt (a CasADi call turns one raised
-    inside it into a ``RuntimeError`` or ``SystemError``)."""
-    return _state["sigints"]
+    """How many stop signals (real SIGINTs and SIGTERMs) :func:`note_sigint` and
+    :func:`note_sigterm` recorded: a run compares it before and after a call that may have
+    swallowed the exception the signal's handler raised (a CasADi call turns one raised inside
+    it into a ``RuntimeError`` or ``SystemError``)."""
+    return _state["sigints"] + _state["sigterms"]
 
 
 def sigint_seen() -> bool:
@@ -69,6 +84,30 @@ class RunInterrupted(KeyboardInterrupt):
         self.results = results
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread by the command line's handler so that ``finally``
+    blocks and context managers run (temporary files removed, locks released)."""
+
+
+class RunTerminated(Terminated):
+    """A run stopped by SIGTERM; ``results`` as for :class:`RunInterrupted`."""
+
+    def __init__(self, results=None):
+        super().__init__("terminated")
+        self.results = results
+
+
+def stopped_run(results, done: int, total: int) -> BaseException:
+    """The exception that ends a run stopped by a signal after ``done`` of ``total`` ticks,
+    carrying ``results`` (whose info gets ``status: interrupted``, the ``signal`` and the
+    reason as ``error``): :class:`RunTerminated` when the last stop signal recorded was a
+    SIGTERM, else :class:`RunInterrupted` (Ctrl-C)."""
+    sig = "SIGTERM" if _state["last"] == "SIGTERM" else "SIGINT"
+    how = "terminated (SIGTERM)" if sig == "SIGTERM" else "interrupted (Ctrl-C)"
+    results.info.update(status="interrupted", signal=sig, error=f"{how} after {done} of {total} ticks")
+    return RunTerminated(results) if sig == "SIGTERM" else RunInterrupted(results)
+
+
 def user_interrupt(exc: BaseException) -> bool:
     """True for a ``KeyboardInterrupt`` raised by a block's own code rather than by a real
     SIGINT: always in an isolated child (it ignores SIGINT), else when none was recorded by
@@ -78,6 +117,95 @@ def user_interrupt(exc: BaseException) -> bool:
     if os.environ.get("COORDSIM_ISOLATED_CHILD") == "1":
         return True
     return getattr(signal.getsignal(signal.SIGINT), "records_sigint", False) and not sigint_seen()
+
+
+# -- crashes in this process ---------------------------------------------------------------
+def in_process_blocks(diagram) -> list[str]:
+    """The blocks of ``diagram`` (a read :class:`~coordsim.engine.diagram.reader.Diagram`) that
+    could run in a child process (their type declares an ``isolate`` parameter: ``python``
+    blocks, imported FMUs) but run in this one: a crash of their code ends the process."""
+    from .block import REGISTRY
+
+    names = []
+    for spec in diagram.blocks:
+        cls = REGISTRY.get(spec.type)
+        if cls is not None and any(p.name == "isolate" for p in cls.PARAMS) and spec.params.get("isolate") is not True:
+            names.append(spec.name)
+    return names
+
+
+_WATCHER = r"""
+import os, sys
+fd, data = int(sys.argv[1]), b""
+while True:
+    try:
+        chunk = os.read(fd, 65536)
+    except InterruptedError:
+        continue
+    if not chunk:
+        break
+    data += chunk
+if data:
+    os.write(2, data + sys.argv[2].encode())
+"""
+
+
+def crash_advice(names: list[str]) -> str:
+    """What :func:`crash_report` prints after Python's report of a fatal crash of this process."""
+    listed = ", ".join(f"'{n}'" for n in names)
+    return (f"error: the run crashed (the fatal error above; its traceback shows where). The blocks {listed} "
+            f"run inside this process: set `isolate: true` on one that may crash to run it in a child process, "
+            f"where a crash or hang is that block's located failure (exit 2) with the samples before it "
+            f"written.\n")
+
+
+@contextlib.contextmanager
+def crash_report(names: list[str]):
+    """Within the block, a fatal crash of this process (segfault, abort, bus error, illegal
+    instruction) prints Python's traceback of every thread (:mod:`faulthandler`) and, when
+    ``names`` lists blocks running in this process (:func:`in_process_blocks`), the advice of
+    :func:`crash_advice`. The traceback goes into a pipe read by a small watcher process (a new
+    session: a terminal's Ctrl-C does not reach it), which outlives the crash and writes it and
+    the advice to this process's stderr; after a normal end the pipe closes empty and the watcher
+    exits without a word. faulthandler's earlier state is restored on the way out."""
+    import faulthandler
+    import subprocess
+
+    was = faulthandler.is_enabled()
+    if not names:
+        if not was:
+            faulthandler.enable(file=sys.__stderr__ or sys.stderr, all_threads=True)
+        try:
+            yield
+        finally:
+            if not was:
+                faulthandler.disable()
+        return
+    read_end, write_end = os.pipe()
+    try:
+        watcher = subprocess.Popen([sys.executable, "-I", "-S", "-c", _WATCHER, str(read_end), crash_advice(names)],
+                                   pass_fds=(read_end,), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                   start_new_session=True, close_fds=True)
+    except OSError:  # no watcher: the traceback alone, on stderr
+        os.close(read_end)
+        os.close(write_end)
+        with crash_report([]):
+            yield
+        return
+    os.close(read_end)
+    sink = os.fdopen(write_end, "wb", buffering=0)
+    faulthandler.enable(file=sink, all_threads=True)
+    try:
+        yield
+    finally:
+        faulthandler.disable()
+        if was:
+            faulthandler.enable(file=sys.__stderr__ or sys.stderr, all_threads=True)
+        sink.close()  # EOF, nothing written: the watcher ends quietly
+        try:
+            watcher.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            watcher.kill()
 
 
 # -- pipes ----------------------------------------------------------------------------------
@@ -169,6 +297,9 @@ class IsolatedBlock:
 
     def __init__(self, cls: type, name: str, params: dict, sample_time: float | None,
                  timeout: float | None = None):
+        import shutil
+        import subprocess
+        import tempfile
         self.name = name
         self.timeout = timeout if timeout and timeout > 0 else None
         self.tmp = Path(tempfile.mkdtemp(prefix="coordsim-isolated-"))
@@ -202,6 +333,7 @@ class IsolatedBlock:
     def call(self, method: str, *args, t: float | None, timeout: float | None = "default"):
         """Send one request and wait for its answer; a child that dies or does not answer in
         time is a :class:`SimulationError`; an exception of the block is raised as itself."""
+        import select
         if self._closed:
             raise SimulationError(f"block '{self.name}': its isolated process has ended")
         limit = self.timeout if timeout == "default" else timeout
@@ -231,6 +363,7 @@ class IsolatedBlock:
         raise _unpack_exception(value)
 
     def _died(self, method: str, t: float | None) -> SimulationError:
+        import subprocess
         try:
             code = self.proc.wait(timeout=5)
         except subprocess.TimeoutExpired:
@@ -243,6 +376,7 @@ class IsolatedBlock:
                                f"during {method}")
 
     def _kill(self) -> None:
+        import subprocess
         if self.proc.poll() is None:
             self.proc.kill()
         try:
@@ -252,6 +386,7 @@ class IsolatedBlock:
         self._finish()
 
     def _finish(self) -> None:
+        import shutil
         if not self._closed:
             self._closed = True
             for fd in (self._to_child, self._from_child):
@@ -273,6 +408,8 @@ class IsolatedBlock:
     def close(self) -> None:
         """Stop the block in the child (when it is idle and alive) and end the child; the
         child's temporary folder is removed whatever happened."""
+        import shutil
+        import subprocess
         if self._closed:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return

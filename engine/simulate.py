@@ -32,7 +32,7 @@ from .compiler import (
 )
 from .diagram.reader import Diagram
 from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
-from .isolation import RunInterrupted, sigint_count
+from .isolation import Terminated, sigint_count, stopped_run
 from .native import NativeTick, build_native, compiler, load_native
 from .toolchain import cached_record, store_record
 from .results import Results, describe_signals
@@ -196,7 +196,7 @@ class CompiledSystem:
                     m = _bounded_chunk(m, count, time.perf_counter() - t_chunk)
                 if bar is not None:
                     bar.update(count)
-        except KeyboardInterrupt:  # Ctrl-C: the samples computed so far are the run's results
+        except (KeyboardInterrupt, Terminated):  # Ctrl-C, SIGTERM: the samples computed so far are the run's results
             interrupted = time.time()
         except (SystemError, RuntimeError) as exc:  # a Ctrl-C inside a CasADi call or an import comes out
             # wrapped (SystemError, or RuntimeError from a class being created), the signal as its cause
@@ -222,10 +222,8 @@ class CompiledSystem:
         if interrupted:
             upto = max(done, reached)
             res = Results.from_logs(sys_, lay, logs[:, :upto], {**info, "ticks": upto}, final_state=None)
-            res.info["status"] = "interrupted"
-            res.info["error"] = f"interrupted (Ctrl-C) after {upto} of {n} ticks"
             res.info["interrupted_at"] = interrupted  # wall-clock time (Unix s) the run stopped
-            raise RunInterrupted(res)
+            raise stopped_run(res, upto, n)  # status interrupted; RunInterrupted, or RunTerminated for a SIGTERM
         if stopped is not None and failure is None:
             k_bad, err = stopped
             res = Results.from_logs(sys_, lay, logs[:, :k_bad], {**info, "ticks": k_bad}, final_state=None)

@@ -317,6 +317,10 @@ def test_extraction_removed_after_ctrl_c_and_after_a_crash_in_process(crasher, t
     assert list(tmp.iterdir()) == [], "Ctrl-C left an FMU extraction behind"
     proc = _run(tmp_path, _diagram(tmp_path, crasher, "segfault", isolate=False), "crashed", tmp=tmp)
     assert proc.returncode == -11  # the segfault ends this process: what isolate: true is for
+    # ... and says where it died and what to do (engine/isolation.py crash_report)
+    assert "Fatal Python error: Segmentation fault" in proc.stderr, proc.stderr
+    advice = proc.stderr[proc.stderr.index("error: the run crashed"):]
+    assert "'pump'" in advice and "isolate: true" in advice, advice
     left = list(tmp.glob("coordsim-fmu-*"))
     assert len(left) == 1 and (left[0] / "modelDescription.xml").exists()
     assert remove_stale_extractions(tmp) == left and list(tmp.glob("coordsim-fmu-*")) == []

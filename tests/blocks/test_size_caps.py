@@ -104,3 +104,13 @@ def test_validate_refuses_huge_sizes_at_once_each_located(tmp_path):
         line = lines[int(m.group(1)) - 1]
         assert f"{param}:" in line[int(m.group(2)) - 1:], (block, param, line)  # located at the parameter
     assert took < 60, took  # refused before anything is built (the bound is loose: the machine is shared)
+
+
+def test_blocks_command_shows_the_caps():
+    proc = subprocess.run([sys.executable, str(ROOT / "cli.py"), "blocks", "nn_controller"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    (cls,) = [c for t, c in REGISTRY.items() if t == "nn_controller"]
+    (taps,) = [p for p in cls.PARAMS if p.name == "taps_e"]
+    line = next(l for l in proc.stdout.splitlines() if l.strip().startswith("taps_e "))
+    assert f">= {taps.minimum:g}, <= {taps.maximum:g}" in line, line

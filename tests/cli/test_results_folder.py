@@ -73,18 +73,23 @@ def test_a_second_writer_into_the_same_folder_is_refused(loop, tmp_path):
 
 
 def _consistent(out: Path) -> str:
-    """'ok' (one complete run, all files of it), 'incomplete', or raise on a mix."""
+    """'ok' (one complete run, all files of it), 'interrupted' (the samples of one run up to the
+    signal, all files of that run, status interrupted), 'incomplete', or raise on a mix."""
     run = json.loads((out / "run.json").read_text())
     if run["status"] == "incomplete":
         return "incomplete"
-    assert run["status"] == "ok"
+    assert run["status"] in ("ok", "interrupted"), run
     amplitude = float(run["overrides"][0].split("=")[1])
     npz = np.load(out / "signals.npz")
-    csv = np.genfromtxt(out / "signals.csv", delimiter=",", names=True)
+    csv = np.genfromtxt(out / "signals.csv", delimiter=",", names=True, ndmin=1)
     assert len(npz["t"]) == len(csv) == run["ticks"]
-    assert np.max(npz["setpoint.y"]) == amplitude == np.max(csv["setpointy"])
+    if run["ticks"]:  # the square wave starts at +amplitude
+        assert np.max(npz["setpoint.y"]) == amplitude == np.max(csv["setpointy"])
     resolved = yaml.safe_load((out / "diagram.resolved.yaml").read_text())
     assert resolved["blocks"]["setpoint"]["amplitude"] == amplitude
+    if run["status"] == "interrupted":  # by the SIGTERM: written without the plot, an earlier one removed
+        assert run["signal"] == "SIGTERM" and not (out / "signals.png").exists(), run
+        return "interrupted"
     assert (out / "signals.png").stat().st_mtime >= (out / "signals.csv").stat().st_mtime - 1
     return "ok"
 
@@ -95,7 +100,7 @@ def test_sigterm_at_a_random_point_never_leaves_a_mix(loop, tmp_path):
     assert _cli("run", loop, "-o", out, "--set", "setpoint.amplitude=1").returncode == 0
     full = time.perf_counter() - t0
     rng = random.Random(7)
-    seen = {"ok": 0, "incomplete": 0, "killed before writing": 0}
+    seen = {"ok": 0, "interrupted": 0, "incomplete": 0, "killed before writing": 0}
     for trial in range(2, 22):  # 20 trials, each run distinguishable by its amplitude
         before = (out / "run.json").read_text()
         p = subprocess.Popen([sys.executable, str(ROOT / "cli.py"), "run", str(loop), "-o", str(out),
@@ -111,6 +116,7 @@ def test_sigterm_at_a_random_point_never_leaves_a_mix(loop, tmp_path):
         assert not [q for q in out.iterdir() if q.name.endswith(".tmp")], "temporary files left behind"
         if p.returncode not in (0,):
             assert p.returncode == 128 + signal.SIGTERM and "terminated" in err, (p.returncode, err)
+    print(f"20 SIGTERMs at random points: {seen}")
     assert sum(seen.values()) == 20, seen
 
 

@@ -192,28 +192,59 @@ def test_the_local_cluster_is_private():
         assert _try_task(ex.address, Security.temporary()).startswith("refused")
 
 
-def test_another_local_user_cannot_submit_work():
+NOBODY = 65534
+ATTACK = ("import os, sys, distributed; from distributed.security import Security\n"
+          "address, how = sys.argv[1], sys.argv[2]\n"
+          "kw = {'security': Security.temporary()} if how == 'own-certificate' else {}\n"
+          "try:\n"
+          "    with distributed.Client(address, timeout=5, set_as_default=False, **kw) as c:\n"
+          "        print('ran', os.getuid(), c.run_on_scheduler(os.getuid))\n"
+          "except Exception as e:\n"
+          "    print('refused', type(e).__name__)\n")
+
+
+def _other_user_python() -> tuple[list[str], dict]:
+    """A Python that uid 65534 can run and that imports distributed: this interpreter, or (when it
+    sits in a home other users cannot enter) the system's interpreter of the same version with
+    this environment's site-packages on its path (read-only for it); else skip."""
+    import shutil
+
+    import distributed
+
     if os.geteuid() != 0:
         pytest.skip("needs root to run a client as another user")
-    probe = subprocess.run([sys.executable, "-c", "import distributed"], user=65534, cwd="/",
-                           capture_output=True, text=True) if _runnable_as_nobody() else None
-    if probe is None or probe.returncode != 0:
-        pytest.skip("this interpreter cannot be run by another user here (installed under a private home)")
-    code = ("import sys, distributed; from distributed.security import Security\n"
-            "try:\n"
-            "    c = distributed.Client(sys.argv[1], timeout=5, security=Security.temporary())\n"
-            "    print('ran', c.submit(sum, [1, 2]).result(timeout=10))\n"
-            "except Exception as e:\n"
-            "    print('refused', type(e).__name__)\n")
+    site = str(Path(distributed.__file__).resolve().parents[1])
+    env = {"PATH": "/usr/bin:/bin", "HOME": "/tmp", "PYTHONPATH": site}
+    v = sys.version_info
+    for exe in (sys.executable, shutil.which(f"python{v.major}.{v.minor}", path="/usr/local/bin:/usr/bin:/bin")):
+        if exe is None:
+            continue
+        try:
+            probe = subprocess.run([exe, "-c", "import sys, distributed; print(sys.version_info[:2])"], user=NOBODY,
+                                   cwd="/", env=env, capture_output=True, text=True, timeout=60)
+        except (PermissionError, OSError):
+            continue
+        if probe.returncode == 0 and probe.stdout.strip() == str((v.major, v.minor)):
+            return [exe, "-c", ATTACK], env
+    pytest.skip("no interpreter that another user can run imports distributed here")
+
+
+def test_another_local_user_cannot_submit_work(scheduler):
+    """A client run as uid 65534 reaches an unprotected scheduler (it runs code there: the hole the
+    local cluster closes) but not the sweep's own cluster, with no certificate or with its own."""
+    argv, env = _other_user_python()
+    attack = [*argv]
+
+    def as_nobody(address: str, how: str) -> str:
+        out = subprocess.run([*attack, address, how], user=NOBODY, cwd="/", env=env, capture_output=True, text=True,
+                             timeout=90)
+        return out.stdout.strip() or out.stderr[-2000:]
+
+    # the control: uid 65534 runs code as this user on a plain scheduler
+    assert as_nobody(scheduler, "plain") == f"ran {NOBODY} {os.getuid()}"
     with DaskExecutor(workers=1) as ex:
-        out = subprocess.run([sys.executable, "-c", code, ex.address], user=65534, cwd="/",
-                             capture_output=True, text=True, timeout=60)
-    assert out.stdout.startswith("refused"), (out.stdout, out.stderr[-2000:])
-
-
-def _runnable_as_nobody() -> bool:
-    try:
-        subprocess.run([sys.executable, "-c", "pass"], user=65534, cwd="/", capture_output=True, timeout=30)
-    except PermissionError:
-        return False
-    return True
+        assert ex.address.startswith("tls://")
+        for address, how in [(ex.address, "own-certificate"), (ex.address, "plain"),
+                             (ex.address.replace("tls://", "tcp://"), "plain")]:
+            said = as_nobody(address, how)
+            assert said.startswith("refused"), (address, how, said)
