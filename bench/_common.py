@@ -33,10 +33,12 @@ def best_of(fn, repeat):
 def compile_diagram(path, overrides=None):
     """Load, build and compile a diagram: (compiled system, compile wall time in s).
 
-    The compile time covers building the system, the symbolic tick and the C library."""
+    The compile time covers building the system, the symbolic tick and the C library (also one
+    that ``compile_system`` left building in the background)."""
     d = load_diagram(path, overrides or {})
     t0 = time.perf_counter()
     compiled = compile_system(build_system(d))
+    compiled.wait_native()  # a large tick's C library built in the background: the benchmarks time C
     return compiled, time.perf_counter() - t0
 
 

@@ -23,6 +23,9 @@ wrapping the public pieces it calls from the outside (no engine code is changed)
 * ``gcc``     -- the compiler run on the generated source (0 on a cache hit), and ``probe`` the
   one-off check whether gcc accepts ``-fopenmp`` (a tiny program, once per process);
 * ``dlopen``  -- loading the shared library (``NativeTick.__init__``, ctypes);
+* ``C ready`` -- for a tick large enough that ``compile`` leaves gcc running in the background
+  (``engine.simulate.BACKGROUND_MIN_INSTRUCTIONS``; the compiled system runs on the VM
+  meanwhile): the time until the library was built and loaded (``wait_native``), else blank;
 * ``other``   -- the rest of ``compile`` (layout, TickBuilder set-up, flags).
 
 The import of the package (before the call) is printed apart, as is the wall time of the
@@ -125,6 +128,10 @@ def child(path: str, jit: str | None = None, runs: int = 0, large_flags: str | N
     t0 = time.perf_counter()
     compiled = coordsim.compile(path, jit=jit)
     total = time.perf_counter() - t0
+    if compiled.pending is not None:  # gcc still running in the background: compiled runs on the VM
+        facts["background"] = True
+        compiled.wait_native()
+    facts["c_ready"] = time.perf_counter() - t0 if facts.get("background") else None
     if runs:
         import hashlib
 
@@ -203,7 +210,7 @@ def main(argv=None) -> int:
         name = str(d.relative_to(ROOT)) if d.is_relative_to(ROOT) else str(d)
         if "error" in cold or "error" in warm:
             failed += 1
-            rows.append([name, "", "", *[""] * len(PHASES), "", "", "", "", "", "", cold.get("error") or warm.get("error")])
+            rows.append([name, "", "", "", *[""] * len(PHASES), "", "", "", "", "", "", cold.get("error") or warm.get("error")])
             print(f"  {name}: {cold.get('error') or warm.get('error')}", file=sys.stderr, flush=True)
             continue
         packages.add(cold.get("package"))
@@ -215,7 +222,7 @@ def main(argv=None) -> int:
             sums[p] += cold[p]
             warm_phases[p] += warm[p]
         size = cold.get("source_bytes")
-        rows.append([name, cold["path"], _s(cold["total"]), *[_s(cold[p]) for p in PHASES],
+        rows.append([name, cold["path"], _s(cold["total"]), _s(cold.get("c_ready")), *[_s(cold[p]) for p in PHASES],
                      _s(warm["total"]), f"{warm['sx']:.2f}/{warm['codegen']:.2f}", _s(cold["import"]),
                      _s(cold["wall"]), f"{size / 1e3:.0f}" if size else "-",
                      f"{cold.get('instructions', '-')} {cold.get('flags', '')}".strip(), ""])
@@ -230,11 +237,11 @@ def main(argv=None) -> int:
     print(f"machine: {os.cpu_count()} cores, load average (1/5/15 min) {'/'.join(f'{v:.1f}' for v in load0)} at "
           f"the start, {'/'.join(f'{v:.1f}' for v in load1)} at the end")
     print(f"package timed: {', '.join(sorted(p for p in packages if p))}")
-    heads = ["diagram", "path", "cold", "load", "build", "lookup", "SX tick", "codegen", "gcc", "probe", "dlopen", "other",
+    heads = ["diagram", "path", "cold", "C ready", "load", "build", "lookup", "SX tick", "codegen", "gcc", "probe", "dlopen", "other",
              "warm", "warm SX/codegen", "import", "process", "C kB", "instr flags", "error"]
-    print_table(heads, rows + [["total", "", _s(sums["cold"]), *[_s(sums[p]) for p in PHASES], _s(sums["warm"]),
+    print_table(heads, rows + [["total", "", _s(sums["cold"]), "", *[_s(sums[p]) for p in PHASES], _s(sums["warm"]),
                                 f"{warm_phases['sx']:.2f}/{warm_phases['codegen']:.2f}", "", "", "", "", "", ""]],
-                "ll" + "r" * 16 + "l")
+                "ll" + "r" * 17 + "l")
     if runs:
         print(f"run time after the cold compile, best of {args.runs} (checksum: SHA-256 of the logged signals)")
         print_table(["diagram", "flags", "gcc s", "run s", "checksum"], runs, "llrrl")

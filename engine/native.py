@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import json
 import math
 import os
 import platform
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -186,6 +188,19 @@ def drop_null_checks(source: str) -> str:
         text = _WRITE.sub(r"\2", _READ.sub(r"arg[\1][\2]", source[start:end]))
         source = source[:start] + text + source[end:]
     return source
+
+
+#: the null checks are dropped from ticks of at most this many instructions: on larger ones the
+#: one branch-free block of code makes gcc's SSA updates much slower (ch7_two_robots_nnbc,
+#: 67k instructions: 11 s -> 39 s of gcc at -O1) for a gain that only small ticks feel
+LEAN_MAX_INSTRUCTIONS = 20_000
+
+
+def _instructions(fn: ca.Function) -> int:
+    try:
+        return int(fn.n_instructions())
+    except Exception:  # noqa: BLE001 - not an SX function: count it as large
+        return LEAN_MAX_INSTRUCTIONS + 1
 
 
 _CACHE: dict[str, "NativeTick"] = {}
@@ -375,14 +390,18 @@ def _arch_flags(cc: str) -> tuple[str, ...]:
 
 
 def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",), split=None, key: str | None = None,
-                 extra: dict | None = None) -> NativeTick:
+                 extra: dict | None = None, background: bool = False):
     """Generate, compile (or reuse) and load the native loop for ``tick(S, k, W, P) -> (S_next, log)``.
 
     ``split``: ``(tick_T, source)`` from :meth:`~.compiler.TickBuilder.symbolic_ticks`, the same
     tick with its time-only outputs computed ahead by ``source`` (what the library then runs).
     ``key``: the system's content key (:func:`~.compiler.tick_key`); the library's entry is then
     also recorded under it (with the JSON-serialisable ``extra``), so that :func:`load_native`
-    finds it again without the tick."""
+    finds it again without the tick.
+
+    ``background``: when the library is not in the cache, gcc runs in a detached process that
+    stores it there (also if this process ends first), and a :class:`BackgroundBuild` is
+    returned at once (or None when this process already has such a build running)."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler (gcc/cc) found")
@@ -395,7 +414,9 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",), split=Non
         if n_t:
             cg.add(ca.Function("source", split[1].sx_in(), split[1].call(split[1].sx_in())))
         cg.generate(str(tmp) + os.sep)
-        generated = drop_null_checks(inline_helpers((tmp / "tick_gen.c").read_text()))
+        generated = inline_helpers((tmp / "tick_gen.c").read_text())
+        if _instructions(body) <= LEAN_MAX_INSTRUCTIONS:
+            generated = drop_null_checks(generated)
         source = f"#define COORDSIM_NT {n_t}\n#define COORDSIM_NL {tick.size1_out(1)}\n" + generated + _DRIVER
         flags = tuple(flags) + _openmp_flags(cc) + _arch_flags(cc) + ("-fvisibility=hidden",)
         digest = hashlib.sha256((source + " ".join(flags)).encode()).hexdigest()[:20]
@@ -404,6 +425,9 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",), split=Non
         else:
             lib = cache_dir() / f"tick_{digest}.so"
             usable, note = cached_library(lib)
+            if not usable and background:
+                return BackgroundBuild.start(cc, flags, source, lib, key, extra,
+                                             (tick.size1_in(0), tick.size1_in(2), tick.size1_out(1), tick.size1_in(3)))
             if not usable:
                 src = tmp / "tick_all.c"
                 src.write_text(source)
@@ -418,14 +442,81 @@ def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",), split=Non
             native.digest = digest
             _CACHE[digest] = native
         if key is not None:
-            store_record(f"native_{key}", {"format": _RECORD_FORMAT, "digest": digest, "extra": extra or {},
-                                           "sizes": [native.n_state, native.n_w, native.n_log, native.n_param]})
+            store_record(f"native_{key}", _record(digest, (native.n_state, native.n_w, native.n_log, native.n_param),
+                                                  extra))
         return native
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
 _RECORD_FORMAT = 1
+
+
+def _record(digest: str, sizes, extra: dict | None) -> dict:
+    return {"format": _RECORD_FORMAT, "digest": digest, "extra": extra or {}, "sizes": [int(v) for v in sizes]}
+
+
+class BackgroundBuild:
+    """gcc compiling a tick's library in a detached process (``python -m
+    coordsim.engine.native``), which also stores it in the compile cache (checksummed) and
+    records it under the system's key: a later compile loads it. At most one runs per process
+    at a time (the machine's cores are the run's too)."""
+
+    _running: "BackgroundBuild | None" = None
+
+    def __init__(self, proc: subprocess.Popen, lib: Path, sizes: tuple, folder: Path):
+        self.proc, self.lib, self.sizes, self.folder = proc, lib, sizes, folder
+
+    @classmethod
+    def start(cls, cc: str, flags: tuple, source: str, lib: Path, key: str | None, extra: dict | None,
+              sizes: tuple) -> "BackgroundBuild | None":
+        if cls._running is not None and cls._running.proc.poll() is None:
+            return None
+        folder = Path(tempfile.mkdtemp(prefix="coordsim-native-bg-"))
+        (folder / "tick_all.c").write_text(source)
+        job = {"cc": cc, "flags": list(flags), "lib": str(lib), "key": key,
+               "record": _record(lib.stem[len("tick_"):], sizes, extra)}
+        (folder / "job.json").write_text(json.dumps(job))
+        proc = subprocess.Popen([sys.executable, "-m", __name__, str(folder)], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        cls._running = cls(proc, lib, sizes, folder)
+        return cls._running
+
+    def done(self) -> bool:
+        return self.proc.poll() is not None
+
+    def wait(self) -> NativeTick:
+        """Wait for the build and load the library (RuntimeError if gcc failed)."""
+        self.proc.wait()
+        digest = self.lib.stem[len("tick_"):]
+        if digest in _CACHE:
+            return _CACHE[digest]
+        if not cached_library(self.lib)[0]:
+            failed = self.folder / "failed.txt"
+            why = failed.read_text()[-2000:] if failed.exists() else f"exit status {self.proc.returncode}"
+            raise RuntimeError(f"C compilation failed:\n{why}")
+        native = NativeTick(self.lib, *self.sizes)
+        native.digest = digest
+        _CACHE[digest] = native
+        return native
+
+
+def _background_main(folder: str) -> int:
+    """The detached build of :class:`BackgroundBuild`: gcc, then the library and its record
+    into the cache; a failure is written to ``failed.txt`` in the job's folder."""
+    folder = Path(folder)
+    job = json.loads((folder / "job.json").read_text())
+    out = folder / "tick.so"
+    proc = subprocess.run([job["cc"], *job["flags"], "-shared", "-fPIC", "-o", str(out), str(folder / "tick_all.c"),
+                           "-lm"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        (folder / "failed.txt").write_text(proc.stderr)
+        return 1
+    store_library(out, Path(job["lib"]))
+    if job.get("key"):
+        store_record(f"native_{job['key']}", job["record"])
+    shutil.rmtree(folder, ignore_errors=True)
+    return 0
 
 
 def load_native(key: str) -> tuple[NativeTick | None, dict, str | None]:
@@ -450,3 +541,7 @@ def load_native(key: str) -> tuple[NativeTick | None, dict, str | None]:
     native.digest = digest
     _CACHE[digest] = native
     return native, extra, None
+
+
+if __name__ == "__main__":  # the detached build of a BackgroundBuild
+    sys.exit(_background_main(sys.argv[1]))

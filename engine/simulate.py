@@ -33,7 +33,7 @@ from .compiler import (
 from .diagram.reader import Diagram
 from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
 from .isolation import Terminated, sigint_count, stopped_run
-from .native import NativeTick, build_native, compiler, load_native
+from .native import BackgroundBuild, NativeTick, build_native, compiler, load_native
 from .toolchain import cached_record, store_record
 from .results import Results, describe_signals
 from .stdio import quiet_stderr
@@ -58,6 +58,24 @@ class CompiledSystem:
     #: None: every block's
     noise: tuple | None = None
     _described: tuple | None = None  # (describe_signals(system), the logged signals' names)
+    #: the C library still being compiled in the background (this system runs on the VM)
+    pending: BackgroundBuild | None = None
+
+    def wait_native(self) -> bool:
+        """Wait for a library compiled in the background and run natively from now on: True if
+        this system now runs in C. (Runs before and after may differ in the last bits: the VM
+        and C round alike for most, not all, operations.)"""
+        if self.pending is None:
+            return self.native is not None
+        build, self.pending = self.pending, None
+        try:
+            self.native = build.wait()
+        except RuntimeError as exc:
+            self.notes.append(f"compilation to C failed, CasADi VM used: {str(exc).strip()[:500]}")
+            return False
+        self.native.uses_noise = self.noise != ()
+        self.path = "native"
+        return True
 
     @property
     def n_ticks(self) -> int:
@@ -433,14 +451,24 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
         raise SimulationError(f"could not build the step function: {exc}") from exc
     body = tick if split is None else split[0]  # the SX function (the same dependence on W)
     noise = noise_blocks(body, lay)
-    path, native = "vm", None
+    path, native, pending = "vm", None, None
     if jit != "off" and builder.method.unrolled:  # an integrator runs on the VM only
         if compiler() is not None:
+            # gcc takes long on a large tick: with jit auto it runs in the background, this
+            # compiled system runs on the VM (all its runs: no switch in the middle of a run),
+            # and a later compile of the same diagram loads the library (the warm start)
+            background = jit == "auto" and _instructions(body) > BACKGROUND_MIN_INSTRUCTIONS
             try:
                 native = build_native(tick, native_flags(body), split, key,
-                                      {"noise": None if noise is None else list(noise)})
-                path = "native"
-                if native.note:
+                                      {"noise": None if noise is None else list(noise)}, background=background)
+                if isinstance(native, BackgroundBuild) or native is None:
+                    pending, native = native, None
+                    notes.append(f"the tick ({_instructions(body):,} instructions) is compiled to C in the background "
+                                 + ("(gcc takes long on it)" if pending is not None else "once another such build ends")
+                                 + "; these runs use the CasADi VM, a later compile of this diagram the C library")
+                else:
+                    path = "native"
+                if native is not None and native.note:
                     notes.append(native.note)
             except Exception as exc:  # compiler present but failed: fall back, and say so
                 if jit == "on":
@@ -460,7 +488,19 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
         native.uses_noise = noise != ()
     compiled = CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes, native)
     compiled.noise = noise
+    compiled.pending = pending
     return compiled
+
+
+#: ticks larger than this compile in the background with jit auto (gcc takes seconds on them)
+BACKGROUND_MIN_INSTRUCTIONS = 40_000
+
+
+def _instructions(fn: ca.Function) -> int:
+    try:
+        return int(fn.n_instructions())
+    except Exception:  # noqa: BLE001 - not an SX function
+        return 0
 
 
 VM_RECORD_FORMAT = 1

@@ -186,3 +186,34 @@ def test_inlined_fmin_fmax_equal_libm_bit_for_bit(cache):
     got = logs[:, 0]
     same = (got.view(np.int64) == ref.view(np.int64)) | (np.isnan(got) & np.isnan(ref))
     assert same.all(), [(vals[i // 2 // n], vals[i // 2 % n], got[i], ref[i]) for i in np.nonzero(~same)[0]]
+
+
+def test_a_large_tick_compiles_in_the_background_and_the_next_compile_loads_it(cache, built, tmp_path, monkeypatch):
+    from coordsim.engine import simulate
+
+    monkeypatch.setattr(simulate, "BACKGROUND_MIN_INSTRUCTIONS", 0)  # every tick counts as large
+    monkeypatch.setattr(native.BackgroundBuild, "_running", None)
+    c = compile_system(_system(tmp_path))
+    assert c.path == "vm" and c.pending is not None
+    assert any("compiled to C in the background" in n for n in c.notes), c.notes
+    on_vm = c.run()
+    assert on_vm.info["path"] == "vm"
+    assert c.wait_native() and c.path == "native" and c.pending is None
+    assert np.array_equal(_logs(c.run()), _logs(on_vm))  # this loop rounds alike on both paths
+    monkeypatch.setattr(native, "_CACHE", {})  # a new process: the library is in the cache
+    warm = compile_system(_system(tmp_path))
+    assert warm.path == "native" and len(built) == 1
+    assert np.array_equal(_logs(warm.run()), _logs(on_vm))
+
+
+def test_a_failing_background_build_leaves_the_vm_and_says_why(cache, tmp_path, monkeypatch):
+    from coordsim.engine import simulate
+
+    monkeypatch.setattr(simulate, "BACKGROUND_MIN_INSTRUCTIONS", 0)
+    monkeypatch.setattr(native.BackgroundBuild, "_running", None)
+    monkeypatch.setattr(simulate, "native_flags", lambda tick: ("-fno-such-option-for-coordsim",))
+    c = compile_system(_system(tmp_path))
+    assert c.path == "vm" and c.pending is not None
+    assert not c.wait_native() and c.path == "vm"
+    assert any("compilation to C failed" in n and "no-such-option" in n for n in c.notes), c.notes
+    assert c.run().info["path"] == "vm"
