@@ -224,7 +224,8 @@ class NativeTick:
         fn = self._lib.coordsim_run
         dp = ctypes.POINTER(ctypes.c_double)
         ll = ctypes.c_longlong
-        fn.argtypes = [dp, ll, ctypes.c_double, ll, dp, ll, dp, dp, ll, ll, dp, ctypes.c_double,
+        vp = ctypes.c_void_p  # arrays passed as their addresses (cheaper than data_as per call)
+        fn.argtypes = [vp, ll, ctypes.c_double, ll, vp, ll, vp, vp, ll, ll, vp, ctypes.c_double,
                        ctypes.POINTER(ll)]
         fn.restype = ctypes.c_int
         self._fn = fn
@@ -251,7 +252,6 @@ class NativeTick:
                     P: np.ndarray | None = None, out: np.ndarray | None = None, bound: float = 0.0):
         """:meth:`run`, and with ``bound`` > 0 also the first tick (0-based, from k0) whose
         logged values are not all finite and within +-bound, or -1: checked in the C loop."""
-        dp = ctypes.POINTER(ctypes.c_double)
         S = np.array(S, dtype=float, order="C")  # a copy: the C loop updates it in place
         use_w = self.n_w and self.uses_noise
         # noise the tick does not read: a zero-filled array all the same (every argument is passed)
@@ -272,10 +272,10 @@ class NativeTick:
             logs = np.empty((self.n_log, n), order="F")  # every column is written by its tick
         states = np.empty((self.n_state, n), order="F") if keep_states else None
         bad = ctypes.c_longlong(-1)
-        flag = self._fn(S.ctypes.data_as(dp), self.n_state, float(k0), n, Wf.ctypes.data_as(dp),
+        flag = self._fn(S.ctypes.data, self.n_state, float(k0), n, Wf.ctypes.data,
                         self.n_w if use_w else 0,
-                        Pc.ctypes.data_as(dp), logs.ctypes.data_as(dp) if self.n_log else _ONE.ctypes.data_as(dp),
-                        self.n_log, ld, states.ctypes.data_as(dp) if keep_states else None,
+                        Pc.ctypes.data, logs.ctypes.data if self.n_log else _ONE.ctypes.data,
+                        self.n_log, ld, states.ctypes.data if keep_states else None,
                         float(bound) if bound > 0 and math.isfinite(bound) else 0.0, ctypes.byref(bad))
         if flag:
             raise RuntimeError(f"tick function failed at tick {k0 + flag - 1}")
