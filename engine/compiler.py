@@ -169,13 +169,21 @@ TICK_KEY_FORMAT = 1
 _SOURCE_DIGESTS: dict = {}
 
 
+#: parts of this package that never take part in building a tick: the command line and the
+#: applications on top of the kernel (tests/engine/test_architecture.py keeps the kernel from
+#: importing them; no block module imports them either)
+_NOT_IN_TICK = ("cli.py", "__main__.py", "tests", "bench", "engine/analysis", "engine/report",
+                "engine/reproduce", "engine/sweep")
+
+
 def _package_files(root: Path) -> list[Path]:
-    """The Python files of the package at ``root`` (its top-level modules and subpackages,
-    not its tests or benchmarks)."""
-    files = sorted(root.glob("*.py"))
+    """The Python files of the package at ``root`` (its top-level modules and subpackages),
+    for this package without :data:`_NOT_IN_TICK`."""
+    skip = {root / part for part in _NOT_IN_TICK} if root == Path(__file__).resolve().parents[1] else set()
+    files = [f for f in sorted(root.glob("*.py")) if f not in skip]
     for sub in sorted(root.iterdir()):
-        if sub.is_dir() and (sub / "__init__.py").is_file() and sub.name not in ("tests", "bench"):
-            files += sorted(sub.rglob("*.py"))
+        if sub.is_dir() and (sub / "__init__.py").is_file() and sub not in skip and sub.name not in ("tests", "bench"):
+            files += [f for f in sorted(sub.rglob("*.py")) if not any(d in skip for d in f.parents)]
     return files
 
 
@@ -397,15 +405,21 @@ class TickBuilder:
         self.solver = solver
         self.method = solvers.method(solver)
         self.substeps = max(1, int(math.ceil(lay.h / max_step - 1e-9))) if max_step else 1
+        problems = []  # every problem of the set-up at once
         if lay.n_x and self.method.unrolled and self.substeps > MAX_RK4_SUBSTEPS:
             sim = system.diagram.sim
-            raise DiagramError(Problem(sim.loc, f"simulation: max_step {max_step:g} s gives {self.substeps:,} RK4 "
-                                                f"substeps per base tick of {lay.h:g} s, each written out in the "
-                                                f"compiled step (at most {MAX_RK4_SUBSTEPS:,}); use max_step >= "
-                                                f"{lay.h / MAX_RK4_SUBSTEPS:g} s or solver: cvodes"))
+            problems.append(Problem(sim.loc, f"simulation: max_step {max_step:g} s gives {self.substeps:,} RK4 "
+                                             f"substeps per base tick of {lay.h:g} s, each written out in the "
+                                             f"compiled step (at most {MAX_RK4_SUBSTEPS:,}); use max_step >= "
+                                             f"{lay.h / MAX_RK4_SUBSTEPS:g} s or solver: cvodes"))
         self.continuous = [n for n, b in system.blocks.items() if b.sample_time is None]
         self.order = inputs_first(system)
-        self.split = self._split_block()
+        try:
+            self.split = self._split_block()
+        except DiagramError as exc:
+            problems.extend(exc.problems)
+        if problems:
+            raise DiagramError(problems)
         self._flow = None
 
     @property
@@ -422,12 +436,15 @@ class TickBuilder:
         if not names:
             return None
         locs = [self.sys.diagram.block(n).loc for n in names]
+        problems = []
         if len(names) > 1:
-            raise DiagramError(Problem(locs[1], f"at most one computing-delay block per diagram (found "
-                                                f"{', '.join(names)}): mux the delayed signals through one", names[1]))
+            problems.append(Problem(locs[1], f"at most one computing-delay block per diagram (found "
+                                             f"{', '.join(names)}): mux the delayed signals through one", names[1]))
         if not self.method.unrolled:
-            raise DiagramError(Problem(locs[0], "a computing-delay block needs simulation.solver: rk4 "
-                                                "(the hold interval is split inside the fixed-step integration)", names[0]))
+            problems.append(Problem(locs[0], "a computing-delay block needs simulation.solver: rk4 "
+                                             "(the hold interval is split inside the fixed-step integration)", names[0]))
+        if problems:
+            raise DiagramError(problems)
         return names[0]
 
     def _split_values(self, S):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -173,3 +174,22 @@ def test_block_problems_are_reported_with_the_diagram_problems(tmp_path):
     text = str(info.value)
     assert "2 problems" in text and "parameter 'kp' expects" in text and "'ref.y[x]' is not of the form" in text
     assert {p.message for p in info.value.problems} == {p.message for p in validate(path)}
+
+
+def test_every_problem_of_the_ticks_set_up_at_once(tmp_path):
+    """Too many RK4 substeps and a second computing delay: both located, in one validate."""
+    from coordsim.engine.validate import validate
+
+    text = (Path(__file__).resolve().parents[2] / "diagrams" / "examples" / "msd_pi_delay.yaml").read_text()
+    text = text.replace("max_step: 0.005", "max_step: 0.00001")
+    text = text.replace("  plant: {type: transfer_function",
+                        "  cdelay2: {type: computing_delay, sample_time: 0.05, delay: 0.01}\n"
+                        "  plant: {type: transfer_function")
+    text = text.replace("  - cdelay.y -> plant.u\n", "  - cdelay.y -> plant.u\n  - plant.y -> cdelay2.u\n")
+    path = tmp_path / "two_problems.yaml"
+    path.write_text(text)
+    problems = validate(path, with_sections=False)
+    messages = " | ".join(p.message for p in problems)
+    assert len(problems) == 2, messages
+    assert "RK4 substeps" in messages and "at most one computing-delay block" in messages
+    assert all(p.location is not None and p.location.line for p in problems)
