@@ -238,7 +238,8 @@ def tick_key(system: System, jit: str) -> str | None:
     type, name, sample time and parameter values (and the content of the files named by its
     ``path`` parameters), the wiring, evaluation order and logged signals, the simulation's
     ``dt``, ``solver``, ``max_step`` and whether ``jit`` is off, the source of every module of
-    this package and of the packages defining the blocks, the CasADi and numpy versions and
+    this package that can take part in a tick (kernel, blocks, FMU layer: not the command line
+    or the applications) and of the packages defining the blocks, the CasADi and numpy versions and
     the C compiler (path, size, modification time). Not the duration, seed or divergence
     bound (the tick does not depend on them). None when some block cannot be keyed (a Python
     block, one holding run state such as an FMU, a parameter value of an unknown type): such
