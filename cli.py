@@ -115,7 +115,8 @@ def cmd_run(args) -> int:
     from coordsim.engine.diagram.reader import parse_overrides
     from coordsim.engine.validate import load as load_checked
     from coordsim.engine.errors import SimulationError
-    from coordsim.engine.isolation import RunInterrupted, RunTerminated, crash_report, in_process_blocks
+    from coordsim.engine.isolation import (RunInterrupted, RunTerminated, crash_report, in_process_blocks,
+                                           stuck_call_watchdog)
     from coordsim.engine.simulate import simulate
 
     from coordsim.engine.results import results_lock
@@ -126,7 +127,9 @@ def cmd_run(args) -> int:
     _check_output_folder(out_dir)
     with results_lock(out_dir):  # held for the whole run: a second run into the folder is refused now
         try:
-            with crash_report(in_process_blocks(diagram)):  # a segfault: where, and the advice to isolate
+            # a segfault: where, and the advice to isolate; a Ctrl-C while a block's call never returns: exit
+            in_process = in_process_blocks(diagram)
+            with crash_report(in_process), stuck_call_watchdog(in_process):
                 res = simulate(diagram, seed=args.seed, progress=True if args.progress else (False if args.quiet else None),
                                jit=args.jit, status=say)
         except SimulationError as err:  # divergence, a failing block or solver: keep what was computed

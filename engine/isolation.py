@@ -208,6 +208,107 @@ def crash_report(names: list[str]):
             watcher.kill()
 
 
+# -- a call that does not return -----------------------------------------------------------
+def _stuck_block(frame, blocks_dir: str):
+    """The block whose code ``frame`` (the main thread's innermost Python frame) or a frame
+    around it is running: the ``self`` of the innermost frame in ``blocks_dir``; None if the
+    thread is not inside a block's method (our own C chunk, say)."""
+    from .block import Block
+
+    while frame is not None:
+        if frame.f_code.co_filename.startswith(blocks_dir):
+            me = frame.f_locals.get("self")
+            if isinstance(me, Block):
+                return me.name
+        frame = frame.f_back
+    return None
+
+
+@contextlib.contextmanager
+def stuck_call_watchdog(suspects=(), grace: float = 1.0, native_grace: float = 2.0):
+    """Within the block (in the main thread, with the command line's signal handlers, which call
+    :func:`note_sigint` / :func:`note_sigterm`), a Ctrl-C or SIGTERM that Python cannot handle
+    because the main thread is stuck in a call into native code still ends the process: a thread
+    reads the signal numbers from :func:`signal.set_wakeup_fd`; if the handler has not run
+    ``grace`` s later and the main thread is inside a block's method (an in-process FMU's
+    ``doStep`` or a python block's C call that never returns), or ``native_grace`` s later while
+    it runs the compiled tick and ``suspects`` (:func:`in_process_blocks`) names blocks the tick
+    may be calling (an FMU called from C), or a second signal came meanwhile, it says so on
+    stderr and exits with 130 (143 for SIGTERM) without writing results -- the results folder
+    keeps what it held. ``isolate: true`` on the block keeps the samples instead. Without
+    suspects our own C chunks are short (see :mod:`.simulate`): a single signal waits for them."""
+    import select
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    read_end, write_end = os.pipe()
+    os.set_blocking(write_end, False)
+    try:
+        previous = signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
+    except (ValueError, OSError):
+        os.close(read_end)
+        os.close(write_end)
+        yield
+        return
+    blocks_dir = str(Path(__file__).resolve().parents[1] / "blocks")
+    main_id = threading.main_thread().ident
+    base = sigint_count()
+    stop = threading.Event()
+    stops = (int(signal.SIGINT), int(signal.SIGTERM))
+
+    def watch():
+        received, first, last = 0, None, None
+        while not stop.is_set():
+            if select.select([read_end], [], [], 0.1)[0]:
+                try:
+                    data = os.read(read_end, 64)
+                except OSError:
+                    return
+                for b in data:
+                    if b in stops:
+                        received += 1
+                        last = b
+                        first = first if first is not None else time.monotonic()
+            if first is None:
+                continue
+            if sigint_count() - base >= received:  # the handlers ran: the main thread answers
+                first = None
+                continue
+            if time.monotonic() - first < grace:
+                continue
+            block = _stuck_block(sys._current_frames().get(main_id), blocks_dir)
+            waited = time.monotonic() - first
+            again = received - (sigint_count() - base) >= 2
+            if block is None and not again and not (suspects and waited >= native_grace):
+                continue
+            what = "SIGTERM" if last == signal.SIGTERM else "Ctrl-C"
+            advice = (f"set `isolate: true` on it to run it in a child process, which a {what} ends at once with "
+                      f"the samples so far written")
+            if block is not None:
+                why = (f"block '{block}' has not returned from a call into its code for {waited:.1f} s (stuck in "
+                       f"native code); {advice}")
+            elif suspects and not again:
+                why = (f"the compiled tick has not returned for {waited:.1f} s: a block it calls may be stuck in "
+                       f"native code (block {', '.join(repr(n) for n in suspects)}); {advice}")
+            else:
+                why = f"the run did not answer the {what} within {waited:.1f} s and a second signal came"
+            os.write(2, f"interrupted ({what}): {why}. Exiting without writing results.\n".encode())
+            os._exit(128 + signal.SIGTERM if last == signal.SIGTERM else 130)
+
+    thread = threading.Thread(target=watch, name="coordsim-interrupt-watchdog", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=1)
+        signal.set_wakeup_fd(previous)
+        os.close(read_end)
+        os.close(write_end)
+
+
 # -- pipes ----------------------------------------------------------------------------------
 def _send(fd: int, obj) -> None:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)

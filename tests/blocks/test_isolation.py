@@ -324,3 +324,32 @@ def test_extraction_removed_after_ctrl_c_and_after_a_crash_in_process(crasher, t
     left = list(tmp.glob("coordsim-fmu-*"))
     assert len(left) == 1 and (left[0] / "modelDescription.xml").exists()
     assert remove_stale_extractions(tmp) == left and list(tmp.glob("coordsim-fmu-*")) == []
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_ctrl_c_ends_an_in_process_fmu_call_that_hangs(crasher, tmp_path, native):
+    """Without isolation the FMU's doStep from t = 1 s loops in C for ever, so Python never runs
+    its Ctrl-C handler; the run's watchdog sees the signal unanswered while the main thread is in
+    the compiled tick that calls the FMU (or in the block's method, on the interpreted path) and
+    ends the process within about two seconds (one): exit 130,
+    the block named, the advice to isolate it, no results written (the folder keeps the earlier
+    run)."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    d = _diagram(tmp_path, crasher, "hang", isolate=False, timeout=0)
+    if not native:  # the FMU called through fmpy from the block's Python method: the interpreted path
+        d.write_text(d.read_text().replace("isolate: false", "isolate: false, native: false"))
+    earlier = _run(tmp_path, _diagram(tmp_path, crasher, "segfault", isolate=False, crash_at=1e9), "res", tmp=tmp)
+    assert earlier.returncode == 0, earlier.stderr
+    before = (tmp_path / "res" / "run.json").read_text()
+    code, out, took = _interrupt_when_running(
+        [sys.executable, str(ROOT / "cli.py"), "run", str(d), "-o", "res", "--no-plot", "--progress"],
+        tmp_path, _env(tmp), after=0.2, marker="crasher: hanging")
+    assert code == 130, out
+    assert took < 6.0, took  # the watchdog's grace in the compiled tick is 2 s; the rest is a loaded machine
+    if native:  # the FMU is called from the compiled C tick: the watchdog names it as the suspect
+        assert "block 'pump'" in out and "may be stuck in native code" in out, out
+    else:  # the main thread is in the block's method
+        assert "block 'pump' has not returned from a call into its code" in out, out
+    assert "isolate: true" in out and "Traceback" not in out, out
+    assert (tmp_path / "res" / "run.json").read_text() == before  # nothing half-written

@@ -114,7 +114,9 @@ def test_sigterm_mid_run_writes_the_samples_so_far(tmp_path, path):
     h = run["base_tick_s"]
     assert [float(r[0]) for r in rows] == pytest.approx([k * h for k in range(len(rows))])
     t = np.array([float(r[0]) for r in rows])
-    assert [float(r[1]) for r in rows] == pytest.approx(np.sin(2 * np.pi * 0.1 * t), abs=1e-12)
+    # the source's samples (its phase 2 pi f t is rounded to ~1e-16 of itself, up to ~1e5 rad here)
+    np.testing.assert_allclose([float(r[1]) for r in rows], np.sin(2 * np.pi * 0.1 * t), rtol=0,
+                               atol=1e-14 * max(1.0, 2 * np.pi * 0.1 * t[-1]))
     npz = np.load(tmp_path / "res" / "signals.npz")
     assert len(npz["t"]) == run["ticks"]
     assert not (tmp_path / "res" / "signals.png").exists()  # no plot after a SIGTERM
@@ -138,7 +140,8 @@ def _state(out: Path, before: str) -> str:
     ref = np.array([float(r[1]) for r in rows])
     t = np.array([float(r[0]) for r in rows])
     # every sample is this run's: the sine of this run's amplitude
-    assert ref == pytest.approx(amplitude * np.sin(2 * np.pi * 0.1 * t), abs=1e-9)
+    np.testing.assert_allclose(ref, amplitude * np.sin(2 * np.pi * 0.1 * t), rtol=0,
+                               atol=1e-14 * amplitude * max(1.0, 2 * np.pi * 0.1 * t[-1]) if len(t) else 0)
     assert np.array_equal(npz["ref.y"], ref)
     assert yaml.safe_load((out / "diagram.resolved.yaml").read_text())["blocks"]["ref"]["amplitude"] == amplitude
     if run["status"] == "interrupted":
