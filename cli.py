@@ -695,10 +695,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable)
     finally:
-        if in_main_thread:  # a command-line process has done its work: a SIGTERM while Python shuts down
-            # (which takes a moment once matplotlib is loaded) no longer kills it half-way to its exit code
+        if in_main_thread:  # a command-line process has done its work: a SIGTERM or Ctrl-C while Python shuts
+            # down (which takes a moment once matplotlib is loaded) no longer kills it half-way to its exit code
             signal.signal(signal.SIGTERM, previous if argv is not None else signal.SIG_IGN)
-            signal.signal(signal.SIGINT, previous_int if previous_int is not None else signal.default_int_handler)
+            signal.signal(signal.SIGINT, (previous_int if previous_int is not None else signal.default_int_handler)
+                          if argv is not None else signal.SIG_IGN)
 
 
 def _signal_behind(exc: BaseException) -> BaseException | None:

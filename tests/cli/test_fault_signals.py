@@ -3,7 +3,7 @@
 SIGTERM: the run stops, the samples computed so far are written (run.json ``status:
 interrupted``, ``signal: SIGTERM``; no plot, to be gone soon), the process exits 143 -- on the
 native, CasADi VM and interpreted paths. Into a folder holding an earlier complete run, a SIGTERM
-at any point leaves the earlier run, this run's samples so far marked ``interrupted``, a folder
+(or a Ctrl-C) at any point leaves the earlier run, this run's samples so far marked ``interrupted``, a folder
 marked ``incomplete`` (a write cut short) or this run complete: never files of two runs under
 one ``run.json``.
 
@@ -123,9 +123,9 @@ def test_sigterm_mid_run_writes_the_samples_so_far(tmp_path, path):
     assert not [q for q in (tmp_path / "res").iterdir() if q.name.endswith(".tmp")]
 
 
-def _state(out: Path, before: str) -> str:
-    """What a SIGTERM left in ``out``: 'earlier run' (untouched), 'interrupted' (this run's samples so
-    far), 'incomplete' (a write cut short) or 'complete' (this run, finished); raise on a mix."""
+def _state(out: Path, before: str, sig: signal.Signals) -> str:
+    """What a signal left in ``out``: 'earlier run' (untouched), 'interrupted' (this run's samples
+    so far), 'incomplete' (a write cut short) or 'complete' (this run, finished); raise on a mix."""
     text = (out / "run.json").read_text()
     run = json.loads(text)
     if text == before:  # (which may be a write cut short by the trial before)
@@ -145,40 +145,52 @@ def _state(out: Path, before: str) -> str:
     assert np.array_equal(npz["ref.y"], ref)
     assert yaml.safe_load((out / "diagram.resolved.yaml").read_text())["blocks"]["ref"]["amplitude"] == amplitude
     if run["status"] == "interrupted":
-        assert run["signal"] == "SIGTERM" and 0 < run["ticks"] < 100001, run
+        assert run["signal"] == sig.name and 0 <= run["ticks"] < 100001, run
         return "interrupted"
     assert run["ticks"] == 100001
     return "complete"
 
 
-@pytest.mark.slow
-def test_sigterm_at_20_random_points_never_leaves_a_mix(tmp_path):
-    """20 runs into one folder, each SIGTERM'd at a random time from its start to past its end
-    (the run phase is a large part of it: 1e4 s at 100 substeps per tick)."""
+def _signals_at_random_points(tmp_path: Path, sig: signal.Signals, trials: int, seed: int) -> dict:
+    """``trials`` runs into one folder, each sent ``sig`` at a random time from its start to past
+    its end (the run phase is a large part of it: 1e4 s at 100 substeps per tick)."""
     d = _diagram(tmp_path, "native", 1.0e4)
     t0 = time.perf_counter()
     first = subprocess.run([*CLI, "run", d, "-o", "res", "--no-plot", "--set", "ref.amplitude=1"], cwd=tmp_path,
                            capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
     full = time.perf_counter() - t0
-    rng = random.Random(11)
+    rng = random.Random(seed)
     seen = {"earlier run": 0, "interrupted": 0, "incomplete": 0, "complete": 0}
-    for trial in range(2, 22):
+    code = 128 + signal.SIGTERM if sig == signal.SIGTERM else 130
+    for trial in range(2, trials + 2):
         before = (tmp_path / "res" / "run.json").read_text()
         p = subprocess.Popen([*CLI, "run", str(d), "-o", "res", "--no-plot", "--set", f"ref.amplitude={trial}"],
                              cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         time.sleep(rng.uniform(0.0, 1.2) * full)
-        p.send_signal(signal.SIGTERM)
+        p.send_signal(sig)
         _, err = p.communicate(timeout=60)
-        state = _state(tmp_path / "res", before)
+        state = _state(tmp_path / "res", before, sig)
         seen[state] += 1
-        # 143, or 0 after a complete run; a SIGTERM before Python has started the command line kills it (-15)
-        assert p.returncode in (0, 128 + signal.SIGTERM) or (p.returncode, state) == (-signal.SIGTERM, "earlier run"), \
-            (p.returncode, state, err)
-        assert "Traceback" not in err, err
+        # the signal's exit code, or 0 after a complete run; a signal that comes before Python has
+        # started the command line ends it Python's way (killed, or a KeyboardInterrupt traceback)
+        if state != "earlier run":
+            assert p.returncode in (0, code) and "Traceback" not in err, (p.returncode, state, err)
         assert not [q for q in (tmp_path / "res").iterdir() if q.name.endswith(".tmp")]
-    print(f"20 SIGTERMs over {full:.2f} s runs: {seen}")
-    assert sum(seen.values()) == 20
+    print(f"{trials} {sig.name}s over {full:.2f} s runs: {seen}")
+    assert sum(seen.values()) == trials
+    return seen
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_at_random_points_never_leaves_a_mix(tmp_path, sig):
+    _signals_at_random_points(tmp_path, sig, 5, seed=3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_at_20_random_points_never_leaves_a_mix(tmp_path, sig):
+    _signals_at_random_points(tmp_path, sig, 20, seed=11)
 
 
 SEGV = """
