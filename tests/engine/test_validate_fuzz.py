@@ -4,7 +4,8 @@ code 0 (valid) or 1 (problems, located), never an internal error or a traceback.
 The mutants are drawn from a fixed seed (the same files on every run) by byte-level and
 structure-level mutations of the cheap bundled diagrams: truncations, deleted and duplicated
 lines (duplicate keys), odd unicode and bytes, numbers at the limits of float64 and beyond,
-deep nesting, alias bombs, swapped value types, dropped and renamed keys. They are validated
+integers of blocks (sizes, taps, orders, delays) grown huge, deep nesting, alias bombs, swapped
+value types, dropped and renamed keys. They are validated
 by one child process (``coordsim.cli.main(["validate", file])`` per mutant, the CLI's own exit
 code) under a memory limit and a time limit, so a hang, a crash or a memory blow-up of one
 mutant is a failure that names it rather than a stuck test run.
@@ -38,6 +39,7 @@ ODD_NUMBERS = ["1e308", "-1e308", "1.7976931348623157e308", "5e-324", "-5e-324",
                "0", "-0.0", "2147483648", "1e-320", "4294967296.5", "9" * 5000, "1" + "0" * 400 + ".5"]
 ODD_TEXT = ["\u200b", "\u202e", "\ufeff", "\u0000", "\t", "é", "日本", "\U0001f600", "\u2028", "\x85", "\\",
             "'", '"', ":", "- ", "{", "]", "&a", "*a", "!!python/object:os.system", "<<: *x", "? ", "|", "%YAML 1.1"]
+BIG_SIZES = [3_000, 30_000, 100_000, 10**6, 10**9, 2**63]  # the caps of sizes: engine/block.py
 ODD_VALUES = [1e308, -1e308, 5e-324, float("inf"), float("nan"), 10**30, -(10**30), 2**63, "", "\u202e", "x" * 1000,
               [], {}, None, True, [[[]]], {"": None}, [1e308] * 3, -0.0, "$nope", "1e5", 12.5]
 
@@ -83,8 +85,14 @@ def _structural(text: str, rng: random.Random) -> str | None:
         return None
     nodes = list(_nodes(tree))[1:]
     path, value = rng.choice(nodes)
-    kind = rng.randrange(4)
-    if kind == 0:
+    kind = rng.randrange(5)
+    sizes = [(p, v) for p, v in nodes if len(p) == 3 and p[0] == "blocks" and type(v) is int and v >= 0]
+    if kind == 4 and sizes:  # an integer of a block (a size, a tap count, an order, a delay) grown huge
+        path, _ = rng.choice(sizes)
+        _set(tree, path, rng.choice(BIG_SIZES))
+    elif kind == 4:
+        return None
+    elif kind == 0:
         _set(tree, path, _swap_type(value, rng))
     elif kind == 1:
         _set(tree, path, rng.choice(ODD_VALUES))
