@@ -2,8 +2,17 @@
 over ticks, gcc compiles both into a shared library loaded with ctypes.
 
 This avoids building an MX graph of N calls (``mapaccum`` construction grows with N) and runs
-the whole horizon at C speed. Compiled libraries are cached per process by the generated
-source's hash, so a diagram compiled once can be run many times (other seeds, sweeps).
+the whole horizon at C speed. Compiled libraries are kept in the compile cache folder
+(engine/toolchain.py, checksummed) under the hash of their source and flags, and loaded once per
+process, so a diagram compiled once can be run many times (other seeds, sweeps). Each library
+is also recorded under the system's content key (:func:`~.compiler.tick_key`), so that a later
+compile finds it without building the symbolic tick (:func:`load_native`).
+
+The loop is kept lean: the state in two buffers used in turn, the tick's body without checks
+for absent arguments (small ticks), CasADi's fmin/fmax inlined, time-only outputs (sources)
+computed ahead in a loop of their own, logs written into the run's array and checked against
+the divergence bound as they are written. A large tick may compile in the background
+(:class:`BackgroundBuild`) while its runs use the CasADi VM.
 """
 from __future__ import annotations
 
