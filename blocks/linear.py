@@ -11,7 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine.block import MAX_DELAY_SAMPLES, MAX_SIZE, Block, Param, Port, register
+from ..engine.block import MAX_DELAY_SAMPLES, MAX_LINEAR_ORDER, MAX_SIZE, Block, Param, Port, register
 from ..engine.errors import ParameterError
 
 
@@ -91,10 +91,10 @@ def _check_state_space(p: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 
 
 _SS_PARAMS = (
-    Param("A", "matrix", doc="n x n state matrix"),
-    Param("B", "matrix", doc="n x m input matrix"),
-    Param("C", "matrix", doc="p x n output matrix"),
-    Param("D", "matrix", None, doc="p x m feedthrough matrix (default zeros)"),
+    Param("A", "matrix", doc="n x n state matrix", max_length=MAX_LINEAR_ORDER),
+    Param("B", "matrix", doc="n x m input matrix", max_length=MAX_LINEAR_ORDER),
+    Param("C", "matrix", doc="p x n output matrix", max_length=MAX_LINEAR_ORDER),
+    Param("D", "matrix", None, doc="p x m feedthrough matrix (default zeros)", max_length=MAX_LINEAR_ORDER),
     Param("x0", "vector", None, doc="initial state, n elements (default zeros)"),
 )
 
@@ -122,8 +122,8 @@ class DiscreteTransferFunction(Block):
     TYPE = "discrete_tf"
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("num", "vector", doc="numerator coefficients of 1, z^-1, z^-2, ..."),
-        Param("den", "vector", doc="denominator coefficients of 1, z^-1, z^-2, ... (den[0] != 0)"),
+        Param("num", "vector", doc="numerator coefficients of 1, z^-1, z^-2, ...", max_length=MAX_LINEAR_ORDER + 1),
+        Param("den", "vector", doc="denominator coefficients of 1, z^-1, z^-2, ... (den[0] != 0)", max_length=MAX_LINEAR_ORDER + 1),
         Param("initial_input", "float", 0.0, doc="constant input whose equilibrium is the initial state"),
     )
 
@@ -236,9 +236,9 @@ class Armax(Block):
     TYPE = "armax"
     TIME_DOMAIN = "discrete"
     PARAMS = (
-        Param("a", "vector", doc="coefficients of A(z^-1) = a[0] + a[1] z^-1 + ..., a[0] = 1"),
-        Param("b", "vector", doc="coefficients of B(z^-1) = b[0] z^-1 + b[1] z^-2 + ... (starts at z^-1)"),
-        Param("c", "vector", [1.0], doc="coefficients of C(z^-1) = c[0] + c[1] z^-1 + ..., c[0] = 1"),
+        Param("a", "vector", doc="coefficients of A(z^-1) = a[0] + a[1] z^-1 + ..., a[0] = 1", max_length=MAX_LINEAR_ORDER + 1),
+        Param("b", "vector", doc="coefficients of B(z^-1) = b[0] z^-1 + b[1] z^-2 + ... (starts at z^-1)", max_length=MAX_LINEAR_ORDER + 1),
+        Param("c", "vector", [1.0], doc="coefficients of C(z^-1) = c[0] + c[1] z^-1 + ..., c[0] = 1", max_length=MAX_LINEAR_ORDER + 1),
         Param("delay", "int", 0, doc="pure input delay d in samples (seed d0)", minimum=0, maximum=MAX_DELAY_SAMPLES),
         Param("noise_variance", "float", 0.0, doc="variance R of the white noise xi", minimum=0.0),
         Param("initial_input", "float", 0.0, doc="constant past input; past outputs at its equilibrium"),
@@ -443,8 +443,8 @@ class TransferFunction(Block):
     TYPE = "transfer_function"
     TIME_DOMAIN = "continuous"
     PARAMS = (
-        Param("num", "vector", doc="numerator coefficients, highest power of s first"),
-        Param("den", "vector", doc="denominator coefficients, highest power of s first"),
+        Param("num", "vector", doc="numerator coefficients, highest power of s first", max_length=MAX_LINEAR_ORDER + 1),
+        Param("den", "vector", doc="denominator coefficients, highest power of s first", max_length=MAX_LINEAR_ORDER + 1),
         Param("initial_input", "float", 0.0, doc="constant input whose equilibrium is the initial state"),
     )
 

@@ -48,6 +48,10 @@ MAX_ORDER = 100
 """The order of a polynomial (a regressor of na + nb + nc + 1 terms, its covariance squared)."""
 MAX_DELAY_SAMPLES = 100_000
 """A delay in samples held as discrete state (one state per sample and channel)."""
+MAX_LINEAR_ORDER = 1_000
+"""The order of a linear model held as dense matrices (n x n): a state space's states, inputs
+and outputs, the degree of a transfer function's or an ARMAX model's polynomials (``max_length``
+of their matrices and coefficient vectors: order 10,000 took gigabytes and aborted validate)."""
 MAX_ITERATIONS = 1_000
 """Iterations or bound expansions of a search unrolled into the tick (also bounded by the
 search's own iteration bound)."""
@@ -82,7 +86,8 @@ class Param:
     ``tunable`` promises that the block reads the value from ``self.p`` in its equations only
     (not in ``setup``), so batched runs may replace it by a symbol without recompiling.
     ``minimum`` / ``maximum`` bound an ``int`` or ``float`` (both ends included); on an ``any``
-    value, ``maximum`` bounds every number in it (the sizes in a list or mapping). Every integer
+    value, ``maximum`` bounds every number in it (the sizes in a list or mapping); ``max_length``
+    bounds the length of a ``vector`` and each dimension of a ``matrix``. Every integer
     that gives a size -- a port size, a count of taps or nodes, an order, a delay or a horizon in
     samples, an iteration count unrolled into the tick -- declares a ``maximum``, one of the caps
     below, so a huge value is refused where it is written before anything is built from it
@@ -98,6 +103,7 @@ class Param:
     choices: tuple | None = None
     minimum: float | None = None
     maximum: float | None = None
+    max_length: int | None = None  # vector / matrix: at most this many elements along each dimension
     tunable: bool = False  # the block reads it only in its equations: batched runs may make it a symbol
     allow_inf: bool = False  # an infinity is a meaningful value here ("no limit"); NaN never is
 
@@ -172,6 +178,12 @@ class Param:
                 raise ParameterError(
                     f"parameter '{self.name}' expects shape {want}, got {got}", self.name
                 )
+        if self.max_length is not None and isinstance(out, np.ndarray) and max(out.shape, default=0) > self.max_length:
+            where = " along each dimension" if out.ndim > 1 else ""
+            raise ParameterError(
+                f"parameter '{self.name}' may have at most {self.max_length} elements{where}, got "
+                f"{'x'.join(str(n) for n in out.shape)}", self.name
+            )
         if self.choices is not None and out not in self.choices:
             raise ParameterError(
                 f"parameter '{self.name}' expects one of {', '.join(map(str, self.choices))}; got {out!r}",

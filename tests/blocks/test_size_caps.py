@@ -53,6 +53,25 @@ def test_the_cap_is_inclusive_and_one_more_is_refused():
             p.coerce(cap + 1)
 
 
+def test_the_length_of_a_linear_model_is_capped():
+    import coordsim.blocks  # noqa: F401
+
+    from coordsim.engine.block import MAX_LINEAR_ORDER
+
+    for t, name in [("transfer_function", "den"), ("transfer_function", "num"), ("discrete_tf", "den"),
+                    ("armax", "a"), ("armax", "b")]:
+        (p,) = [p for p in REGISTRY[t].PARAMS if p.name == name]
+        assert len(p.coerce([1.0] * (MAX_LINEAR_ORDER + 1))) == MAX_LINEAR_ORDER + 1
+        with pytest.raises(ParameterError, match=rf"at most {MAX_LINEAR_ORDER + 1} elements, got {MAX_LINEAR_ORDER + 2}"):
+            p.coerce([1.0] * (MAX_LINEAR_ORDER + 2))
+    for t in ("state_space", "discrete_ss"):
+        (a,) = [p for p in REGISTRY[t].PARAMS if p.name == "A"]
+        assert a.coerce([[0.0] * MAX_LINEAR_ORDER] * 2).shape == (2, MAX_LINEAR_ORDER)
+        with pytest.raises(ParameterError, match=f"at most {MAX_LINEAR_ORDER} elements along each dimension, "
+                                                 f"got 1x{MAX_LINEAR_ORDER + 1}"):
+            a.coerce([[0.0] * (MAX_LINEAR_ORDER + 1)])
+
+
 def test_a_size_inside_a_list_or_mapping_is_capped():
     p = Param("sizes", "any", maximum=10)
     assert p.coerce([2, 10, {"a": 3}]) == [2, 10, {"a": 3}]
@@ -78,6 +97,7 @@ blocks:
   net: {{type: nnbc, sample_time: 0.01, hidden_size: {HUGE}}}
   split: {{type: demux, sizes: {HUGE}}}
   user: {{type: python, sample_time: 1.0, module: user.py, outputs_fn: out, outputs: {{y: {HUGE}}}}}
+  tf: {{type: transfer_function, num: [1.0], den: {[1.0] + [0.001] * 10_000}}}
 """
 EXPECTED = [("nn", "taps_e"), ("plant", "delay"), ("hold", "n"), ("k", "size"), ("stp", "na"), ("pred", "hidden"),
             ("search", "max_iter"), ("arms", "max_rounds"), ("net", "hidden_size"), ("split", "sizes"),
@@ -103,6 +123,10 @@ def test_validate_refuses_huge_sizes_at_once_each_located(tmp_path):
         assert m, (block, param, err)
         line = lines[int(m.group(1)) - 1]
         assert f"{param}:" in line[int(m.group(2)) - 1:], (block, param, line)  # located at the parameter
+    # a transfer function of order 10,000 (its dense 10^4 x 10^4 state matrix took gigabytes and
+    # aborted validate in CasADi) is refused by the length of its coefficients
+    assert re.search(r"huge\.yaml:\d+:\d+: block 'tf': parameter 'den' may have at most 1001 elements, got 10001",
+                     err), err
     assert took < 60, took  # refused before anything is built (the bound is loose: the machine is shared)
 
 
