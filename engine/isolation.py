@@ -13,7 +13,8 @@ The child ignores SIGINT (a terminal's Ctrl-C goes to the whole process group): 
 waits for each answer in ``select``, which a Ctrl-C interrupts, and then kills the child. The
 child gets SIGKILL when its parent dies (``PR_SET_PDEATHSIG`` on Linux). Its temporary folder
 (``TMPDIR`` of the child: an FMU's extraction goes there) is removed by the parent on every
-way out, including a child that crashed.
+way out, including a child that crashed; after a crash of the parent itself, by the next
+isolated block's start (:func:`remove_stale_folders`).
 
 An isolated block is no sandbox: the child runs as the same user. It contains crashes and
 hangs, not malice.
@@ -389,6 +390,38 @@ def _signal_name(code: int) -> str:
 
 
 # -- the parent's side ----------------------------------------------------------------------
+def remove_stale_folders(folder: str | os.PathLike | None = None) -> list[Path]:
+    """Remove the children's temporary folders (``coordsim-isolated-<parent pid>-*`` in ``folder``,
+    default the temporary folder; an isolated FMU's extraction sits inside) whose parent process
+    of this user no longer exists: a parent that crashed (a segfault of an in-process block, a
+    SIGKILL) could not remove them. Returns what was removed."""
+    import shutil
+    import tempfile
+
+    removed = []
+    base = Path(folder) if folder is not None else Path(tempfile.gettempdir())
+    try:
+        entries = list(base.glob("coordsim-isolated-*-*"))
+    except OSError:
+        return removed
+    for entry in entries:
+        pid = entry.name[len("coordsim-isolated-"):].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            if entry.is_symlink() or not entry.is_dir() or entry.stat().st_uid != os.getuid():
+                continue
+            os.kill(int(pid), 0)
+            continue  # that process still runs
+        except ProcessLookupError:
+            pass
+        except OSError:  # another user's process of that pid: not ours to judge
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
+        removed.append(entry)
+    return removed
+
+
 class IsolatedBlock:
     """A block of class ``cls`` built with ``name``, ``params`` and ``sample_time`` in a child
     process. ``timeout`` [s of wall time] bounds each call (None: unbounded; Ctrl-C still
@@ -403,7 +436,8 @@ class IsolatedBlock:
         import tempfile
         self.name = name
         self.timeout = timeout if timeout and timeout > 0 else None
-        self.tmp = Path(tempfile.mkdtemp(prefix="coordsim-isolated-"))
+        remove_stale_folders()
+        self.tmp = Path(tempfile.mkdtemp(prefix=f"coordsim-isolated-{os.getpid()}-"))
         env = dict(os.environ, TMPDIR=str(self.tmp), COORDSIM_ISOLATED_CHILD="1")
         to_child_r, self._to_child = os.pipe()
         self._from_child, from_child_w = os.pipe()

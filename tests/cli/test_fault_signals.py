@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import random
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import threading
 import time
@@ -214,14 +216,27 @@ def test_a_segfault_in_process_says_where_and_advises_isolate(tmp_path):
                  isolate: true}
         connections: [ref.y -> crashy.u, ref.y -> calm.u]
     """))
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp))
+    env.setdefault("COORDSIM_CACHE_DIR", str(Path(tempfile.gettempdir()) / f"coordsim-native-{os.getuid()}"))
     proc = subprocess.run([*CLI, "run", "d.yaml", "-o", "res", "--no-plot"], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=120, env=env)
     assert proc.returncode == -signal.SIGSEGV, proc.stderr  # the default: in the process, for speed
     err = proc.stderr
     assert "Fatal Python error: Segmentation fault" in err, err
     assert f'File "{tmp_path / "user.py"}", line 6 in out' in err, err  # where it died
     advice = err[err.index("error: the run crashed"):]
     assert "'crashy'" in advice and "'calm'" not in advice and "isolate: true" in advice, advice
+    # the crashed process could not remove its isolated child's folder; the next isolated block does
+    left = list(tmp.glob("coordsim-isolated-*"))
+    assert len(left) == 1, left
+    (tmp_path / "d.yaml").write_text((tmp_path / "d.yaml").read_text().replace("ref.y -> crashy.u, ", "")
+                                     .replace("  crashy:", "  # crashy:"))
+    again = subprocess.run([*CLI, "run", "d.yaml", "-o", "res2", "--no-plot"], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=120, env=env)
+    assert again.returncode == 2 and "block 'calm'" in again.stderr, again.stderr  # it segfaults in its child
+    assert list(tmp.iterdir()) == [], list(tmp.iterdir())
 
 
 def test_a_run_that_does_not_crash_says_nothing_of_crashes(tmp_path):
