@@ -468,8 +468,8 @@ def _record(digest: str, sizes, extra: dict | None) -> dict:
 class BackgroundBuild:
     """gcc compiling a tick's library in a detached process (``python -m
     coordsim.engine.native``), which also stores it in the compile cache (checksummed) and
-    records it under the system's key: a later compile loads it. At most one runs per process
-    at a time (the machine's cores are the run's too)."""
+    records it under the system's key: a later compile loads it. At most one runs at a time
+    per compile cache folder (a lock held by the detached process), and per process."""
 
     _running: "BackgroundBuild | None" = None
 
@@ -481,13 +481,21 @@ class BackgroundBuild:
               sizes: tuple) -> "BackgroundBuild | None":
         if cls._running is not None and cls._running.proc.poll() is None:
             return None
+        lock = _build_lock()
+        if lock is False:  # another process's background build is running (same cache folder)
+            return None
         folder = Path(tempfile.mkdtemp(prefix="coordsim-native-bg-"))
         (folder / "tick_all.c").write_text(source)
         job = {"cc": cc, "flags": list(flags), "lib": str(lib), "key": key,
                "record": _record(lib.stem[len("tick_"):], sizes, extra)}
         (folder / "job.json").write_text(json.dumps(job))
-        proc = subprocess.Popen([sys.executable, "-m", __name__, str(folder)], stdin=subprocess.DEVNULL,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        try:  # the child holds the lock (an inherited descriptor) until it ends
+            proc = subprocess.Popen([sys.executable, "-m", __name__, str(folder)], stdin=subprocess.DEVNULL,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                                    pass_fds=() if lock is None else (lock,))
+        finally:
+            if lock is not None:
+                os.close(lock)
         cls._running = cls(proc, lib, sizes, folder)
         return cls._running
 
@@ -508,6 +516,26 @@ class BackgroundBuild:
         native.digest = digest
         _CACHE[digest] = native
         return native
+
+
+def _build_lock():
+    """An open descriptor holding the compile cache folder's background-build lock, False when
+    another process holds it (one background build at a time per cache folder: the machine's
+    cores are the runs' too), or None where there are no such locks."""
+    try:
+        import fcntl
+    except ImportError:
+        return None
+    try:
+        fd = os.open(cache_dir() / "background-build.lock", os.O_RDWR | os.O_CREAT, 0o600)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return False
+    return fd
 
 
 def _background_main(folder: str) -> int:

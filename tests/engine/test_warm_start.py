@@ -217,3 +217,24 @@ def test_a_failing_background_build_leaves_the_vm_and_says_why(cache, tmp_path, 
     assert not c.wait_native() and c.path == "vm"
     assert any("compilation to C failed" in n and "no-such-option" in n for n in c.notes), c.notes
     assert c.run().info["path"] == "vm"
+
+
+def test_one_background_build_at_a_time_per_cache_folder(cache, tmp_path, monkeypatch):
+    """While another process holds the cache folder's build lock, a large tick is not sent to
+    gcc as well: its runs use the VM and the note says so."""
+    import os
+
+    from coordsim.engine import simulate
+
+    monkeypatch.setattr(simulate, "BACKGROUND_MIN_INSTRUCTIONS", 0)
+    monkeypatch.setattr(native.BackgroundBuild, "_running", None)
+    held = native._build_lock()
+    assert isinstance(held, int)
+    try:
+        c = compile_system(_system(tmp_path))
+        assert c.path == "vm" and c.pending is None
+        assert any("once another such build ends" in n for n in c.notes), c.notes
+    finally:
+        os.close(held)
+    d = compile_system(_system(tmp_path, name="g.yaml"))
+    assert d.pending is not None and d.wait_native()
