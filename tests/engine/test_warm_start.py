@@ -166,6 +166,9 @@ def test_the_c_loop_gives_the_vm_numbers(cache, tmp_path):
     assert c.native is not None and vm.path == "vm"
     assert np.array_equal(_logs(c.run()), _logs(vm.run()))
     assert c.noise == ("noisy",)  # the only block whose draws enter the tick
+    drawn = _logs(c.run(seed=5))
+    c.noise = None  # every block's stream drawn: the same numbers
+    assert np.array_equal(_logs(c.run(seed=5)), drawn)
     quiet = compile_system(_system(tmp_path, overrides={"noisy.noise_variance": 0.0}, name="f.yaml"))
     assert quiet.noise == () and not quiet.native.uses_noise
 
