@@ -160,12 +160,13 @@ def test_a_library_gone_from_the_cache_is_rebuilt(cache, built, tmp_path, monkey
 def test_the_c_loop_gives_the_vm_numbers(cache, tmp_path):
     """Split time-only sources, inlined fmin/fmax, no null checks, two state buffers, the logs
     written row by row, noise passed only when read: the same numbers as the CasADi VM."""
-    system = _system(tmp_path)
-    c = compile_system(system)
-    vm = compile_system(_system(tmp_path, name="e.yaml"), jit="off")
+    text = LOOP.replace("connections: [", "  calm: {type: armax, sample_time: 0.1, a: [1.0, -0.2], b: [0.5], "
+                                          "noise_variance: 0.0}\nconnections: [ctrl.u -> calm.u, ")
+    c = compile_system(_system(tmp_path, text))
+    vm = compile_system(_system(tmp_path, text, name="e.yaml"), jit="off")
     assert c.native is not None and vm.path == "vm"
     assert np.array_equal(_logs(c.run()), _logs(vm.run()))
-    assert c.noise == ("noisy",)  # the only block whose draws enter the tick
+    assert c.layout.n_w == 2 and c.noise == ("noisy",)  # calm's draws are multiplied by an exact 0
     drawn = _logs(c.run(seed=5))
     c.noise = None  # every block's stream drawn: the same numbers
     assert np.array_equal(_logs(c.run(seed=5)), drawn)
