@@ -202,11 +202,9 @@ def crash_report(names: list[str]):
         faulthandler.disable()
         if was:
             faulthandler.enable(file=sys.__stderr__ or sys.stderr, all_threads=True)
-        sink.close()  # EOF, nothing written: the watcher ends quietly
-        try:
-            watcher.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            watcher.kill()
+        sink.close()  # EOF, nothing written: the watcher ends quietly (reaped by subprocess later;
+        # not waited for: its start-up would add tens of ms to every run)
+        del watcher
 
 
 # -- a call that does not return -----------------------------------------------------------
@@ -304,6 +302,10 @@ def stuck_call_watchdog(suspects=(), grace: float = 1.0, native_grace: float = 2
         yield
     finally:
         stop.set()
+        try:
+            os.write(write_end, b"\0")  # wake the thread's select now rather than at its next poll
+        except OSError:
+            pass
         thread.join(timeout=1)
         signal.set_wakeup_fd(previous)
         os.close(read_end)
