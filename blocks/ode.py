@@ -259,7 +259,7 @@ class Expression(Block):
     TIME_DOMAIN = "any"
     PARAMS = (
         Param("outputs", "any", doc="mapping port -> expression(s) in t"),
-        Param("derivatives", "int", 0, doc="0, 1 or 2: add <port>_dot and <port>_ddot", minimum=0, maximum=2),
+        Param("derivatives", "int", 0, doc="0, 1 or 2: add <port>_dot and <port>_ddot", minimum=0),
         Param("parameters", "any", None, doc="mapping name -> number (or list of numbers)"),
         Param("units", "any", None, doc="mapping port name -> unit of the value"),
     )

@@ -20,8 +20,9 @@ from coordsim.engine.errors import ParameterError
 ROOT = Path(__file__).resolve().parents[2]
 
 # integers that give no size: seeds of random generators, a period in hits, a count of lost
-# outputs compared at run time; and those restricted to a few choices (signs, branches)
-NOT_SIZES = {"seed", "nn_seed", "update_every", "loss_count"}
+# outputs compared at run time, the derivative order of an expression source (0, 1 or 2, checked
+# by its setup); and those restricted to a few choices (signs, branches)
+NOT_SIZES = {"seed", "nn_seed", "update_every", "loss_count", "derivatives"}
 
 
 def _int_params():
