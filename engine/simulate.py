@@ -58,6 +58,8 @@ class CompiledSystem:
     #: None: every block's
     noise: tuple | None = None
     _described: tuple | None = None  # (describe_signals(system), the logged signals' names)
+    _n_ticks: int | None = None
+    _unwired: dict | None = None
     #: the C library still being compiled in the background (this system runs on the VM)
     pending: BackgroundBuild | None = None
 
@@ -79,8 +81,9 @@ class CompiledSystem:
 
     @property
     def n_ticks(self) -> int:
-        sim = self.system.diagram.sim
-        return tick_count(sim.duration, self.layout.h)
+        if self._n_ticks is None:
+            self._n_ticks = tick_count(self.system.diagram.sim.duration, self.layout.h)
+        return self._n_ticks
 
     def chunk_size(self) -> int:
         sim = self.system.diagram.sim
@@ -167,6 +170,8 @@ class CompiledSystem:
                     if not once and not _all_within(S_new, sim.divergence_bound):
                         # locate the first bad tick: run the chunk again, keeping every state
                         _, _, states = self.native.run(S, done, count, W[:, done:done + count])
+                    elif not once:
+                        states = None  # the final state is good: nothing to check in it again
                     if chunk_logs.base is not logs:  # not written in place
                         logs[:, done:done + count] = chunk_logs
                     S = S_new
@@ -234,7 +239,9 @@ class CompiledSystem:
         info = {"path": self.path, "compile_time_s": self.compile_time, "run_time_s": wall,
                 "base_tick_s": lay.h, "ticks": n, "seed": seed, "notes": list(self.notes),
                 "substeps": self.builder.substeps, "solver": sim.solver}
-        unwired = sys_.unwired_inputs()
+        if self._unwired is None:
+            self._unwired = sys_.unwired_inputs()
+        unwired = {k: list(v) for k, v in self._unwired.items()}
         if unwired:
             info["unwired_inputs"] = unwired
         if interrupted:
@@ -275,7 +282,9 @@ class CompiledSystem:
         for name, (_, sl) in zip(names, lay.log):
             part = logs[sl, :].T
             signals[name] = part if part.flags.c_contiguous else part.copy()
-        return Results(np.arange(logs.shape[1]) * lay.h, signals, dict(info), {}, self.system.diagram,
+        t = np.arange(logs.shape[1], dtype=float)
+        t *= lay.h  # in place: what np.arange(n) * h gives, one array fewer
+        return Results(t, signals, dict(info), {}, self.system.diagram,
                        final_state, {k: dict(v) for k, v in about.items()})
 
     def _locate_failure(self, S, k0, count, W, logs):
@@ -317,8 +326,9 @@ class CompiledSystem:
         are known to be good, checked as the C loop wrote them)."""
         lay = self.layout
         best = None
-        if (logs_ok or _all_within(logs, bound)) and _all_within(states, bound):
+        if (logs_ok or _all_within(logs, bound)) and (states is None or _all_within(states, bound)):
             return None
+        states = np.zeros((lay.n_state, 0)) if states is None else states
         bad_log = ~np.isfinite(logs) | (np.abs(logs) > bound)
         if bad_log.any():
             rows, cols = np.nonzero(bad_log)
