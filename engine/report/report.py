@@ -1060,7 +1060,7 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
             if Gc is not None and Gc.ninputs == 1:
                 L0 = tf_coeffs(-Gc)
         if L0 is not None and math.isfinite(cont) and cont > 0:
-            xis = np.linspace(0.0, 1.3 * cont, 41)
+            xis = np.linspace(0.0, top, 41)  # the z-plane's delays: one colour scale per row
             poles = continuous_poles(L0, xis, order=12, refine=True, count=4)
             for i, xi in enumerate(xis):
                 c = cmap(i / (len(xis) - 1))
@@ -1094,6 +1094,11 @@ def _poles_plot(spec: AnalysisSpec, margins: dict, path: Path) -> Path:
             ax.plot(z.real, z.imag, ".", color=cmap(i / (len(xs) - 1)), ms=2)
         ax.set_aspect("equal")
         ax.set_title(f"{lp.name}: z-plane, sampled-data (Ts = {lp.Ts * 1e3:g} ms)", fontsize=9)
+        shade = f"colour: xi from 0 (dark) to {top * 1e3:.3g} ms (light)"
+        ax.set_xlabel(f"Re z; {shade}")
+        ax.set_ylabel("Im z")
+        if axes[r, 0].lines:  # the s-plane drawn (not a MIMO loop)
+            axes[r, 0].set_xlabel(f"Re s [1/s]; {shade}")
         ax = axes[r, 2]
         ax.plot(xs * 1e3, rho, "C0")
         ax.axhline(1.0, color="k", lw=0.8)
