@@ -34,7 +34,7 @@ from .diagram.reader import Diagram
 from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
 from .isolation import Terminated, sigint_count, stopped_run
 from .native import BackgroundBuild, NativeTick, build_native, compiler, load_native
-from .toolchain import cached_record, store_record
+from .toolchain import cached_record, cached_text, store_record, store_text
 from .results import Results, describe_signals
 from .stdio import quiet_stderr
 from .timebase import tick_count
@@ -492,8 +492,8 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
     elif jit != "off":
         notes.append(f"solver {sim.solver} runs on the CasADi VM")
     elif key is not None:  # jit off: the VM runs the tick, kept serialised for the next start
-        store_record(f"vm_{key}", {"format": VM_RECORD_FORMAT, "tick": tick.serialize(),
-                                   "noise": None if noise is None else list(noise)})
+        store_text(f"vm_{key}", tick.serialize())  # plain text beside the record: no JSON to parse
+        store_record(f"vm_{key}", {"format": VM_RECORD_FORMAT, "noise": None if noise is None else list(noise)})
     if native is not None:
         native.uses_noise = noise != ()
     compiled = CompiledSystem(system, lay, tick, builder, path, time.perf_counter() - t0, notes, native)
@@ -513,7 +513,7 @@ def _instructions(fn: ca.Function) -> int:
         return 0
 
 
-VM_RECORD_FORMAT = 1
+VM_RECORD_FORMAT = 2
 
 
 def _warm_start(system, lay, builder, key, jit, notes, t0) -> CompiledSystem | None:
@@ -539,10 +539,15 @@ def _warm_start(system, lay, builder, key, jit, notes, t0) -> CompiledSystem | N
         if note:
             notes.append(note)
         return None
+    text, note = cached_text(f"vm_{key}")
+    if text is None:
+        if note:
+            notes.append(note)
+        return None
     try:
-        tick = ca.Function.deserialize(record["tick"])
-    except Exception:  # noqa: BLE001 - an unreadable record is rebuilt
-        notes.append(f"compile cache entry vm_{key}.json could not be read; rebuilt")
+        tick = ca.Function.deserialize(text)
+    except Exception:  # noqa: BLE001 - an unreadable entry is rebuilt
+        notes.append(f"compile cache entry vm_{key}.txt could not be read; rebuilt")
         return None
     noise = record.get("noise")
     compiled = CompiledSystem(system, lay, tick, builder, "vm", time.perf_counter() - t0, notes)

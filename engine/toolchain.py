@@ -116,36 +116,55 @@ def store_library(built: Path, lib: Path) -> None:
     os.replace(check, _checksum_path(lib))
 
 
-def _record_path(name: str) -> Path:
-    if not name.replace("_", "").isalnum():
-        raise ValueError(f"not a cache record name: {name!r}")
-    return cache_dir() / f"{name}.json"
+def _record_path(name: str, suffix: str = ".json") -> Path:
+    if not name.replace("_", "").isalnum() or suffix not in (".json", ".txt"):
+        raise ValueError(f"not a cache record name: {name!r}{suffix}")
+    return cache_dir() / f"{name}{suffix}"
+
+
+def cached_text(name: str, suffix: str = ".txt") -> tuple[str | None, str | None]:
+    """The text entry ``name`` of the compile cache (written by :func:`store_text`), checked
+    like a library (:func:`cached_library`): (text, None), or (None, a note why it is not used;
+    None when there is no entry)."""
+    path = _record_path(name, suffix)
+    usable, note = cached_library(path)
+    if not usable:
+        return None, note
+    try:
+        return path.read_text(), None
+    except (OSError, ValueError):
+        return None, f"compile cache entry {path.name} is unreadable; rebuilt"
+
+
+def store_text(name: str, text: str, suffix: str = ".txt") -> None:
+    """Write ``text`` as the compile cache entry ``name``, checksummed and renamed into place
+    like a library; a cache that cannot be written only costs time later."""
+    path = _record_path(name, suffix)
+    staged = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.new")
+    try:
+        staged.write_text(text)
+        store_library(staged, path)
+    except OSError:
+        staged.unlink(missing_ok=True)
 
 
 def cached_record(name: str) -> tuple[dict | None, str | None]:
     """The JSON record ``name`` of the compile cache (written by :func:`store_record`), checked
     like a library (:func:`cached_library`): (record, None), or (None, a note why it is not
     used; None when there is no record)."""
-    path = _record_path(name)
-    usable, note = cached_library(path)
-    if not usable:
+    text, note = cached_text(name, ".json")
+    if text is None:
         return None, note
     try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None, f"compile cache entry {path.name} is unreadable; rebuilt"
+        record = json.loads(text)
+    except ValueError:
+        return None, f"compile cache entry {name}.json is unreadable; rebuilt"
     if not isinstance(record, dict):
-        return None, f"compile cache entry {path.name} is not a record; rebuilt"
+        return None, f"compile cache entry {name}.json is not a record; rebuilt"
     return record, None
 
 
 def store_record(name: str, record: dict) -> None:
-    """Write ``record`` (JSON-serialisable) as the compile cache record ``name``, checksummed and
-    renamed into place like a library; a cache that cannot be written only costs time later."""
-    path = _record_path(name)
-    staged = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.new")
-    try:
-        staged.write_text(json.dumps(record))
-        store_library(staged, path)
-    except OSError:
-        staged.unlink(missing_ok=True)
+    """Write ``record`` (JSON-serialisable) as the compile cache record ``name`` (see
+    :func:`store_text`)."""
+    store_text(name, json.dumps(record), ".json")
