@@ -242,7 +242,7 @@ reproduce:
         - ["rel_y2_d3 [3500-4000]", "<", 5.0]
         - ["rel_y2_d4 [3500-4000]", "<", 5.0]
         - ["rel_y2_d5 [3500-4000]", "<", 5.0]
-      note: "read literally, the rule pairs the error of a prediction made d samples ago with today's activations (design.md 4); the stored-activation reading is the default"
+      note: "read literally, the rule pairs the error of a prediction made d samples ago with today's activations; the stored-activation reading is the default"
   plots:
     - title: "Eq. 4.48: output y_1 and the relative errors of its 1- and 5-step predictions (training until 40 s)"
       panels: [["plant.y[0]", "nn.y_hat[0]"], ["rel.y[0]", "rel.y[8]"]]

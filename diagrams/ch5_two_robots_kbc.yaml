@@ -162,7 +162,7 @@ reproduce:
         - {metric: fext_y_plain, index: 0, label: "f_ext,y error RMS 0-1000 (N)", seed: 2.54853, source: "Table 5.1", note: "the start from rest with the object's weight not yet carried"}
         - {metric: fext_y_plain, index: 1, label: "f_ext,y error RMS 1001-2000 (N)", seed: 0.01436, source: "Table 5.1"}
         - {metric: fext_y_plain, index: 2, label: "f_ext,y error RMS 2001-3000 (N)", seed: 0.01436, source: "Table 5.1"}
-        - {metric: pos_x_plain, index: 0, label: "x error RMS 0-1000 (m)", seed: 0.03509, source: "Table 5.1", note: "not reproduced by any configuration tried (design.md)"}
+        - {metric: pos_x_plain, index: 0, label: "x error RMS 0-1000 (m)", seed: 0.03509, source: "Table 5.1", note: "not reproduced by any case of this diagram"}
         - {metric: pos_x_plain, index: 1, label: "x error RMS 1001-2000 (m)", seed: 0.03509, source: "Table 5.1"}
         - {metric: pos_x_plain, index: 2, label: "x error RMS 2001-3000 (m)", seed: 0.03509, source: "Table 5.1"}
         - {metric: pos_y_plain, index: 0, label: "y error RMS 0-1000 (m)", seed: 0.05733, source: "Table 5.1"}

@@ -311,7 +311,7 @@ reproduce:
         - [min_distance, ">", 0.0]
       note: "the single erratum that makes it fail is Eq. 6.5/6.6's denominator d12 - cos phi10 (for d12 - P10 cos phi10): it underestimates the colliding robot's angle, most where robot 1's tip descends past the line of the bases (phic_mean is lower, phi_c turns negative earlier and R4-7 gives way to R4-8), so the prediction stops being detected (detected_fraction) and robot 2 is released into robot 1; with only that switch corrected the claim holds (case 'printed R4-7/R4-8 but the Eq. 6.5/6.6 denominator corrected'), with only the blind band closed or only atan2 it still fails"
     - claim: "the same with R4-7/R4-8 corrected (one two-sided angular margin around the colliding angle)"
-      source: "Sec. 6.4.4, Figs. 6.10-6.11; design.md 4"
+      source: "Sec. 6.4.4, Figs. 6.10-6.11"
       case: "corrected R4-7/R4-8, NN predictor"
       holds_if:
         - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
@@ -371,7 +371,7 @@ reproduce:
         - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]
         - [min_distance, ">", 0.0]
     - claim: "the same with the general rules corrected"
-      source: "Sec. 6.4.2; design.md 4"
+      source: "Sec. 6.4.2"
       case: "corrected general rules, NN predictor"
       holds_if:
         - [{case: "no coordinator", figure: min_distance}, "<=", 0.0]

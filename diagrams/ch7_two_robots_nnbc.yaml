@@ -408,7 +408,7 @@ reproduce:
       holds_if:
         - [{case: "5 kg, NNBC 15 hidden, D as printed", figure: "f_int_x[1] reduction (%)"}, ">=", 94.6]
         - [{case: "10 kg, NNBC 20 hidden, D as printed", figure: "f_int_x[1] reduction (%)"}, ">=", 89.8]
-      note: "the printed D repeats rows 1-2 in rows 3-4, so only the external-force error reaches the training signal; the internal force changes only incidentally, by either sign (design.md 4)"
+      note: "the printed D repeats rows 1-2 in rows 3-4, so only the external-force error reaches the training signal; the internal force changes only incidentally, by either sign"
     - claim: "5 kg: with the NNBC (15 hidden nodes) the RMS internal force in X is reduced by 94.6 % (here: at least 94.6 %, samples 1001-2000), with the printed D's rows 3-4 negated (a likely print slip; the reading closest to the seed)"
       source: "Sec. 7.7, Table 7.1, Figs. 7.13-7.14"
       case: "5 kg, NNBC 15 hidden, D printed with rows 3-4 negated"

@@ -220,7 +220,7 @@ def test_seed_ch3_p_loop_sign_and_pole():
         for p in poles:
             assert np.min(np.abs(eig - p)) < 1e-8
         assert (max(abs(poles)) < 1) == stable
-    assert np.min(np.abs(ref - (-0.924))) < 1e-3  # design.md: closed-loop pole at -0.924
+    assert np.min(np.abs(ref - (-0.924))) < 1e-3  # the closed loop's oscillatory pole near -0.924
 
 
 def test_seed_ch75_pi_loop_spectral_radius():
@@ -240,5 +240,5 @@ def test_seed_ch75_pi_loop_spectral_radius():
                              -np.convolve(np.concatenate([np.zeros(d0 + 1), B_POLY]), [kp + ki_per_sample, -kp]))
         assert rho == pytest.approx(max(abs(np.roots(charpoly))), rel=1e-6)
         radii[form] = rho
-    # the printed form is the one design.md quotes (~1.02); the 1/s reading is far more unstable
+    # the printed form gives a spectral radius of about 1.02 (unstable); the 1/s reading is far more unstable
     assert 1.01 < radii["sample"] < 1.03 < 1.05 < radii["time"]

@@ -174,3 +174,21 @@ def test_block_capabilities_are_read_not_probed(tmp_path):
     assert [f.split(":")[1] for f in block_attribute_probes(tmp_path, ("engine",))] == ["1"]
     found = block_attribute_probes()
     assert not found, "capabilities declared on Block probed with getattr/hasattr:\n" + "\n".join(found)
+
+
+def test_the_project_cites_nothing_outside_itself():
+    """No tracked file refers to the team's notes or the seed's file outside the repository
+    (a reason is written where it is needed)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    files = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True, check=True).stdout.split()
+    needles = ("design" + ".md", "../" + "shared", "shared/" + "seed")
+    bad = []
+    for name in files:
+        path = root / name
+        if path.suffix not in (".py", ".yaml", ".md", ".toml", ".txt", ".c", ".h", ".cfg") or not path.is_file():
+            continue
+        text = path.read_text(errors="replace")
+        bad += [f"{name}: {n}" for n in needles if n in text]
+    assert not bad, bad

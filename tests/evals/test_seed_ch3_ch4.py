@@ -191,6 +191,9 @@ def test_reproduce_figures_name_existing_metrics(path):
     for case in cases:
         load_diagram(case.diagram, case.overrides)         # the overrides are valid
         for fig in case.figures:
+            if "metric" not in fig:  # a figure of a state trajectory or of the linearised loop
+                assert "state" in fig or "analysis" in fig, fig
+                continue
             assert fig["metric"] in windows, fig
             if "index" in fig:
                 assert 0 <= int(fig["index"]) < windows[fig["metric"]], fig
