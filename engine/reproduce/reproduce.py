@@ -838,14 +838,15 @@ def _evaluate(experiment: str, claim: ClaimSpec, rows: dict, status_of: dict) ->
 
 
 def _keep_signals(res, names: set[str]) -> dict:
-    """The signals a plot needs from a run (t, values), or the reason one is missing."""
+    """The signals a plot needs from a run (t, values, unit, drawn as steps), or the reason
+    one is missing."""
     out = {}
     for name in names:
         if res is None:
             out[name] = "the run failed"
             continue
         try:
-            out[name] = (np.asarray(res.t), np.asarray(res[name], dtype=float))
+            out[name] = (np.asarray(res.t), np.asarray(res[name], dtype=float), res.unit(name), res.steps(name))
         except (KeyError, ValueError, IndexError):
             out[name] = "not logged by the run"
     return out
@@ -859,7 +860,7 @@ def _plot_data(experiment: str, stem: str, plot: PlotSpec, traces: dict) -> Plot
             for case in plot.cases:
                 got = traces[case][sig]
                 label = sig if len(plot.cases) == 1 else f"{sig} ({case})"
-                lines.append((label, got) if isinstance(got, str) else (label, got[0], got[1]))
+                lines.append((label, got) if isinstance(got, str) else (label, *got))
         panels.append(lines)
     return PlotData(experiment, stem, plot.title, plot.seed_figure, plot.note, panels, plot.window)
 
@@ -1049,14 +1050,21 @@ def _draw(plot: PlotData, png: Path) -> list[str]:
     fig, axes = plt.subplots(len(plot.panels), 1, figsize=(8, 1.9 * len(plot.panels) + 0.7), sharex=True,
                              squeeze=False)
     for ax, lines in zip(axes[:, 0], plot.panels):
+        units, ports = set(), set()
         for line in lines:
             if len(line) == 2:
                 missing.append(f"'{line[0]}': {line[1]}")
                 continue
-            label, t, v = line
+            label, t, v, unit, steps = line
+            units.add(unit)
+            ports.add(label.split(" (")[0].partition(".")[2].split("[")[0])
             mask = np.ones(t.shape, bool) if plot.window is None else (t >= plot.window[0]) & (t <= plot.window[1])
             for i in range(v.shape[1]):
-                ax.plot(t[mask], v[mask, i], lw=1, label=label if v.shape[1] == 1 else f"{label}[{i}]")
+                ax.plot(t[mask], v[mask, i], lw=1, label=label if v.shape[1] == 1 else f"{label}[{i}]",
+                        drawstyle="steps-post" if steps else "default")
+        units.discard("")  # a signal without a declared unit (a reference from an expression) shares the axis
+        if len(units) == 1:  # one unit on the axis: say it, with the port's name if there is one
+            ax.set_ylabel((f"{ports.pop()} " if len(ports) == 1 else "") + f"[{units.pop()}]")
         if ax.lines:
             ax.legend(loc="upper right", fontsize=7)
         ax.grid(alpha=0.3)
