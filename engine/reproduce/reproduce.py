@@ -1238,15 +1238,61 @@ def _grammar() -> Mapping:
              "analysis": Value({"enum": list(ANALYSES)}), "break_at": text,
              "xi": Value({"type": "number", "minimum": 0}), "compares": labels}
 
-    def mapping(keys, where, **nested):
-        return Mapping({k: Key(nested.get(k, types.get(k, any_))) for k in keys}, where=where)
+    docs = {
+        "section": {"experiment": "the seed's experiment, as the tables name it (e.g. Ch. 3.5 linear plant)",
+                    "cases": "the runs of the experiment, each the diagram with its overrides",
+                    "claims": "the seed's statements, tested on the cases' figures",
+                    "plots": "figures drawn into the report, each beside the seed's figure it corresponds to"},
+        "case": {"label": "the case's name (unique in the section), used by claims and plots",
+                 "set": "overrides for this case, as with --set: block.param: value",
+                 "diagram": "another diagram file for this case (default: this one)",
+                 "figures": "the numbers taken from the case's run, each beside the seed's",
+                 "note": "what the case is, in words"},
+        "figure": {"metric": "a metric of the diagram whose value is the figure",
+                   "seed": "the seed's published number (null where the seed only plots)",
+                   "index": "which window of the metric (0 = first)",
+                   "element": "which element of a metric of a vector signal",
+                   "relative_to": "another case: the figure is the percent reduction against that case's",
+                   "source": "where the seed prints the number (table, figure, page)",
+                   "note": "why the number may differ, or how it is read",
+                   "label": "the figure's name in tables and claims",
+                   "state": "a block whose state trajectory gives the figure (with elements and measure)",
+                   "elements": "name prefixes of the block's state elements the figure reads",
+                   "measure": "how a state trajectory becomes a number (settling_sample)",
+                   "band": "settling band, as a fraction of the largest distance from the final value",
+                   "analysis": "a figure of the linearised loop (spectral_radius)",
+                   "break_at": "where the loop of an analysis figure is broken (block or block.port)",
+                   "xi": "computing delay for an analysis figure [s]",
+                   "set": "overrides for an analysis figure, on top of the case's"},
+        "claim": {"claim": "the seed's statement, in its words",
+                  "source": "where the seed states it",
+                  "note": "the reason a claim does not hold ({{figure}} and {{case | figure}} take the run's numbers)",
+                  "case": "the case whose figures a claim's holds_if names without a case",
+                  "holds_if": "comparisons of figures that must all hold: [left, operator, right]",
+                  "diverges": "cases whose runs must diverge",
+                  "runs_through": "cases whose runs must not diverge",
+                  "expected": "the recorded verdict (fails: the claim does not hold in our runs)",
+                  "compares": "the cases the seed's sentence compares; holds_if must set figures of one against another"},
+        "plot": {"title": "the figure's title", "seed_figure": "the seed's figure it corresponds to",
+                 "note": "what the figure shows", "cases": "the cases drawn",
+                 "panels": "one panel per entry: a signal block.port[i], or a list of them",
+                 "window": "[start, stop] of the time axis [s]",
+                 "figure": "with curves: the figure drawn against a parameter",
+                 "curves": "a figure against a parameter: one curve per entry",
+                 "x_label": "the x axis of a figure against a parameter", "log_y": "a logarithmic y axis"},
+        "curve": {"label": "the curve's name", "cases": "the cases of the curve, one per point",
+                  "x": "the parameter's value of each case"}}
 
-    figure = mapping(FIGURE_KEYS, "a reproduce figure")
-    case = mapping(CASE_KEYS, "a reproduce case", figures=Items(figure))
-    return mapping(SECTION_KEYS, "the reproduce section", cases=Items(case),
-                   claims=Items(mapping(CLAIM_KEYS, "a reproduce claim")),
-                   plots=Items(mapping(PLOT_KEYS, "a reproduce plot",
-                                       curves=Items(mapping(CURVE_KEYS, "a curve of a reproduce plot")))))
+    def mapping(keys, where, kind, **nested):
+        return Mapping({k: Key(nested.get(k, types.get(k, any_)), doc=docs[kind].get(k, "")) for k in keys},
+                       where=where)
+
+    figure = mapping(FIGURE_KEYS, "a reproduce figure", "figure")
+    case = mapping(CASE_KEYS, "a reproduce case", "case", figures=Items(figure))
+    return mapping(SECTION_KEYS, "the reproduce section", "section", cases=Items(case),
+                   claims=Items(mapping(CLAIM_KEYS, "a reproduce claim", "claim")),
+                   plots=Items(mapping(PLOT_KEYS, "a reproduce plot", "plot",
+                                       curves=Items(mapping(CURVE_KEYS, "a curve of a reproduce plot", "curve")))))
 
 
 REPRODUCE_SECTION = register_section(SectionGrammar(
