@@ -9,9 +9,11 @@ up to that tick travel with the error.
 from __future__ import annotations
 
 import math
+import os
 import re
 import sys
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +36,7 @@ from .diagram.reader import Diagram
 from .errors import CoordsimError, DivergenceError, RunEnded, SimulationError
 from .isolation import Terminated, sigint_count, stopped_run
 from .native import BackgroundBuild, NativeTick, build_native, compiler, load_native
-from .toolchain import cached_record, cached_text, store_record, store_text
+from .toolchain import cache_dir, cached_library, cached_record, store_library, store_record
 from .results import Results, describe_signals
 from .stdio import quiet_stderr
 from .timebase import tick_count
@@ -492,7 +494,7 @@ def compile_system(system: System, jit: str | None = None) -> CompiledSystem:
     elif jit != "off":
         notes.append(f"solver {sim.solver} runs on the CasADi VM")
     elif key is not None:  # jit off: the VM runs the tick, kept serialised for the next start
-        store_text(f"vm_{key}", tick.serialize())  # plain text beside the record: no JSON to parse
+        _store_vm_tick(tick, key)
         store_record(f"vm_{key}", {"format": VM_RECORD_FORMAT, "noise": None if noise is None else list(noise)})
     if native is not None:
         native.uses_noise = noise != ()
@@ -513,7 +515,21 @@ def _instructions(fn: ca.Function) -> int:
         return 0
 
 
-VM_RECORD_FORMAT = 2
+VM_RECORD_FORMAT = 3
+
+
+def _vm_tick_path(key: str) -> Path:
+    return cache_dir() / f"vm_{key}.casadi"
+
+
+def _store_vm_tick(tick: ca.Function, key: str) -> None:
+    """The VM's tick in CasADi's binary form beside its record, checksummed like a library."""
+    staged = _vm_tick_path(key).with_name(f".vm_{key}.{os.getpid()}.{uuid.uuid4().hex[:8]}.new")
+    try:
+        tick.save(str(staged))
+        store_library(staged, _vm_tick_path(key))
+    except Exception:  # noqa: BLE001 - a cache that cannot be written only costs time later
+        staged.unlink(missing_ok=True)
 
 
 def _warm_start(system, lay, builder, key, jit, notes, t0) -> CompiledSystem | None:
@@ -539,15 +555,15 @@ def _warm_start(system, lay, builder, key, jit, notes, t0) -> CompiledSystem | N
         if note:
             notes.append(note)
         return None
-    text, note = cached_text(f"vm_{key}")
-    if text is None:
+    usable, note = cached_library(_vm_tick_path(key))
+    if not usable:
         if note:
             notes.append(note)
         return None
     try:
-        tick = ca.Function.deserialize(text)
+        tick = ca.Function.load(str(_vm_tick_path(key)))
     except Exception:  # noqa: BLE001 - an unreadable entry is rebuilt
-        notes.append(f"compile cache entry vm_{key}.txt could not be read; rebuilt")
+        notes.append(f"compile cache entry vm_{key}.casadi could not be read; rebuilt")
         return None
     noise = record.get("noise")
     compiled = CompiledSystem(system, lay, tick, builder, "vm", time.perf_counter() - t0, notes)

@@ -84,8 +84,8 @@ def test_with_jit_off_the_serialised_tick_is_read_instead_of_built(cache, built,
     warm = compile_system(_system(tmp_path), jit="off")
     assert warm.path == "vm" and len(built) == 1
     assert np.array_equal(_logs(warm.run()), _logs(first.run()))
-    entry = next(cache.glob("vm_*.txt"))
-    entry.write_text(entry.read_text()[:1000])  # cut: rebuilt, and said so
+    entry = next(cache.glob("vm_*.casadi"))
+    entry.write_bytes(entry.read_bytes()[:1000])  # cut: rebuilt, and said so
     cut = compile_system(_system(tmp_path), jit="off")
     assert len(built) == 2 and any("does not match its checksum" in n for n in cut.notes), cut.notes
     assert np.array_equal(_logs(cut.run()), _logs(first.run()))
