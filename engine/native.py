@@ -368,34 +368,28 @@ def _openmp_flags(cc: str) -> tuple[str, ...]:
     return ("-fopenmp",) if _accepts(cc, "openmp", ("-fopenmp",), _OPENMP) else ()
 
 
+#: the CPU features x86-64-v2 code may use, as /proc/cpuinfo names them
+_V2_FEATURES = {"cx16", "lahf_lm", "popcnt", "pni", "sse4_1", "sse4_2", "ssse3"}
+
+
+def _cpu_has_v2() -> bool:
+    """Whether this CPU runs x86-64-v2 code (every feature in its /proc/cpuinfo flags)."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    return _V2_FEATURES <= set(line.partition(":")[2].split())
+    except OSError:
+        pass
+    return False
+
+
 def _arch_flags(cc: str) -> tuple[str, ...]:
-    """:data:`ARCH_FLAGS` on an x86-64 machine whose compiler accepts them, else none."""
-    if platform.machine().lower() not in ("x86_64", "amd64"):
+    """:data:`ARCH_FLAGS` on an x86-64 machine whose CPU has the features and whose compiler
+    accepts them, else none."""
+    if platform.machine().lower() not in ("x86_64", "amd64") or not _cpu_has_v2():
         return ()
     return ARCH_FLAGS if _accepts(cc, "arch", ARCH_FLAGS, _ARCH) else ()
-    record = None
-    if key is not None:
-        try:
-            record = cache_dir() / f"openmp_{key}.txt"
-            answer = record.read_text().strip() if record.exists() else None
-        except Exception:  # noqa: BLE001 - an unusable cache only costs the probe
-            record, answer = None, None
-        if answer in ("yes", "no"):
-            _OPENMP[key] = ("-fopenmp",) if answer == "yes" else ()
-            return _OPENMP[key]
-    with tempfile.TemporaryDirectory() as d:
-        src = Path(d) / "t.c"
-        src.write_text("int main(void){return 0;}\n")
-        ok = subprocess.run([cc, "-fopenmp", "-o", str(Path(d) / "t"), str(src)], capture_output=True).returncode == 0
-    _OPENMP[key] = ("-fopenmp",) if ok else ()
-    if record is not None:
-        try:  # written whole under a temporary name, then renamed into place
-            staged = record.with_name(f".{record.name}.{os.getpid()}.tmp")
-            staged.write_text("yes\n" if ok else "no\n")
-            os.replace(staged, record)
-        except OSError:
-            pass
-    return _OPENMP[key]
 
 
 def build_native(tick: ca.Function, flags: tuple[str, ...] = ("-O1",), split=None, key: str | None = None,
