@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import functools
 import os
+import subprocess
+import sys
+import textwrap
 import threading
 
 import pytest
 
 from coordsim.engine import forkpool
-from coordsim.engine.errors import DiagramError, Problem, SourceLocation
 from coordsim.engine.forkpool import run_tasks
 
 pytestmark = pytest.mark.skipif(not forkpool._can_fork(), reason="no fork start method here")
@@ -17,12 +19,6 @@ pytestmark = pytest.mark.skipif(not forkpool._can_fork(), reason="no fork start 
 
 def square(i):
     return i * i, os.getpid()
-
-
-def test_results_in_order_and_computed_in_other_processes():
-    out = run_tasks([functools.partial(square, i) for i in range(7)], workers=2)
-    assert [v for v, _ in out] == [i * i for i in range(7)]
-    assert os.getpid() not in {pid for _, pid in out}
 
 
 def test_one_task_or_one_worker_runs_here():
@@ -36,57 +32,77 @@ def test_the_worker_count_can_be_capped(monkeypatch):
     assert {pid for _, pid in run_tasks([functools.partial(square, i) for i in range(3)])} == {os.getpid()}
 
 
-def bad_diagram(i):
-    if i == 2:
-        raise DiagramError(Problem(SourceLocation("d.yaml", 4, 3), f"task {i} is wrong", "blk"))
-    return i
+def test_another_thread_keeps_the_tasks_here():
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        assert {pid for _, pid in run_tasks([functools.partial(square, i) for i in range(3)], workers=2)} \
+            == {os.getpid()}
+    finally:
+        stop.set()
+        t.join()
 
 
-def test_a_diagram_error_comes_back_with_its_problems():
-    with pytest.raises(DiagramError) as info:
+# In a new interpreter: a test process may hold threads another test left running (then the
+# tasks run here, by design), so the workers are checked where nothing else runs.
+FORKED = textwrap.dedent("""
+    import functools, os, threading
+    from coordsim.engine import forkpool
+    from coordsim.engine.errors import DiagramError, Problem, SourceLocation
+    from coordsim.engine.forkpool import run_tasks
+
+    def square(i):
+        return i * i, os.getpid()
+
+    out = run_tasks([functools.partial(square, i) for i in range(7)], workers=2)
+    assert [v for v, _ in out] == [i * i for i in range(7)], out
+    assert os.getpid() not in {pid for _, pid in out}, "computed in other processes"
+
+    def bad_diagram(i):
+        if i == 2:
+            raise DiagramError(Problem(SourceLocation("d.yaml", 4, 3), f"task {i} is wrong", "blk"))
+        return i
+    try:
         run_tasks([functools.partial(bad_diagram, i) for i in range(4)], workers=2)
-    (p,) = info.value.problems
-    assert (p.location.file, p.location.line, p.message, p.block) == ("d.yaml", 4, "task 2 is wrong", "blk")
+        raise AssertionError("no error")
+    except DiagramError as exc:
+        (p,) = exc.problems
+        assert (p.location.file, p.location.line, p.message, p.block) == ("d.yaml", 4, "task 2 is wrong", "blk")
 
-
-class Unpicklable(Exception):
-    def __init__(self, lock):
-        super().__init__("unpicklable")
-        self.lock = lock
-
-    def __reduce__(self):
-        raise TypeError("cannot pickle")
-
-
-def raise_unpicklable(ran_here: list):
-    if not forkpool._IN_WORKER:
-        ran_here.append(os.getpid())
-    raise Unpicklable(threading.Lock())
-
-
-def test_an_error_that_cannot_be_pickled_is_raised_by_running_the_task_here():
+    class Unpicklable(Exception):
+        def __reduce__(self):
+            raise TypeError("cannot pickle")
     ran_here = []
-    with pytest.raises(Unpicklable):
-        run_tasks([functools.partial(square, 1), functools.partial(raise_unpicklable, ran_here)], workers=2)
-    assert ran_here == [os.getpid()]
+    def raise_unpicklable():
+        if not forkpool._IN_WORKER:
+            ran_here.append(os.getpid())
+        raise Unpicklable("unpicklable")
+    try:
+        run_tasks([functools.partial(square, 1), raise_unpicklable], workers=2)
+        raise AssertionError("no error")
+    except Unpicklable:
+        assert ran_here == [os.getpid()], "raised by running the task here"
 
-
-def die_in_worker(i):
-    if forkpool._IN_WORKER and i == 1:
-        os._exit(3)  # as a segfault would end the worker
-    return i, forkpool._IN_WORKER
-
-
-def test_a_task_whose_worker_dies_is_run_again_here():
+    def die_in_worker(i):
+        if forkpool._IN_WORKER and i == 1:
+            os._exit(3)  # as a segfault would end the worker
+        return i, forkpool._IN_WORKER
     out = run_tasks([functools.partial(die_in_worker, i) for i in range(4)], workers=2)
-    assert [v for v, _ in out] == [0, 1, 2, 3]
-    assert out[1] == (1, False)  # done by this process
+    assert [v for v, _ in out] == [0, 1, 2, 3] and out[1] == (1, False), out
 
-
-def test_no_nested_workers():
     def inner(i):
         return run_tasks([functools.partial(square, j) for j in range(3)], workers=2)
+    for part in run_tasks([functools.partial(inner, i) for i in range(2)], workers=2):
+        assert len({pid for _, pid in part}) == 1, "no nested workers"
+    assert threading.active_count() == 1, threading.enumerate()
+    print("ok")
+""")
 
-    out = run_tasks([functools.partial(inner, i) for i in range(2)], workers=2)
-    for part in out:  # each worker ran its inner tasks itself
-        assert len({pid for _, pid in part}) == 1
+
+def test_tasks_in_forked_workers():
+    """Results in order from other processes; a DiagramError back with its problems; an error
+    that cannot be pickled raised by running the task here; a task whose worker dies run again
+    here; no nested workers; no thread left behind."""
+    proc = subprocess.run([sys.executable, "-c", FORKED], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
