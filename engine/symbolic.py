@@ -224,26 +224,29 @@ class BlockFunctions:
 
 
     # -- the disk cache -------------------------------------------------------------
-    def _persistable(self) -> dict | None:
+    def _persistable(self, with_functions: bool = True) -> dict | None:
         """The built functions as text (None if one holds free symbols, which only this
-        process knows, or the block has not been checked)."""
+        process knows, or the block has not been checked). Without ``with_functions`` the
+        entry only records that the block was checked, and its feedthrough ("kept": false)."""
         if "outputs" not in self._built or self._built["outputs"][2] is not None:
             return None
         b = self.block
         fns = {"outputs": self.outputs, "update": self.update, "derivatives": self.derivatives}
         if any(f is not None and f.has_free() for f in fns.values()):
             return None
-        return {"format": _FORMAT, "block": b.name,
-                **{k: (f.serialize() if f is not None else None) for k, f in fns.items()},
+        return {"format": _FORMAT, "block": b.name, "kept": with_functions,
+                **{k: (f.serialize() if f is not None and with_functions else None) for k, f in fns.items()},
                 "feedthrough": sorted(self.feedthrough)}
 
     def _restore(self, entry: dict) -> None:
         """Take the functions of a disk cache entry; each is read (deserialised) on first use,
         so a build that needs only the feedthrough and the checks reads none."""
         b = self.block
-        if (entry["update"] is None) != (not b.n_dstate) or \
-                (entry["derivatives"] is None) != (not (b.n_cstate and b.sample_time is None)):
+        kept = entry.get("kept", True)
+        if kept and ((entry["update"] is None) != (not b.n_dstate) or
+                     (entry["derivatives"] is None) != (not (b.n_cstate and b.sample_time is None))):
             raise ValueError("the entry's functions do not match the block's state sizes")
+        # without the functions (not worth keeping) they are built again when a tick needs them
         self._serialized = {k: entry[k] for k in ("outputs", "update", "derivatives") if entry[k] is not None}
         self._built["feedthrough"] = {tuple(p) for p in entry["feedthrough"]}
         self.restored = True
@@ -440,7 +443,9 @@ def worth_keeping(fns: "BlockFunctions") -> bool:
 
 
 def persist(block: Block, key) -> None:
-    """Write ``block``'s checked functions to the disk cache entry of ``key`` (if not there)."""
+    """Write ``block``'s checked functions to the disk cache entry of ``key`` (if not there);
+    for a block whose functions are not worth keeping (:func:`worth_keeping`) the entry only
+    records that it was checked and its feedthrough, so that a later build skips the check."""
     if not disk_cache_enabled():
         return
     from .toolchain import cached_library, store_library
@@ -450,9 +455,7 @@ def persist(block: Block, key) -> None:
         if path is None or cached_library(path)[0]:
             return
         fns = functions(block)
-        if not worth_keeping(fns):
-            return
-        entry = fns._persistable()
+        entry = fns._persistable(with_functions=worth_keeping(fns))  # else: only "checked"
         if entry is None:
             return
         _prune(path.parent)

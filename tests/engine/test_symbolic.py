@@ -2,6 +2,7 @@
 the feedthrough, the tick and batched runs; the same numbers as writing them anew each time."""
 from __future__ import annotations
 
+import json
 import textwrap
 from pathlib import Path
 
@@ -194,13 +195,24 @@ def test_only_blocks_slower_to_write_than_to_read_are_kept(fresh, tmp_path, monk
     path = DIAGRAMS / "examples" / "multirate.yaml"
     folder = tmp_path / "cache" / "symbolic"
     monkeypatch.setattr(symbolic, "READ_SECONDS_PER_INSTRUCTION", 1.0)  # reading: far slower
-    build_system(load_diagram(path))
-    assert not list(folder.glob("block_*.json"))
+    first = build_system(load_diagram(path))
+    entries = [json.loads(e.read_text()) for e in folder.glob("block_*.json")]
+    assert entries and all(not e["kept"] and e["outputs"] is None for e in entries)  # checked, no functions
     build.clear_block_cache()
+    symbolic.COUNTS.clear()
+    again = build_system(load_diagram(path))  # a new process: the check is not made again
+    assert symbolic.COUNTS["restored"] == len(entries) and not symbolic.COUNTS["outputs"]
+    assert again.feedthrough == first.feedthrough
+    res = compile_system(again, jit="off").run()  # the tick builds what it needs
+    assert symbolic.COUNTS["outputs"] == len(entries) and res.t.size > 1
+    build.clear_block_cache()
+    for e in folder.glob("block_*.json"):
+        e.unlink()
     monkeypatch.setattr(symbolic, "READ_SECONDS_PER_INSTRUCTION", 0.0)
     system = build_system(load_diagram(path))
-    kept = list(folder.glob("block_*.json"))
+    kept = [json.loads(e.read_text()) for e in folder.glob("block_*.json")]
     assert len(kept) == sum(1 for b in system.blocks.values() if b.SYMBOLIC) > 0
+    assert all(e["kept"] and e["outputs"] for e in kept)
     fns = symbolic.functions(next(b for b in system.blocks.values() if b.SYMBOLIC))
     assert fns.build_seconds > 0.0
 
