@@ -397,15 +397,39 @@ def remove_stale_folders(folder: str | os.PathLike | None = None) -> list[Path]:
     default the temporary folder; an isolated FMU's extraction sits inside) whose parent process
     of this user no longer exists: a parent that crashed (a segfault of an in-process block, a
     SIGKILL) could not remove them. Returns what was removed."""
+    return remove_orphan_folders("coordsim-isolated-", folder)
+
+
+def remove_orphan_folders(prefix: str, folder: str | os.PathLike | None = None) -> list[Path]:
+    """Remove the folders ``<prefix><pid>-*`` in ``folder`` (default the temporary folder) that
+    belong to this user and whose process ``pid`` no longer exists (a process that crashed runs
+    no cleanup); never a symlink, another user's folder, or one of a running process. Returns
+    what was removed."""
     import shutil
     import tempfile
 
     removed = []
     base = Path(folder) if folder is not None else Path(tempfile.gettempdir())
     try:
-        entries = list(base.glob("coordsim-isolated-*-*"))
+        entries = list(base.glob(f"{prefix}*-*"))
     except OSError:
         return removed
+    for entry in entries:
+        pid = entry.name[len(prefix):].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            if entry.is_symlink() or not entry.is_dir() or entry.stat().st_uid != os.getuid():
+                continue
+            os.kill(int(pid), 0)
+            continue  # that process still runs
+        except ProcessLookupError:
+            pass
+        except OSError:  # PermissionError: another user's process of that pid; not ours to judge
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
+        removed.append(entry)
+    return removed
     for entry in entries:
         pid = entry.name[len("coordsim-isolated-"):].split("-", 1)[0]
         if not pid.isdigit() or int(pid) == os.getpid():

@@ -450,12 +450,9 @@ def remove_stale_extractions(folder: str | os.PathLike | None = None) -> list[Pa
     crashed (a segmentation fault or SIGKILL runs no cleanup). Each run's own folder is removed
     at :meth:`FmuRunner.stop` on every other way out (an error, Ctrl-C, SIGTERM). Returns what
     was removed."""
-    removed = []
-    base = Path(folder) if folder is not None else Path(tempfile.gettempdir())
-    try:
-        entries = list(base.glob("coordsim-fmu-*-*"))
-    except OSError:
-        return removed
+    from ..engine.isolation import remove_orphan_folders
+
+    return remove_orphan_folders("coordsim-fmu-", folder)
     for entry in entries:
         pid = entry.name[len("coordsim-fmu-"):].split("-", 1)[0]
         if not pid.isdigit() or int(pid) == os.getpid():
