@@ -29,7 +29,6 @@ import os
 import re
 import shutil
 import subprocess
-import tempfile
 import zipfile
 import xml.etree.ElementTree as ET
 from collections import deque
