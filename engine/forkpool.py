@@ -118,10 +118,14 @@ def run_tasks(tasks: Sequence[Callable[[], Any]], workers: int | None = None,
             p.join(timeout=5)
     finally:
         _TASKS = None
+        stopped = False
         for p in procs:
             if p.is_alive():
                 p.terminate()
                 p.join()
+                stopped = True
+        if stopped:  # task numbers nobody will read must not hold up the feeder thread
+            todo.cancel_join_thread()
         todo.close()
         todo.join_thread()  # its feeder thread ends: a later call may fork again
         done.close()
