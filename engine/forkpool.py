@@ -63,6 +63,7 @@ def _worker(todo, done) -> None:
     global _IN_WORKER
     _IN_WORKER = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the workers
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # stopped by the parent: quietly, not by its handler
     while True:
         i = todo.get()
         if i is None:

@@ -106,3 +106,34 @@ def test_tasks_in_forked_workers():
     here; no nested workers; no thread left behind."""
     proc = subprocess.run([sys.executable, "-c", FORKED], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
+
+
+def test_ctrl_c_and_sigterm_during_validate_stop_the_workers_quietly(tmp_path):
+    """A signal while validate's workers run: the command's exit code, no traceback of a
+    worker, no worker left behind."""
+    import signal as sig
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    for signum, code in ((sig.SIGINT, 130), (sig.SIGTERM, 143)):
+        env = {**os.environ, "COORDSIM_CACHE_DIR": str(tmp_path / f"cache{signum}")}
+        proc = subprocess.Popen([sys.executable, str(root / "cli.py"), "validate",
+                                 str(root / "diagrams" / "ch8_two_robots.yaml")],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        children: list[int] = []
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and not children and time.monotonic() < deadline:
+            found = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+            children = [int(c) for c in found]
+            time.sleep(0.02)
+        if not children:  # finished (or one core) before a worker was seen: nothing to test here
+            proc.wait()
+            pytest.skip("validate ran without workers")
+        proc.send_signal(signum)
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == code, err
+        assert "Traceback" not in err, err
+        time.sleep(0.2)
+        for c in children:
+            assert not os.path.exists(f"/proc/{c}") or open(f"/proc/{c}/stat").read().split()[2] == "Z"
