@@ -223,8 +223,10 @@ class CompiledSystem:
                     bar.update(count)
         except (KeyboardInterrupt, Terminated):  # Ctrl-C, SIGTERM: the samples computed so far are the run's results
             interrupted = time.time()
-        except (SystemError, RuntimeError) as exc:  # a Ctrl-C inside a CasADi call or an import comes out
-            # wrapped (SystemError, or RuntimeError from a class being created), the signal as its cause
+        except (SystemError, RuntimeError, TypeError) as exc:  # a Ctrl-C inside a CasADi call or an import
+            # comes out wrapped (SystemError, or RuntimeError from a class being created), the signal as its cause;
+            # one during a call's argument conversion makes CasADi try its symbolic overload, whose SX result
+            # then fails in numpy (TypeError)
             # (our own SimulationError is a RuntimeError too: a block's failure, even one its code
             # raised as KeyboardInterrupt, is not the user's Ctrl-C unless a SIGINT arrived)
             wrapped = (not isinstance(exc, CoordsimError)
