@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -693,7 +694,14 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     previous_int = signal.signal(signal.SIGINT, _interrupt) if in_main_thread else None
     try:
-        return _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable)
+        code = _dispatch(args, CoordsimError, DiagramError, ResultsFolderBusy, FmuNotExportable)
+        if argv is None and args.command == "run" and code in (130, 128 + signal.SIGTERM):
+            # a run stopped by a signal has written what it keeps: end now, without the interpreter's
+            # shutdown, in which a C extension's thread could still abort the process (exit -6)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+        return code
     finally:
         if in_main_thread:  # a command-line process has done its work: a SIGTERM or Ctrl-C while Python shuts
             # down (which takes a moment once matplotlib is loaded) no longer kills it half-way to its exit code
