@@ -430,22 +430,6 @@ def remove_orphan_folders(prefix: str, folder: str | os.PathLike | None = None) 
         shutil.rmtree(entry, ignore_errors=True)
         removed.append(entry)
     return removed
-    for entry in entries:
-        pid = entry.name[len("coordsim-isolated-"):].split("-", 1)[0]
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            if entry.is_symlink() or not entry.is_dir() or entry.stat().st_uid != os.getuid():
-                continue
-            os.kill(int(pid), 0)
-            continue  # that process still runs
-        except ProcessLookupError:
-            pass
-        except OSError:  # another user's process of that pid: not ours to judge
-            continue
-        shutil.rmtree(entry, ignore_errors=True)
-        removed.append(entry)
-    return removed
 
 
 class IsolatedBlock:

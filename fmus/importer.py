@@ -452,22 +452,6 @@ def remove_stale_extractions(folder: str | os.PathLike | None = None) -> list[Pa
     from ..engine.isolation import remove_orphan_folders
 
     return remove_orphan_folders("coordsim-fmu-", folder)
-    for entry in entries:
-        pid = entry.name[len("coordsim-fmu-"):].split("-", 1)[0]
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            if entry.is_symlink() or not entry.is_dir() or entry.stat().st_uid != os.getuid():
-                continue
-            os.kill(int(pid), 0)
-            continue  # that process still runs
-        except ProcessLookupError:
-            pass
-        except OSError:  # PermissionError: another user's process of that pid; not ours to judge
-            continue
-        archive.remove_tree(entry)
-        removed.append(entry)
-    return removed
 
 
 @lru_cache(maxsize=None)
